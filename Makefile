@@ -1,0 +1,34 @@
+# dipc-suite: `make demo` and `make test` each set up .venv themselves on a fresh clone.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+OUT ?= out
+
+.PHONY: demo test bench build clean
+
+$(STAMP): requirements.txt pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip==24.3.1
+	$(BIN)/python -m pip install --quiet -r requirements.txt
+	$(BIN)/python -m pip install --quiet --no-build-isolation --no-deps -e .
+	touch $(STAMP)
+
+build: $(STAMP)
+	$(BIN)/dipc build --out build/fmus
+
+demo: build
+	$(BIN)/dipc campaign validation/campaigns/default.toml --out $(OUT)/demo
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+# Each stage owns its benchmark module; figures are written as JSON and text under $(OUT)/bench.
+BENCH_MODULES := fmu.bench cosim.bench validation.bench
+
+bench: build
+	mkdir -p $(OUT)/bench
+	for module in $(BENCH_MODULES); do $(BIN)/python -m $$module --out $(OUT)/bench || exit 1; done
+
+clean:
+	rm -rf build $(OUT)
