@@ -1,0 +1,135 @@
+"""Build FMUs from Modelica: pymoca -> CasADi -> C -> gcc -> zip.
+
+Each FMU holds Model Exchange and Co-Simulation. A build is skipped when neither the Modelica
+source nor the exporter (this package's Python and C files) changed: the content hash of both is
+stored next to the FMU and is also the FMU's instantiation token.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi
+import fmpy
+import pymoca
+
+from .errors import CompilationError, CompilerNotFoundError
+from .frontend import ModelicaPackage, load_package
+from .model_description import ModelHeader, dependency_map, fmi2_model_description, fmi3_model_description
+from .symbolic import explicit_model
+from .codegen import write_model_sources
+from .variables import variable_table
+
+EXPORTER_FOLDER = Path(__file__).resolve().parent
+WRAPPER_FOLDER = EXPORTER_FOLDER / "c"
+FMI_HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
+FMI_VERSIONS = (2, 3)
+PLATFORM_FOLDER = {2: "linux64", 3: "x86_64-linux"}
+GENERATION_TOOL = f"dipc-suite (pymoca {pymoca.__version__}, CasADi {casadi.__version__})"
+
+
+@dataclass(frozen=True)
+class BuiltFmu:
+    """An FMU on disk and whether this call rebuilt it."""
+
+    model_name: str
+    fmi_version: int
+    path: Path
+    content_hash: str
+    rebuilt: bool
+
+
+def exporter_hash() -> str:
+    """SHA-256 of the exporter: this package's Python and C sources."""
+    digest = hashlib.sha256()
+    for path in sorted(EXPORTER_FOLDER.rglob("*")):
+        if path.suffix in (".py", ".c", ".h") and "__pycache__" not in path.parts:
+            digest.update(str(path.relative_to(EXPORTER_FOLDER)).encode())
+            digest.update(path.read_bytes())
+    digest.update(GENERATION_TOOL.encode())
+    return digest.hexdigest()
+
+
+def find_compiler() -> str:
+    """Path of the C compiler ($CC, else gcc, else cc)."""
+    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
+    for candidate in candidates:
+        found = shutil.which(candidate)
+        if found:
+            return found
+    raise CompilerNotFoundError(
+        f"no C compiler found (looked for {', '.join(candidates)} on PATH); install gcc or set CC"
+    )
+
+
+def build_package(modelica_folder: str | Path, out_dir: str | Path, model_names: list[str] | None = None,
+                  force: bool = False) -> list[BuiltFmu]:
+    """Build every non-partial model of ``modelica_folder`` (or ``model_names``) as FMI 2.0 and 3.0 FMUs.
+
+    FMUs are written to ``out_dir/fmi2/<Identifier>.fmu`` and ``out_dir/fmi3/<Identifier>.fmu``.
+    """
+    package = load_package(modelica_folder)
+    names = model_names or package.model_names()
+    source_and_exporter = hashlib.sha256((package.source_hash() + exporter_hash()).encode()).hexdigest()
+    return [
+        build_model(package, name, version, Path(out_dir), source_and_exporter, force)
+        for name in names
+        for version in FMI_VERSIONS
+    ]
+
+
+def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out_dir: Path,
+                source_and_exporter_hash: str, force: bool = False) -> BuiltFmu:
+    """Build one FMU unless an up-to-date one exists; see :func:`build_package`."""
+    identifier = model_name.split(".")[-1]
+    fmu_path = out_dir / f"fmi{fmi_version}" / f"{identifier}.fmu"
+    stamp_path = fmu_path.with_suffix(".build.json")
+    content_hash = hashlib.sha256(f"{source_and_exporter_hash}:{model_name}:{fmi_version}".encode()).hexdigest()
+    if not force and fmu_path.exists() and stamp_path.exists():
+        if json.loads(stamp_path.read_text()).get("content_hash") == content_hash:
+            return BuiltFmu(model_name, fmi_version, fmu_path, content_hash, rebuilt=False)
+
+    compiler = find_compiler()
+    model = explicit_model(package, model_name)
+    table = variable_table(model)
+    experiment = package.experiment(model_name)
+    token = "{" + str(uuid.UUID(content_hash[:32])) + "}"
+    header = ModelHeader(model_name, identifier, token, model.description, GENERATION_TOOL, experiment)
+    dependencies = dependency_map(model, table)
+    writer = fmi2_model_description if fmi_version == 2 else fmi3_model_description
+    xml = writer(header, table, dependencies)
+
+    fmu_path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"dipc-{identifier}-") as work:
+        work_dir = Path(work)
+        generated = write_model_sources(model, table, identifier, token, experiment.tolerance, work_dir)
+        wrapper = [WRAPPER_FOLDER / "fmu_core.c", WRAPPER_FOLDER / f"fmi{fmi_version}Functions.c"]
+        binary = work_dir / f"{identifier}.so"
+        _compile(compiler, wrapper + generated, [work_dir, WRAPPER_FOLDER, FMI_HEADERS], binary)
+        partial_path = fmu_path.with_suffix(".fmu.partial")
+        with zipfile.ZipFile(partial_path, "w", zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr("modelDescription.xml", xml)
+            archive.write(binary, f"binaries/{PLATFORM_FOLDER[fmi_version]}/{identifier}.so")
+            for source in wrapper + generated + [WRAPPER_FOLDER / "fmu_core.h", work_dir / "model_config.h",
+                                                 work_dir / "model_casadi.h"]:
+                archive.write(source, f"sources/{source.name}")
+        os.replace(partial_path, fmu_path)  # atomic: an interrupted build leaves no half FMU
+    stamp_path.write_text(json.dumps({"content_hash": content_hash, "model": model_name, "fmi_version": fmi_version}))
+    return BuiltFmu(model_name, fmi_version, fmu_path, content_hash, rebuilt=True)
+
+
+def _compile(compiler: str, sources: list[Path], include_dirs: list[Path], output: Path) -> None:
+    command = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-std=c99", "-Wall", "-Wno-unused-variable",
+               "-Wno-unused-parameter", "-Wno-unused-function",
+               *[f"-I{d}" for d in include_dirs], *map(str, sources), "-o", str(output), "-lm"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise CompilationError(f"{compiler} failed (exit {result.returncode}):\n{result.stderr.strip()}")

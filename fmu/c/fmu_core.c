@@ -1,0 +1,425 @@
+/* Generic FMU core; see fmu_core.h. */
+#include "fmu_core.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define MAX_STEPS_PER_COMMUNICATION_STEP 1000000
+#define MAX_MESSAGE 1024
+
+static const char *state_name(ModelState state) {
+    switch (state) {
+    case STATE_INSTANTIATED: return "Instantiated";
+    case STATE_INITIALIZATION_MODE: return "InitializationMode";
+    case STATE_EVENT_MODE: return "EventMode";
+    case STATE_CONTINUOUS_TIME_MODE: return "ContinuousTimeMode";
+    case STATE_STEP_MODE: return "StepMode";
+    case STATE_TERMINATED: return "Terminated";
+    default: return "Error";
+    }
+}
+
+static void log_message(Instance *instance, Status status, const char *category, const char *format, va_list args) {
+    char message[MAX_MESSAGE];
+    if (!instance->log) return;
+    vsnprintf(message, sizeof message, format, args);
+    instance->log(instance->log_environment, status, category, message);
+}
+
+void log_error(Instance *instance, const char *format, ...) {
+    va_list args;
+    va_start(args, format);
+    log_message(instance, STATUS_ERROR, "logStatusError", format, args);
+    va_end(args);
+}
+
+void log_info(Instance *instance, const char *format, ...) {
+    va_list args;
+    if (!instance->logging_on) return;
+    va_start(args, format);
+    log_message(instance, STATUS_OK, "logEvents", format, args);
+    va_end(args);
+}
+
+int illegal_call(Instance *instance, const char *function, int allowed) {
+    if (instance->s.state & allowed) return 0;
+    log_error(instance, "%s: Illegal call sequence: not allowed in state %s", function, state_name(instance->s.state));
+    return 1;
+}
+
+Instance *instance_new(const char *name, InterfaceType type, LogMessage log, void *environment, int logging_on) {
+    Instance *instance = calloc(1, sizeof *instance);
+    if (!instance) return NULL;
+    instance->instance_name = malloc(strlen(name) + 1);
+    if (!instance->instance_name) {
+        free(instance);
+        return NULL;
+    }
+    strcpy(instance->instance_name, name);
+    instance->interface_type = type;
+    instance->log = log;
+    instance->log_environment = environment;
+    instance->logging_on = logging_on;
+    instance_reset(instance);
+    return instance;
+}
+
+void instance_free(Instance *instance) {
+    if (!instance) return;
+    free(instance->instance_name);
+    free(instance);
+}
+
+void instance_reset(Instance *instance) {
+    memcpy(instance->s.values, MODEL_START_VALUES, sizeof instance->s.values);
+    instance->s.step_size_hint = 0.0;
+    instance->s.outputs_valid = 0;
+    instance->s.state = STATE_INSTANTIATED;
+    instance->tolerance = DEFAULT_TOLERANCE;
+    instance->stop_time_defined = 0;
+}
+
+static Status fail(Instance *instance, Status status) {
+    if (status >= STATUS_ERROR) instance->s.state = STATE_FAILED;
+    return status;
+}
+
+static int all_finite(const double *values, size_t n) {
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(values[i])) return 0;
+    return 1;
+}
+
+/* Derivatives and algebraics are computed on demand, after any change of time, states or inputs. */
+static Status update_outputs(Instance *instance) {
+    if (instance->s.outputs_valid) return STATUS_OK;
+    if (model_evaluate(instance->s.values) != 0) {
+        log_error(instance, "model evaluation failed at time %.17g", instance->s.values[VR_TIME]);
+        return fail(instance, STATUS_ERROR);
+    }
+    if (!all_finite(instance->s.values + FIRST_DERIVATIVE, N_STATES) ||
+        !all_finite(instance->s.values + FIRST_ALGEBRAIC, N_ALGEBRAICS)) {
+        log_error(instance, "model evaluation gave NaN or infinity at time %.17g", instance->s.values[VR_TIME]);
+        return fail(instance, STATUS_ERROR);
+    }
+    instance->s.outputs_valid = 1;
+    return STATUS_OK;
+}
+
+static int out_of_range(Instance *instance, const char *function, const unsigned int vr[], size_t n) {
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] >= N_VARIABLES) {
+            log_error(instance, "%s: vr[%zu] = %u is not a value reference of this FMU (expected 0..%d)", function, i,
+                      vr[i], N_VARIABLES - 1);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+Status get_float64(Instance *instance, const char *function, const unsigned int vr[], size_t n, double value[]) {
+    Status status;
+    if (n > 0 && (!vr || !value)) {
+        log_error(instance, "%s: vr and value must not be NULL when nvr = %zu", function, n);
+        return fail(instance, STATUS_ERROR);
+    }
+    if (out_of_range(instance, function, vr, n)) return fail(instance, STATUS_ERROR);
+    /* In Instantiated mode, calculated values are not defined yet: report the start values. */
+    if (instance->s.state != STATE_INSTANTIATED) {
+        status = update_outputs(instance);
+        if (status != STATUS_OK) return status;
+    }
+    for (size_t i = 0; i < n; i++) value[i] = instance->s.values[vr[i]];
+    return STATUS_OK;
+}
+
+static int settable(const Instance *instance, unsigned int vr) {
+    const int before_simulation = STATE_INSTANTIATED | STATE_INITIALIZATION_MODE;
+    if (vr >= FIRST_PARAMETER && vr < FIRST_PARAMETER + N_PARAMETERS) return instance->s.state & before_simulation;
+    if (vr >= FIRST_STATE && vr < FIRST_STATE + N_STATES) return instance->s.state & before_simulation;
+    if (vr >= FIRST_INPUT && vr < FIRST_INPUT + N_INPUTS) return instance->s.state & ANY_STATE_BUT_FAILED & ~STATE_TERMINATED;
+    return 0;
+}
+
+Status set_float64(Instance *instance, const char *function, const unsigned int vr[], size_t n, const double value[]) {
+    if (n > 0 && (!vr || !value)) {
+        log_error(instance, "%s: vr and value must not be NULL when nvr = %zu", function, n);
+        return fail(instance, STATUS_ERROR);
+    }
+    if (out_of_range(instance, function, vr, n)) return fail(instance, STATUS_ERROR);
+    for (size_t i = 0; i < n; i++) {
+        if (!settable(instance, vr[i])) {
+            log_error(instance, "%s: variable %s (vr %u) cannot be set in state %s", function,
+                      MODEL_VARIABLE_NAMES[vr[i]], vr[i], state_name(instance->s.state));
+            return fail(instance, STATUS_ERROR);
+        }
+        if (!isfinite(value[i])) {
+            log_error(instance, "%s: value[%zu] for %s (vr %u) is %g; expected a finite number", function, i,
+                      MODEL_VARIABLE_NAMES[vr[i]], vr[i], value[i]);
+            return fail(instance, STATUS_ERROR);
+        }
+    }
+    for (size_t i = 0; i < n; i++) instance->s.values[vr[i]] = value[i];
+    instance->s.outputs_valid = 0;
+    return STATUS_OK;
+}
+
+Status enter_initialization(Instance *instance, double tolerance, int tolerance_defined, double start_time,
+                            double stop_time, int stop_time_defined) {
+    if (tolerance_defined) {
+        if (!(tolerance > 0.0) || !isfinite(tolerance)) {
+            log_error(instance, "tolerance = %g; expected a positive number", tolerance);
+            return fail(instance, STATUS_ERROR);
+        }
+        instance->tolerance = tolerance;
+    }
+    if (stop_time_defined && stop_time < start_time) {
+        log_error(instance, "stopTime = %.17g is before startTime = %.17g", stop_time, start_time);
+        return fail(instance, STATUS_ERROR);
+    }
+    instance->s.values[VR_TIME] = start_time;
+    instance->stop_time = stop_time;
+    instance->stop_time_defined = stop_time_defined;
+    instance->s.state = STATE_INITIALIZATION_MODE;
+    instance->s.outputs_valid = 0;
+    return STATUS_OK;
+}
+
+Status exit_initialization(Instance *instance) {
+    Status status = update_outputs(instance);
+    if (status != STATUS_OK) return status;
+    instance->s.state = instance->interface_type == INTERFACE_CO_SIMULATION ? STATE_STEP_MODE : STATE_EVENT_MODE;
+    return STATUS_OK;
+}
+
+/* ---- directional derivatives from the exact Jacobian ---- */
+
+/* Row of an unknown in the Jacobian, or -1 for a state (whose derivative w.r.t. knowns is the identity). */
+static int jacobian_row(unsigned int vr) {
+    if (vr >= FIRST_DERIVATIVE && vr < FIRST_DERIVATIVE + N_STATES) return (int)(vr - FIRST_DERIVATIVE);
+    if (vr >= FIRST_ALGEBRAIC && vr < FIRST_ALGEBRAIC + N_ALGEBRAICS) return N_STATES + (int)(vr - FIRST_ALGEBRAIC);
+    return -1;
+}
+
+static int jacobian_column(unsigned int vr) {
+    if (vr >= FIRST_STATE && vr < FIRST_STATE + N_STATES) return (int)(vr - FIRST_STATE);
+    if (vr >= FIRST_INPUT && vr < FIRST_INPUT + N_INPUTS) return N_STATES + (int)(vr - FIRST_INPUT);
+    return -1;
+}
+
+Status directional_derivative(Instance *instance, const char *function, const unsigned int unknowns[],
+                              size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
+                              const double seed[], double sensitivity[]) {
+    static const int rows = N_STATES + N_ALGEBRAICS;
+    double jacobian[JACOBIAN_SIZE];
+    if (out_of_range(instance, function, unknowns, n_unknowns) || out_of_range(instance, function, knowns, n_knowns))
+        return fail(instance, STATUS_ERROR);
+    for (size_t j = 0; j < n_knowns; j++) {
+        if (jacobian_column(knowns[j]) < 0) {
+            log_error(instance, "%s: known %s (vr %u) is not a state or an input", function,
+                      MODEL_VARIABLE_NAMES[knowns[j]], knowns[j]);
+            return fail(instance, STATUS_ERROR);
+        }
+    }
+    for (size_t i = 0; i < n_unknowns; i++) {
+        if (jacobian_row(unknowns[i]) < 0 && jacobian_column(unknowns[i]) < 0) {
+            log_error(instance, "%s: unknown %s (vr %u) is not a derivative, output or state", function,
+                      MODEL_VARIABLE_NAMES[unknowns[i]], unknowns[i]);
+            return fail(instance, STATUS_ERROR);
+        }
+    }
+    if (model_jacobian(instance->s.values, jacobian) != 0) {
+        log_error(instance, "%s: Jacobian evaluation failed at time %.17g", function, instance->s.values[VR_TIME]);
+        return fail(instance, STATUS_ERROR);
+    }
+    for (size_t i = 0; i < n_unknowns; i++) {
+        int row = jacobian_row(unknowns[i]);
+        double sum = 0.0;
+        for (size_t j = 0; j < n_knowns; j++) {
+            if (row >= 0)
+                sum += jacobian[jacobian_column(knowns[j]) * rows + row] * seed[j];
+            else if (unknowns[i] == knowns[j])
+                sum += seed[j];
+        }
+        sensitivity[i] = sum;
+    }
+    return STATUS_OK;
+}
+
+/* ---- Co-Simulation: Dormand-Prince 5(4) with error control ---- */
+
+static const double RK_C[RK_STAGES] = {0.0, 1.0 / 5, 3.0 / 10, 4.0 / 5, 8.0 / 9, 1.0, 1.0};
+static const double RK_A[RK_STAGES][RK_STAGES - 1] = {
+    {0},
+    {1.0 / 5},
+    {3.0 / 40, 9.0 / 40},
+    {44.0 / 45, -56.0 / 15, 32.0 / 9},
+    {19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729},
+    {9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656},
+    {35.0 / 384, 0.0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84}};
+/* Difference between the fifth- and fourth-order weights: the local error estimate. */
+static const double RK_E[RK_STAGES] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
+                                       -1.0 / 40};
+
+static int rhs(Instance *instance, double time, const double x[], double xdot[]) {
+    const double *values = instance->s.values;
+    if (model_derivatives(time, x, values + FIRST_INPUT, values + FIRST_PARAMETER, xdot) != 0) return 0;
+    return all_finite(xdot, N_STATES);
+}
+
+static double error_norm(const double x[], const double x_new[], const double error[], double tolerance) {
+    double sum = 0.0;
+    for (int i = 0; i < N_STATES; i++) {
+        double scale = tolerance * (1.0 + fmax(fabs(x[i]), fabs(x_new[i])));
+        sum += (error[i] / scale) * (error[i] / scale);
+    }
+    return N_STATES ? sqrt(sum / N_STATES) : 0.0;
+}
+
+/* Hairer, Norsett & Wanner's starting step: the step whose first-order term is 1 % of the state. */
+static double initial_step(const double x[], const double xdot[], double tolerance) {
+    double d0 = 0.0, d1 = 0.0;
+    for (int i = 0; i < N_STATES; i++) {
+        double scale = tolerance * (1.0 + fabs(x[i]));
+        d0 += (x[i] / scale) * (x[i] / scale);
+        d1 += (xdot[i] / scale) * (xdot[i] / scale);
+    }
+    if (d0 < 1e-10 || d1 < 1e-10) return 1e-6;
+    return 0.01 * sqrt(d0 / d1);
+}
+
+Status do_step(Instance *instance, double current_time, double step_size) {
+    double *values = instance->s.values;
+    double (*k)[N_STATES_ALLOC] = instance->stages;
+    double x[N_STATES_ALLOC], x_stage[N_STATES_ALLOC], x_new[N_STATES_ALLOC], error[N_STATES_ALLOC];
+    double time = values[VR_TIME];
+    double target = current_time + step_size;
+    double h;
+    long steps = 0;
+
+    if (!(step_size > 0.0) || !isfinite(step_size)) {
+        log_error(instance, "doStep: communicationStepSize = %g; expected a positive number", step_size);
+        return fail(instance, STATUS_ERROR);
+    }
+    if (fabs(current_time - time) > 1e-9 * fmax(1.0, fabs(time))) {
+        log_error(instance, "doStep: currentCommunicationPoint = %.17g; expected the FMU's time %.17g", current_time, time);
+        return fail(instance, STATUS_ERROR);
+    }
+    if (instance->stop_time_defined && target > instance->stop_time * (1 + 1e-12) + 1e-12) {
+        log_error(instance, "doStep: step to %.17g goes past stopTime = %.17g", target, instance->stop_time);
+        return fail(instance, STATUS_ERROR);
+    }
+    memcpy(x, values + FIRST_STATE, sizeof(double) * N_STATES);
+    if (!rhs(instance, time, x, k[0])) goto diverged;
+    h = instance->s.step_size_hint > 0.0 ? instance->s.step_size_hint : initial_step(x, k[0], instance->tolerance);
+
+    while (time < target) {
+        int last = 0;
+        double step = h;
+        if (time + 1.01 * step >= target) { /* land on the communication point, no sliver step */
+            step = target - time;
+            last = 1;
+        }
+        for (int s = 1; s < RK_STAGES; s++) {
+            for (int i = 0; i < N_STATES; i++) {
+                double increment = 0.0;
+                for (int j = 0; j < s; j++) increment += RK_A[s][j] * k[j][i];
+                x_stage[i] = x[i] + step * increment;
+            }
+            if (!rhs(instance, time + RK_C[s] * step, x_stage, k[s])) goto diverged;
+        }
+        /* the seventh stage is evaluated at the fifth-order solution: x_stage holds x_new */
+        memcpy(x_new, x_stage, sizeof x_new);
+        for (int i = 0; i < N_STATES; i++) {
+            double e = 0.0;
+            for (int s = 0; s < RK_STAGES; s++) e += RK_E[s] * k[s][i];
+            error[i] = step * e;
+        }
+        double norm = error_norm(x, x_new, error, instance->tolerance);
+        double factor = norm > 0.0 ? 0.9 * pow(norm, -0.2) : 5.0;
+        factor = fmin(5.0, fmax(0.2, factor));
+        if (norm <= 1.0) {
+            time = last ? target : time + step;
+            memcpy(x, x_new, sizeof x);
+            memcpy(k[0], k[RK_STAGES - 1], sizeof k[0]);
+            if (!last || step >= h) h = step * factor; /* a step clipped to the target says little about h */
+        } else {
+            h = step * factor;
+        }
+        if (h < 1e-14 * fmax(1.0, fabs(time))) {
+            log_error(instance, "doStep: step size underflow (%g s) at time %.17g", h, time);
+            return fail(instance, STATUS_ERROR);
+        }
+        if (++steps > MAX_STEPS_PER_COMMUNICATION_STEP) {
+            log_error(instance, "doStep: more than %d integration steps between %.17g and %.17g", MAX_STEPS_PER_COMMUNICATION_STEP,
+                      current_time, target);
+            return fail(instance, STATUS_ERROR);
+        }
+    }
+    memcpy(values + FIRST_STATE, x, sizeof(double) * N_STATES);
+    values[VR_TIME] = target;
+    instance->s.step_size_hint = h;
+    instance->s.outputs_valid = 0;
+    return STATUS_OK;
+
+diverged:
+    log_error(instance, "doStep: the state derivatives became NaN or infinite at time %.17g (the solution diverged)", time);
+    return fail(instance, STATUS_ERROR);
+}
+
+/* ---- Model Exchange ---- */
+
+Status set_time(Instance *instance, double time) {
+    instance->s.values[VR_TIME] = time;
+    instance->s.outputs_valid = 0;
+    return STATUS_OK;
+}
+
+static int check_count(Instance *instance, const char *function, size_t n) {
+    if (n == N_STATES) return 1;
+    log_error(instance, "%s: nx = %zu; expected %d", function, n, N_STATES);
+    return 0;
+}
+
+Status set_continuous_states(Instance *instance, const char *function, const double x[], size_t n) {
+    if (!check_count(instance, function, n)) return fail(instance, STATUS_ERROR);
+    memcpy(instance->s.values + FIRST_STATE, x, sizeof(double) * N_STATES);
+    instance->s.outputs_valid = 0;
+    return STATUS_OK;
+}
+
+Status get_continuous_states(Instance *instance, const char *function, double x[], size_t n) {
+    if (!check_count(instance, function, n)) return fail(instance, STATUS_ERROR);
+    memcpy(x, instance->s.values + FIRST_STATE, sizeof(double) * N_STATES);
+    return STATUS_OK;
+}
+
+Status get_derivatives(Instance *instance, const char *function, double dx[], size_t n) {
+    Status status;
+    if (!check_count(instance, function, n)) return fail(instance, STATUS_ERROR);
+    status = update_outputs(instance);
+    if (status != STATUS_OK) return status;
+    memcpy(dx, instance->s.values + FIRST_DERIVATIVE, sizeof(double) * N_STATES);
+    return STATUS_OK;
+}
+
+Status get_nominals(Instance *instance, const char *function, double nominals[], size_t n) {
+    if (!check_count(instance, function, n)) return fail(instance, STATUS_ERROR);
+    for (size_t i = 0; i < n; i++) nominals[i] = 1.0;
+    return STATUS_OK;
+}
+
+/* ---- FMU state ---- */
+
+Snapshot *snapshot_new(const Instance *instance) {
+    Snapshot *snapshot = malloc(sizeof *snapshot);
+    if (snapshot) *snapshot = instance->s;
+    return snapshot;
+}
+
+void snapshot_restore(Instance *instance, const Snapshot *snapshot) { instance->s = *snapshot; }
+
+size_t snapshot_size(void) { return sizeof(Snapshot); }

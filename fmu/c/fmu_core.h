@@ -1,0 +1,98 @@
+/* Generic core of every dipc-suite FMU: one instance type, the FMI state machine, access rules
+ * by variable group, directional derivatives, the embedded Runge-Kutta integrator of
+ * Co-Simulation, and FMU state copies. fmi2Functions.c and fmi3Functions.c are thin adapters.
+ *
+ * The model part is generated (model_config.h, model.c) and provides the functions declared
+ * at the end of this file. All variables live in one array indexed by value reference. */
+#ifndef DIPC_FMU_CORE_H
+#define DIPC_FMU_CORE_H
+
+#include <stddef.h>
+#include "model_config.h"
+
+typedef enum { STATUS_OK = 0, STATUS_WARNING, STATUS_DISCARD, STATUS_ERROR, STATUS_FATAL } Status;
+
+typedef enum {
+    STATE_INSTANTIATED = 1 << 0,
+    STATE_INITIALIZATION_MODE = 1 << 1,
+    STATE_EVENT_MODE = 1 << 2,
+    STATE_CONTINUOUS_TIME_MODE = 1 << 3,
+    STATE_STEP_MODE = 1 << 4,
+    STATE_TERMINATED = 1 << 5,
+    STATE_FAILED = 1 << 6
+} ModelState;
+
+#define ANY_STATE_BUT_FAILED (STATE_INSTANTIATED | STATE_INITIALIZATION_MODE | STATE_EVENT_MODE | \
+    STATE_CONTINUOUS_TIME_MODE | STATE_STEP_MODE | STATE_TERMINATED)
+#define ANY_STATE (ANY_STATE_BUT_FAILED | STATE_FAILED)
+
+typedef enum { INTERFACE_MODEL_EXCHANGE, INTERFACE_CO_SIMULATION } InterfaceType;
+
+typedef void (*LogMessage)(void *environment, Status status, const char *category, const char *message);
+
+/* Dormand-Prince 5(4): seven stages, first same as last. */
+#define RK_STAGES 7
+
+typedef struct {
+    double values[N_VARIABLES];
+    double step_size_hint;     /* last step size the error control proposed, 0 = none yet */
+    ModelState state;
+    int outputs_valid;         /* derivatives and algebraics agree with time, states, inputs */
+} Snapshot;
+
+typedef struct {
+    Snapshot s;
+    InterfaceType interface_type;
+    char *instance_name;
+    LogMessage log;
+    void *log_environment;
+    int logging_on;
+    double tolerance;          /* relative and absolute, from set-up or DEFAULT_TOLERANCE */
+    double stop_time;
+    int stop_time_defined;
+    double stages[RK_STAGES][N_STATES_ALLOC];
+} Instance;
+
+Instance *instance_new(const char *name, InterfaceType type, LogMessage log, void *environment, int logging_on);
+void instance_free(Instance *instance);
+void instance_reset(Instance *instance);
+
+void log_error(Instance *instance, const char *format, ...);
+void log_info(Instance *instance, const char *format, ...);
+
+/* Returns 1 and logs "Illegal call sequence" when the instance's state is not in allowed. */
+int illegal_call(Instance *instance, const char *function, int allowed);
+
+Status get_float64(Instance *instance, const char *function, const unsigned int vr[], size_t n, double value[]);
+Status set_float64(Instance *instance, const char *function, const unsigned int vr[], size_t n, const double value[]);
+Status enter_initialization(Instance *instance, double tolerance, int tolerance_defined, double start_time,
+                            double stop_time, int stop_time_defined);
+Status exit_initialization(Instance *instance);
+
+Status directional_derivative(Instance *instance, const char *function, const unsigned int unknowns[],
+                              size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
+                              const double seed[], double sensitivity[]);
+
+Status do_step(Instance *instance, double current_time, double step_size);
+
+Status set_time(Instance *instance, double time);
+Status set_continuous_states(Instance *instance, const char *function, const double x[], size_t n);
+Status get_continuous_states(Instance *instance, const char *function, double x[], size_t n);
+Status get_derivatives(Instance *instance, const char *function, double dx[], size_t n);
+Status get_nominals(Instance *instance, const char *function, double nominals[], size_t n);
+
+Snapshot *snapshot_new(const Instance *instance);
+void snapshot_restore(Instance *instance, const Snapshot *snapshot);
+size_t snapshot_size(void);
+
+/* ---- provided by the generated model.c ---- */
+extern const char *const MODEL_VARIABLE_NAMES[N_VARIABLES];
+extern const double MODEL_START_VALUES[N_VARIABLES];
+/* xdot = f(t, x, u, p) */
+int model_derivatives(double time, const double x[], const double u[], const double p[], double xdot[]);
+/* xdot and the algebraic variables, written into values at their value references */
+int model_evaluate(double values[]);
+/* dense d[xdot; z]/d[x; u], column-major, N_STATES + N_ALGEBRAICS rows */
+int model_jacobian(const double values[], double jacobian[]);
+
+#endif

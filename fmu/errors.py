@@ -1,0 +1,29 @@
+"""Errors of the Modelica -> FMU stage, each naming what was wrong and where."""
+from __future__ import annotations
+
+
+class ModelicaSyntaxError(ValueError):
+    """A Modelica file does not parse; carries the file and line."""
+
+    def __init__(self, path: str, line: int | None, reason: str):
+        self.path = path
+        self.line = line
+        self.reason = reason
+        where = f"{path}:{line}" if line is not None else path
+        super().__init__(f"{where}: Modelica syntax error: {reason}")
+
+
+class ModelNotFoundError(LookupError):
+    """The requested model is not in the Modelica package."""
+
+
+class UnsupportedModelError(ValueError):
+    """The model parses but the pipeline cannot turn it into an ODE (unbalanced, singular, nonlinear loop)."""
+
+
+class CompilerNotFoundError(RuntimeError):
+    """No C compiler is available to build the FMU binary."""
+
+
+class CompilationError(RuntimeError):
+    """The C compiler rejected the generated code; carries the compiler's output."""
