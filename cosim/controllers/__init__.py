@@ -1,0 +1,153 @@
+"""Controller FMUs of the suite (Python, pythonfmu, FMI 2.0 Co-Simulation) and their builder.
+
+Each controller is one module here; :mod:`controller_base` holds the shared interface. The
+modules are FMU sources: :func:`build_controllers` packs each with its dependencies and, for
+the state-feedback designs, the plant linearisation it designs its gain on.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from importlib.metadata import version
+from pathlib import Path
+
+from ..errors import ControllerBuildError
+from .controller_base import LINEARISATION_FILE
+
+SOURCE_DIRECTORY = Path(__file__).resolve().parent
+MANIFEST_FILE = "build-manifest.json"
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """What goes into one controller FMU.
+
+    Parameters
+    ----------
+    model_name : str
+        FMU model name (the FMU file is ``<model_name>.fmu``; must match the class name).
+    modules : tuple[str, ...]
+        Source modules, the controller's own first, then those it imports.
+    plant : str or None
+        Model name of the plant whose linearisation is packed, or None (no design model).
+    """
+
+    model_name: str
+    modules: tuple[str, ...]
+    plant: str | None
+
+
+CONTROLLERS = (
+    ControllerSpec("LqrController", ("lqr.py", "controller_base.py"), "InvertedDoublePendulum"),
+    ControllerSpec("PolePlacementController", ("pole_placement.py", "controller_base.py"), "InvertedDoublePendulum"),
+    ControllerSpec("OpenLoopController", ("open_loop.py", "controller_base.py"), None),
+    ControllerSpec("GantryController", ("gantry.py", "lqr.py", "controller_base.py"), "GantryDoublePendulum"),
+)
+
+
+def find_plant_fmu(plant_fmu_dir: Path | str, model_name: str) -> Path:
+    """Return the plant FMU ``model_name`` under ``plant_fmu_dir`` (FMI 2.0 preferred: the
+    linearisation does not depend on the FMI version)."""
+    plant_fmu_dir = Path(plant_fmu_dir)
+    for candidate in (plant_fmu_dir / "fmi2" / f"{model_name}.fmu", plant_fmu_dir / "fmi3" / f"{model_name}.fmu",
+                      plant_fmu_dir / f"{model_name}.fmu"):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"plant FMU {model_name}.fmu not found under {plant_fmu_dir} (fmi2/, fmi3/ or top level)")
+
+
+def linearisation_json(plant_fmu: Path | str, parameters: dict | None = None) -> str:
+    """The plant's linearisation at the zero state as the JSON text controllers read.
+
+    Parameters
+    ----------
+    plant_fmu : Path
+        Plant FMU; linearised with ``fmu.linearise.linearise`` (directional derivatives).
+    parameters : dict or None
+        Plant parameter values (SI) to linearise at; None for the FMU's defaults.
+    """
+    from fmu.linearise import linearise  # the build stage: only needed when building
+
+    linearisation = linearise(Path(plant_fmu), parameters)
+    return json.dumps({
+        "plant": Path(plant_fmu).name,
+        "parameters": parameters or {},
+        "state_names": list(linearisation.state_names),
+        "input_names": list(linearisation.input_names),
+        "A": [[float(v) for v in row] for row in linearisation.A],
+        "B": [[float(v) for v in row] for row in linearisation.B],
+    }, indent=1)
+
+
+def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: bool = False) -> list[Path]:
+    """Build every controller FMU into ``out_dir/controllers/``; return their paths.
+
+    An FMU is rebuilt only when the hash of what goes into it (sources, packed linearisation,
+    pythonfmu version) differs from the one recorded at its last build, or ``force`` is set.
+
+    Parameters
+    ----------
+    plant_fmu_dir : Path
+        Folder of the plant FMUs (``build/fmus``), for the linearisations.
+    out_dir : Path
+        Build output folder; the FMUs go to its ``controllers/`` subfolder.
+    force : bool
+        Rebuild even when nothing changed.
+
+    Raises
+    ------
+    ControllerBuildError
+        When pythonfmu fails on a source.
+    FileNotFoundError
+        When a plant FMU needed for a linearisation is missing.
+    """
+    destination = Path(out_dir) / "controllers"
+    destination.mkdir(parents=True, exist_ok=True)
+    manifest_path = destination / MANIFEST_FILE
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
+    linearisations = {plant: linearisation_json(find_plant_fmu(plant_fmu_dir, plant))
+                      for plant in sorted({spec.plant for spec in CONTROLLERS if spec.plant})}
+    built = []
+    for spec in CONTROLLERS:
+        linearisation = linearisations.get(spec.plant)
+        fmu_path = destination / f"{spec.model_name}.fmu"
+        content_hash = _content_hash(spec, linearisation)
+        if force or manifest.get(spec.model_name) != content_hash or not fmu_path.is_file():
+            _build_one(spec, linearisation, fmu_path)
+            manifest[spec.model_name] = content_hash
+            manifest_path.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+        built.append(fmu_path)
+    return built
+
+
+def _content_hash(spec: ControllerSpec, linearisation: str | None) -> str:
+    digest = hashlib.sha256(version("pythonfmu").encode())
+    for module in spec.modules:
+        digest.update(module.encode())
+        digest.update((SOURCE_DIRECTORY / module).read_bytes())
+    digest.update((linearisation or "").encode())
+    return digest.hexdigest()
+
+
+def _build_one(spec: ControllerSpec, linearisation: str | None, fmu_path: Path) -> None:
+    """Run pythonfmu's builder in a child interpreter: it imports the source as a top-level
+    module and edits ``sys.path``, which must not leak into this process."""
+    with tempfile.TemporaryDirectory(prefix="dipc-controller-") as staging:
+        project_files = [str(SOURCE_DIRECTORY / module) for module in spec.modules[1:]]
+        if linearisation is not None:
+            linearisation_path = Path(staging) / LINEARISATION_FILE
+            linearisation_path.write_text(linearisation)
+            project_files.append(str(linearisation_path))
+        command = [sys.executable, "-m", "pythonfmu", "build", "-f", str(SOURCE_DIRECTORY / spec.modules[0]),
+                   "-d", staging, *project_files]
+        completed = subprocess.run(command, capture_output=True, text=True, cwd=staging)
+        produced = Path(staging) / f"{spec.model_name}.fmu"
+        if completed.returncode != 0 or not produced.is_file():
+            raise ControllerBuildError(
+                f"pythonfmu could not build {spec.model_name} from {spec.modules[0]}:\n{completed.stderr[-2000:]}")
+        shutil.move(str(produced), fmu_path)

@@ -1,0 +1,147 @@
+"""Shared interface and linear design of the suite's controller FMUs (pythonfmu, FMI 2.0 CS).
+
+Every controller measures the plant state ``x, theta1, theta2, v, omega1, omega2`` (m, rad,
+rad, m/s, rad/s, rad/s), takes a cart set-point ``x_ref`` (m) and commands the cart force ``F``
+(N). Tuning values are FMU parameters. The force is computed in each step from the inputs at the
+start of the step and held over it (zero-order hold).
+
+Inside a controller FMU this module sits top-level in ``resources/`` next to the controller's
+module, so it depends only on numpy and scipy, never on the ``cosim`` package.
+"""
+from __future__ import annotations
+
+import json
+from abc import abstractmethod
+from pathlib import Path
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from scipy.linalg import solve_continuous_are
+from scipy.signal import place_poles
+
+#: Measured states, in the order of the state vector of every gain (SI: m, rad, rad, m/s, rad/s, rad/s).
+STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
+#: The plant input the controllers command.
+FORCE_INPUT = "F"
+#: Resource file holding the plant linearisation a gain is designed on.
+LINEARISATION_FILE = "linearisation.json"
+
+
+def load_linearisation(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read ``A`` (6x6) and the force column ``b`` (6x1) of a plant linearisation file,
+    reordered to :data:`STATE_NAMES`.
+
+    The file holds ``A``, ``B``, ``state_names`` and ``input_names`` as written by
+    ``cosim.controllers.write_linearisation``.
+    """
+    data = json.loads(Path(path).read_text())
+    order = [data["state_names"].index(name) for name in STATE_NAMES]
+    a = np.asarray(data["A"], dtype=float)[np.ix_(order, order)]
+    b = np.asarray(data["B"], dtype=float)[order][:, [data["input_names"].index(FORCE_INPUT)]]
+    return a, b
+
+
+def lqr_gain(a: np.ndarray, b: np.ndarray, state_weights, force_weight: float) -> np.ndarray:
+    """Continuous-time LQR gain ``K`` (1x6) minimising the integral of ``s'Qs + R F²``.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray
+        Linearisation ``ds/dt = A s + b F``.
+    state_weights : sequence of float
+        Diagonal of ``Q``, in :data:`STATE_NAMES` order.
+    force_weight : float
+        ``R`` in 1/N².
+    """
+    q, r = np.diag(np.asarray(state_weights, dtype=float)), np.array([[float(force_weight)]])
+    p = solve_continuous_are(a, b, q, r)
+    return np.linalg.solve(r, b.T @ p)
+
+
+def pole_placement_gain(a: np.ndarray, b: np.ndarray, poles) -> np.ndarray:
+    """Gain ``K`` (1x6) placing the eigenvalues of ``A - bK`` at ``poles`` (1/s)."""
+    return place_poles(a, b, np.asarray(poles, dtype=float)).gain_matrix
+
+
+class PendulumController(Fmi2Slave):
+    """Base of the controller FMUs: the common inputs, output and step logic.
+
+    Subclasses register their tuning parameters in ``__init__`` (with
+    :meth:`register_parameter`), prepare themselves in :meth:`configure` once parameters are
+    final, and compute the force in :meth:`force`.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        units = dict(zip(STATE_NAMES, ("m", "rad", "rad", "m/s", "rad/s", "rad/s")))
+        for name in STATE_NAMES:
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.input,
+                                        description=f"measured {name} [{units[name]}]"))
+        self.x_ref = 0.0
+        self.register_variable(Real("x_ref", causality=Fmi2Causality.input, description="cart set-point [m]"))
+        self.F = 0.0
+        self.register_variable(Real("F", causality=Fmi2Causality.output, description="cart force [N]"))
+
+    def register_parameter(self, name: str, value: float, description: str, integer: bool = False) -> None:
+        """Register a fixed tuning parameter ``name`` with default ``value``."""
+        setattr(self, name, int(value) if integer else float(value))
+        variable_type = Integer if integer else Real
+        self.register_variable(variable_type(name, causality=Fmi2Causality.parameter,
+                                             variability=Fmi2Variability.fixed, description=description))
+
+    def register_gain_outputs(self) -> None:
+        """Expose the designed gain ``K`` (F = -K (s - s_ref)) as calculated parameters."""
+        self.gain = np.zeros(len(STATE_NAMES))
+        for index, name in enumerate(STATE_NAMES):
+            self.register_variable(Real(
+                f"K_{name}", causality=Fmi2Causality.calculatedParameter, variability=Fmi2Variability.fixed,
+                description=f"feedback gain on {name} [N per SI unit]",
+                getter=lambda index=index: float(self.gain[index])))
+
+    def measured_state(self) -> np.ndarray:
+        """The measured state vector in :data:`STATE_NAMES` order."""
+        return np.array([self.x, self.theta1, self.theta2, self.v, self.omega1, self.omega2])
+
+    def linearisation(self) -> tuple[np.ndarray, np.ndarray]:
+        """``A`` and the force column ``b`` of the plant linearisation shipped in the FMU."""
+        return load_linearisation(Path(self.resources) / LINEARISATION_FILE)
+
+    def setup_experiment(self, start_time: float, stop_time, tolerance) -> None:
+        self.start_time = start_time
+
+    def exit_initialization_mode(self) -> None:
+        self.configure()
+        # The first output already acts on the initial measurement the master passed in.
+        self.F = float(self.force(getattr(self, "start_time", 0.0)))
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        self.F = float(self.force(current_time))
+        return True
+
+    def configure(self) -> None:
+        """Prepare from the final parameter values (called once, leaving initialisation)."""
+
+    @abstractmethod
+    def force(self, time: float) -> float:
+        """Cart force in N from the current inputs at ``time`` (s)."""
+
+
+class StateFeedbackController(PendulumController):
+    """``F = -K (s - s_ref)`` with ``s_ref`` the cart at ``x_ref`` and everything else zero."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.register_gain_outputs()
+
+    @abstractmethod
+    def design_gain(self) -> np.ndarray:
+        """Return ``K`` (6 entries, :data:`STATE_NAMES` order) from the parameters."""
+
+    def configure(self) -> None:
+        self.gain = np.asarray(self.design_gain(), dtype=float).reshape(len(STATE_NAMES))
+
+    def force(self, time: float) -> float:
+        error = self.measured_state()
+        error[0] -= self.x_ref
+        return -float(self.gain @ error)

@@ -1,0 +1,51 @@
+"""Errors raised by the co-simulation stage.
+
+Each error subclasses the built-in exception a caller would naturally catch (``ValueError`` for
+bad configuration, ``RuntimeError`` for a failing FMU call, ``FileNotFoundError`` for a missing
+file) and names the FMU file and, where there is one, the variable.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class CosimConfigError(ValueError):
+    """A system or scenario configuration that cannot be simulated."""
+
+
+class UnknownVariableError(CosimConfigError, KeyError):
+    """A name refers to a variable the FMU does not have."""
+
+    def __init__(self, fmu_path: Path | str, variable: str, detail: str = ""):
+        self.fmu_path = Path(fmu_path)
+        self.variable = variable
+        message = f"{self.fmu_path.name}: no variable {variable!r}"
+        super().__init__(message + (f" ({detail})" if detail else ""))
+
+    def __str__(self) -> str:  # KeyError would otherwise quote the whole message
+        return str(self.args[0])
+
+
+class ConnectionError_(CosimConfigError):
+    """A connection between two FMUs is impossible or ambiguous (trailing ``_``: the built-in
+    ``ConnectionError`` is about sockets)."""
+
+
+class UnsupportedFmuError(CosimConfigError):
+    """The FMU's FMI version or interface type is not one the master can drive."""
+
+
+class FmuCallError(RuntimeError):
+    """An FMI function returned error or fatal status."""
+
+    def __init__(self, fmu_path: Path | str, function: str, status: int, time: float | None = None):
+        self.fmu_path = Path(fmu_path)
+        self.function = function
+        self.status = status
+        self.time = time
+        at = "" if time is None else f" at t = {time:.6g} s"
+        super().__init__(f"{self.fmu_path.name}: {function} returned status {status}{at}")
+
+
+class ControllerBuildError(RuntimeError):
+    """A controller FMU could not be built from its Python source."""

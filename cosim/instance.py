@@ -1,0 +1,312 @@
+"""One FMU loaded for co-simulation, with raw FMI calls bound once for the stepping loop.
+
+fmpy's convenience methods (``getReal([...])``) build ctypes arrays and lists on every call; the
+stepping loop instead calls the FMI functions directly with value-reference and value arrays
+prepared once, and only checks the returned status. Set-up calls (instantiate, start values,
+initialisation) go through fmpy's methods, where their cost does not matter.
+"""
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Callable, Mapping
+from ctypes import POINTER, byref, c_double, c_uint32
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Boolean, fmi2True
+from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
+from fmpy.sundials import CVodeSolver
+
+from .config import Component, Interface
+from .errors import FmuCallError, UnknownVariableError, UnsupportedFmuError
+
+#: Highest FMI status the loop accepts: OK (0) and Warning (1); Discard, Error, Fatal fail.
+WARNING_STATUS = 1
+
+REAL_TYPES = ("Real", "Float64")
+INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
+                 "UInt64", "Enumeration")
+
+#: A step of the loop: called with the step index and the communication point (s).
+StepAction = Callable[[int, float], None]
+
+
+def double_pointer(array: np.ndarray, offset: int = 0):
+    """Return a ``double*`` to ``array[offset]``; ``array`` must outlive the pointer."""
+    return ctypes.cast(array.ctypes.data + offset * array.itemsize, POINTER(c_double))
+
+
+def value_references(vrs) -> np.ndarray:
+    """Value references as a contiguous ``uint32`` array (FMI 2 and 3 both use 32 bits)."""
+    return np.ascontiguousarray(vrs, dtype=np.uint32)
+
+
+class _NoInput:
+    """fmpy's CVode wrapper applies an input object in its root function; inputs are set by the
+    master, so there is nothing to apply."""
+
+    @staticmethod
+    def apply(time: float) -> None:
+        del time
+
+
+class FmuInstance:
+    """An FMU instance: model description, fmpy object and the raw calls of the loop.
+
+    Parameters
+    ----------
+    component : Component
+        What to load and how to configure it.
+    unzip_directory : Path
+        Empty folder to extract the FMU into (kept until :meth:`close`).
+    """
+
+    def __init__(self, component: Component, unzip_directory: Path):
+        self.component = component
+        self.path = component.path
+        if not self.path.is_file():
+            raise FileNotFoundError(f"FMU of component {component.name!r} not found: {self.path}")
+        self.model_description = read_model_description(str(self.path))
+        self.fmi_major = int(self.model_description.fmiVersion.split(".")[0])
+        if self.fmi_major not in (2, 3):
+            raise UnsupportedFmuError(
+                f"{self.path.name}: FMI {self.model_description.fmiVersion} is not supported (2.0, 3.0 are)")
+        self.interface = self._choose_interface(component.interface)
+        self.variables = {v.name: v for v in self.model_description.modelVariables}
+        self._alias_to_name = {alias: name for name, alias in component.aliases.items()}
+        for name in component.aliases:
+            self.variable(name)  # an alias for a variable that does not exist is a typo
+        description = (self.model_description.coSimulation if self.interface is Interface.CO_SIMULATION
+                       else self.model_description.modelExchange)
+        fmu_class = {(2, Interface.CO_SIMULATION): FMU2Slave, (2, Interface.MODEL_EXCHANGE): FMU2Model,
+                     (3, Interface.CO_SIMULATION): FMU3Slave, (3, Interface.MODEL_EXCHANGE): FMU3Model}
+        self.fmu = fmu_class[self.fmi_major, self.interface](
+            guid=self.model_description.guid,
+            unzipDirectory=extract(str(self.path), unzipdir=str(unzip_directory)),
+            modelIdentifier=description.modelIdentifier,
+            instanceName=component.name)
+        self._functions = self.fmu._functions  # raw ctypes functions, argtypes set by fmpy
+        self._prefix = "fmi2" if self.fmi_major == 2 else "fmi3"
+        self._solver: CVodeSolver | None = None
+        self._instantiated = False
+
+    # ---------------------------------------------------------------------------------------
+    # variables
+
+    def _choose_interface(self, requested: Interface | None) -> Interface:
+        md = self.model_description
+        available = {Interface.CO_SIMULATION: md.coSimulation is not None,
+                     Interface.MODEL_EXCHANGE: md.modelExchange is not None}
+        if requested is None:
+            return Interface.CO_SIMULATION if available[Interface.CO_SIMULATION] else Interface.MODEL_EXCHANGE
+        if not available[requested]:
+            raise UnsupportedFmuError(f"{self.path.name} has no {requested.name.replace('_', '-').lower()} interface")
+        return requested
+
+    def variable(self, name: str):
+        """Return the model variable called ``name`` (FMU name or alias)."""
+        resolved = self._alias_to_name.get(name, name)
+        try:
+            return self.variables[resolved]
+        except KeyError:
+            raise UnknownVariableError(self.path, name, f"component {self.component.name!r}") from None
+
+    def interface_name(self, variable_name: str) -> str:
+        """Name under which ``variable_name`` is matched to other components' variables."""
+        return self.component.aliases.get(variable_name, variable_name)
+
+    def real_reference(self, name: str, causality: str | None = None) -> int:
+        """Value reference of the real variable ``name``, optionally checking its causality."""
+        variable = self.variable(name)
+        if variable.type not in REAL_TYPES:
+            raise UnknownVariableError(self.path, name, f"it is {variable.type}, only real signals connect")
+        if causality is not None and variable.causality != causality:
+            raise UnknownVariableError(self.path, name, f"it is {variable.causality}, not {causality}")
+        return variable.valueReference
+
+    def names_with_causality(self, causality: str) -> list[str]:
+        """Names of the real variables with ``causality`` (``"input"`` or ``"output"``)."""
+        return [v.name for v in self.model_description.modelVariables
+                if v.causality == causality and v.type in REAL_TYPES]
+
+    # ---------------------------------------------------------------------------------------
+    # set-up
+
+    def enter_initialisation(self, start_time: float, stop_time: float, relative_tolerance: float) -> None:
+        """Instantiate, apply the start values and enter initialisation mode.
+
+        Parameters
+        ----------
+        start_time, stop_time : float
+            Simulation interval in s.
+        relative_tolerance : float
+            Passed to the FMU and, for Model Exchange, used by the master's CVode integrator.
+        """
+        self.fmu.instantiate()
+        self._instantiated = True
+        self._apply_start_values(self.component.start_values)
+        if self.fmi_major == 2:
+            self.fmu.setupExperiment(tolerance=relative_tolerance, startTime=start_time, stopTime=stop_time)
+            self.fmu.enterInitializationMode()
+        else:
+            self.fmu.enterInitializationMode(tolerance=relative_tolerance, startTime=start_time,
+                                             stopTime=stop_time)
+        self._start_time, self._relative_tolerance = start_time, relative_tolerance
+
+    def exit_initialisation(self) -> None:
+        """Leave initialisation mode; a Model Exchange instance continues into continuous time."""
+        self.fmu.exitInitializationMode()
+        if self.interface is Interface.MODEL_EXCHANGE:
+            self._handle_event()
+            self.fmu.enterContinuousTimeMode()
+            self._solver = self._make_solver(self._start_time, self._relative_tolerance)
+
+    def _apply_start_values(self, values: Mapping[str, float]) -> None:
+        fmu, fmi3 = self.fmu, self.fmi_major == 3
+        for name, value in values.items():
+            variable = self.variable(name)
+            vr = [variable.valueReference]
+            if variable.type in REAL_TYPES:
+                fmu.setFloat64(vr, [float(value)]) if fmi3 else fmu.setReal(vr, [float(value)])
+            elif variable.type in INTEGER_TYPES:
+                fmu.setInt32(vr, [int(value)]) if fmi3 else fmu.setInteger(vr, [int(value)])
+            elif variable.type == "Boolean":
+                fmu.setBoolean(vr, [bool(value)])
+            else:
+                raise UnknownVariableError(self.path, name, f"type {variable.type} cannot be given a start value")
+
+    def _handle_event(self) -> None:
+        """Event iteration (after initialisation or when the FMU asks for it): the suite's plants
+        have no discrete states, but the FMI state machine still requires the iteration."""
+        if self.fmi_major == 2:
+            while self.fmu.newDiscreteStates()[0]:
+                pass
+        else:
+            while self.fmu.updateDiscreteStates()[0]:
+                pass
+
+    def _make_solver(self, start_time: float, relative_tolerance: float) -> CVodeSolver:
+        md = self.model_description
+        if md.numberOfEventIndicators:
+            raise UnsupportedFmuError(
+                f"{self.path.name}: Model Exchange with event indicators is not supported; use Co-Simulation")
+        f, c = self._functions, self.fmu.component
+        p = self._prefix
+        set_time, set_x = f[p + "SetTime"], f[p + "SetContinuousStates"]
+        get_x = f[p + "GetContinuousStates"]
+        get_dx = f["fmi2GetDerivatives" if self.fmi_major == 2 else "fmi3GetContinuousStateDerivatives"]
+        get_nominals = f[p + "GetNominalsOfContinuousStates"]
+        return CVodeSolver(
+            nx=md.numberOfContinuousStates, nz=0,
+            get_x=lambda x, n: get_x(c, x, n), set_x=lambda x, n: set_x(c, x, n),
+            get_dx=lambda dx, n: get_dx(c, dx, n), get_z=lambda z, n: None,
+            get_nominals=lambda x, n: get_nominals(c, x, n), set_time=lambda t: set_time(c, t),
+            input=_NoInput(), startTime=start_time, relativeTolerance=relative_tolerance,
+            maxNumSteps=100_000)
+
+    # ---------------------------------------------------------------------------------------
+    # raw calls of the loop
+
+    def _check(self, function: str, status: int, time: float | None = None) -> None:
+        if status > WARNING_STATUS:
+            raise FmuCallError(self.path, function, status, time)
+
+    def getter(self, vrs: np.ndarray, destination: np.ndarray, offset: int) -> StepAction:
+        """Action writing the real values of ``vrs`` into ``destination[offset:offset+len(vrs)]``."""
+        name = self._prefix + ("GetReal" if self.fmi_major == 2 else "GetFloat64")
+        return self._transfer(name, vrs, destination, offset)
+
+    def setter(self, vrs: np.ndarray, source: np.ndarray, offset: int) -> StepAction:
+        """Action setting the real variables ``vrs`` from ``source[offset:offset+len(vrs)]``."""
+        name = self._prefix + ("SetReal" if self.fmi_major == 2 else "SetFloat64")
+        return self._transfer(name, vrs, source, offset)
+
+    def _transfer(self, name: str, vrs: np.ndarray, values: np.ndarray, offset: int) -> StepAction:
+        function, component, count = self._functions[name], self.fmu.component, len(vrs)
+        vr_pointer, value_pointer = vrs.ctypes.data_as(POINTER(c_uint32)), double_pointer(values, offset)
+        check = self._check
+        keep_alive = (vrs, values)  # the pointers refer into these arrays
+
+        if self.fmi_major == 2:
+            def transfer(step_index: int, time: float) -> None:
+                status = function(component, vr_pointer, count, value_pointer)
+                if status > WARNING_STATUS:
+                    check(name, status, time)
+        else:
+            def transfer(step_index: int, time: float) -> None:
+                status = function(component, vr_pointer, count, value_pointer, count)
+                if status > WARNING_STATUS:
+                    check(name, status, time)
+        transfer.keep_alive = keep_alive
+        return transfer
+
+    def stepper(self, step_size: float) -> StepAction:
+        """Action advancing the instance from the communication point by ``step_size`` (s)."""
+        if self.interface is Interface.MODEL_EXCHANGE:
+            return self._model_exchange_stepper(step_size)
+        component, check = self.fmu.component, self._check
+        if self.fmi_major == 2:
+            do_step = self._functions["fmi2DoStep"]
+
+            def step(step_index: int, time: float) -> None:
+                status = do_step(component, time, step_size, fmi2True)
+                if status > WARNING_STATUS:
+                    check("fmi2DoStep", status, time)
+            return step
+        do_step = self._functions["fmi3DoStep"]
+        event_needed, terminate, early_return = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
+        last_time = fmi3Float64()
+        flags = (byref(event_needed), byref(terminate), byref(early_return), byref(last_time))
+
+        no_prior_state = fmi3Boolean(True)
+
+        def step(step_index: int, time: float) -> None:
+            status = do_step(component, time, step_size, no_prior_state, *flags)
+            if status > WARNING_STATUS:
+                check("fmi3DoStep", status, time)
+        return step
+
+    def _model_exchange_stepper(self, step_size: float) -> StepAction:
+        solver, fmu, component = self._solver, self.fmu, self.fmu.component
+        set_time = self._functions[self._prefix + "SetTime"]
+        completed = self._functions[self._prefix + "CompletedIntegratorStep"]
+        enter_event, terminate = (fmi2Boolean(), fmi2Boolean()) if self.fmi_major == 2 else (fmi3Boolean(), fmi3Boolean())
+        no_prior_state = fmi2True if self.fmi_major == 2 else fmi3Boolean(True)
+        check, handle_event = self._check, self._handle_event
+
+        def step(step_index: int, time: float) -> None:
+            # The inputs jump at every communication point (zero-order hold), so CVode restarts
+            # there instead of extrapolating its history across the jump.
+            next_time = time + step_size
+            solver.reset(time)
+            solver.step(time, next_time)
+            set_time(component, next_time)  # CVode's last RHS call may have been elsewhere
+            status = completed(component, no_prior_state, byref(enter_event), byref(terminate))
+            check("CompletedIntegratorStep", status, next_time)
+            if enter_event.value:
+                fmu.enterEventMode()
+                handle_event()
+                fmu.enterContinuousTimeMode()
+        return step
+
+    # ---------------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Terminate and free the instance (safe to call twice)."""
+        if self._instantiated:
+            self._instantiated = False
+            self._solver = None
+            try:
+                self.fmu.terminate()
+            finally:
+                self.fmu.freeInstance()
+
+    def start_value(self, name: str) -> float:
+        """Value a real variable holds before anything is connected: the configured start value,
+        else the model description's, else 0."""
+        variable = self.variable(name)
+        configured = self.component.start_values.get(variable.name)
+        if configured is not None:
+            return float(configured)
+        return float(variable.start) if variable.start not in (None, "") else 0.0

@@ -1,0 +1,373 @@
+"""The co-simulation master: fixed communication step, Gauss–Seidel or Jacobi coupling.
+
+Every value exchanged between FMUs lives in one array, the *signal bus*: each component writes
+its outputs into its own slice with one get call, and a component whose inputs are a contiguous,
+unmodified run of the bus reads them straight from it with one set call. Only components with a
+modified input (delay, noise, disturbance, saturation) get their own input buffer, gathered and
+modified in a few vectorised operations. The stepping loop is then a fixed list of actions
+(get / prepare / set / step) prepared once, so each step does only the calls it must.
+"""
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .config import Connection, CouplingOrder, DisturbanceKind, Scenario, SystemConfig, split_signal
+from .errors import CosimConfigError
+from .instance import FmuInstance, StepAction, value_references
+from .wiring import resolve_connections
+
+TIME_COLUMN = "time"
+
+
+@dataclass
+class _InputPlan:
+    """How one component's inputs are fed each step."""
+
+    component: str
+    variables: list[str]  # input variables, in the order of ``bus_indices``
+    bus_indices: np.ndarray  # where each input's base value sits in the bus
+    delayed: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.intp))  # positions
+    additive: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.intp))  # positions
+    additive_table: np.ndarray | None = None  # (step_count, len(additive)): noise + disturbances
+    saturated: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.intp))  # positions
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    previous: np.ndarray | None = None  # delayed inputs: values of the previous step
+
+    @property
+    def is_modified(self) -> bool:
+        return bool(len(self.delayed) or len(self.additive) or len(self.saturated))
+
+    @property
+    def reads_bus_directly(self) -> bool:
+        """True when the inputs are a contiguous run of the bus in order and unmodified."""
+        indices = self.bus_indices
+        return (not self.is_modified and len(indices) > 0
+                and np.array_equal(indices, np.arange(indices[0], indices[0] + len(indices))))
+
+
+class CoSimulation:
+    """A configured co-simulation; use :meth:`run`, or :func:`simulate` for one call.
+
+    Parameters
+    ----------
+    system : SystemConfig
+        Components and connections.
+    scenario : Scenario
+        Time grid, coupling order and signal modifications.
+
+    Notes
+    -----
+    Recorded rows are FMI communication points: row ``k`` holds every output as read at
+    ``t_k``. For a co-simulation controller that is the value it produced in its step ending at
+    ``t_k``. Inputs a scenario modifies are also recorded, as the value held over
+    ``[t_k, t_k + h)`` (the last row has none, NaN).
+    """
+
+    def __init__(self, system: SystemConfig, scenario: Scenario):
+        self.system, self.scenario = system, scenario
+        self._unzip_root = tempfile.TemporaryDirectory(prefix="dipc-cosim-")
+        self.instances: dict[str, FmuInstance] = {}
+        try:
+            for component in system.components:
+                unzip_directory = Path(self._unzip_root.name) / component.name
+                self.instances[component.name] = FmuInstance(component, unzip_directory)
+            self.connections: list[Connection] = resolve_connections(system, self.instances)
+            self._layout_bus()
+            self._plan_inputs()
+        except BaseException:
+            self.close()
+            raise
+
+    # ---------------------------------------------------------------------------------------
+    # layout, prepared once
+
+    def _layout_bus(self) -> None:
+        """Place every recorded output in the bus, each source's slice grouped by target so that
+        a component fed by one source reads a contiguous run."""
+        component_order = {c.name: i for i, c in enumerate(self.system.components)}
+        first_target: dict[str, int] = {}
+        for connection in self.connections:
+            order = component_order[split_signal(connection.target)[0]]
+            first_target[connection.source] = min(order, first_target.get(connection.source, order))
+        for signal in self.scenario.extra_outputs:
+            component, variable = split_signal(signal)
+            self._instance(component, signal).real_reference(variable, "output")
+            first_target.setdefault(signal, len(component_order))  # recorded only: slice end
+        self.bus_signals: list[str] = []
+        self._getters: dict[str, tuple[int, np.ndarray]] = {}  # component -> (offset, vrs)
+        for component in self.system.components:
+            own = sorted((s for s in first_target if split_signal(s)[0] == component.name),
+                         key=lambda s: first_target[s])
+            if own:
+                instance = self.instances[component.name]
+                vrs = [instance.real_reference(split_signal(s)[1], "output") for s in own]
+                self._getters[component.name] = (len(self.bus_signals), value_references(vrs))
+                self.bus_signals.extend(own)
+        self.bus_index = {signal: i for i, signal in enumerate(self.bus_signals)}
+        # Unconnected inputs a scenario modifies read their start value from slots past the
+        # outputs; nothing writes there, so the value stays constant.
+        self._constant_signals: list[str] = []
+
+    def _instance(self, component: str, signal: str) -> FmuInstance:
+        try:
+            return self.instances[component]
+        except KeyError:
+            raise CosimConfigError(f"signal {signal!r}: no component {component!r}") from None
+
+    def _plan_inputs(self) -> None:
+        scenario, step_count = self.scenario, self.scenario.step_count
+        source_of = {c.target: c.source for c in self.connections}
+        modified_targets = ({d.target for d in scenario.disturbances} | {s.target for s in scenario.saturations}
+                            | set(scenario.delayed_inputs))
+        for target in modified_targets:
+            component, variable = split_signal(target)
+            self._instance(component, target).real_reference(variable, "input")
+        for signal in scenario.delayed_inputs:
+            if signal not in source_of:
+                raise CosimConfigError(f"delayed input {signal} is not connected, so there is nothing to delay")
+        noise = scenario.noise.standard_deviations if scenario.noise else {}
+        fed = set(source_of.values())
+        for signal in noise:
+            if signal not in fed:
+                raise CosimConfigError(f"noise on {signal}, which feeds no input")
+        noise_table = self._noise_table(noise, step_count)
+
+        self._inputs: list[_InputPlan] = []
+        constant_values: list[float] = []
+        for component in self.system.components:
+            instance = self.instances[component.name]
+            prefix = component.name + "."
+            names = [s[len(prefix):] for s in source_of if s.startswith(prefix)]
+            names += [split_signal(s)[1] for s in sorted(modified_targets)
+                      if s.startswith(prefix) and s not in source_of]
+            if not names:
+                continue
+            indices = []
+            for name in names:
+                signal = prefix + name
+                if signal in source_of:
+                    indices.append(self.bus_index[source_of[signal]])
+                else:
+                    indices.append(len(self.bus_signals) + len(self._constant_signals))
+                    self._constant_signals.append(signal)
+                    constant_values.append(instance.start_value(name))
+            order = np.argsort(indices, kind="stable")
+            names = [names[i] for i in order]
+            plan = _InputPlan(component.name, names, np.asarray(indices, dtype=np.intp)[order])
+            signals = [prefix + n for n in names]
+            plan.delayed = np.array([i for i, s in enumerate(signals) if s in scenario.delayed_inputs], dtype=np.intp)
+            additive_columns = {}
+            for i, signal in enumerate(signals):
+                column = np.zeros(step_count)
+                if source_of.get(signal) in noise:
+                    column += noise_table[source_of[signal]]
+                for disturbance in scenario.disturbances:
+                    if disturbance.target == signal:
+                        column += self._disturbance_column(disturbance, step_count)
+                if signal in source_of and source_of[signal] in noise or any(
+                        d.target == signal for d in scenario.disturbances):
+                    additive_columns[i] = column
+            plan.additive = np.array(sorted(additive_columns), dtype=np.intp)
+            if additive_columns:
+                plan.additive_table = np.column_stack([additive_columns[i] for i in plan.additive])
+            limits = {s.target: s for s in scenario.saturations}
+            plan.saturated = np.array([i for i, s in enumerate(signals) if s in limits], dtype=np.intp)
+            plan.lower = np.array([limits[signals[i]].lower for i in plan.saturated])
+            plan.upper = np.array([limits[signals[i]].upper for i in plan.saturated])
+            self._inputs.append(plan)
+        self._constant_values = np.asarray(constant_values, dtype=float)
+
+    def _noise_table(self, standard_deviations, step_count: int) -> dict[str, np.ndarray]:
+        """One seeded noise sequence per measured signal, drawn in a fixed (sorted) order so the
+        same seed gives the same noise whatever the order of the configuration."""
+        if not standard_deviations:
+            return {}
+        generator = np.random.default_rng(self.scenario.noise.seed)
+        return {signal: generator.normal(0.0, standard_deviations[signal], step_count)
+                for signal in sorted(standard_deviations)}
+
+    def _disturbance_column(self, disturbance, step_count: int) -> np.ndarray:
+        """Additive value per step; the disturbance starts in the step containing its time."""
+        scenario = self.scenario
+        first_step = int(np.floor((disturbance.time - scenario.start_time) / scenario.step_size + 1e-9))
+        column = np.zeros(step_count)
+        if 0 <= first_step < step_count or (first_step < 0 and disturbance.kind is DisturbanceKind.STEP):
+            if disturbance.kind is DisturbanceKind.STEP:
+                column[max(first_step, 0):] = disturbance.magnitude
+            else:
+                column[first_step] = disturbance.magnitude / scenario.step_size
+        return column
+
+    # ---------------------------------------------------------------------------------------
+    # actions
+
+    def _build_transfers(self, bus: np.ndarray, applied: dict[str, np.ndarray]) -> tuple[
+            dict[str, StepAction], dict[str, StepAction], dict[str, StepAction]]:
+        """Return, by component, the output getters, the input feeders of the loop (prepare and
+        set) and those of initialisation (set only); the instances must be instantiated."""
+        getters = {name: self.instances[name].getter(vrs, bus, offset)
+                   for name, (offset, vrs) in self._getters.items()}
+        feeders, initial_feeders = {}, {}
+        for plan in self._inputs:
+            instance = self.instances[plan.component]
+            vrs = value_references([instance.real_reference(n, "input") for n in plan.variables])
+            if plan.reads_bus_directly:
+                feeders[plan.component] = initial_feeders[plan.component] = instance.setter(
+                    vrs, bus, int(plan.bus_indices[0]))
+            else:
+                buffer = np.empty(len(vrs))
+                set_inputs = instance.setter(vrs, buffer, 0)
+                record = np.full((self.scenario.step_count + 1, len(vrs)), np.nan)
+                applied[plan.component] = record
+                feeders[plan.component] = _modifying_feeder(plan, bus, buffer, record, set_inputs)
+                initial_feeders[plan.component] = _gathering_feeder(plan.bus_indices, bus, buffer, set_inputs)
+        return getters, feeders, initial_feeders
+
+    def _step_actions(self, getters, feeders, steppers) -> list[StepAction]:
+        """The calls of one communication step, in order.
+
+        Every output is read once per step, as late as possible: right after its component
+        steps if a later component (Gauss–Seidel) needs it, otherwise at the end of the step,
+        ready for the record and the next step.
+        """
+        names = [c.name for c in self.system.components]
+        actions: list[StepAction] = []
+        if self.scenario.order is CouplingOrder.JACOBI:
+            actions += [feeders[n] for n in names if n in feeders]
+            actions += [steppers[n] for n in names]
+            actions += [getters[n] for n in names if n in getters]
+            return actions
+        readers = {n: {split_signal(c.target)[0] for c in self.connections if split_signal(c.source)[0] == n}
+                   for n in names}
+        fetched = set()
+        for position, name in enumerate(names):
+            if name in feeders:
+                actions.append(feeders[name])
+            actions.append(steppers[name])
+            if name in getters and readers[name] & set(names[position + 1:]):
+                actions.append(getters[name])
+                fetched.add(name)
+        actions += [getters[n] for n in names if n in getters and n not in fetched]
+        return actions
+
+    # ---------------------------------------------------------------------------------------
+    # running
+
+    def run(self) -> pd.DataFrame:
+        """Initialise every FMU, step to the stop time and return the recorded signals.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Column ``time`` (s), one column per output in the bus (``"plant.x"``,
+            ``"controller.F"``, ...) and one per modified input (``"plant.F"`` as applied).
+        """
+        scenario = self.scenario
+        step_count, start_time, step_size = scenario.step_count, scenario.start_time, scenario.step_size
+        bus = np.concatenate([np.zeros(len(self.bus_signals)), self._constant_values])
+        outputs = bus[:len(self.bus_signals)]  # a view: the record copies from it
+        record = np.empty((step_count + 1, len(self.bus_signals)))
+        applied: dict[str, np.ndarray] = {}
+
+        for instance in self.instances.values():
+            instance.enter_initialisation(start_time, scenario.stop_time, scenario.relative_tolerance)
+        getters, feeders, initial_feeders = self._build_transfers(bus, applied)
+        # Outputs pass to inputs in initialisation mode, in system order, so a controller's
+        # first output already acts on the plant's initial state.
+        for name in self.instances:
+            for getter in getters.values():
+                getter(0, start_time)
+            if name in initial_feeders:
+                initial_feeders[name](0, start_time)
+        for instance in self.instances.values():
+            instance.exit_initialisation()
+        for getter in getters.values():
+            getter(0, start_time)
+        record[0] = outputs
+        for plan in self._inputs:
+            if len(plan.delayed):
+                plan.previous = bus[plan.bus_indices[plan.delayed]]  # fancy indexing: a copy
+
+        steppers = {name: instance.stepper(step_size) for name, instance in self.instances.items()}
+        actions = self._step_actions(getters, feeders, steppers)
+        for step_index in range(step_count):
+            time = start_time + step_index * step_size  # no accumulated rounding
+            for action in actions:
+                action(step_index, time)
+            record[step_index + 1] = outputs
+        return self._frame(record, applied)
+
+    def _frame(self, record: np.ndarray, applied: dict[str, np.ndarray]) -> pd.DataFrame:
+        scenario = self.scenario
+        times = scenario.start_time + np.arange(scenario.step_count + 1) * scenario.step_size
+        columns = {TIME_COLUMN: times}
+        columns.update(zip(self.bus_signals, record.T))
+        for plan in self._inputs:
+            if plan.component in applied:
+                columns.update({f"{plan.component}.{v}": applied[plan.component][:, i]
+                                for i, v in enumerate(plan.variables)})
+        return pd.DataFrame(columns)
+
+    def close(self) -> None:
+        """Free every FMU instance and delete the extracted files."""
+        for instance in self.instances.values():
+            instance.close()
+        self._unzip_root.cleanup()
+
+    def __enter__(self) -> "CoSimulation":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+
+def _gathering_feeder(bus_indices, bus, buffer, set_inputs) -> StepAction:
+    def feed(step_index: int, time: float) -> None:
+        np.take(bus, bus_indices, out=buffer)
+        set_inputs(step_index, time)
+    return feed
+
+
+def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs) -> StepAction:
+    """Gather, then delay, add noise and disturbances, saturate, record and set."""
+    bus_indices, delayed, additive, table = plan.bus_indices, plan.delayed, plan.additive, plan.additive_table
+    saturated, lower, upper = plan.saturated, plan.lower, plan.upper
+
+    def feed(step_index: int, time: float) -> None:
+        np.take(bus, bus_indices, out=buffer)
+        if len(delayed):
+            current = buffer[delayed]
+            buffer[delayed] = plan.previous
+            plan.previous = current
+        if len(additive):
+            buffer[additive] += table[step_index]
+        if len(saturated):
+            buffer[saturated] = np.clip(buffer[saturated], lower, upper)
+        record[step_index] = buffer
+        set_inputs(step_index, time)
+    return feed
+
+
+def simulate(system: SystemConfig, scenario: Scenario) -> pd.DataFrame:
+    """Run ``scenario`` on ``system`` and return the recorded signals (see :meth:`CoSimulation.run`)."""
+    with CoSimulation(system, scenario) as cosimulation:
+        return cosimulation.run()
+
+
+def write_result(frame: pd.DataFrame, path: Path | str) -> Path:
+    """Write a result as CSV or Parquet, chosen by the suffix of ``path``; return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".csv":
+        frame.to_csv(path, index=False)
+    elif path.suffix in (".parquet", ".pq"):
+        frame.to_parquet(path, index=False)
+    else:
+        raise CosimConfigError(f"result file {path}: suffix must be .csv or .parquet")
+    return path
