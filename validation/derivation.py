@@ -231,6 +231,17 @@ def _dt_line_elements(name: str, coordinate: int, momentum: sp.Expr, gradient: s
             Element(name, Quantity.LAGRANGE_EQUATION, line, (coordinate,)))
 
 
+def _definition_element(name: str, coordinate: int, lagrangian: sp.Expr) -> Element:
+    """A printed ``Q = d/dt(dL/dqdot) - dL/dq`` line, applied to the L printed just above it."""
+    s = SYMBOLS
+    momentum = sp.diff(lagrangian, s.qdot[coordinate])
+    line = PrintedEquation(s.inputs[coordinate],
+                           total_time_derivative(momentum, s.q, s.qdot, s.qddot)
+                           - sp.diff(lagrangian, s.q[coordinate]))
+    return Element(name, Quantity.LAGRANGE_EQUATION, line, (coordinate,),
+                   note="Lagrange's equation applied literally to the Lagrangian printed above it")
+
+
 @lru_cache(maxsize=None)
 def hand_derivation_stages() -> tuple[Stage, ...]:
     """All printed stages of the hand derivation, in the order they are printed (cached).
@@ -339,6 +350,9 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
         Stage("L_restated_F", "Force on the Mass #1: 'Form the LaGrangian: L = ... - 2gc1 - gc12'",
               (Element("L_restated_F", Quantity.LAGRANGIAN, lagrangian_correct_pe),),
               UNIT_MASSES_AND_LENGTHS),
+        Stage("F_definition", "Force on the Mass #1: 'F = d/dt(dL/dxdot) - dL/dx'",
+              (_definition_element("F_definition", 0, lagrangian_correct_pe),),
+              UNIT_MASSES_AND_LENGTHS),
         Stage("F_dt_line", "Force on the Mass #1: 'F = d/dt(3xdot + 2c1 thetadot1 + "
               "c12(thetadot1 + thetadot2)) - 0'",
               _dt_line_elements("F_dt_line", 0, 3 * xd + 2 * c1 * th1d + c12 * w12,
@@ -351,6 +365,9 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
               UNIT_MASSES_AND_LENGTHS),
         Stage("L_restated_T1", "Torque on Q1: 'L = ... - 2gc1 - gc12'",
               (Element("L_restated_T1", Quantity.LAGRANGIAN, lagrangian_correct_pe),),
+              UNIT_MASSES_AND_LENGTHS),
+        Stage("T1_definition", "Torque on Q1: 'T1 = d/dt(dL/dthetadot1) - dL/dtheta1'",
+              (_definition_element("T1_definition", 1, lagrangian_correct_pe),),
               UNIT_MASSES_AND_LENGTHS),
         Stage("T1_dt_line", "Torque on Q1: 'T1 = d/dt(2thetadot1 + (thetadot1 + thetadot2) + "
               "2c1 xdot + ...) - (-2s1 xdot thetadot1 - ...)'",
@@ -365,6 +382,9 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
               UNIT_MASSES_AND_LENGTHS),
         Stage("L_restated_T2", "Torque on Q2: 'L = ... - 2gc1 - gs12'",
               (Element("L_restated_T2", Quantity.LAGRANGIAN, lagrangian_under_t2),),
+              UNIT_MASSES_AND_LENGTHS),
+        Stage("T2_definition", "Torque on Q2: 'T2 = d/dt(dL/dthetadot2) - dL/dtheta2'",
+              (_definition_element("T2_definition", 2, lagrangian_under_t2),),
               UNIT_MASSES_AND_LENGTHS),
         Stage("T2_dt_line", "Torque on Q2: 'T2 = d/dt((thetadot1 + thetadot2) + c2 thetadot1 + "
               "c12 xdot) - (...)'",
