@@ -128,7 +128,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
                 Variable(
                     name=name,
                     start=_as_float(variable.value if "parameter" in variable.prefixes else variable.start, name),
-                    unit=variable.unit or "",
+                    unit=getattr(variable, "unit", None) or "",  # absent when undeclared
                     description=descriptions.get(name, ""),
                     fixed=bool(variable.fixed),
                 )

@@ -1,0 +1,111 @@
+"""The Modelica -> FMU pipeline: generic over models, cached by content, clear about bad input."""
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from fmu.build import build_package
+from fmu.errors import CompilerNotFoundError, ModelicaSyntaxError, UnsupportedModelError
+from reports.cli import main as dipc
+
+DATA = Path(__file__).resolve().parent / "data" / "modelica"
+OSCILLATOR_SOURCE = DATA / "Oscillator" / "DampedOscillator.mo"
+
+
+@pytest.fixture(scope="module")
+def oscillator_fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("oscillator")
+    return {b.fmi_version: b.path for b in build_package(DATA / "Oscillator", out)}
+
+
+def write_model(folder: Path, text: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "Broken.mo"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_unrelated_model_goes_through_the_same_pipeline(oscillator_fmus, version):
+    """Damped oscillator m x'' + c x' + k x = F with F = 0.5 N: compare with the closed form."""
+    fmu = str(oscillator_fmus[version])
+    assert validate_fmu(fmu) == []
+    mass, stiffness, damping, force = 2.0, 8.0, 0.4, 0.5
+    result = simulate_fmu(fmu, fmi_type="CoSimulation", stop_time=5.0, output_interval=0.01,
+                          relative_tolerance=1e-10, start_values={"force": force})
+    t = result["time"]
+    decay, omega0 = damping / (2 * mass), np.sqrt(stiffness / mass)
+    omega_d = np.sqrt(omega0**2 - decay**2)
+    rest = force / stiffness
+    x0 = 1.0 - rest  # start at 1 m, at rest, relative to the forced equilibrium
+    expected = rest + np.exp(-decay * t) * x0 * (np.cos(omega_d * t) + decay / omega_d * np.sin(omega_d * t))
+    # the embedded integrator at tolerance 1e-10 over 500 output steps stays within 1e-8 m
+    np.testing.assert_allclose(result["position"], expected, atol=1e-8)
+    np.testing.assert_allclose(result["springForce"], -stiffness * result["position"], rtol=1e-12)
+
+
+def test_units_and_descriptions_come_from_the_modelica_source(oscillator_fmus):
+    variables = {v.name: v for v in read_model_description(str(oscillator_fmus[2])).modelVariables}
+    assert variables["stiffness"].unit == "N/m"
+    assert variables["stiffness"].description == "Spring stiffness"
+    assert variables["stiffness"].causality == "parameter"
+    assert variables["force"].causality == "input"
+    assert variables["position"].causality == "output"
+    assert variables["velocity"].causality == "local"
+    assert variables["der(velocity)"].unit == "m/s2"
+
+
+def test_second_build_is_skipped_until_the_source_changes(tmp_path):
+    source = tmp_path / "src"
+    shutil.copytree(DATA / "Oscillator", source)
+    first = build_package(source, tmp_path / "out")
+    assert all(b.rebuilt for b in first)
+    assert not any(b.rebuilt for b in build_package(source, tmp_path / "out"))
+    model = source / "DampedOscillator.mo"
+    model.write_text(model.read_text().replace("= 8 ", "= 9 "))
+    rebuilt = build_package(source, tmp_path / "out")
+    assert all(b.rebuilt for b in rebuilt)
+    assert {b.content_hash for b in rebuilt}.isdisjoint({b.content_hash for b in first})
+
+
+def test_syntax_error_names_file_and_line(tmp_path):
+    path = write_model(tmp_path, "model Broken\n  Real x(start = 1);\nequation\n  der(x) = -x\nend Broken;\n")
+    with pytest.raises(ModelicaSyntaxError, match=r"Broken\.mo:5: Modelica syntax error") as error:
+        build_package(tmp_path, tmp_path / "out")
+    assert error.value.path == str(path) and error.value.line == 5
+
+
+def test_unbalanced_model_lists_the_unknowns(tmp_path):
+    write_model(tmp_path, "model Broken\n  Real x(start = 1);\n  Real y;\nequation\n  der(x) = -x;\nend Broken;\n")
+    with pytest.raises(UnsupportedModelError, match=r"unbalanced model: 1 equations for 2 unknowns \(der\(x\), y\)"):
+        build_package(tmp_path, tmp_path / "out")
+
+
+def test_structurally_singular_model_names_equation_and_variable(tmp_path):
+    write_model(tmp_path, "model Broken\n  Real x(start = 1);\n  Real y;\nequation\n  der(x) = -x;\n"
+                          "  x = 2*time;\nend Broken;\n")
+    with pytest.raises(UnsupportedModelError, match=r"structurally singular: equations #2 .*unmatched unknowns: y"):
+        build_package(tmp_path, tmp_path / "out")
+
+
+def test_nonlinear_algebraic_loop_is_rejected_with_its_equation(tmp_path):
+    write_model(tmp_path, "model Broken\n  Real x(start = 1);\n  Real y;\nequation\n  der(x) = -y;\n"
+                          "  y^3 + y = x;\nend Broken;\n")
+    with pytest.raises(UnsupportedModelError, match=r"nonlinear in y"):
+        build_package(tmp_path, tmp_path / "out")
+
+
+def test_missing_compiler_is_reported(tmp_path, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-compiler-dipc")
+    with pytest.raises(CompilerNotFoundError, match="no C compiler found.*no-such-compiler-dipc"):
+        build_package(DATA / "Oscillator", tmp_path / "out")
+
+
+def test_dipc_build_exits_1_with_the_error(tmp_path, capsys):
+    write_model(tmp_path, "model Broken\n  Real x\nend Broken;\n")
+    assert dipc(["build", "--modelica", str(tmp_path), "--out", str(tmp_path / "out")]) == 1
+    assert "Broken.mo:3: Modelica syntax error" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").rglob("*.fmu"))
