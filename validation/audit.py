@@ -25,7 +25,6 @@ How elements are compared
 from __future__ import annotations
 
 from collections import Counter
-from functools import lru_cache
 from typing import Any, Iterable
 
 import numpy as np
@@ -182,9 +181,12 @@ def _reduces_to_zero(difference: sp.Expr, model: truth.SymbolicModel) -> bool:
 def _vanishes_at_random_states(expected: sp.Expr, measured: sp.Expr,
                                model: truth.SymbolicModel) -> bool:
     """Numeric zero test at seeded random states and positive parameter values."""
-    free = sorted((expected - measured).free_symbols, key=str)
+    free = sorted(expected.free_symbols | measured.free_symbols, key=str)
     rng = np.random.default_rng(RANDOM_SEED)
-    samples = rng.uniform(0.2, 3.0, size=(RANDOM_POINTS, len(free)))
+    # Parameters are positive; states, accelerations and inputs take either sign, and angles
+    # cover the full circle, so that no sign-dependent term can hide.
+    low = np.array([0.2 if symbol.is_positive else -3.0 for symbol in free])
+    samples = rng.uniform(low, 3.0, size=(RANDOM_POINTS, len(free)))
     angle_columns = [k for k, symbol in enumerate(free) if symbol in model.q[1:]]
     samples[:, angle_columns] = rng.uniform(-np.pi, np.pi, size=(RANDOM_POINTS, len(angle_columns)))
     evaluate_expected = sp.lambdify(free, expected, "numpy")
@@ -366,34 +368,40 @@ def _rank_record(stage: Stage, element: Element, model: truth.SymbolicModel) -> 
                    "agrees with the truth" if agrees else f"printed {element.printed}, truth {rank}")
 
 
+def _error_record(stage: Stage, element: Element, error: Exception) -> CheckRecord:
+    return _record(stage, element, None, repr(element.printed), None, Verdict.ERROR,
+                   f"could not be evaluated: {error!r}")
+
+
+def _element_record(stage: Stage, element: Element, model: truth.SymbolicModel) -> CheckRecord:
+    if element.quantity is Quantity.CONTROLLABILITY_RANK:
+        return _rank_record(stage, element, model)
+    if element.quantity in (Quantity.CONTROLLABLE_CLAIM, Quantity.UNSTABLE_CLAIM):
+        return _claim_record(stage, element, model)
+    if element.decimals is not None:
+        return _numeric_record(stage, element, model)
+    return _symbolic_record(stage, element, model)
+
+
 def _stage_records(stage: Stage) -> list[CheckRecord]:
     model = truth.symbolic_model(stage.configuration)
     records = []
-    eigenvalues = [e for e in stage.elements if e.quantity is Quantity.EIGENVALUE]
+    # One bad element must not hide the verdicts of the others: failures to evaluate become
+    # ERROR records.
     for element in stage.elements:
+        if element.quantity is Quantity.EIGENVALUE:
+            continue
         try:
-            if element.quantity is Quantity.EIGENVALUE:
-                continue
-            if element.quantity is Quantity.CONTROLLABILITY_RANK:
-                records.append(_rank_record(stage, element, model))
-            elif element.quantity in (Quantity.CONTROLLABLE_CLAIM, Quantity.UNSTABLE_CLAIM):
-                records.append(_claim_record(stage, element, model))
-            elif element.decimals is not None:
-                records.append(_numeric_record(stage, element, model))
-            else:
-                records.append(_symbolic_record(stage, element, model))
-        except Exception as error:  # one bad element must not hide the verdicts of the others
-            records.append(_record(stage, element, None, repr(element.printed), None,
-                                   Verdict.ERROR, f"could not be evaluated: {error!r}"))
+            records.append(_element_record(stage, element, model))
+        except Exception as error:
+            records.append(_error_record(stage, element, error))
+    eigenvalues = [e for e in stage.elements if e.quantity is Quantity.EIGENVALUE]
     if eigenvalues:
-        records.extend(_eigenvalue_records(stage, eigenvalues))
+        try:
+            records.extend(_eigenvalue_records(stage, eigenvalues))
+        except Exception as error:
+            records.extend(_error_record(stage, element, error) for element in eigenvalues)
     return records
-
-
-@lru_cache(maxsize=1)
-def _default_audit() -> tuple[CheckRecord, ...]:
-    return tuple(record for stage in derivation.hand_derivation_stages()
-                 for record in _stage_records(stage))
 
 
 def audit_derivation(stages: Iterable[Stage] | None = None) -> list[CheckRecord]:
@@ -402,8 +410,7 @@ def audit_derivation(stages: Iterable[Stage] | None = None) -> list[CheckRecord]
     Parameters
     ----------
     stages : iterable of Stage, optional
-        Stages to audit; by default :func:`validation.derivation.hand_derivation_stages` (whose
-        audit is cached, as the derivation is fixed).
+        Stages to audit; by default all of :func:`validation.derivation.hand_derivation_stages`.
 
     Returns
     -------
@@ -414,7 +421,7 @@ def audit_derivation(stages: Iterable[Stage] | None = None) -> list[CheckRecord]
         shorthand (s1, c12, th1d, ...) or as numbers for the MATLAB blocks.
     """
     if stages is None:
-        return list(_default_audit())
+        stages = derivation.hand_derivation_stages()
     return [record for stage in stages for record in _stage_records(stage)]
 
 
