@@ -195,6 +195,27 @@ def test_velocity_vector_vanishes_at_rest_and_is_quadratic(odd_parameters, rando
                                    rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("configuration", ["inverted", "gantry"], ids=["inverted", "gantry"])
+def test_velocity_vector_from_christoffel_symbols_of_mass_matrix(configuration, odd_parameters,
+                                                                random_states):
+    """C_i = -sum_jk (dM_ij/dq_k - 1/2 dM_jk/dq_i) qdot_j qdot_k, with dM/dq by central
+    differences of the hand-built mass matrix (step 1e-5: truncation ~1e-10, round-off ~1e-11)."""
+    p = PlantParameters(**{**odd_parameters.__dict__, "configuration": configuration})
+    step = 1e-5
+    for state in random_states[:10]:
+        derivatives = []
+        for k in range(3):
+            shift = np.zeros(6)
+            shift[k] = step
+            derivatives.append((_hand_mass_matrix(state + shift, p)
+                                - _hand_mass_matrix(state - shift, p)) / (2 * step))
+        dm = np.stack(derivatives, axis=-1)  # dm[i, j, k] = dM_ij / dq_k
+        qdot = state[3:]
+        christoffel = dm - 0.5 * np.transpose(dm, (2, 0, 1))  # [i,j,k]: dM_ij/dq_k - dM_jk/dq_i/2
+        expected = -np.einsum("ijk,j,k->i", christoffel, qdot, qdot)
+        np.testing.assert_allclose(truth.velocity_vector(state[:3], qdot, p), expected, atol=1e-8)
+
+
 def test_callable_and_constant_inputs_agree(odd_parameters, random_states):
     inputs = np.array([0.4, -0.2, 0.1])
     for state in random_states[:5]:

@@ -103,50 +103,41 @@ def _first_order_part(expr: sp.Expr, model: truth.SymbolicModel) -> sp.Expr:
     return sp.series(scaled, scale, 0, 2).removeO().subs(scale, 1)
 
 
-def _truth_expression(model: truth.SymbolicModel, element: Element) -> sp.Expr:
-    """The truth's expression for what ``element`` claims to be (all parameters symbolic)."""
-    quantity, index = element.quantity, element.index
-    zero = _zero_state(model)
-    L = model.lagrangian
-    if quantity is Quantity.POSITION:
-        return model.positions[index]
-    if quantity is Quantity.VELOCITY:
-        return model.velocities[index]
-    if quantity is Quantity.KINETIC_ENERGY:
-        return model.kinetic_energy
-    if quantity is Quantity.POTENTIAL_ENERGY:
-        return model.potential_energy
-    if quantity is Quantity.LAGRANGIAN:
-        return L
-    if quantity is Quantity.MOMENTUM:
-        return sp.diff(L, model.qdot[index[0]])
-    if quantity is Quantity.COORDINATE_GRADIENT:
-        return sp.diff(L, model.q[index[0]])
-    if quantity is Quantity.LAGRANGE_EQUATION:
-        return model.lagrange_residuals[index[0]]
-    if quantity is Quantity.MASS_MATRIX:
-        return model.mass_matrix[index]
-    if quantity is Quantity.VELOCITY_VECTOR:
-        return model.velocity_vector[index[0]]
-    if quantity is Quantity.GRAVITY_VECTOR:
-        return model.gravity_vector[index[0]]
-    if quantity is Quantity.INPUT_VECTOR:
-        return model.inputs[index[0]]
-    if quantity is Quantity.LINEARISED_MASS_MATRIX:
-        return model.mass_matrix[index].subs(zero)
-    if quantity is Quantity.LINEARISED_GRAVITY_VECTOR:
-        return _first_order_part(model.gravity_vector[index[0]], model)
-    if quantity is Quantity.GRAVITY_STIFFNESS:
-        return sp.diff(model.gravity_vector[index[0]], model.q[index[1]]).subs(zero)
-    if quantity is Quantity.ACCELERATION_STIFFNESS:
-        return model.A[3 + index[0], index[1]]
-    if quantity is Quantity.FORCE_GAIN:
-        return model.B[3 + index[0], 0]
-    if quantity is Quantity.STATE_MATRIX:
-        return model.A[index]
-    if quantity is Quantity.FORCE_INPUT_MATRIX:
-        return model.B[index[0], 0]
-    raise ValueError(f"no truth expression for quantity {quantity!r}")
+def _gravity_stiffness(model: truth.SymbolicModel, index: tuple) -> sp.Expr:
+    return sp.diff(model.gravity_vector[index[0]], model.q[index[1]]).subs(_zero_state(model))
+
+
+#: For each printed quantity, the truth's expression (all parameters symbolic) at an index.
+_TRUTH_OF = {
+    Quantity.POSITION: lambda model, key: model.positions[key],
+    Quantity.VELOCITY: lambda model, key: model.velocities[key],
+    Quantity.KINETIC_ENERGY: lambda model, _: model.kinetic_energy,
+    Quantity.POTENTIAL_ENERGY: lambda model, _: model.potential_energy,
+    Quantity.LAGRANGIAN: lambda model, _: model.lagrangian,
+    Quantity.MOMENTUM: lambda model, index: sp.diff(model.lagrangian, model.qdot[index[0]]),
+    Quantity.COORDINATE_GRADIENT: lambda model, index: sp.diff(model.lagrangian,
+                                                               model.q[index[0]]),
+    Quantity.LAGRANGE_EQUATION: lambda model, index: model.lagrange_residuals[index[0]],
+    Quantity.MASS_MATRIX: lambda model, index: model.mass_matrix[index],
+    Quantity.VELOCITY_VECTOR: lambda model, index: model.velocity_vector[index[0]],
+    Quantity.GRAVITY_VECTOR: lambda model, index: model.gravity_vector[index[0]],
+    Quantity.INPUT_VECTOR: lambda model, index: model.inputs[index[0]],
+    Quantity.LINEARISED_MASS_MATRIX: lambda model, index: model.mass_matrix[index].subs(
+        _zero_state(model)),
+    Quantity.LINEARISED_GRAVITY_VECTOR: lambda model, index: _first_order_part(
+        model.gravity_vector[index[0]], model),
+    Quantity.GRAVITY_STIFFNESS: _gravity_stiffness,
+    Quantity.ACCELERATION_STIFFNESS: lambda model, index: model.A[3 + index[0], index[1]],
+    Quantity.FORCE_GAIN: lambda model, index: model.B[3 + index[0], 0],
+    Quantity.STATE_MATRIX: lambda model, index: model.A[index],
+    Quantity.FORCE_INPUT_MATRIX: lambda model, index: model.B[index[0], 0],
+}
+
+
+def _truth_expression(model: truth.SymbolicModel, element: Element, stage: Stage) -> sp.Expr:
+    """The truth's expression for what ``element`` claims to be, at the stage's parameters."""
+    return sp.sympify(_TRUTH_OF[element.quantity](model, element.index)).xreplace(
+        _fixed_values(model, stage))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -254,34 +245,42 @@ def _normalised_residual(equation: PrintedEquation, input_symbol: sp.Symbol) -> 
     return -equation.residual / coefficient
 
 
-def _symbolic_record(stage: Stage, element: Element, model: truth.SymbolicModel) -> CheckRecord:
-    fixed = _fixed_values(model, stage)
-    if element.quantity is Quantity.SMALL_ANGLE_RULE:
-        # The truth of an approximation rule is the first-order Taylor part of the exact side.
-        exact, measured = (_to_truth_symbols(part, model, stage) for part in element.printed)
-        expected = _first_order_part(exact, model)
-    else:
-        expected = _truth_expression(model, element).xreplace(fixed)
-    if element.quantity is Quantity.LAGRANGE_EQUATION:
-        equation = PrintedEquation(_to_truth_symbols(element.printed.lhs, model, stage),
-                                   _to_truth_symbols(element.printed.rhs, model, stage))
-        printed_line = {"printed_line": f"{_term_string(equation.lhs, model)} = "
-                                        f"{_term_string(equation.rhs, model)}"}
-        measured = _normalised_residual(equation, model.inputs[element.index[0]])
-        if measured is None:
-            return _record(stage, element, _term_string(expected, model),
-                           _term_string(equation.residual, model), EXACT_RULE, Verdict.FAIL,
-                           f"the input {model.inputs[element.index[0]]} does not appear with a "
-                           "constant coefficient", printed_line)
-    else:
-        printed_line = {}
-        if element.quantity is not Quantity.SMALL_ANGLE_RULE:
-            measured = _to_truth_symbols(element.printed, model, stage)
+def _comparison_record(stage: Stage, element: Element, model: truth.SymbolicModel,
+                       expected: sp.Expr, measured: sp.Expr, extra: dict | None = None
+                       ) -> CheckRecord:
     agrees, rule = _agrees(expected, measured, model)
     message = ("agrees with the truth" if agrees
                else _describe_difference(expected, measured, model))
     return _record(stage, element, _term_string(expected, model), _term_string(measured, model),
-                   rule, Verdict.PASS if agrees else Verdict.FAIL, message, printed_line)
+                   rule, Verdict.PASS if agrees else Verdict.FAIL, message, extra)
+
+
+def _equation_record(stage: Stage, element: Element, model: truth.SymbolicModel) -> CheckRecord:
+    equation = PrintedEquation(_to_truth_symbols(element.printed.lhs, model, stage),
+                               _to_truth_symbols(element.printed.rhs, model, stage))
+    printed_line = {"printed_line": f"{_term_string(equation.lhs, model)} = "
+                                    f"{_term_string(equation.rhs, model)}"}
+    expected = _truth_expression(model, element, stage)
+    input_symbol = model.inputs[element.index[0]]
+    measured = _normalised_residual(equation, input_symbol)
+    if measured is None:
+        return _record(stage, element, _term_string(expected, model),
+                       _term_string(equation.residual, model), EXACT_RULE, Verdict.FAIL,
+                       f"the input {input_symbol} does not appear with a constant coefficient",
+                       printed_line)
+    return _comparison_record(stage, element, model, expected, measured, printed_line)
+
+
+def _symbolic_record(stage: Stage, element: Element, model: truth.SymbolicModel) -> CheckRecord:
+    if element.quantity is Quantity.LAGRANGE_EQUATION:
+        return _equation_record(stage, element, model)
+    if element.quantity is Quantity.SMALL_ANGLE_RULE:
+        # The truth of an approximation rule is the first-order Taylor part of its exact side.
+        exact, approximation = (_to_truth_symbols(part, model, stage) for part in element.printed)
+        return _comparison_record(stage, element, model, _first_order_part(exact, model),
+                                  approximation)
+    return _comparison_record(stage, element, model, _truth_expression(model, element, stage),
+                              _to_truth_symbols(element.printed, model, stage))
 
 
 def _rounding_tolerance(decimals: int) -> float:
@@ -289,8 +288,8 @@ def _rounding_tolerance(decimals: int) -> float:
 
 
 def _numeric_record(stage: Stage, element: Element, model: truth.SymbolicModel) -> CheckRecord:
-    expected_expr = _truth_expression(model, element).xreplace(_fixed_values(model, stage))
-    expected, measured = float(expected_expr), float(element.printed)
+    expected = float(_truth_expression(model, element, stage))
+    measured = float(element.printed)
     tolerance = _rounding_tolerance(element.decimals)
     agrees = abs(measured - expected) <= tolerance
     if agrees:
@@ -317,9 +316,9 @@ def _eigenvalue_records(stage: Stage, elements: list[Element]) -> list[CheckReco
     records = []
     for row, column in zip(rows, columns):
         element, expected = elements[row], true_values[column]
+        # The double zero eigenvalue belongs to a Jordan block, so numpy places it only ~1e-8
+        # from zero: far inside the printed resolution.
         tolerance = _rounding_tolerance(element.decimals)
-        # The double zero eigenvalue is a Jordan block: numerically only ~1e-8 from zero, far
-        # inside the printed resolution.
         difference = printed[row] - expected
         agrees = max(abs(difference.real), abs(difference.imag)) <= tolerance
         message = ("agrees with the truth to the printed decimals" if agrees
