@@ -47,13 +47,16 @@ class BuiltFmu:
     rebuilt: bool
 
 
+EXPORTER_MODULES = ("build", "codegen", "errors", "frontend", "model_description", "symbolic", "variables")
+
+
 def exporter_hash() -> str:
-    """SHA-256 of the exporter: this package's Python and C sources."""
+    """SHA-256 of the exporter: the Python modules and C wrapper that make an FMU."""
     digest = hashlib.sha256()
-    for path in sorted(EXPORTER_FOLDER.rglob("*")):
-        if path.suffix in (".py", ".c", ".h") and "__pycache__" not in path.parts:
-            digest.update(str(path.relative_to(EXPORTER_FOLDER)).encode())
-            digest.update(path.read_bytes())
+    sources = [EXPORTER_FOLDER / f"{module}.py" for module in EXPORTER_MODULES] + sorted(WRAPPER_FOLDER.glob("*.[ch]"))
+    for path in sources:
+        digest.update(str(path.relative_to(EXPORTER_FOLDER)).encode())
+        digest.update(path.read_bytes())
     digest.update(GENERATION_TOOL.encode())
     return digest.hexdigest()
 

@@ -1,0 +1,123 @@
+/* Benchmark harness, linked with an FMU's shipped sources:
+ *   floor rhs N                      ns per model_derivatives call (the generated right-hand side)
+ *   floor fmu TOL STEP STOP THETA1   fmi2DoStep loop; prints seconds, RHS calls, final state
+ *   floor rk4 H STOP THETA1          hand-written equations of motion, fixed-step RK4 (the floor)
+ * Unit masses and lengths, g = 9.8 m/s^2, inverted configuration. */
+#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <math.h>
+#include <time.h>
+
+#include "fmi2Functions.h"
+#include "model_config.h"
+
+static long rhs_calls = 0;
+int __real_model_derivatives(double time, const double x[], const double u[], const double p[], double xdot[]);
+int __wrap_model_derivatives(double time, const double x[], const double u[], const double p[], double xdot[]) {
+    rhs_calls++;
+    return __real_model_derivatives(time, x, u, p, xdot);
+}
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* Lagrange's equations of the cart double pendulum, written out by hand: M(q) qdd = b(q, qd). */
+static void dipc_rhs(const double s[6], double ds[6]) {
+    const double m1 = 1, m2 = 1, m3 = 1, l1 = 1, l2 = 1, g = 9.8;
+    double c1 = cos(s[1]), s1 = sin(s[1]), c2 = cos(s[2]), s2 = sin(s[2]);
+    double c12 = cos(s[1] + s[2]), s12 = sin(s[1] + s[2]);
+    double w1 = s[4], w12 = s[4] + s[5];
+    double M[3][3], b[3], det, q[3];
+    M[0][0] = m1 + m2 + m3;
+    M[0][1] = M[1][0] = (m2 + m3) * l1 * c1 + m3 * l2 * c12;
+    M[0][2] = M[2][0] = m3 * l2 * c12;
+    M[1][1] = (m2 + m3) * l1 * l1 + m3 * l2 * l2 + 2 * m3 * l1 * l2 * c2;
+    M[1][2] = M[2][1] = m3 * l2 * l2 + m3 * l1 * l2 * c2;
+    M[2][2] = m3 * l2 * l2;
+    b[0] = (m2 + m3) * l1 * s1 * w1 * w1 + m3 * l2 * s12 * w12 * w12;
+    b[1] = m3 * l1 * l2 * s2 * s[5] * (2 * w1 + s[5]) + g * ((m2 + m3) * l1 * s1 + m3 * l2 * s12);
+    b[2] = -m3 * l1 * l2 * s2 * w1 * w1 + g * m3 * l2 * s12;
+    det = M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+          M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
+    for (int k = 0; k < 3; k++) { /* Cramer's rule */
+        double A[3][3];
+        memcpy(A, M, sizeof A);
+        for (int i = 0; i < 3; i++) A[i][k] = b[i];
+        q[k] = (A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) - A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0]) +
+                A[0][2] * (A[1][0] * A[2][1] - A[1][1] * A[2][0])) / det;
+    }
+    ds[0] = s[3], ds[1] = s[4], ds[2] = s[5], ds[3] = q[0], ds[4] = q[1], ds[5] = q[2];
+}
+
+static void print_state(const double s[6]) {
+    for (int i = 0; i < 6; i++) printf(" %.17g", s[i]);
+    printf("\n");
+}
+
+static void logger(fmi2ComponentEnvironment e, fmi2String name, fmi2Status status, fmi2String category, fmi2String message, ...) {
+    (void)e, (void)name, (void)status, (void)category;
+    fprintf(stderr, "%s\n", message);
+}
+
+int main(int argc, char **argv) {
+    if (argc >= 3 && !strcmp(argv[1], "rhs")) {
+        long n = atol(argv[2]);
+        double x[6] = {0, 0.5, 0, 0, 0, 0}, u[3] = {0}, p[7] = {1, 1, 1, 1, 1, 9.8, 1}, dx[6], sink = 0, t0 = now();
+        for (long i = 0; i < n; i++) {
+            x[3] = 1e-9 * i; /* a changing input keeps the call from being hoisted */
+            __real_model_derivatives(0.0, x, u, p, dx);
+            sink += dx[4];
+        }
+        printf("%.6g %g\n", (now() - t0) / n, sink);
+        return 0;
+    }
+    if (argc >= 6 && !strcmp(argv[1], "fmu")) {
+        double tol = atof(argv[2]), step = atof(argv[3]), stop = atof(argv[4]), theta1 = atof(argv[5]);
+        fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+        fmi2Component c = fmi2Instantiate("bench", fmi2CoSimulation, argv[6], "", &callbacks, fmi2False, fmi2False);
+        fmi2ValueReference vr_states[6] = {FIRST_STATE, FIRST_STATE + 1, FIRST_STATE + 2, FIRST_STATE + 3,
+                                           FIRST_STATE + 4, FIRST_STATE + 5};
+        fmi2ValueReference vr_theta1 = FIRST_STATE + 1;
+        double s[6], t0;
+        long n = (long)llround(stop / step);
+        if (!c) return 1;
+        fmi2SetupExperiment(c, fmi2True, tol, 0.0, fmi2False, 0.0);
+        fmi2SetReal(c, &vr_theta1, 1, &theta1);
+        fmi2EnterInitializationMode(c);
+        fmi2ExitInitializationMode(c);
+        rhs_calls = 0;
+        t0 = now();
+        for (long k = 0; k < n; k++)
+            if (fmi2DoStep(c, k * step, step, fmi2True) != fmi2OK) return 1;
+        printf("%.9g %ld", now() - t0, rhs_calls);
+        fmi2GetReal(c, vr_states, 6, s);
+        print_state(s);
+        fmi2FreeInstance(c);
+        return 0;
+    }
+    if (argc >= 5 && !strcmp(argv[1], "rk4")) {
+        double h = atof(argv[2]), stop = atof(argv[3]), s[6] = {0, atof(argv[4]), 0, 0, 0, 0};
+        double k1[6], k2[6], k3[6], k4[6], tmp[6], t0 = now();
+        long n = (long)llround(stop / h);
+        for (long k = 0; k < n; k++) {
+            dipc_rhs(s, k1);
+            for (int i = 0; i < 6; i++) tmp[i] = s[i] + 0.5 * h * k1[i];
+            dipc_rhs(tmp, k2);
+            for (int i = 0; i < 6; i++) tmp[i] = s[i] + 0.5 * h * k2[i];
+            dipc_rhs(tmp, k3);
+            for (int i = 0; i < 6; i++) tmp[i] = s[i] + h * k3[i];
+            dipc_rhs(tmp, k4);
+            for (int i = 0; i < 6; i++) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+        }
+        printf("%.9g %ld", now() - t0, 4 * n);
+        print_state(s);
+        return 0;
+    }
+    fprintf(stderr, "usage: floor rhs N | fmu TOL STEP STOP THETA1 GUID | rk4 H STOP THETA1\n");
+    return 2;
+}
