@@ -185,32 +185,35 @@ def test_truth_confirms_velocity_vector_terms(unit_plant):
 # The audit reacts to the printed content
 # ---------------------------------------------------------------------------------------------
 
+_TH1, _TH2 = derivation.SYMBOLS.theta1, derivation.SYMBOLS.theta2
+_TH1D, _TH2D = derivation.SYMBOLS.thetadot1, derivation.SYMBOLS.thetadot2
+
+#: (stage, element, change of the printed content, verdict after the change).
 CORRUPTIONS = [
-    pytest.param("matrix_form", "M[1][2]", lambda th1, th2: 1 + 2 * sp.cos(th2), Verdict.FAIL,
+    pytest.param("matrix_form", "M[1][2]", lambda printed: printed + sp.cos(_TH2), Verdict.FAIL,
                  id="M12-coefficient"),
-    pytest.param("KE_simplified", "KE_simplified", None, Verdict.FAIL, id="KE-dropped"),
-    pytest.param("small_angle", "c1", lambda th1, th2: (sp.cos(th1), sp.Integer(0)),
-                 Verdict.FAIL, id="small-angle-cos"),
-    pytest.param("matlab_gantry", "A[4][2]", lambda th1, th2: 9.9, Verdict.FAIL,
+    pytest.param("KE_simplified", "KE_simplified",
+                 lambda printed: printed - sp.cos(_TH2) * _TH1D * (_TH1D + _TH2D), Verdict.FAIL,
+                 id="KE-term-dropped"),
+    pytest.param("small_angle", "c1", lambda printed: (printed[0], sp.Integer(0)), Verdict.FAIL,
+                 id="small-angle-cos"),
+    pytest.param("matlab_gantry", "A[4][2]", lambda printed: printed + 0.1, Verdict.FAIL,
                  id="matlab-number"),
-    pytest.param("matlab_inverted", "eig[2]", lambda th1, th2: -6.9, Verdict.FAIL,
+    pytest.param("matlab_inverted", "eig[2]", lambda printed: printed - 0.1, Verdict.FAIL,
                  id="matlab-eigenvalue"),
-    pytest.param("state_space", "A[4][2]", lambda th1, th2: -derivation.SYMBOLS.g, Verdict.PASS,
+    pytest.param("state_space", "A[4][2]", lambda printed: -printed, Verdict.PASS,
                  id="typo-fixed-passes"),
 ]
 
 
-@pytest.mark.parametrize("stage_name, element, corrupt, verdict", CORRUPTIONS)
+@pytest.mark.parametrize("stage_name, element, change, verdict", CORRUPTIONS)
 def test_changed_element_changes_only_its_verdict(stages, record_of, stage_name, element,
-                                                  corrupt, verdict):
+                                                  change, verdict):
     stage = _stage(stages, stage_name)
-    symbols = derivation.SYMBOLS
-    printed = (sp.Integer(0) if corrupt is None else corrupt(symbols.theta1, symbols.theta2))
-    records = audit.audit_derivation([_with_printed(stage, element, printed)])
-    by_element = {r.element: r for r in records}
+    changed = _with_printed(stage, element, change(stage.element(element).printed))
+    by_element = {r.element: r for r in audit.audit_derivation([changed])}
     assert by_element[element].verdict is verdict
-    if verdict is Verdict.FAIL:
-        assert by_element[element].message
+    assert by_element[element].verdict is not record_of(stage_name, element).verdict
     for name, record in by_element.items():
         if name != element:
             assert record.verdict is record_of(stage_name, name).verdict, name

@@ -249,8 +249,12 @@ def _comparison_record(stage: Stage, element: Element, model: truth.SymbolicMode
                        expected: sp.Expr, measured: sp.Expr, extra: dict | None = None
                        ) -> CheckRecord:
     agrees, rule = _agrees(expected, measured, model)
-    message = ("agrees with the truth" if agrees
-               else _describe_difference(expected, measured, model))
+    if agrees:
+        message = "agrees with the truth"
+    else:
+        message = _describe_difference(expected, measured, model)
+        if element.note:
+            message += f"; {element.note}"
     return _record(stage, element, _term_string(expected, model), _term_string(measured, model),
                    rule, Verdict.PASS if agrees else Verdict.FAIL, message, extra)
 

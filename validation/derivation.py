@@ -171,18 +171,22 @@ class DerivationSymbols:
 
     @property
     def q(self) -> tuple:
+        """Coordinates ``(x, theta1, theta2)``."""
         return (self.x, self.theta1, self.theta2)
 
     @property
     def qdot(self) -> tuple:
+        """Velocities ``(xdot, thetadot1, thetadot2)``."""
         return (self.xdot, self.thetadot1, self.thetadot2)
 
     @property
     def qddot(self) -> tuple:
+        """Accelerations ``(xddot, thetaddot1, thetaddot2)``."""
         return (self.xddot, self.thetaddot1, self.thetaddot2)
 
     @property
     def inputs(self) -> tuple:
+        """Generalised forces ``(F, T1, T2)``."""
         return (self.F, self.T1, self.T2)
 
 
@@ -198,17 +202,19 @@ MATLAB_NUMBERS = {**UNIT_MASSES_AND_LENGTHS, "g": 9.8}
 #: MATLAB prints its matrices with format short: 4 decimals.
 MATLAB_DECIMALS = 4
 
-# Placeholders for quantities the derivation defines on an earlier line: y_k / x_k are the
-# horizontal / vertical positions of mass k, ydot_k / xdot_k their velocities.
-POSITION_PLACEHOLDERS = {sp.Symbol(f"y_{k}", real=True): f"xm{k}" for k in (1, 2)} | {
-    sp.Symbol(f"x_{k}", real=True): f"zm{k}" for k in (1, 2)}
-VELOCITY_PLACEHOLDERS = {sp.Symbol(f"ydot_{k}", real=True): f"vxm{k}" for k in (1, 2, 3)} | {
-    sp.Symbol(f"xdot_{k}", real=True): f"vzm{k}" for k in (1, 2, 3)}
-VERTICAL_POSITION_PLACEHOLDERS = {sp.Symbol(f"x_{k}", real=True): f"zm{k}" for k in (1, 2, 3)}
-
-
-def _placeholder(name: str) -> sp.Symbol:
-    return sp.Symbol(name, real=True)
+# Placeholders for quantities the derivation defines on an earlier line and then refers to by
+# name: y_k / x_k are the horizontal / vertical positions of mass k, ydot_k / xdot_k their
+# velocities. Each maps to the truth key of the same quantity.
+HORIZONTAL_POSITION = {k: sp.Symbol(f"y_{k}", real=True) for k in (1, 2, 3)}
+VERTICAL_POSITION = {k: sp.Symbol(f"x_{k}", real=True) for k in (1, 2, 3)}
+HORIZONTAL_VELOCITY = {k: sp.Symbol(f"ydot_{k}", real=True) for k in (1, 2, 3)}
+VERTICAL_VELOCITY = {k: sp.Symbol(f"xdot_{k}", real=True) for k in (1, 2, 3)}
+PLACEHOLDER_KEYS = {
+    **{symbol: f"xm{k}" for k, symbol in HORIZONTAL_POSITION.items()},
+    **{symbol: f"zm{k}" for k, symbol in VERTICAL_POSITION.items()},
+    **{symbol: f"vxm{k}" for k, symbol in HORIZONTAL_VELOCITY.items()},
+    **{symbol: f"vzm{k}" for k, symbol in VERTICAL_VELOCITY.items()},
+}
 
 
 def _matrix_elements(name: str, quantity: Quantity, rows, decimals: int | None = None) -> tuple:
@@ -261,10 +267,8 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
     s12, c12 = sp.sin(th1 + th2), sp.cos(th1 + th2)
     w12 = th1d + th2d          # the derivation's recurring (thetadot1 + thetadot2)
     w12dd = th1dd + th2dd      # and (thetaddot1 + thetaddot2)
-    y1, x1, y2, x2 = (_placeholder(n) for n in ("y_1", "x_1", "y_2", "x_2"))
-    ydot = {k: _placeholder(f"ydot_{k}") for k in (1, 2, 3)}
-    xdot = {k: _placeholder(f"xdot_{k}") for k in (1, 2, 3)}
-    x3 = _placeholder("x_3")
+    y, x_vertical = HORIZONTAL_POSITION, VERTICAL_POSITION
+    ydot, xdot = HORIZONTAL_VELOCITY, VERTICAL_VELOCITY
 
     lagrangian_printed = (sp.Rational(3, 2) * xd ** 2 + th1d ** 2 + w12 ** 2 / 2
                           + 2 * c1 * xd * th1d + c2 * th1d * w12 + c12 * xd * w12)
@@ -299,11 +303,11 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
         Stage("positions", f"{heading_positions}: 'y2 = y1 + sin(theta1), x2 = x1 + cos(theta1)'",
               (Element("y1", Quantity.POSITION, x, "xm1"),
                Element("x1", Quantity.POSITION, sp.Integer(0), "zm1"),
-               Element("y2", Quantity.POSITION, y1 + sp.sin(th1), "xm2"),
-               Element("x2", Quantity.POSITION, x1 + sp.cos(th1), "zm2"),
-               Element("y3", Quantity.POSITION, y2 + sp.sin(th1 + th2), "xm3"),
-               Element("x3", Quantity.POSITION, x2 + sp.cos(th1 + th2), "zm3")),
-              UNIT_LENGTHS, placeholders=POSITION_PLACEHOLDERS),
+               Element("y2", Quantity.POSITION, y[1] + sp.sin(th1), "xm2"),
+               Element("x2", Quantity.POSITION, x_vertical[1] + sp.cos(th1), "zm2"),
+               Element("y3", Quantity.POSITION, y[2] + sp.sin(th1 + th2), "xm3"),
+               Element("x3", Quantity.POSITION, x_vertical[2] + sp.cos(th1 + th2), "zm3")),
+              UNIT_LENGTHS, placeholders=PLACEHOLDER_KEYS),
         Stage("positions_shorthand", f"{heading_positions}: 'Simplifying and using shorthand "
               "notation: y3 = x + s1 + s12, x3 = c1 + c12'",
               (Element("y1", Quantity.POSITION, x, "xm1"),
@@ -325,7 +329,7 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
               (Element("KE_definition", Quantity.KINETIC_ENERGY,
                        sum(m * (xdot[k] ** 2 + ydot[k] ** 2) / 2
                            for k, m in zip((1, 2, 3), (s.m1, s.m2, s.m3)))),),
-              UNIT_LENGTHS, placeholders=VELOCITY_PLACEHOLDERS),
+              UNIT_LENGTHS, placeholders=PLACEHOLDER_KEYS),
         Stage("KE_expanded", f"{heading_ke}: 'KE = 1/2 (xdot^2) + 1/2 ((xdot + c1 thetadot1)^2 "
               "+ ...'",
               (Element("KE_expanded", Quantity.KINETIC_ENERGY,
@@ -338,9 +342,9 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
               UNIT_MASSES_AND_LENGTHS),
         Stage("PE_definition", f"{heading_pe}: 'PE = m1 g x1 + m2 g x2 + m3 g x3'",
               (Element("PE_definition", Quantity.POTENTIAL_ENERGY,
-                       s.m1 * g * _placeholder("x_1") + s.m2 * g * _placeholder("x_2")
-                       + s.m3 * g * x3),),
-              UNIT_LENGTHS, placeholders=VERTICAL_POSITION_PLACEHOLDERS),
+                       s.m1 * g * x_vertical[1] + s.m2 * g * x_vertical[2]
+                       + s.m3 * g * x_vertical[3]),),
+              UNIT_LENGTHS, placeholders=PLACEHOLDER_KEYS),
         Stage("PE_substituted", f"{heading_pe}: 'PE = g c1 + g(c1 + c12)'",
               (Element("PE_substituted", Quantity.POTENTIAL_ENERGY, g * c1 + g * (c1 + c12)),),
               UNIT_MASSES_AND_LENGTHS),

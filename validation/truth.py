@@ -25,6 +25,7 @@ Conventions (shared by the whole suite)
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from functools import lru_cache
 from typing import Callable, Union
@@ -92,7 +93,7 @@ class PlantParameters:
                         f"PlantParameters.configuration must be one of {CONFIGURATIONS}, "
                         f"got {value!r}")
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) \
                     or not math.isfinite(value) or value <= 0:
                 raise ParameterError(
                     f"PlantParameters.{item.name} must be a finite positive number, got {value!r}")
