@@ -5,7 +5,11 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: demo test bench build clean
+.PHONY: demo test bench build clean system-deps
+
+# Debian packages the report tests drive (headless Chromium, pdftoppm/pdftotext).
+SYSTEM_TOOLS := chromium pdftoppm pdftotext
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 $(STAMP): requirements.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,14 +21,22 @@ $(STAMP): requirements.txt pyproject.toml
 build: $(STAMP)
 	$(BIN)/dipc build --out build/fmus
 
-demo: build
-	$(BIN)/dipc campaign validation/campaigns/default.toml --out $(OUT)/demo
+system-deps:
+	@missing=""; for tool in $(SYSTEM_TOOLS); do command -v $$tool >/dev/null || missing=yes; done; \
+	if [ -n "$$missing" ]; then \
+	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium poppler-utils; \
+	fi
 
-test: $(STAMP)
+# The report is written whatever the verdict; the exit status is the validation's.
+demo: build
+	status=0; $(BIN)/dipc validate --out $(OUT)/demo || status=$$?; \
+	$(BIN)/dipc report $(OUT)/demo && exit $$status
+
+test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -q
 
 # Each stage owns its benchmark module; figures are written as JSON and text under $(OUT)/bench.
-BENCH_MODULES := fmu.bench cosim.bench validation.bench
+BENCH_MODULES := fmu.bench cosim.bench
 
 bench: build
 	mkdir -p $(OUT)/bench
