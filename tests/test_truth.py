@@ -216,6 +216,17 @@ def test_velocity_vector_from_christoffel_symbols_of_mass_matrix(configuration, 
         np.testing.assert_allclose(truth.velocity_vector(state[:3], qdot, p), expected, atol=1e-8)
 
 
+def test_symbolic_ode_matches_numeric_state_derivative(odd_parameters, random_states):
+    model = truth.symbolic_model("inverted")
+    ode = sp.lambdify(model.state + model.inputs + model.parameter_symbols,
+                      model.state_derivative, "numpy")
+    inputs = np.array([0.4, -0.2, 0.1])
+    for state in random_states[:5]:
+        np.testing.assert_allclose(
+            np.ravel(ode(*state, *inputs, *odd_parameters.values())),
+            truth.state_derivative(0.0, state, inputs, odd_parameters), rtol=1e-10, atol=1e-10)
+
+
 def test_callable_and_constant_inputs_agree(odd_parameters, random_states):
     inputs = np.array([0.4, -0.2, 0.1])
     for state in random_states[:5]:

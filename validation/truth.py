@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, fields
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Callable, Union
 
 import numpy as np
@@ -131,6 +131,8 @@ class SymbolicModel:
         ``M`` (3x3), ``C`` (3x1), ``G`` (3x1) with ``M qdd = C + G + T``.
     A, B : sympy.Matrix
         Linearisation about the zero state: ``A`` (6x6), ``B`` (6x3, columns F, T1, T2).
+    state_derivative : sympy.Matrix
+        The nonlinear ODE (see the property).
     """
 
     configuration: str
@@ -160,6 +162,16 @@ class SymbolicModel:
     def parameter_symbols(self) -> tuple:
         """Parameter symbols in the order of :data:`PARAMETER_NAMES`."""
         return tuple(self.parameters[name] for name in PARAMETER_NAMES)
+
+    @cached_property
+    def state_derivative(self) -> sp.Matrix:
+        """Nonlinear ODE right-hand side ``(qdot, M^-1 (C + G + T))`` (6x1, unsimplified).
+
+        The inputs ``F, T1, T2`` appear as the symbols :attr:`inputs`. Computed on first use:
+        the symbolic inverse is large, and the numerics solve ``M qdd = C + G + T`` instead.
+        """
+        forcing = self.velocity_vector + self.gravity_vector + sp.Matrix(self.inputs)
+        return sp.Matrix.vstack(sp.Matrix(self.qdot), self.mass_matrix.LUsolve(forcing))
 
 
 def total_time_derivative(expr: sp.Expr, q, qdot, qddot) -> sp.Expr:
