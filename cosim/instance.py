@@ -86,7 +86,8 @@ class FmuInstance:
             unzipDirectory=extract(str(self.path), unzipdir=str(unzip_directory)),
             modelIdentifier=description.modelIdentifier,
             instanceName=component.name)
-        self._functions = self.fmu._functions  # raw ctypes functions, argtypes set by fmpy
+        #: Raw ctypes FMI functions by name (argtypes set by fmpy), for loops that bypass fmpy.
+        self.functions = self.fmu._functions
         self._prefix = "fmi2" if self.fmi_major == 2 else "fmi3"
         self._solver: CVodeSolver | None = None
         self._instantiated = False
@@ -191,7 +192,7 @@ class FmuInstance:
         if md.numberOfEventIndicators:
             raise UnsupportedFmuError(
                 f"{self.path.name}: Model Exchange with event indicators is not supported; use Co-Simulation")
-        f, c = self._functions, self.fmu.component
+        f, c = self.functions, self.fmu.component
         p = self._prefix
         set_time, set_x = f[p + "SetTime"], f[p + "SetContinuousStates"]
         get_x = f[p + "GetContinuousStates"]
@@ -223,7 +224,7 @@ class FmuInstance:
         return self._transfer(name, vrs, source, offset)
 
     def _transfer(self, name: str, vrs: np.ndarray, values: np.ndarray, offset: int) -> StepAction:
-        function, component, count = self._functions[name], self.fmu.component, len(vrs)
+        function, component, count = self.functions[name], self.fmu.component, len(vrs)
         vr_pointer, value_pointer = vrs.ctypes.data_as(POINTER(c_uint32)), double_pointer(values, offset)
         check = self._check
         keep_alive = (vrs, values)  # the pointers refer into these arrays
@@ -247,14 +248,14 @@ class FmuInstance:
             return self._model_exchange_stepper(step_size)
         component, check = self.fmu.component, self._check
         if self.fmi_major == 2:
-            do_step = self._functions["fmi2DoStep"]
+            do_step = self.functions["fmi2DoStep"]
 
             def step(step_index: int, time: float) -> None:
                 status = do_step(component, time, step_size, fmi2True)
                 if status > WARNING_STATUS:
                     check("fmi2DoStep", status, time)
             return step
-        do_step = self._functions["fmi3DoStep"]
+        do_step = self.functions["fmi3DoStep"]
         event_needed, terminate, early_return = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
         last_time = fmi3Float64()
         flags = (byref(event_needed), byref(terminate), byref(early_return), byref(last_time))
@@ -269,8 +270,8 @@ class FmuInstance:
 
     def _model_exchange_stepper(self, step_size: float) -> StepAction:
         solver, fmu, component = self._solver, self.fmu, self.fmu.component
-        set_time = self._functions[self._prefix + "SetTime"]
-        completed = self._functions[self._prefix + "CompletedIntegratorStep"]
+        set_time = self.functions[self._prefix + "SetTime"]
+        completed = self.functions[self._prefix + "CompletedIntegratorStep"]
         enter_event, terminate = (fmi2Boolean(), fmi2Boolean()) if self.fmi_major == 2 else (fmi3Boolean(), fmi3Boolean())
         no_prior_state = fmi2True if self.fmi_major == 2 else fmi3Boolean(True)
         check, handle_event = self._check, self._handle_event

@@ -10,6 +10,7 @@ modified in a few vectorised operations. The stepping loop is then a fixed list 
 from __future__ import annotations
 
 import tempfile
+import time as time_module  # ``time`` is the communication point in the loop
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -67,12 +68,16 @@ class CoSimulation:
     ``t_k``. For a co-simulation controller that is the value it produced in its step ending at
     ``t_k``. Inputs a scenario modifies are also recorded, as the value held over
     ``[t_k, t_k + h)`` (the last row has none, NaN).
+
+    After :meth:`run`, ``loop_seconds`` is the wall-clock time of the stepping loop alone
+    (without loading, initialisation and building the frame), for benchmarks.
     """
 
     def __init__(self, system: SystemConfig, scenario: Scenario):
         self.system, self.scenario = system, scenario
         self._unzip_root = tempfile.TemporaryDirectory(prefix="dipc-cosim-")
         self.instances: dict[str, FmuInstance] = {}
+        self.loop_seconds: float | None = None
         try:
             for component in system.components:
                 unzip_directory = Path(self._unzip_root.name) / component.name
@@ -296,11 +301,13 @@ class CoSimulation:
 
         steppers = {name: instance.stepper(step_size) for name, instance in self.instances.items()}
         actions = self._step_actions(getters, feeders, steppers)
+        loop_start = time_module.perf_counter()
         for step_index in range(step_count):
             time = start_time + step_index * step_size  # no accumulated rounding
             for action in actions:
                 action(step_index, time)
             record[step_index + 1] = outputs
+        self.loop_seconds = time_module.perf_counter() - loop_start
         return self._frame(record, applied)
 
     def _frame(self, record: np.ndarray, applied: dict[str, np.ndarray]) -> pd.DataFrame:

@@ -1,0 +1,186 @@
+"""Benchmark of the co-simulation master: ``python -m cosim.bench --out DIR``.
+
+Plant (suite FMU, FMI 2.0 Co-Simulation) and the Python LQR controller FMU, 10 s at 1 ms,
+timed per communication step in one process:
+
+- ``master``: :class:`cosim.master.CoSimulation`, stepping loop only;
+- ``floor``: the same FMI calls the master makes, as bare ctypes calls on prepared arrays
+  (no status checks, no recording), the least any master can do;
+- ``simulate_fmu``: ``fmpy.simulate_fmu`` on the plant alone (no controller);
+- ``naive``: a loop over fmpy's ``FMU2Slave`` methods (``getReal``/``setReal`` with lists).
+
+Writes ``DIR/cosim.json`` and ``DIR/cosim.txt``. Each case runs ``--repeats`` times; the
+fastest run counts (the others measure the machine's noise, not the code).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from ctypes import POINTER, c_uint32
+from pathlib import Path
+
+import fmpy
+import numpy as np
+
+from .config import Component, Scenario, SystemConfig
+from .controllers import build_controllers, find_plant_fmu
+from .instance import FmuInstance, double_pointer, value_references
+from .master import CoSimulation
+
+STOP_TIME, STEP_SIZE = 10.0, 1e-3  # s
+STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
+TARGET_FLOOR_RATIO = 1.3  # master / floor at most
+TARGET_NAIVE_SPEED_UP = 2.0  # naive / master at least
+
+
+def _system(plant: Path, controller: Path) -> SystemConfig:
+    return SystemConfig((Component("controller", controller), Component("plant", plant, start_values={"theta1": 0.1})))
+
+
+def time_master(system: SystemConfig, scenario: Scenario) -> float:
+    """Seconds of the master's stepping loop."""
+    with CoSimulation(system, scenario) as cosimulation:
+        cosimulation.run()
+        return cosimulation.loop_seconds
+
+
+def _initialised(system: SystemConfig, scenario: Scenario, unzip_root: Path) -> tuple[FmuInstance, FmuInstance]:
+    controller, plant = (FmuInstance(c, unzip_root / c.name) for c in system.components)
+    for instance in (controller, plant):
+        instance.enter_initialisation(scenario.start_time, scenario.stop_time, scenario.relative_tolerance)
+        instance.exit_initialisation()
+    return controller, plant
+
+
+def time_floor(system: SystemConfig, scenario: Scenario) -> float:
+    """Seconds of the master's calls (Gauss–Seidel, controller first) made bare."""
+    with tempfile.TemporaryDirectory() as unzip_root:
+        controller, plant = _initialised(system, scenario, Path(unzip_root))
+        try:
+            measured = value_references([plant.real_reference(s) for s in STATES])
+            measured_inputs = value_references([controller.real_reference(s) for s in STATES])
+            force, force_input = (value_references([controller.real_reference("F")]),
+                                  value_references([plant.real_reference("F")]))
+            bus = np.zeros(1 + len(STATES))  # [F, x, theta1, theta2, v, omega1, omega2]
+            get_c, set_c, step_c = (controller.functions[n] for n in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep"))
+            get_p, set_p, step_p = (plant.functions[n] for n in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep"))
+            cc, pc = controller.fmu.component, plant.fmu.component
+            vr_m, vr_mi, vr_f, vr_fi = (vrs.ctypes.data_as(POINTER(c_uint32))
+                                        for vrs in (measured, measured_inputs, force, force_input))
+            states_p, force_p = double_pointer(bus, 1), double_pointer(bus, 0)
+            h = scenario.step_size
+            get_p(pc, vr_m, 6, states_p)
+            start = time.perf_counter()
+            for k in range(scenario.step_count):
+                t = k * h
+                set_c(cc, vr_mi, 6, states_p)
+                step_c(cc, t, h, 1)
+                get_c(cc, vr_f, 1, force_p)
+                set_p(pc, vr_fi, 1, force_p)
+                step_p(pc, t, h, 1)
+                get_p(pc, vr_m, 6, states_p)
+            return time.perf_counter() - start
+        finally:
+            controller.close()
+            plant.close()
+
+
+def time_naive(system: SystemConfig, scenario: Scenario) -> float:
+    """Seconds of the same exchange through fmpy's list-based FMU2Slave methods."""
+    with tempfile.TemporaryDirectory() as unzip_root:
+        controller, plant = _initialised(system, scenario, Path(unzip_root))
+        try:
+            measured = [plant.real_reference(s) for s in STATES]
+            measured_inputs = [controller.real_reference(s) for s in STATES]
+            force, force_input = [controller.real_reference("F")], [plant.real_reference("F")]
+            c, p, h = controller.fmu, plant.fmu, scenario.step_size
+            rows = []
+            start = time.perf_counter()
+            for k in range(scenario.step_count):
+                t = k * h
+                states = p.getReal(measured)
+                c.setReal(measured_inputs, states)
+                c.doStep(t, h)
+                u = c.getReal(force)
+                p.setReal(force_input, u)
+                p.doStep(t, h)
+                rows.append([t, *states, *u])
+            return time.perf_counter() - start
+        finally:
+            controller.close()
+            plant.close()
+
+
+def time_simulate_fmu(plant: Path, scenario: Scenario) -> float:
+    """Seconds of ``fmpy.simulate_fmu`` on the plant alone, whole call (it has no loop timer)."""
+    start = time.perf_counter()
+    fmpy.simulate_fmu(str(plant), fmi_type="CoSimulation", stop_time=scenario.stop_time,
+                      step_size=scenario.step_size, output_interval=scenario.step_size, start_values={"theta1": 0.1})
+    return time.perf_counter() - start
+
+
+def run_benchmark(plant: Path, controller: Path, repeats: int = 3) -> dict:
+    """Time every case ``repeats`` times; return figures in microseconds per communication step."""
+    system, scenario = _system(plant, controller), Scenario(stop_time=STOP_TIME, step_size=STEP_SIZE)
+    cases = {"master": lambda: time_master(system, scenario), "floor": lambda: time_floor(system, scenario),
+             "simulate_fmu": lambda: time_simulate_fmu(plant, scenario),
+             "naive": lambda: time_naive(system, scenario)}
+    per_step = {}
+    for name, case in cases.items():
+        per_step[name] = min(case() for _ in range(repeats)) / scenario.step_count * 1e6
+    ratios = {"master_over_floor": per_step["master"] / per_step["floor"],
+              "naive_over_master": per_step["naive"] / per_step["master"]}
+    return {
+        "stop_time_s": STOP_TIME, "step_size_s": STEP_SIZE, "steps": scenario.step_count, "repeats": repeats,
+        "plant": str(plant), "controller": str(controller),
+        "microseconds_per_step": per_step, "ratios": ratios,
+        "targets": {"master_over_floor_at_most": TARGET_FLOOR_RATIO,
+                    "naive_over_master_at_least": TARGET_NAIVE_SPEED_UP},
+        "targets_met": {"floor": ratios["master_over_floor"] <= TARGET_FLOOR_RATIO,
+                        "naive": ratios["naive_over_master"] >= TARGET_NAIVE_SPEED_UP},
+    }
+
+
+def format_table(figures: dict) -> str:
+    """A short text table of :func:`run_benchmark` figures."""
+    lines = [f"cosim benchmark: plant + Python LQR controller, {figures['stop_time_s']:g} s at "
+             f"{figures['step_size_s'] * 1e3:g} ms ({figures['steps']} steps), best of {figures['repeats']}",
+             f"{'case':<14}{'us/step':>10}"]
+    lines += [f"{name:<14}{value:>10.2f}" for name, value in figures["microseconds_per_step"].items()]
+    ratios, met = figures["ratios"], figures["targets_met"]
+    lines.append(f"master / floor = {ratios['master_over_floor']:.3f} (target <= {TARGET_FLOOR_RATIO}: "
+                 f"{'met' if met['floor'] else 'NOT met'})")
+    lines.append(f"naive / master = {ratios['naive_over_master']:.3f} (target >= {TARGET_NAIVE_SPEED_UP}: "
+                 f"{'met' if met['naive'] else 'NOT met'})")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; exit 0 when it ran (targets are reported, not enforced), 1 on error."""
+    parser = argparse.ArgumentParser(prog="python -m cosim.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="folder for cosim.json and cosim.txt")
+    parser.add_argument("--plants", type=Path, default=Path("build/fmus"), help="plant FMU folder (dipc build)")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args(argv)
+    try:
+        plant = find_plant_fmu(args.plants, "InvertedDoublePendulum")
+        controller = args.plants / "controllers" / "LqrController.fmu"
+        if not controller.is_file():
+            controller = next(p for p in build_controllers(args.plants, args.out / "build") if p.stem == "LqrController")
+        figures = run_benchmark(plant, controller, args.repeats)
+    except (FileNotFoundError, RuntimeError, ValueError) as error:
+        print(f"cosim.bench: {error}", file=sys.stderr)
+        return 1
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "cosim.json").write_text(json.dumps(figures, indent=2))
+    table = format_table(figures)
+    (args.out / "cosim.txt").write_text(table + "\n")
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
