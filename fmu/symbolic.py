@@ -216,19 +216,59 @@ def _solve_sorted(model_name, residual: ca.SX, unknowns: list[ca.SX], unknown_na
             block_residual = ca.substitute(
                 block_residual, ca.vertcat(*substituted_from), ca.vertcat(*substituted_to)
             )
-        coefficients = ca.jacobian(block_residual, block_unknowns)
-        if ca.depends_on(coefficients, block_unknowns):
-            raise UnsupportedModelError(
-                f"{model_name}: equations {_describe(rows, equation_texts)} are nonlinear in "
-                f"{', '.join(unknown_names[c] for c in cols)}; only blocks linear in their unknowns are supported"
-            )
-        offset = ca.substitute(block_residual, block_unknowns, ca.SX.zeros(block_unknowns.shape))
-        values = -offset / coefficients if len(cols) == 1 else ca.solve(coefficients, -offset)
+        values = _solve_block(model_name, block_residual, block_unknowns, rows, cols, unknown_names, equation_texts)
         for position, c in enumerate(cols):
             solved[c] = values[position]
             substituted_from.append(unknowns[c])
             substituted_to.append(values[position])
     return [solved[i] for i in range(n_unknowns)]
+
+
+def _solve_block(model_name, residual: ca.SX, unknowns: ca.SX, rows, cols, unknown_names, equation_texts) -> ca.SX:
+    """Solve one block, linear in its unknowns, for them.
+
+    Unknowns with a constant coefficient in some equation (kinematic definitions such as
+    a = der(v)) are torn off first and substituted back afterwards, so that only the truly
+    coupled core (for a mechanism, the mass-matrix system) goes through a symbolic linear
+    solve: that keeps the generated code small and fast.
+    """
+    coefficients = ca.jacobian(residual, unknowns)
+    if ca.depends_on(coefficients, unknowns):
+        raise UnsupportedModelError(
+            f"{model_name}: equations {_describe(rows, equation_texts)} are nonlinear in "
+            f"{', '.join(unknown_names[c] for c in cols)}; only blocks linear in their unknowns are supported"
+        )
+    equations = [residual[i] for i in range(residual.numel())]
+    remaining = [unknowns[j] for j in range(unknowns.numel())]
+    torn: list[tuple[ca.SX, ca.SX]] = []  # (unknown, its expression in the unknowns not yet torn)
+    while len(remaining) > 1:
+        pivot = next(((i, j) for i, equation in enumerate(equations) for j, unknown in enumerate(remaining)
+                      if _constant_nonzero(ca.jacobian(equation, unknown))), None)
+        if pivot is None:
+            break
+        i, j = pivot
+        unknown = remaining.pop(j)
+        equation = equations.pop(i)
+        expression = -ca.substitute(equation, unknown, 0) / ca.jacobian(equation, unknown)
+        equations = [ca.substitute(e, unknown, expression) for e in equations]
+        torn.append((unknown, expression))
+    core_unknowns = ca.vertcat(*remaining)
+    core = ca.vertcat(*equations)
+    core_coefficients = ca.jacobian(core, core_unknowns)
+    offset = ca.substitute(core, core_unknowns, ca.SX.zeros(core_unknowns.shape))
+    core_values = -offset / core_coefficients if len(remaining) == 1 else ca.solve(core_coefficients, -offset)
+    solved = {str(u): core_values[k] for k, u in enumerate(remaining)}
+    known_symbols, known_values = list(remaining), [core_values[k] for k in range(len(remaining))]
+    for unknown, expression in reversed(torn):
+        value = ca.substitute(expression, ca.vertcat(*known_symbols), ca.vertcat(*known_values))
+        solved[str(unknown)] = value
+        known_symbols.append(unknown)
+        known_values.append(value)
+    return ca.vertcat(*[solved[str(unknowns[j])] for j in range(unknowns.numel())])
+
+
+def _constant_nonzero(coefficient: ca.SX) -> bool:
+    return coefficient.is_constant() and float(coefficient) != 0.0
 
 
 def _check_structurally_regular(model_name, incidence: ca.Sparsity, unknown_names, equation_texts) -> None:
