@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from scipy.integrate import solve_ivp
 
 from validation import truth
 from validation.truth import ParameterError, PlantParameters
@@ -153,7 +154,6 @@ def test_single_pendulum_limit_nonlinear_trajectory():
         rhs = np.array([force + bob * length * np.sin(th) * w ** 2, -g * np.sin(th)])
         return np.concatenate([[v, w], np.linalg.solve(mass, rhs)])
 
-    from scipy.integrate import solve_ivp
     times = np.linspace(0.0, 5.0, 51)
     reference = solve_ivp(cart_pendulum, (0.0, 5.0), [0.1, 1.2, 0.0, 0.5], method="DOP853",
                           t_eval=times, rtol=1e-12, atol=1e-12).y.T

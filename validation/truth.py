@@ -28,7 +28,8 @@ import math
 import numbers
 from dataclasses import dataclass, fields
 from functools import cached_property, lru_cache
-from typing import Callable, Union
+from types import MappingProxyType
+from typing import Callable, Mapping, Union
 
 import numpy as np
 import sympy as sp
@@ -115,13 +116,13 @@ class SymbolicModel:
     ----------
     configuration : str
         ``"inverted"`` or ``"gantry"``.
-    parameters : dict[str, sympy.Symbol]
+    parameters : mapping of str to sympy.Symbol
         ``m1, m2, m3, l1, l2, g``.
     q, qdot, qddot : tuple[sympy.Symbol, ...]
         Coordinates ``(x, theta1, theta2)``, their velocities and accelerations.
     inputs : tuple[sympy.Symbol, ...]
         ``(F, T1, T2)``.
-    positions, velocities : dict[str, sympy.Expr]
+    positions, velocities : mapping of str to sympy.Expr
         ``xm1, zm1, ...`` and ``vxm1, vzm1, ...`` (x horizontal, z vertical, rail at z = 0).
     kinetic_energy, potential_energy, lagrangian : sympy.Expr
         ``KE``, ``PE`` (zero at the rail height) and ``L = KE - PE``.
@@ -136,13 +137,13 @@ class SymbolicModel:
     """
 
     configuration: str
-    parameters: dict
+    parameters: Mapping[str, sp.Symbol]
     q: tuple
     qdot: tuple
     qddot: tuple
     inputs: tuple
-    positions: dict
-    velocities: dict
+    positions: Mapping[str, sp.Expr]
+    velocities: Mapping[str, sp.Expr]
     kinetic_energy: sp.Expr
     potential_energy: sp.Expr
     lagrangian: sp.Expr
@@ -286,9 +287,10 @@ def symbolic_model(configuration: str = "inverted") -> SymbolicModel:
 
     return SymbolicModel(
         configuration=configuration,
-        parameters=dict(zip(PARAMETER_NAMES, params)),
+        # Read-only views: the cached model is shared by every caller.
+        parameters=MappingProxyType(dict(zip(PARAMETER_NAMES, params))),
         q=q, qdot=qdot, qddot=qddot, inputs=inputs,
-        positions=positions, velocities=velocities,
+        positions=MappingProxyType(positions), velocities=MappingProxyType(velocities),
         kinetic_energy=kinetic, potential_energy=potential, lagrangian=lagrangian,
         lagrange_residuals=residuals,
         mass_matrix=mass_matrix, velocity_vector=velocity, gravity_vector=gravity,
