@@ -11,7 +11,9 @@ import argparse
 import importlib
 import sys
 
-STAGE_COMMAND_MODULES = ("fmu.commands", "cosim.commands", "validation.commands", "reports.commands")
+STAGE_COMMAND_MODULES = (
+    "fmu.commands", "cosim.commands", "validation.commands", "reports.commands", "reports.campaign_command",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
