@@ -122,17 +122,22 @@ def time_simulate_fmu(plant: Path, scenario: Scenario) -> float:
     return time.perf_counter() - start
 
 
-def run_benchmark(plant: Path, controller: Path, repeats: int = 3) -> dict:
+def run_benchmark(plant: Path, controller: Path, repeats: int = 5) -> dict:
     """Time every case ``repeats`` times; return figures in microseconds per communication step."""
     system, scenario = _system(plant, controller), Scenario(stop_time=STOP_TIME, step_size=STEP_SIZE)
     cases = {"master": lambda: time_master(system, scenario), "floor": lambda: time_floor(system, scenario),
              "simulate_fmu": lambda: time_simulate_fmu(plant, scenario),
              "naive": lambda: time_naive(system, scenario)}
-    per_step = {}
-    for name, case in cases.items():
-        per_step[name] = min(case() for _ in range(repeats)) / scenario.step_count * 1e6
+    # Repeats interleave the cases, so a burst of load on the machine hits all of them alike.
+    seconds = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, case in cases.items():
+            seconds[name].append(case())
+    per_step = {name: min(runs) / scenario.step_count * 1e6 for name, runs in seconds.items()}
     ratios = {"master_over_floor": per_step["master"] / per_step["floor"],
-              "naive_over_master": per_step["naive"] / per_step["master"]}
+              "naive_over_master": per_step["naive"] / per_step["master"],
+              # The best any master can reach against the naive loop with these FMUs.
+              "naive_over_floor": per_step["naive"] / per_step["floor"]}
     return {
         "stop_time_s": STOP_TIME, "step_size_s": STEP_SIZE, "steps": scenario.step_count, "repeats": repeats,
         "plant": str(plant), "controller": str(controller),
@@ -154,7 +159,7 @@ def format_table(figures: dict) -> str:
     lines.append(f"master / floor = {ratios['master_over_floor']:.3f} (target <= {TARGET_FLOOR_RATIO}: "
                  f"{'met' if met['floor'] else 'NOT met'})")
     lines.append(f"naive / master = {ratios['naive_over_master']:.3f} (target >= {TARGET_NAIVE_SPEED_UP}: "
-                 f"{'met' if met['naive'] else 'NOT met'})")
+                 f"{'met' if met['naive'] else 'NOT met'}; bound naive / floor = {ratios['naive_over_floor']:.3f})")
     return "\n".join(lines)
 
 
@@ -163,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m cosim.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for cosim.json and cosim.txt")
     parser.add_argument("--plants", type=Path, default=Path("build/fmus"), help="plant FMU folder (dipc build)")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args(argv)
     try:
         plant = find_plant_fmu(args.plants, "InvertedDoublePendulum")

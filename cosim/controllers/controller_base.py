@@ -140,8 +140,11 @@ class StateFeedbackController(PendulumController):
 
     def configure(self) -> None:
         self.gain = np.asarray(self.design_gain(), dtype=float).reshape(len(STATE_NAMES))
+        # Plain floats: for six terms Python arithmetic is several times faster than building
+        # a numpy vector every step, and the controller dominates the cost of a step.
+        self._gain_values = tuple(float(k) for k in self.gain)
 
     def force(self, time: float) -> float:
-        error = self.measured_state()
-        error[0] -= self.x_ref
-        return -float(self.gain @ error)
+        k_x, k_theta1, k_theta2, k_v, k_omega1, k_omega2 = self._gain_values
+        return -(k_x * (self.x - self.x_ref) + k_theta1 * self.theta1 + k_theta2 * self.theta2
+                 + k_v * self.v + k_omega1 * self.omega1 + k_omega2 * self.omega2)
