@@ -20,15 +20,15 @@ from validation.truth import PlantParameters
 
 #: (stage, element, fragment of the message naming the difference), as confirmed by the truth.
 KNOWN_DISAGREEMENTS = [
-    pytest.param("L_restated_T2", "L_restated_T2", "extra: -g*s12", id="L_restated_T2-gs12"),
-    pytest.param("T2_definition", "T2_definition", "extra: c12*g",
+    pytest.param("L_restated_T2", "L_restated_T2", "extra term -g*s12", id="L_restated_T2-gs12"),
+    pytest.param("T2_definition", "T2_definition", "extra term c12*g",
                  id="T2_definition-follows-from-L_restated_T2"),
-    pytest.param("rearranged", "F_rearranged", "sign flipped: -s12*(th1d + th2d)**2",
+    pytest.param("rearranged", "F_rearranged", "sign of the term -s12*(th1d + th2d)**2 flipped",
                  id="F_rearranged-s12-sign"),
-    pytest.param("matrix_form", "C[0]", "sign flipped: s12*(th1d + th2d)**2", id="C0-s12-sign"),
-    pytest.param("matrix_form", "C[2]", "missing: -s2*th1d**2", id="C2-wrong-terms"),
-    pytest.param("linearised_solved", "invM_G[1][2]", "sign flipped: -g", id="invMG12-sign"),
-    pytest.param("state_space", "A[4][2]", "sign flipped: -g", id="A42-sign"),
+    pytest.param("matrix_form", "C[0]", "sign of the term s12*(th1d + th2d)**2 flipped", id="C0-s12-sign"),
+    pytest.param("matrix_form", "C[2]", "term -s2*th1d**2 missing", id="C2-wrong-terms"),
+    pytest.param("linearised_solved", "invM_G[1][2]", "sign of the term -g flipped", id="invMG12-sign"),
+    pytest.param("state_space", "A[4][2]", "sign of the term -g flipped", id="A42-sign"),
 ]
 KNOWN_FAILURES = {tuple(case.values[:2]) for case in KNOWN_DISAGREEMENTS}
 #: The inverted case's controllability rank is not printed (the command is shown without output).

@@ -206,16 +206,19 @@ def _describe_difference(expected: sp.Expr, measured: sp.Expr, model: truth.Symb
     """
     expected_terms = sp.expand(_term(expected, model)).as_coefficients_dict()
     difference = sp.expand(_term(measured, model) - _term(expected, model))
-    classes = {"sign flipped": [], "missing": [], "extra": []}
+    templates = {"flipped": "sign of the term {} flipped", "missing": "term {} missing",
+                 "extra": "extra term {}"}
+    classes = {label: [] for label in templates}
     for monomial, coefficient in difference.as_coefficients_dict().items():
         in_expected = expected_terms.get(monomial, 0)
         if in_expected != 0 and coefficient == -2 * in_expected:
-            classes["sign flipped"].append(in_expected * monomial)
+            classes["flipped"].append(in_expected * monomial)
         elif in_expected != 0 and coefficient == -in_expected:
             classes["missing"].append(in_expected * monomial)
         else:
             classes["extra"].append(coefficient * monomial)
-    parts = [f"{label}: {sp.factor(sp.Add(*terms))}" for label, terms in classes.items() if terms]
+    parts = [templates[label].format(sp.factor(sp.Add(*terms)))
+             for label, terms in classes.items() if terms]
     return "; ".join(parts) + f" (measured - expected = {sp.factor(difference)})"
 
 
