@@ -270,11 +270,12 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
     y, x_vertical = HORIZONTAL_POSITION, VERTICAL_POSITION
     ydot, xdot = HORIZONTAL_VELOCITY, VERTICAL_VELOCITY
 
-    lagrangian_printed = (sp.Rational(3, 2) * xd ** 2 + th1d ** 2 + w12 ** 2 / 2
+    # The simplified KE, which every restated Lagrangian repeats before its PE terms.
+    kinetic_printed = (sp.Rational(3, 2) * xd ** 2 + th1d ** 2 + w12 ** 2 / 2
                           + 2 * c1 * xd * th1d + c2 * th1d * w12 + c12 * xd * w12)
-    lagrangian_correct_pe = lagrangian_printed - 2 * g * c1 - g * c12
+    lagrangian_correct_pe = kinetic_printed - 2 * g * c1 - g * c12
     # Printed under "Torque on Q2": the last term reads -g s12 (the other two read -g c12).
-    lagrangian_under_t2 = lagrangian_printed - 2 * g * c1 - g * s12
+    lagrangian_under_t2 = kinetic_printed - 2 * g * c1 - g * s12
 
     f_expanded = (3 * xdd + 2 * c1 * th1dd - 2 * s1 * th1d ** 2 + c12 * w12dd
                   - s12 * w12 ** 2)
@@ -289,7 +290,6 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
                  [c12, 1 + c2, 1]]
     linearised_m = [[3, 3, 1], [3, 5, 2], [1, 2, 1]]
     inputs = (F, T1, T2)
-    theta = (th1, th2)
 
     heading_positions = "Dynamics of a Double Pendulum: position of each mass"
     heading_ke = "Determine the kinetic energy of the system"
@@ -338,7 +338,7 @@ def hand_derivation_stages() -> tuple[Stage, ...]:
                           + (-s1 * th1d - s12 * w12) ** 2) / 2),),
               UNIT_MASSES_AND_LENGTHS),
         Stage("KE_simplified", f"{heading_ke}: 'Simplifying: KE = 3/2 xdot^2 + thetadot1^2 + ...'",
-              (Element("KE_simplified", Quantity.KINETIC_ENERGY, lagrangian_printed),),
+              (Element("KE_simplified", Quantity.KINETIC_ENERGY, kinetic_printed),),
               UNIT_MASSES_AND_LENGTHS),
         Stage("PE_definition", f"{heading_pe}: 'PE = m1 g x1 + m2 g x2 + m3 g x3'",
               (Element("PE_definition", Quantity.POTENTIAL_ENERGY,
