@@ -1,0 +1,132 @@
+"""The suite's controller FMUs: gains designed inside the FMU, excitation signals, the build cache.
+
+Truths computed here: the LQR gain from scipy's Riccati solver on the plant linearisation (and
+the Riccati residual of that solution), the eigenvalues of ``A - bK`` for pole placement, and
+the closed-form step and chirp signals.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from scipy.linalg import solve_continuous_are
+
+from cosim.config import Component, Scenario, SystemConfig
+from cosim.controllers import build_controllers
+from cosim.master import simulate
+
+STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
+
+
+@pytest.fixture(scope="session")
+def controllers(plant_fmus) -> dict:
+    plant_dir = plant_fmus[("inverted", 2)].parent.parent
+    return {path.stem: path for path in build_controllers(plant_dir, plant_dir.parent / "test-cosim")}
+
+
+@pytest.fixture(scope="session")
+def upright(plant_fmus):
+    """A (6x6) and the force column b of the upright linearisation, in STATES order."""
+    from fmu.linearise import linearise
+
+    linearisation = linearise(plant_fmus[("inverted", 2)])
+    order = [linearisation.state_names.index(s) for s in STATES]
+    return (linearisation.A[np.ix_(order, order)],
+            linearisation.B[order][:, [linearisation.input_names.index("F")]])
+
+
+def initialised_values(fmu_path, start_values: dict, names, tmp_path) -> np.ndarray:
+    """Values of ``names`` after initialisation with ``start_values`` (fmpy, no master)."""
+    description = read_model_description(str(fmu_path))
+    references = {v.name: v.valueReference for v in description.modelVariables}
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(fmu_path), str(tmp_path / "unzipped")),
+                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName="probe")
+    fmu.instantiate()
+    try:
+        for name, value in start_values.items():
+            fmu.setReal([references[name]], [value])
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        return np.array(fmu.getReal([references[n] for n in names]))
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+
+
+GAIN_NAMES = [f"K_{s}" for s in STATES]
+
+
+@pytest.mark.parametrize("weights", [{}, {"q_theta1": 400.0, "r_F": 0.5}])
+def test_lqr_gain_is_the_riccati_solution_for_the_weight_parameters(controllers, upright, tmp_path, weights):
+    # Tolerance 1e-8 relative: both sides solve the same well-conditioned Riccati equation in
+    # double precision; the residual check makes the reference itself trustworthy.
+    a, b = upright
+    defaults = {"q_x": 10.0, "q_theta1": 100.0, "q_theta2": 100.0, "q_v": 1.0, "q_omega1": 1.0, "q_omega2": 1.0,
+                "r_F": 0.1}
+    chosen = {**defaults, **weights}
+    q, r = np.diag([chosen[f"q_{s}"] for s in STATES]), np.array([[chosen["r_F"]]])
+    p = solve_continuous_are(a, b, q, r)
+    residual = a.T @ p + p @ a - p @ b @ np.linalg.solve(r, b.T @ p) + q
+    assert np.abs(residual).max() < 1e-8 * np.abs(p).max()
+    expected = np.linalg.solve(r, b.T @ p).ravel()
+    gain = initialised_values(controllers["LqrController"], weights, GAIN_NAMES, tmp_path)
+    np.testing.assert_allclose(gain, expected, rtol=1e-8)
+    assert (np.linalg.eigvals(a - b @ gain[None, :]).real < 0).all()
+
+
+@pytest.mark.parametrize("poles", [(-1.5, -2.0, -2.5, -3.0, -3.5, -4.0), (-1.0, -2.0, -3.0, -4.0, -5.0, -6.0)])
+def test_pole_placement_puts_the_closed_loop_poles_at_the_parameters(controllers, upright, tmp_path, poles):
+    # Eigenvalues of A - bK, sorted, within 1e-6 relative: place_poles is exact up to the
+    # conditioning of the eigenvalue problem for these well-separated real poles.
+    a, b = upright
+    gain = initialised_values(controllers["PolePlacementController"],
+                              {f"pole{i}": p for i, p in enumerate(poles, start=1)}, GAIN_NAMES, tmp_path)
+    eigenvalues = np.sort(np.linalg.eigvals(a - b @ gain[None, :]).real)
+    np.testing.assert_allclose(eigenvalues, np.sort(poles), rtol=1e-6)
+
+
+def test_pole_placement_brings_theta1_back_upright(plant_fmus, controllers):
+    # Slowest pole -1.5 /s: from 0.1 rad the states decay well below 1e-3 in 10 s.
+    system = SystemConfig((Component("controller", controllers["PolePlacementController"]),
+                           Component("plant", plant_fmus[("inverted", 2)], start_values={"theta1": 0.1})))
+    result = simulate(system, Scenario(stop_time=10.0, step_size=1e-3))
+    assert (result[[f"plant.{s}" for s in STATES]].iloc[-1].abs() < 1e-3).all()
+
+
+def open_loop_force(controllers, plant_fmus, parameters: dict, step: float = 1e-2, stop: float = 3.0):
+    """(times at which each force was computed, force) of the open-loop FMU driving the gantry.
+
+    Row k of ``controller.F`` is the FMU's output after its step from t_(k-1) (row 0: after
+    initialisation, computed at t_0), so it is the force at t_(k-1)."""
+    system = SystemConfig((Component("controller", controllers["OpenLoopController"], start_values=parameters),
+                           Component("plant", plant_fmus[("gantry", 2)])))
+    result = simulate(system, Scenario(stop_time=stop, step_size=step))
+    computed_at = np.concatenate([[0.0], result["time"].to_numpy()[:-1]])
+    return computed_at, result["controller.F"].to_numpy()
+
+
+def test_open_loop_step(controllers, plant_fmus):
+    times, force = open_loop_force(controllers, plant_fmus, {"mode": 1, "amplitude": 2.5, "step_time": 1.0})
+    np.testing.assert_array_equal(force, np.where(times >= 1.0, 2.5, 0.0))
+
+
+def test_open_loop_chirp(controllers, plant_fmus):
+    # Closed form of the linear sweep, to rounding (1e-12 N).
+    parameters = {"mode": 2, "amplitude": 3.0, "chirp_f0": 0.2, "chirp_f1": 1.5, "chirp_duration": 2.0}
+    times, force = open_loop_force(controllers, plant_fmus, parameters)
+    rate = (1.5 - 0.2) / 2.0
+    expected = np.where(times < 2.0, 3.0 * np.sin(2 * math.pi * (0.2 * times + 0.5 * rate * times**2)), 0.0)
+    np.testing.assert_allclose(force, expected, rtol=0, atol=1e-12)
+
+
+def test_build_controllers_rebuilds_nothing_unchanged(plant_fmus, controllers):
+    before = {name: path.stat().st_mtime_ns for name, path in controllers.items()}
+    plant_dir = plant_fmus[("inverted", 2)].parent.parent
+    again = build_controllers(plant_dir, plant_dir.parent / "test-cosim")
+    assert {path.stem: path.stat().st_mtime_ns for path in again} == before
+    assert {p.stem for p in again} == {"LqrController", "PolePlacementController", "OpenLoopController",
+                                       "GantryController"}
