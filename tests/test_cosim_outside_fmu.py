@@ -130,3 +130,71 @@ def outside_controller_fmu(tmp_path_factory) -> Path:
         archive.write(library, f"binaries/linux64/{MODEL_IDENTIFIER}.so")
         archive.write(source, f"sources/{MODEL_IDENTIFIER}.c")
     return fmu_path
+
+
+@pytest.fixture(scope="session")
+def controllers(plant_fmus) -> dict:
+    from cosim.controllers import build_controllers
+
+    plant_dir = plant_fmus[("inverted", 2)].parent.parent
+    return {path.stem: path for path in build_controllers(plant_dir, plant_dir.parent / "test-cosim")}
+
+
+@pytest.fixture(scope="session")
+def lqr_gain(plant_fmus) -> np.ndarray:
+    """The LQR gain for the suite controller's default weights, solved here with scipy."""
+    from fmu.linearise import linearise
+    from scipy.linalg import solve_continuous_are
+
+    linearisation = linearise(plant_fmus[("inverted", 2)])
+    order = [linearisation.state_names.index(s) for s in SUITE_STATE_NAMES]
+    a = linearisation.A[np.ix_(order, order)]
+    b = linearisation.B[order][:, [linearisation.input_names.index("F")]]
+    q, r = np.diag([10.0, 100.0, 100.0, 1.0, 1.0, 1.0]), np.array([[0.1]])
+    return np.linalg.solve(r, b.T @ solve_continuous_are(a, b, q, r)).ravel()
+
+
+def _write_map(path: Path, gain: np.ndarray) -> Path:
+    aliases = "\n".join(f'{own} = "{suite}"' for own, suite in zip(INPUT_NAMES, (*SUITE_STATE_NAMES, "x_ref")))
+    gains = "\n".join(f"{name} = {float(value)!r}" for name, value in zip(GAIN_NAMES, gain))
+    path.write_text(f'[aliases.controller]\n{aliases}\nforce = "F"\n\n[start_values.controller]\n{gains}\n')
+    return path
+
+
+def test_outside_c_controller_swaps_in_through_a_name_map(plant_fmus, controllers, outside_controller_fmu,
+                                                          lqr_gain, tmp_path):
+    # Same gain, same inputs, same zero-order hold: the trajectories agree to rounding. 1e-9
+    # (SI units) allows for the two controllers summing the six products in different orders.
+    name_map = load_name_map(_write_map(tmp_path / "map.toml", lqr_gain))
+    plant = Component("plant", plant_fmus[("inverted", 2)], start_values={"theta1": 0.1})
+    outside = Component("controller", outside_controller_fmu, start_values=name_map.start_values["controller"],
+                        aliases=name_map.aliases["controller"])
+    scenario = Scenario(stop_time=10.0, step_size=1e-3)
+    swapped = simulate(SystemConfig((outside, plant)), scenario)
+    suite = simulate(SystemConfig((Component("controller", controllers["LqrController"]), plant)), scenario)
+    assert (swapped[[f"plant.{s}" for s in SUITE_STATE_NAMES]].iloc[-1].abs() < 1e-3).all()
+    states = [f"plant.{s}" for s in SUITE_STATE_NAMES]
+    np.testing.assert_allclose(swapped[states].to_numpy(), suite[states].to_numpy(), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(swapped["controller.force"], suite["controller.F"], rtol=0, atol=1e-9)
+
+
+def test_outside_controller_with_dipc_simulate(plant_fmus, outside_controller_fmu, lqr_gain, tmp_path):
+    from reports.cli import main as dipc
+
+    out = tmp_path / "outside.parquet"
+    status = dipc(["simulate", "--plant", str(plant_fmus[("inverted", 3)]), "--controller", str(outside_controller_fmu),
+                   "--map", str(_write_map(tmp_path / "map.toml", lqr_gain)), "--set", "plant.theta1=0.1",
+                   "--stop", "10", "--out", str(out)])
+    assert status == 0
+    import pandas as pd
+    final = pd.read_parquet(out)[[f"plant.{s}" for s in SUITE_STATE_NAMES]].iloc[-1]
+    assert (final.abs() < 1e-3).all()
+
+
+def test_misspelt_connection_to_the_outside_controller_names_fmu_and_variable(plant_fmus, outside_controller_fmu):
+    from cosim.config import Connection
+    from cosim.errors import UnknownVariableError
+
+    components = (Component("controller", outside_controller_fmu), Component("plant", plant_fmus[("inverted", 2)]))
+    with pytest.raises(UnknownVariableError, match=r"OutsideController\.fmu.*'position'"):
+        simulate(SystemConfig(components, (Connection("plant.x", "controller.position"),)), Scenario(stop_time=0.1))
