@@ -31,7 +31,8 @@ class _InputPlan:
 
     component: str
     variables: list[str]  # input variables, in the order of ``bus_indices``
-    bus_indices: np.ndarray  # where each input's base value sits in the bus
+    bus_indices: np.ndarray  # where each input's base value sits in the bus; unconnected
+    # inputs a scenario modifies read their start value from constant slots past the outputs
     delayed: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.intp))  # positions
     additive: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.intp))  # positions
     additive_table: np.ndarray | None = None  # (step_count, len(additive)): noise + disturbances
@@ -115,9 +116,6 @@ class CoSimulation:
                 self._getters[component.name] = (len(self.bus_signals), value_references(vrs))
                 self.bus_signals.extend(own)
         self.bus_index = {signal: i for i, signal in enumerate(self.bus_signals)}
-        # Unconnected inputs a scenario modifies read their start value from slots past the
-        # outputs; nothing writes there, so the value stays constant.
-        self._constant_signals: list[str] = []
 
     def _instance(self, component: str, signal: str) -> FmuInstance:
         try:
@@ -126,73 +124,71 @@ class CoSimulation:
             raise CosimConfigError(f"signal {signal!r}: no component {component!r}") from None
 
     def _plan_inputs(self) -> None:
-        scenario, step_count = self.scenario, self.scenario.step_count
+        """Decide, per component, which inputs are set each step, from where, and how modified."""
+        scenario = self.scenario
         source_of = {c.target: c.source for c in self.connections}
-        modified_targets = ({d.target for d in scenario.disturbances} | {s.target for s in scenario.saturations}
-                            | set(scenario.delayed_inputs))
-        for target in modified_targets:
-            component, variable = split_signal(target)
-            self._instance(component, target).real_reference(variable, "input")
-        for signal in scenario.delayed_inputs:
-            if signal not in source_of:
-                raise CosimConfigError(f"delayed input {signal} is not connected, so there is nothing to delay")
-        noise = scenario.noise.standard_deviations if scenario.noise else {}
-        fed = set(source_of.values())
-        for signal in noise:
-            if signal not in fed:
-                raise CosimConfigError(f"noise on {signal}, which feeds no input")
-        noise_table = self._noise_table(noise, step_count)
-
+        self._check_modified_signals(source_of)
+        additive = self._additive_columns(source_of)
+        limits = {s.target: s for s in scenario.saturations}
         self._inputs: list[_InputPlan] = []
         constant_values: list[float] = []
         for component in self.system.components:
-            instance = self.instances[component.name]
             prefix = component.name + "."
-            names = [s[len(prefix):] for s in source_of if s.startswith(prefix)]
-            names += [split_signal(s)[1] for s in sorted(modified_targets)
-                      if s.startswith(prefix) and s not in source_of]
-            if not names:
+            signals = [s for s in source_of if s.startswith(prefix)]
+            indices = [self.bus_index[source_of[s]] for s in signals]
+            for signal in sorted(s for s in {*additive, *limits} if s.startswith(prefix) and s not in source_of):
+                signals.append(signal)
+                indices.append(len(self.bus_signals) + len(constant_values))
+                constant_values.append(self.instances[component.name].start_value(split_signal(signal)[1]))
+            if not signals:
                 continue
-            indices = []
-            for name in names:
-                signal = prefix + name
-                if signal in source_of:
-                    indices.append(self.bus_index[source_of[signal]])
-                else:
-                    indices.append(len(self.bus_signals) + len(self._constant_signals))
-                    self._constant_signals.append(signal)
-                    constant_values.append(instance.start_value(name))
-            order = np.argsort(indices, kind="stable")
-            names = [names[i] for i in order]
-            plan = _InputPlan(component.name, names, np.asarray(indices, dtype=np.intp)[order])
-            signals = [prefix + n for n in names]
-            plan.delayed = np.array([i for i, s in enumerate(signals) if s in scenario.delayed_inputs], dtype=np.intp)
-            additive_columns = {}
-            for i, signal in enumerate(signals):
-                column = np.zeros(step_count)
-                if source_of.get(signal) in noise:
-                    column += noise_table[source_of[signal]]
-                for disturbance in scenario.disturbances:
-                    if disturbance.target == signal:
-                        column += self._disturbance_column(disturbance, step_count)
-                if signal in source_of and source_of[signal] in noise or any(
-                        d.target == signal for d in scenario.disturbances):
-                    additive_columns[i] = column
-            plan.additive = np.array(sorted(additive_columns), dtype=np.intp)
-            if additive_columns:
-                plan.additive_table = np.column_stack([additive_columns[i] for i in plan.additive])
-            limits = {s.target: s for s in scenario.saturations}
-            plan.saturated = np.array([i for i, s in enumerate(signals) if s in limits], dtype=np.intp)
+            order = np.argsort(indices, kind="stable")  # bus order: contiguous runs read directly
+            signals = [signals[i] for i in order]
+
+            def positions(chosen) -> np.ndarray:
+                return np.array([i for i, s in enumerate(signals) if s in chosen], dtype=np.intp)
+
+            plan = _InputPlan(component.name, [split_signal(s)[1] for s in signals],
+                              np.asarray(indices, dtype=np.intp)[order], delayed=positions(scenario.delayed_inputs),
+                              additive=positions(additive), saturated=positions(limits))
+            if len(plan.additive):
+                plan.additive_table = np.column_stack([additive[signals[i]] for i in plan.additive])
             plan.lower = np.array([limits[signals[i]].lower for i in plan.saturated])
             plan.upper = np.array([limits[signals[i]].upper for i in plan.saturated])
             self._inputs.append(plan)
         self._constant_values = np.asarray(constant_values, dtype=float)
 
-    def _noise_table(self, standard_deviations, step_count: int) -> dict[str, np.ndarray]:
+    def _check_modified_signals(self, source_of: dict[str, str]) -> None:
+        scenario = self.scenario
+        for target in {d.target for d in scenario.disturbances} | {s.target for s in scenario.saturations} | set(
+                scenario.delayed_inputs):
+            component, variable = split_signal(target)
+            self._instance(component, target).real_reference(variable, "input")
+        for signal in scenario.delayed_inputs:
+            if signal not in source_of:
+                raise CosimConfigError(f"delayed input {signal} is not connected, so there is nothing to delay")
+        fed = set(source_of.values())
+        for signal in (scenario.noise.standard_deviations if scenario.noise else {}):
+            if signal not in fed:
+                raise CosimConfigError(f"noise on {signal}, which feeds no input")
+
+    def _additive_columns(self, source_of: dict[str, str]) -> dict[str, np.ndarray]:
+        """Input signal -> value added in each step: the noise of the measured signal feeding
+        it (one sensor: every input it feeds sees the same sample) plus its disturbances."""
+        step_count = self.scenario.step_count
+        noise = self._noise_table(step_count)
+        columns = {target: noise[source] for target, source in source_of.items() if source in noise}
+        for disturbance in self.scenario.disturbances:
+            previous = columns.get(disturbance.target, np.zeros(step_count))
+            columns[disturbance.target] = previous + self._disturbance_column(disturbance, step_count)
+        return columns
+
+    def _noise_table(self, step_count: int) -> dict[str, np.ndarray]:
         """One seeded noise sequence per measured signal, drawn in a fixed (sorted) order so the
         same seed gives the same noise whatever the order of the configuration."""
-        if not standard_deviations:
+        if self.scenario.noise is None:
             return {}
+        standard_deviations = self.scenario.noise.standard_deviations
         generator = np.random.default_rng(self.scenario.noise.seed)
         return {signal: generator.normal(0.0, standard_deviations[signal], step_count)
                 for signal in sorted(standard_deviations)}
@@ -202,11 +198,10 @@ class CoSimulation:
         scenario = self.scenario
         first_step = int(np.floor((disturbance.time - scenario.start_time) / scenario.step_size + 1e-9))
         column = np.zeros(step_count)
-        if 0 <= first_step < step_count or (first_step < 0 and disturbance.kind is DisturbanceKind.STEP):
-            if disturbance.kind is DisturbanceKind.STEP:
-                column[max(first_step, 0):] = disturbance.magnitude
-            else:
-                column[first_step] = disturbance.magnitude / scenario.step_size
+        if disturbance.kind is DisturbanceKind.STEP:
+            column[max(first_step, 0):] = disturbance.magnitude
+        elif 0 <= first_step < step_count:
+            column[first_step] = disturbance.magnitude / scenario.step_size
         return column
 
     # ---------------------------------------------------------------------------------------
