@@ -268,6 +268,8 @@ class CoSimulation:
             Column ``time`` (s), one column per output in the bus (``"plant.x"``,
             ``"controller.F"``, ...) and one per modified input (``"plant.F"`` as applied).
         """
+        if self.loop_seconds is not None:
+            raise RuntimeError("a CoSimulation runs once; create a new one (or call simulate) for another run")
         scenario = self.scenario
         step_count, start_time, step_size = scenario.step_count, scenario.start_time, scenario.step_size
         bus = np.concatenate([np.zeros(len(self.bus_signals)), self._constant_values])
@@ -296,6 +298,7 @@ class CoSimulation:
 
         steppers = {name: instance.stepper(step_size) for name, instance in self.instances.items()}
         actions = self._step_actions(getters, feeders, steppers)
+        self.loop_seconds = 0.0  # marks the instances as used, even if the loop fails
         loop_start = time_module.perf_counter()
         for step_index in range(step_count):
             time = start_time + step_index * step_size  # no accumulated rounding

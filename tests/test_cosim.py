@@ -61,9 +61,12 @@ def closed_loop(plant, controller, plant_start=None, controller_start=None, inte
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])
-def test_lqr_brings_theta1_back_upright(plant_fmus, controllers, fmi_version):
-    # Tolerance 1e-3 on every state (SI units) at 10 s: the requirement.
-    system = closed_loop(plant_fmus[("inverted", fmi_version)], controllers["LqrController"], {"theta1": 0.1})
+@pytest.mark.parametrize("interface", [Interface.CO_SIMULATION, Interface.MODEL_EXCHANGE])
+def test_lqr_brings_theta1_back_upright(plant_fmus, controllers, fmi_version, interface):
+    # Tolerance 1e-3 on every state (SI units) at 10 s: the requirement. Model
+    # Exchange: the master integrates the plant with CVode between communication points.
+    system = closed_loop(plant_fmus[("inverted", fmi_version)], controllers["LqrController"], {"theta1": 0.1},
+                         interface=interface)
     result = simulate(system, Scenario(stop_time=10.0, step_size=1e-3))
     final = result[PLANT_STATES].iloc[-1].abs()
     assert (final < 1e-3).all(), final.to_dict()
