@@ -140,11 +140,22 @@ class Scenario:
             return _vector(self.inputs.after if time >= self.inputs.time else self.inputs.before, INPUT_NAMES)
         return _vector(self.inputs, INPUT_NAMES)
 
+    def input_table(self) -> list[tuple[float, np.ndarray]]:
+        """Input samples ``(time [s], (F, T1, T2))`` from 0 to ``stop_time``, piecewise constant.
+
+        A switch appears as two rows at the same time, the values before and after it: the
+        table format of fmpy and csv-based masters for a discontinuity.
+        """
+        if isinstance(self.inputs, StepInput):
+            before, after = _vector(self.inputs.before, INPUT_NAMES), _vector(self.inputs.after, INPUT_NAMES)
+            return [(0.0, before), (self.inputs.time, before), (self.inputs.time, after), (self.stop_time, after)]
+        constant = _vector(self.inputs, INPUT_NAMES)
+        return [(0.0, constant), (self.stop_time, constant)]
+
     @property
     def is_forced(self) -> bool:
         """True when any input is non-zero at any time."""
-        times = (0.0, *self.input_switch_times)
-        return any(np.any(self.inputs_at(t) != 0) for t in times)
+        return any(np.any(values != 0) for _, values in self.input_table())
 
     def mirrored(self) -> "Scenario":
         """The mirror image: negated initial state, same parameters, zero input.

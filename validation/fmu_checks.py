@@ -1,0 +1,464 @@
+"""Check a plant FMU against the first-principles truth (:mod:`validation.truth`).
+
+Any FMI 2.0 or 3.0 FMU of the cart double pendulum can be checked: the suite's own, or one from
+another tool whose variable names a :class:`~validation.namemap.NameMap` translates. Every check
+returns :class:`~validation.records.CheckRecord` objects (``fmu_check=True``):
+
+``fmu:trajectory``
+    Per scenario and signal (states, mass positions, energies): the FMU's signal inside the
+    tolerance tube (:mod:`validation.tubes`) around the truth's. The FMU runs as Co-Simulation
+    when it has that interface, else as Model Exchange through fmpy's CVode, both at relative
+    tolerance :data:`INTEGRATOR_TOLERANCE`.
+``fmu:energy``
+    Per unforced scenario: the total energy, evaluated with the truth's formula on the FMU's
+    states, stays within :data:`ENERGY_TOLERANCE` of the energy scale of its initial value.
+``fmu:symmetry``
+    Per unforced scenario: from the mirrored initial state the FMU gives the mirrored motion
+    (odd signals negated, heights and energies unchanged) within :data:`MIRROR_TOLERANCE`.
+``fmu:linearisation``
+    Per parameter set: every entry ``A[i][j]``, ``B[i][j]`` of the FMU's linearisation about the
+    zero state (from directional derivatives when the FMU provides them, else central
+    differences) against the truth's, within :data:`LINEARISATION_TOLERANCE` of ``max |A|``
+    (``max |B|``).
+``fmu:eigenvalues``
+    Eigenvalues of the FMU's ``A`` against the truth's and, for the default parameters, against
+    the values the hand derivation prints (4 decimals).
+``fmu:controllability``
+    Rank of ``[b, Ab, ..., A^5 b]`` with ``b`` the force column of ``B``: 6 in both
+    configurations.
+``fmu:setup``
+    The FMU cannot be read, its configuration not determined, or a scenario not run.
+
+Records of the trajectory, energy and symmetry checks name the scenario; those of the
+linearisation checks name the parameter set. Every record's ``extra["fmu"]`` is the FMU's path.
+"""
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from fmpy import extract, read_model_description, simulate_fmu
+from scipy.optimize import linear_sum_assignment
+
+from fmu.linearise import linearise
+from validation import derivation, truth
+from validation.namemap import ENERGY_NAMES, VARIABLE_UNITS, NameMap
+from validation.records import CheckRecord, Verdict
+from validation.scenarios import Scenario, default_scenarios
+from validation.tubes import TubeComparison, TubeTolerance, compare_to_tube
+
+INTEGRATOR_TOLERANCE = 1e-10
+CO_SIMULATION, MODEL_EXCHANGE = "CoSimulation", "ModelExchange"
+#: Default trajectory tubes per interface. Largest observed deviations of the suite's FMUs over
+#: the default scenarios (3 s; the worst is the forced upright run with other parameters, where
+#: the instability amplifies local errors most) are 1.7e-8 of a signal's range with
+#: Co-Simulation (embedded DOPRI5) and 1.1e-5 of it with Model Exchange (fmpy's CVode controls
+#: its local error more loosely); the tubes leave a margin of about 50. A wrong term moves a
+#: signal by percent of its range.
+TRAJECTORY_TOLERANCE = {
+    CO_SIMULATION: TubeTolerance(rel=1e-6, abs_floor=1e-6),
+    MODEL_EXCHANGE: TubeTolerance(rel=1e-4, abs_floor=1e-4),
+}
+#: Largest drift of the total energy over a scenario, relative to the energy scale
+#: ``max |KE| + max |PE|``. Observed at most 1.0e-10 (Co-Simulation) and 1.2e-8 (Model Exchange): margins 100 and 80.
+ENERGY_TOLERANCE = {CO_SIMULATION: 1e-8, MODEL_EXCHANGE: 1e-6}
+#: Mirror symmetry: the model is odd in (x, theta1, theta2) exactly (sin is odd, cos even in
+#: floating point too), so an integrator taking the same steps reproduces it to round-off;
+#: 1e-8 of max(1, max |signal|) allows adaptive step-size control to differ by round-off.
+MIRROR_TOLERANCE = TubeTolerance(rel=0.0, abs_floor=1e-8)
+#: Linearisation entries, relative to max |A| (max |B|): exact Jacobians agree to round-off,
+#: central differences (step 1e-6) to about 1e-10.
+LINEARISATION_TOLERANCE = 1e-8
+#: Eigenvalues, relative to the largest |eigenvalue| of the truth's A: an entry error of 1e-8
+#: moves the simple eigenvalues by about that much; the double zero eigenvalue stays exactly 0
+#: because nothing depends on x or v.
+EIGENVALUE_TOLERANCE = 1e-6
+FULL_RANK = 6
+#: Signals compared along trajectories: states, mass positions, energies.
+TRAJECTORY_SIGNALS = (*truth.STATE_NAMES, *truth.POSITION_NAMES, *ENERGY_NAMES)
+#: Signals that change sign under the mirror (x, theta1, theta2) -> -(x, theta1, theta2); the
+#: other trajectory signals (heights, energies) are even.
+ODD_SIGNALS = frozenset((*truth.STATE_NAMES, "xm1", "xm2", "xm3"))
+#: Derivative of each state, for naming the entries of A and B in messages.
+STATE_DERIVATIVES = ("dx/dt", "dtheta1/dt", "dtheta2/dt", "dv/dt", "domega1/dt", "domega2/dt")
+
+
+class _SetupError(Exception):
+    """A check cannot run on this FMU; the message says why."""
+
+
+@dataclass(frozen=True)
+class FmuCheckResult:
+    """Everything :func:`run_fmu_checks` found about one FMU.
+
+    Attributes
+    ----------
+    fmu_path : Path
+        The FMU checked.
+    configuration : str or None
+        ``"inverted"`` or ``"gantry"``; None when it could not be determined.
+    interface : str or None
+        ``"CoSimulation"`` or ``"ModelExchange"``: the interface simulated.
+    records : list of CheckRecord
+        All verdicts.
+    trajectories : dict
+        ``{scenario name: {signal: TubeComparison}}`` of the trajectory check, for plotting.
+    """
+
+    fmu_path: Path
+    configuration: str | None
+    interface: str | None
+    records: list[CheckRecord]
+    trajectories: dict[str, dict[str, TubeComparison]]
+
+
+def check_fmu(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = None, name_map: NameMap | None = None,
+              configuration: str | None = None,
+              tolerances: Mapping[str, TubeTolerance] | None = None) -> list[CheckRecord]:
+    """Run every FMU check on ``fmu_path``; see :func:`run_fmu_checks`.
+
+    Returns
+    -------
+    list of CheckRecord
+        One record per checked element (see the module docstring).
+    """
+    return run_fmu_checks(fmu_path, scenarios, name_map, configuration, tolerances).records
+
+
+def run_fmu_checks(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = None,
+                   name_map: NameMap | None = None, configuration: str | None = None,
+                   tolerances: Mapping[str, TubeTolerance] | None = None) -> FmuCheckResult:
+    """Check one FMU against the truth and keep the tubes for plotting.
+
+    Parameters
+    ----------
+    fmu_path : path
+        FMI 2.0 or 3.0 FMU with Co-Simulation and/or Model Exchange.
+    scenarios : sequence of Scenario, optional
+        Scenarios to simulate; those of the FMU's configuration are run. Default:
+        :func:`~validation.scenarios.default_scenarios`.
+    name_map : NameMap, optional
+        Suite name -> FMU name; by default the FMU uses the suite's names.
+    configuration : {"inverted", "gantry"}, optional
+        The FMU's configuration. Default: from the model name (containing "inverted" or
+        "gantry"), else from the linearisation (gantry eigenvalues are imaginary).
+    tolerances : mapping of str to TubeTolerance, optional
+        Trajectory tube per signal, replacing :data:`TRAJECTORY_TOLERANCE` for that signal.
+
+    Returns
+    -------
+    FmuCheckResult
+    """
+    fmu_path = Path(fmu_path)
+    name_map = name_map or NameMap()
+    checker = _FmuChecker(fmu_path, name_map, dict(tolerances or {}))
+    try:
+        result = checker.run(list(default_scenarios() if scenarios is None else scenarios), configuration)
+    finally:
+        checker.close()
+    tagged = [replace(record, extra={**record.extra, "fmu": str(fmu_path)}) for record in result.records]
+    return replace(result, records=tagged)
+
+
+def _setup_record(element: str, message: str, scenario: str = "") -> CheckRecord:
+    return CheckRecord(name="setup", stage="fmu:setup", element=element, expected=None, measured=None,
+                       tolerance=None, verdict=Verdict.ERROR, message=message, scenario=scenario)
+
+
+def parameter_set_label(parameters: truth.PlantParameters) -> str:
+    """Short name of a parameter set for records: ``"default_parameters"`` or the values."""
+    if parameters == truth.PlantParameters(configuration=parameters.configuration):
+        return "default_parameters"
+    return "parameters(" + ", ".join(f"{name}={value:g}" for name, value in
+                                     zip(truth.PARAMETER_NAMES, parameters.values())) + ")"
+
+
+def reference_signals(scenario: Scenario, times: np.ndarray) -> dict[str, np.ndarray]:
+    """The truth's trajectory signals of ``scenario`` at ``times`` [s].
+
+    The integration restarts at each input switch, so the integrator never steps across a
+    discontinuity; the input holds its value after the switch from the switch on, as a
+    co-simulation master applies it at that communication point.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Every name of :data:`TRAJECTORY_SIGNALS`, shape ``times.shape``.
+    """
+    p = scenario.plant_parameters()
+    states = np.empty((len(times), 6))
+    state = scenario.initial_state_vector()
+    boundaries = [times[0], *[t for t in scenario.input_switch_times if times[0] < t < times[-1]], times[-1]]
+    for start, end in zip(boundaries[:-1], boundaries[1:]):
+        inside = (times >= start) & (times <= end)
+        segment_times = np.unique(np.concatenate([[start], times[inside], [end]]))
+        segment = truth.simulate(p, state, segment_times, inputs=scenario.inputs_at(start))
+        states[inside] = segment[np.isin(segment_times, times[inside])]
+        state = segment[-1]
+    kinetic, potential, total = truth.energies(states, p)
+    return {**dict(zip(truth.STATE_NAMES, states.T)), **truth.mass_positions(states, p),
+            "kineticEnergy": kinetic, "potentialEnergy": potential, "totalEnergy": total}
+
+
+class _FmuChecker:
+    """State shared by the checks of one FMU: its description, names and extracted files."""
+
+    def __init__(self, fmu_path: Path, name_map: NameMap, tolerances: dict[str, TubeTolerance]):
+        self.fmu_path = fmu_path
+        self.name_map = name_map
+        self.tolerances = tolerances
+        self.unzip_dir: str | None = None
+
+    def close(self) -> None:
+        if self.unzip_dir is not None:
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+    # -- setup ---------------------------------------------------------------------------------
+
+    def run(self, scenarios: list[Scenario], configuration: str | None) -> FmuCheckResult:
+        try:
+            self.description = read_model_description(str(self.fmu_path))
+            self.unzip_dir = extract(str(self.fmu_path))
+        except Exception as error:  # a missing or broken file is a verdict, not a crash
+            return FmuCheckResult(self.fmu_path, configuration, None,
+                                  [_setup_record("fmu", f"cannot read {self.fmu_path}: {error}")], {})
+        self.variables = {v.name: v for v in self.description.modelVariables}
+        self.interface = CO_SIMULATION if self.description.coSimulation is not None else MODEL_EXCHANGE
+        try:
+            configuration = configuration or self._detect_configuration()
+        except _SetupError as error:
+            return FmuCheckResult(self.fmu_path, None, self.interface,
+                                  [_setup_record("configuration", str(error))], {})
+        records: list[CheckRecord] = []
+        trajectories: dict[str, dict[str, TubeComparison]] = {}
+        applicable = [s for s in scenarios if s.configuration == configuration]
+        if not applicable:
+            records.append(_setup_record("scenarios", f"no scenario for the {configuration} configuration"))
+        for scenario in applicable:
+            scenario_records, comparisons = self._scenario_checks(scenario)
+            records += scenario_records
+            trajectories[scenario.name] = comparisons
+        parameter_sets = dict.fromkeys([truth.PlantParameters(configuration=configuration),
+                                        *(s.plant_parameters() for s in applicable)])
+        for parameters in parameter_sets:
+            records += self._linear_checks(parameters)
+        return FmuCheckResult(self.fmu_path, configuration, self.interface, records, trajectories)
+
+    def _present(self, suite_name: str) -> bool:
+        return self.name_map.fmu_name(suite_name) in self.variables
+
+    def _require(self, suite_names: Sequence[str], purpose: str) -> None:
+        missing = [f"{n} (as {self.name_map.fmu_name(n)!r})" if self.name_map.fmu_name(n) != n else n
+                   for n in suite_names if not self._present(n)]
+        if missing:
+            raise _SetupError(f"{purpose} needs variables the FMU lacks: {', '.join(missing)}")
+
+    def _detect_configuration(self) -> str:
+        model_name = self.description.modelName.lower()
+        named = [c for c in truth.CONFIGURATIONS if c in model_name]
+        if len(named) == 1:
+            return named[0]
+        a_matrix, _, _ = self._linearisation(None)
+        # Upright: a real eigenvalue pair +-6.8 1/s; hanging: purely imaginary (oscillation).
+        largest_real_part = float(np.max(np.linalg.eigvals(a_matrix).real))
+        return "inverted" if largest_real_part > 1e-6 * max(1.0, float(np.abs(a_matrix).max())) else "gantry"
+
+    # -- simulation ----------------------------------------------------------------------------
+
+    def _simulate(self, scenario: Scenario) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Run ``scenario``: sample times [s] and the trajectory signals the FMU has (suite names)."""
+        self._require([*truth.STATE_NAMES, *truth.PARAMETER_NAMES], f"scenario {scenario.name}")
+        p = scenario.plant_parameters()
+        start_values = {self.name_map.fmu_name(name): value for name, value in
+                        [*zip(truth.PARAMETER_NAMES, p.values()),
+                         *zip(truth.STATE_NAMES, scenario.initial_state_vector())]}
+        table = scenario.input_table()
+        self._require([name for k, name in enumerate(truth.INPUT_NAMES) if any(row[k] != 0 for _, row in table)],
+                      f"scenario {scenario.name}")
+        used_inputs = [k for k, name in enumerate(truth.INPUT_NAMES) if self._present(name)]
+        signal = np.array([(t, *row[used_inputs]) for t, row in table],
+                          dtype=[("time", float), *((self.name_map.fmu_name(truth.INPUT_NAMES[k]), float)
+                                                    for k in used_inputs)])
+        outputs = [name for name in TRAJECTORY_SIGNALS if self._present(name)]
+        result = simulate_fmu(self.unzip_dir, fmi_type=self.interface, stop_time=scenario.stop_time,
+                              output_interval=scenario.output_interval, relative_tolerance=INTEGRATOR_TOLERANCE,
+                              start_values=start_values, input=signal if used_inputs else None,
+                              output=[self.name_map.fmu_name(n) for n in outputs])
+        # At an input switch Model Exchange records the instant twice (before and after the
+        # event); the compared signals are continuous there, so the later sample is kept.
+        last_at_instant = np.append(np.diff(result["time"]) > 0, True)
+        result = result[last_at_instant]
+        times = np.asarray(result["time"], dtype=float)
+        expected_times = scenario.output_times()
+        if times.shape != expected_times.shape or np.abs(times - expected_times).max() > 1e-9:
+            raise _SetupError(f"scenario {scenario.name}: the FMU returned {len(times)} samples, not the "
+                              f"{len(expected_times)} of the {scenario.output_interval} s grid")
+        return times, {name: np.asarray(result[self.name_map.fmu_name(name)], dtype=float) for name in outputs}
+
+    def _scenario_checks(self, scenario: Scenario) -> tuple[list[CheckRecord], dict[str, TubeComparison]]:
+        try:
+            times, simulated = self._simulate(scenario)
+        except Exception as error:  # an FMU that cannot run the scenario fails it, others still run
+            return [_setup_record("simulation", f"cannot simulate: {error}", scenario.name)], {}
+        reference = reference_signals(scenario, times)
+        default = TRAJECTORY_TOLERANCE[self.interface]
+        comparisons = {
+            name: compare_to_tube(name, times, reference[name], simulated.get(name),
+                                  self.tolerances.get(name, default), unit=VARIABLE_UNITS[name],
+                                  scenario=scenario.name)
+            for name in TRAJECTORY_SIGNALS}
+        records = [c.record for c in comparisons.values()]
+        if not scenario.is_forced:
+            records.append(self._energy_record(scenario, times, simulated))
+            records += self._symmetry_records(scenario, times, simulated)
+        return records, comparisons
+
+    def _energy_record(self, scenario: Scenario, times: np.ndarray, simulated: dict) -> CheckRecord:
+        states = np.column_stack([simulated[name] for name in truth.STATE_NAMES])
+        kinetic, potential, total = truth.energies(states, scenario.plant_parameters())
+        scale = float(np.abs(kinetic).max() + np.abs(potential).max())
+        relative = ENERGY_TOLERANCE[self.interface]
+        bound = relative * scale
+        drift = np.abs(total - total[0])
+        largest = float(drift.max())
+        if largest <= bound:
+            verdict = Verdict.PASS
+            message = f"total energy conserved: drift {largest:.2g} J <= {bound:.2g} J"
+        else:
+            verdict = Verdict.FAIL
+            message = (f"total energy drifts by {largest:.2g} J ({largest / scale:.2g} of the energy scale "
+                       f"{scale:.3g} J) without input; it leaves the {bound:.2g} J bound at "
+                       f"t = {times[np.argmax(drift > bound)]:.4g} s")
+        return CheckRecord(name="energy", stage="fmu:energy", element="totalEnergy", expected=float(total[0]),
+                           measured=largest,
+                           tolerance={"relative": relative, "energy_scale": scale, "bound": bound},
+                           verdict=verdict, message=message, scenario=scenario.name)
+
+    def _symmetry_records(self, scenario: Scenario, times: np.ndarray, simulated: dict) -> list[CheckRecord]:
+        mirror = scenario.mirrored()
+        try:
+            _, mirrored = self._simulate(mirror)
+        except Exception as error:
+            return [_setup_record("simulation", f"cannot simulate the mirrored scenario: {error}", scenario.name)]
+        return [compare_to_tube(name, times, (-1 if name in ODD_SIGNALS else 1) * simulated[name],
+                                mirrored.get(name), MIRROR_TOLERANCE, unit=VARIABLE_UNITS[name],
+                                name="symmetry", stage="fmu:symmetry", scenario=scenario.name).record
+                for name in TRAJECTORY_SIGNALS if name in simulated]
+
+    # -- linearisation -------------------------------------------------------------------------
+
+    def _linearisation(self, parameters: truth.PlantParameters | None):
+        """The FMU's (A, B) in the suite's state and input order (NaN columns for absent inputs)."""
+        self._require(truth.STATE_NAMES, "linearisation")
+        values = None if parameters is None else {
+            self.name_map.fmu_name(name): value for name, value in zip(truth.PARAMETER_NAMES, parameters.values())}
+        try:
+            lin = linearise(self.fmu_path, parameters=values)
+        except Exception as error:
+            raise _SetupError(f"cannot linearise: {error}") from None
+        state_names = [self.name_map.suite_name(name) for name in lin.state_names]
+        if sorted(state_names) != sorted(truth.STATE_NAMES):
+            raise _SetupError(f"the FMU's states {lin.state_names} are not the suite's {list(truth.STATE_NAMES)}")
+        order = [state_names.index(name) for name in truth.STATE_NAMES]
+        input_names = [self.name_map.suite_name(name) for name in lin.input_names]
+        b_matrix = np.column_stack([lin.B[order, input_names.index(name)] if name in input_names
+                                    else np.full(6, np.nan) for name in truth.INPUT_NAMES])
+        return lin.A[np.ix_(order, order)], b_matrix, lin.method
+
+    def _linear_checks(self, parameters: truth.PlantParameters) -> list[CheckRecord]:
+        label = parameter_set_label(parameters)
+        try:
+            a_fmu, b_fmu, method = self._linearisation(parameters)
+        except _SetupError as error:
+            return [_setup_record("linearisation", str(error), label)]
+        a_truth, b_truth = truth.linearisation(parameters)
+        records = _matrix_records("A", a_fmu, a_truth, method, label, truth.STATE_NAMES)
+        records += _matrix_records("B", b_fmu, b_truth, method, label, truth.INPUT_NAMES)
+        truth_eigenvalues = np.linalg.eigvals(a_truth)
+        fmu_eigenvalues = np.linalg.eigvals(a_fmu)
+        records += _eigenvalue_records(truth_eigenvalues, fmu_eigenvalues,
+                                       EIGENVALUE_TOLERANCE * float(np.abs(truth_eigenvalues).max()),
+                                       "truth", label)
+        printed = _printed_eigenvalues(parameters)
+        if printed is not None:
+            records += _eigenvalue_records(printed, fmu_eigenvalues, 0.5e-4, "printed", label)
+        records.append(_controllability_record(a_fmu, b_fmu, a_truth, b_truth, label))
+        return records
+
+
+def _matrix_records(matrix: str, measured: np.ndarray, expected: np.ndarray, method: str, label: str,
+                    column_names: Sequence[str]) -> list[CheckRecord]:
+    """One record per entry; tolerance LINEARISATION_TOLERANCE * max |expected|."""
+    tolerance = LINEARISATION_TOLERANCE * float(np.abs(expected).max())
+    records = []
+    for (i, j), want in np.ndenumerate(expected):
+        got = float(measured[i, j])
+        element = f"{matrix}[{i}][{j}]"
+        meaning = f"d({STATE_DERIVATIVES[i]})/d{column_names[j]}"
+        if np.isnan(got):
+            verdict, message, got = Verdict.ERROR, f"{element} ({meaning}): the FMU has no input {column_names[j]}", None
+        elif abs(got - want) <= tolerance:
+            verdict, message = Verdict.PASS, f"{element} = {got:.6g} agrees with the truth"
+        else:
+            verdict = Verdict.FAIL
+            flipped = " (sign flipped)" if want != 0 and abs(got + want) <= tolerance else ""
+            message = f"{element} = {got:.6g} expected {want:.6g}{flipped}: {meaning} at the equilibrium"
+        records.append(CheckRecord(name="linearisation", stage="fmu:linearisation", element=element,
+                                   expected=float(want), measured=got,
+                                   tolerance={"absolute": tolerance, "rule": f"{LINEARISATION_TOLERANCE:g} * max|{matrix}|",
+                                              "method": method},
+                                   verdict=verdict, message=message, scenario=label))
+    return records
+
+
+def _printed_eigenvalues(parameters: truth.PlantParameters) -> np.ndarray | None:
+    """The hand derivation's MATLAB eigenvalues when it prints them for exactly these parameters."""
+    for stage in derivation.hand_derivation_stages():
+        values = [complex(e.printed) for e in stage.elements if e.quantity is derivation.Quantity.EIGENVALUE]
+        if values and truth.PlantParameters(**stage.fixed_parameters, configuration=stage.configuration) == parameters:
+            return np.array(values)
+    return None
+
+
+def _eigenvalue_records(expected: np.ndarray, measured: np.ndarray, tolerance: float, source: str,
+                        label: str) -> list[CheckRecord]:
+    """Pair eigenvalues by least total distance; each pair agrees when |re| and |im| differ <= tolerance."""
+    rows, columns = linear_sum_assignment(np.abs(expected[:, None] - measured[None, :]))
+    records = []
+    for k, (row, column) in enumerate(sorted(zip(rows, columns), key=lambda pair: (expected[pair[0]].real,
+                                                                                    expected[pair[0]].imag))):
+        want, got = expected[row], measured[column]
+        difference = got - want
+        agrees = max(abs(difference.real), abs(difference.imag)) <= tolerance
+        message = (f"eigenvalue {got:.6f} agrees with the {source} value {want:.6f}" if agrees
+                   else f"eigenvalue {got:.6f} expected {want:.6f} ({source}); nearest pairing, "
+                        f"difference {abs(difference):.3g} 1/s")
+        records.append(CheckRecord(name="eigenvalues", stage="fmu:eigenvalues", element=f"eig[{k}] vs {source}",
+                                   expected=f"{want:.6f}", measured=f"{got:.6f}",
+                                   tolerance=f"|re|, |im| of the difference <= {tolerance:.3g} 1/s",
+                                   verdict=Verdict.PASS if agrees else Verdict.FAIL, message=message,
+                                   scenario=label))
+    return records
+
+
+def _force_controllability_rank(a_matrix: np.ndarray, b_matrix: np.ndarray) -> int:
+    """Numerical rank of [b, Ab, ..., A^5 b], b the force column (numpy's SVD default threshold)."""
+    blocks = [b_matrix[:, 0]]
+    for _ in range(5):
+        blocks.append(a_matrix @ blocks[-1])
+    return int(np.linalg.matrix_rank(np.column_stack(blocks)))
+
+
+def _controllability_record(a_fmu, b_fmu, a_truth, b_truth, label: str) -> CheckRecord:
+    rank = _force_controllability_rank(a_fmu, b_fmu)
+    truth_rank = _force_controllability_rank(a_truth, b_truth)
+    agrees = rank == FULL_RANK
+    message = (f"controllable from the force: rank [b, Ab, ..., A^5 b] = {rank}" if agrees
+               else f"rank [b, Ab, ..., A^5 b] = {rank} expected {FULL_RANK} (truth: {truth_rank}): "
+                    "the FMU's cart force does not reach every state")
+    return CheckRecord(name="controllability", stage="fmu:controllability", element="rank(force)",
+                       expected=FULL_RANK, measured=rank, tolerance="exact (numpy SVD rank threshold)",
+                       verdict=Verdict.PASS if agrees else Verdict.FAIL, message=message, scenario=label)
