@@ -13,17 +13,28 @@ class CosimConfigError(ValueError):
     """A system or scenario configuration that cannot be simulated."""
 
 
-class UnknownVariableError(CosimConfigError, KeyError):
-    """A name refers to a variable the FMU does not have."""
+class VariableError(CosimConfigError):
+    """A configuration names a variable of an FMU that cannot be used as asked."""
 
-    def __init__(self, fmu_path: Path | str, variable: str, detail: str = ""):
+    def __init__(self, fmu_path: Path | str, variable: str, problem: str):
         self.fmu_path = Path(fmu_path)
         self.variable = variable
-        message = f"{self.fmu_path.name}: no variable {variable!r}"
-        super().__init__(message + (f" ({detail})" if detail else ""))
+        super().__init__(f"{self.fmu_path.name}: variable {variable!r} {problem}")
+
+
+class UnknownVariableError(VariableError, KeyError):
+    """A name refers to a variable the FMU does not have."""
+
+    def __init__(self, fmu_path: Path | str, variable: str, component: str):
+        super().__init__(fmu_path, variable, f"does not exist (component {component!r})")
 
     def __str__(self) -> str:  # KeyError would otherwise quote the whole message
         return str(self.args[0])
+
+
+class VariableKindError(VariableError):
+    """A variable exists but has the wrong type or causality for its use (e.g. an output
+    connected as an input)."""
 
 
 class ConnectionError_(CosimConfigError):

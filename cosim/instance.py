@@ -19,7 +19,7 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
 from fmpy.sundials import CVodeSolver
 
 from .config import Component, Interface
-from .errors import FmuCallError, UnknownVariableError, UnsupportedFmuError
+from .errors import FmuCallError, UnknownVariableError, UnsupportedFmuError, VariableKindError
 
 #: Highest FMI status the loop accepts: OK (0) and Warning (1); Discard, Error, Fatal fail.
 WARNING_STATUS = 1
@@ -111,7 +111,7 @@ class FmuInstance:
         try:
             return self.variables[resolved]
         except KeyError:
-            raise UnknownVariableError(self.path, name, f"component {self.component.name!r}") from None
+            raise UnknownVariableError(self.path, name, self.component.name) from None
 
     def interface_name(self, variable_name: str) -> str:
         """Name under which ``variable_name`` is matched to other components' variables."""
@@ -121,9 +121,9 @@ class FmuInstance:
         """Value reference of the real variable ``name``, optionally checking its causality."""
         variable = self.variable(name)
         if variable.type not in REAL_TYPES:
-            raise UnknownVariableError(self.path, name, f"it is {variable.type}, only real signals connect")
+            raise VariableKindError(self.path, name, f"is {variable.type}; only real signals connect")
         if causality is not None and variable.causality != causality:
-            raise UnknownVariableError(self.path, name, f"it is {variable.causality}, not {causality}")
+            raise VariableKindError(self.path, name, f"is {variable.causality}, not {causality}")
         return variable.valueReference
 
     def names_with_causality(self, causality: str) -> list[str]:
@@ -175,7 +175,7 @@ class FmuInstance:
             elif variable.type == "Boolean":
                 fmu.setBoolean(vr, [bool(value)])
             else:
-                raise UnknownVariableError(self.path, name, f"type {variable.type} cannot be given a start value")
+                raise VariableKindError(self.path, name, f"is {variable.type}, which cannot be given a start value")
 
     def _handle_event(self) -> None:
         """Event iteration (after initialisation or when the FMU asks for it): the suite's plants

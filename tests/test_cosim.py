@@ -16,19 +16,16 @@ from fmpy.fmi2 import FMU2Model
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm, solve_continuous_are
 
-from cosim.config import (Component, Connection, CouplingOrder, Disturbance, DisturbanceKind, Interface,
-                          Saturation, Scenario, SensorNoise, SystemConfig)
+from cosim.config import Component, CouplingOrder, Interface, Scenario, SystemConfig
 from cosim.controllers import build_controllers
-from cosim.errors import ConnectionError_, CosimConfigError, UnknownVariableError
-from cosim.master import simulate, write_result
+from cosim.master import simulate
 
 STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 PLANT_STATES = [f"plant.{s}" for s in STATES]
-REPO_BUILD = "build/test-cosim"
 
 
 @pytest.fixture(scope="session")
-def controllers(plant_fmus, tmp_path_factory) -> dict:
+def controllers(plant_fmus) -> dict:
     """{model name: Path} of the controller FMUs, built on the test plants' linearisations."""
     plant_dir = plant_fmus[("inverted", 2)].parent.parent
     out_dir = plant_dir.parent / "test-cosim"
@@ -48,7 +45,7 @@ def design(plant_fmus):
     return a, b, lqr_gain_with_fmu_defaults(a, b)
 
 
-def lqr_gain_with_fmu_defaults(a, b, fmu_path=None) -> np.ndarray:
+def lqr_gain_with_fmu_defaults(a, b) -> np.ndarray:
     """LQR gain for Q = diag(10, 100, 100, 1, 1, 1), R = 0.1: the documented defaults of LqrController."""
     q, r = np.diag([10.0, 100.0, 100.0, 1.0, 1.0, 1.0]), np.array([[0.1]])
     return np.linalg.solve(r, b.T @ solve_continuous_are(a, b, q, r))

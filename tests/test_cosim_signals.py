@@ -13,7 +13,7 @@ import pytest
 from cosim.config import (Component, Connection, CouplingOrder, Disturbance, DisturbanceKind, Saturation, Scenario,
                           SensorNoise, SystemConfig)
 from cosim.controllers import build_controllers
-from cosim.errors import ConnectionError_, CosimConfigError, UnknownVariableError
+from cosim.errors import ConnectionError_, CosimConfigError, UnknownVariableError, VariableKindError
 from cosim.master import simulate, write_result
 from cosim.ssp import read_ssp, write_ssp
 from reports.cli import main as dipc
@@ -115,7 +115,7 @@ def test_errors_name_the_fmu_and_the_variable(plant_fmus, controllers, tmp_path)
     components = (Component("controller", controller), Component("plant", plant))
     with pytest.raises(UnknownVariableError, match=r"InvertedDoublePendulum\.fmu.*'theta3'"):
         simulate(SystemConfig(components, (Connection("plant.theta3", "controller.theta1"),)), Scenario(stop_time=0.1))
-    with pytest.raises(UnknownVariableError, match=r"LqrController\.fmu.*'F'.*not input"):
+    with pytest.raises(VariableKindError, match=r"LqrController\.fmu.*'F' is output, not input"):
         simulate(SystemConfig(components, (Connection("plant.x", "controller.F"),)), Scenario(stop_time=0.1))
     with pytest.raises(FileNotFoundError, match="missing.fmu"):
         simulate(SystemConfig((Component("plant", tmp_path / "missing.fmu"),)), Scenario(stop_time=0.1))
