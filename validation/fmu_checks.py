@@ -63,7 +63,8 @@ TRAJECTORY_TOLERANCE = {
     MODEL_EXCHANGE: TubeTolerance(rel=1e-4, abs_floor=1e-4),
 }
 #: Largest drift of the total energy over a scenario, relative to the energy scale
-#: ``max |KE| + max |PE|``. Observed at most 1.0e-10 (Co-Simulation) and 1.2e-8 (Model Exchange): margins 100 and 80.
+#: ``max |KE| + max |PE|``. Observed at most 1.0e-10 (Co-Simulation) and 1.2e-8 (Model
+#: Exchange): margins 100 and 80.
 ENERGY_TOLERANCE = {CO_SIMULATION: 1e-8, MODEL_EXCHANGE: 1e-6}
 #: Mirror symmetry: the model is odd in (x, theta1, theta2) exactly (sin is odd, cos even in
 #: floating point too), so an integrator taking the same steps reproduces it to round-off;
@@ -240,7 +241,8 @@ class _FmuChecker:
         for scenario in applicable:
             scenario_records, comparisons = self._scenario_checks(scenario)
             records += scenario_records
-            trajectories[scenario.name] = comparisons
+            if comparisons:
+                trajectories[scenario.name] = comparisons
         parameter_sets = dict.fromkeys([truth.PlantParameters(configuration=configuration),
                                         *(s.plant_parameters() for s in applicable)])
         for parameters in parameter_sets:

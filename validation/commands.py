@@ -1,0 +1,194 @@
+"""``dipc validate``: audit the hand derivation and check plant FMUs against the truth.
+
+Output layout (read by the report generator; keep it stable)::
+
+    DIR/results.json
+        {"records": [CheckRecord.to_json(), ...],
+         "provenance": {"fmus": {path: sha256}, "tool_versions": {...}, "git_commit": str | null,
+                        "date": ISO 8601 UTC, "command": [argv]},
+         "trajectories": {"<fmu-label>/<scenario>": "trajectories/<fmu-label>__<scenario>.csv"}}
+    DIR/trajectories/<fmu-label>__<scenario>.csv
+        columns: time, then per signal <sig>, <sig>__reference, <sig>__lower, <sig>__upper
+
+``<fmu-label>`` is the FMU's file stem, prefixed with its folder name (``fmi2-``, ``fmi3-``) when
+two checked FMUs share a stem. Each trajectory record's ``extra`` holds ``"fmu"`` (the path)
+and ``"trajectory"`` (its key in ``trajectories``). Exit status: 1 when an FMU check fails
+(audit findings about the hand derivation do not count), 2 for unusable input, else 0.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from collections import Counter
+from dataclasses import replace
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from validation.audit import audit_derivation
+from validation.fmu_checks import FmuCheckResult, run_fmu_checks
+from validation.namemap import NameMapError, load_name_map
+from validation.records import CheckRecord, Verdict, fmu_failures
+from validation.truth import CONFIGURATIONS
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+DEFAULT_FMU_FOLDER = Path("build/fmus")
+DEFAULT_OUT = Path("out/validate")
+TOOL_DISTRIBUTIONS = ("fmpy", "numpy", "scipy", "sympy", "casadi", "pymoca")
+FAILURES_SHOWN = 5
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``validate`` to the ``dipc`` command."""
+    parser = subparsers.add_parser(
+        "validate", help="audit the hand derivation and check plant FMUs against the first-principles truth",
+        description=__doc__.splitlines()[0])
+    parser.add_argument("--fmu", type=Path, action="append", default=[], metavar="PATH",
+                        help=f"FMU to check (repeatable; default: {DEFAULT_FMU_FOLDER}/fmi2/*.fmu and fmi3/*.fmu, "
+                             "built if missing)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})")
+    parser.add_argument("--name-map", type=Path, metavar="FILE",
+                        help="TOML name map: suite names -> the FMUs' names (validation/namemaps/ has examples)")
+    parser.add_argument("--configuration", choices=CONFIGURATIONS,
+                        help="configuration of the FMUs (default: from the model name or the linearisation)")
+    parser.set_defaults(handler=run_validate)
+
+
+def _default_fmus() -> list[Path]:
+    """The suite's plant FMUs, built from the suite's Modelica package when none exist yet."""
+    found = sorted(DEFAULT_FMU_FOLDER.glob("fmi[23]/*.fmu"))
+    if found:
+        return found
+    from fmu.build import build_package  # only needed (and its compiler checks only run) here
+
+    return [built.path for built in build_package(REPOSITORY / "modelica", DEFAULT_FMU_FOLDER)]
+
+
+def fmu_labels(paths: list[Path]) -> dict[Path, str]:
+    """Unique short names: the stem, prefixed with the folder name where stems collide."""
+    stems = Counter(path.stem for path in paths)
+    return {path: path.stem if stems[path.stem] == 1 else f"{path.parent.name}-{path.stem}" for path in paths}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _tool_versions() -> dict[str, str | None]:
+    versions: dict[str, str | None] = {"python": platform.python_version()}
+    for distribution in TOOL_DISTRIBUTIONS:
+        try:
+            versions[distribution] = metadata.version(distribution)
+        except metadata.PackageNotFoundError:
+            versions[distribution] = None
+    return versions
+
+
+def _git_commit() -> str | None:
+    try:
+        completed = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPOSITORY, capture_output=True,
+                                   text=True, timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return completed.stdout.strip()
+
+
+def _command_line(args: argparse.Namespace) -> list[str]:
+    """The ``dipc validate`` command equivalent to ``args`` (argv of the run, options spelled out)."""
+    command = ["dipc", "validate"]
+    for path in args.fmu:
+        command += ["--fmu", str(path)]
+    command += ["--out", str(args.out)]
+    if args.name_map is not None:
+        command += ["--name-map", str(args.name_map)]
+    if args.configuration is not None:
+        command += ["--configuration", args.configuration]
+    return command
+
+
+def write_trajectory_csv(path: Path, result: FmuCheckResult, scenario: str) -> None:
+    """One scenario's signals with their tubes; a missing signal's own column is empty."""
+    comparisons = result.trajectories[scenario]
+    time = next(iter(comparisons.values())).tube.time
+    header, columns = ["time"], [time]
+    for signal, comparison in comparisons.items():
+        tube = comparison.tube
+        measured = comparison.measured if comparison.measured is not None else np.full(time.shape, np.nan)
+        header += [signal, f"{signal}__reference", f"{signal}__lower", f"{signal}__upper"]
+        columns += [measured, tube.reference, tube.lower, tube.upper]
+    # repr precision (17 significant digits) so that the report re-reads the tested values exactly
+    np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+
+
+def _write_json_atomically(path: Path, data: dict) -> None:
+    """Write to a temporary file next to ``path``, then rename: readers never see half a file."""
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=f".{path.name}.", suffix=".tmp",
+                                     delete=False) as handle:
+        json.dump(data, handle, indent=1)
+        temporary = Path(handle.name)
+    os.replace(temporary, path)
+
+
+def _summary_line(label: str, records: list[CheckRecord]) -> str:
+    counts = Counter(record.verdict for record in records)
+    return f"{label}: {counts[Verdict.PASS]} pass, {counts[Verdict.FAIL]} fail, {counts[Verdict.ERROR]} error"
+
+
+def run_validate(args: argparse.Namespace) -> int:
+    """Run the audit and the FMU checks, write the results, print a summary; see the module docstring."""
+    try:
+        name_map = load_name_map(args.name_map) if args.name_map is not None else None
+    except NameMapError as error:
+        print(f"dipc validate: {error}", file=sys.stderr)
+        return 2
+    missing = [str(path) for path in args.fmu if not path.is_file()]
+    if missing:
+        print(f"dipc validate: no such FMU: {', '.join(missing)}", file=sys.stderr)
+        return 2
+    fmus = list(args.fmu) or _default_fmus()
+    labels = fmu_labels(fmus)
+    trajectory_folder = args.out / "trajectories"
+    trajectory_folder.mkdir(parents=True, exist_ok=True)
+
+    audit_records = audit_derivation()
+    print(_summary_line("hand derivation audit (findings do not fail the FMUs)", audit_records))
+    records, trajectories = list(audit_records), {}
+    for fmu_path in fmus:
+        result = run_fmu_checks(fmu_path, name_map=name_map, configuration=args.configuration)
+        label = labels[fmu_path]
+        for scenario, comparisons in result.trajectories.items():
+            key = f"{label}/{scenario}"
+            relative = f"trajectories/{label}__{scenario}.csv"
+            write_trajectory_csv(args.out / relative, result, scenario)
+            trajectories[key] = relative
+        fmu_records = [replace(record, extra={**record.extra, "trajectory": f"{label}/{record.scenario}"})
+                       if record.stage == "fmu:trajectory" and f"{label}/{record.scenario}" in trajectories
+                       else record for record in result.records]
+        records += fmu_records
+        print(_summary_line(f"{fmu_path} ({result.configuration}, {result.interface})", fmu_records))
+        for record in fmu_failures(fmu_records)[:FAILURES_SHOWN]:
+            print(f"  {record.verdict.value.upper()} {record.stage} {record.scenario} {record.element}: {record.message}")
+
+    results_path = args.out / "results.json"
+    _write_json_atomically(results_path, {
+        "records": [record.to_json() for record in records],
+        "provenance": {
+            "fmus": {str(path): _sha256(path) for path in fmus},
+            "tool_versions": _tool_versions(),
+            "git_commit": _git_commit(),
+            "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "command": _command_line(args),
+        },
+        "trajectories": trajectories,
+    })
+    failures = fmu_failures(records)
+    print(f"{'FAILED' if failures else 'passed'}: {len(failures)} failing FMU check(s); results in {results_path}")
+    return 1 if failures else 0
