@@ -130,3 +130,26 @@ def test_build_controllers_rebuilds_nothing_unchanged(plant_fmus, controllers):
     assert {path.stem: path.stat().st_mtime_ns for path in again} == before
     assert {p.stem for p in again} == {"LqrController", "PolePlacementController", "OpenLoopController",
                                        "GantryController"}
+
+
+def test_gains_are_designed_for_the_plant_parameters_built_for(plant_fmus, tmp_path_factory, tmp_path):
+    # A heavier cart and lighter tip: the gain must be the Riccati solution of *that* plant's
+    # linearisation (1e-8 relative, as above) and hold that plant upright.
+    from fmu.linearise import linearise
+
+    parameters = {"m1": 2.0, "m3": 0.5}
+    plant = plant_fmus[("inverted", 2)]
+    built = {p.stem: p for p in build_controllers(plant.parent.parent, tmp_path_factory.mktemp("heavy_cart"),
+                                                  plant_parameters=parameters)}
+    linearisation = linearise(plant, parameters)
+    order = [linearisation.state_names.index(s) for s in STATES]
+    a = linearisation.A[np.ix_(order, order)]
+    b = linearisation.B[order][:, [linearisation.input_names.index("F")]]
+    q, r = np.diag([10.0, 100.0, 100.0, 1.0, 1.0, 1.0]), np.array([[0.1]])
+    expected = np.linalg.solve(r, b.T @ solve_continuous_are(a, b, q, r)).ravel()
+    gain = initialised_values(built["LqrController"], {}, GAIN_NAMES, tmp_path)
+    np.testing.assert_allclose(gain, expected, rtol=1e-8)
+    system = SystemConfig((Component("controller", built["LqrController"]),
+                           Component("plant", plant, start_values={**parameters, "theta1": 0.1})))
+    result = simulate(system, Scenario(stop_time=10.0, step_size=1e-3))
+    assert (result[[f"plant.{s}" for s in STATES]].iloc[-1].abs() < 1e-3).all()

@@ -84,7 +84,8 @@ def linearisation_json(plant_fmu: Path | str, parameters: dict | None = None) ->
     }, indent=1)
 
 
-def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: bool = False) -> list[Path]:
+def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: bool = False,
+                      plant_parameters: dict[str, float] | None = None) -> list[Path]:
     """Build every controller FMU into ``out_dir/controllers/``; return their paths.
 
     An FMU is rebuilt only when the hash of what goes into it (sources, packed linearisation,
@@ -98,6 +99,9 @@ def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: boo
         Build output folder; the FMUs go to its ``controllers/`` subfolder.
     force : bool
         Rebuild even when nothing changed.
+    plant_parameters : dict or None
+        Plant parameters (``m1``, ``l1``, ... in SI units) the gains are designed for; None for
+        the plant FMUs' defaults.
 
     Raises
     ------
@@ -110,7 +114,7 @@ def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: boo
     destination.mkdir(parents=True, exist_ok=True)
     manifest_path = destination / MANIFEST_FILE
     manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
-    linearisations = {plant: linearisation_json(find_plant_fmu(plant_fmu_dir, plant))
+    linearisations = {plant: linearisation_json(find_plant_fmu(plant_fmu_dir, plant), plant_parameters)
                       for plant in sorted({spec.plant for spec in CONTROLLERS if spec.plant})}
     built = []
     for spec in CONTROLLERS:
