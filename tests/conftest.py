@@ -22,3 +22,36 @@ def plant_fmus() -> dict:
     configuration_of = {"DIPC.InvertedDoublePendulum": "inverted", "DIPC.GantryDoublePendulum": "gantry"}
     built = build_package(REPO / "modelica", TEST_FMU_DIR)
     return {(configuration_of[b.model_name], b.fmi_version): b.path for b in built}
+
+
+#: Deliberate defects for the FMU checks to find, each a single edit of
+#: modelica/DIPC/CartDoublePendulum.mo: {defect: (original text, replacement)}.
+MODEL_DEFECTS = {
+    # a velocity term: vanishes with its derivative at the equilibrium (the linearisation stays
+    # right), keeps the mirror symmetry, but changes every motion
+    "no_centrifugal": (" - sin(theta1)*omega1^2", ""),
+    # an even term in an odd equation: the linearisation stays right, the mirror symmetry breaks
+    "cos_centrifugal": ("sin(theta1)*omega1^2", "cos(theta1)*omega1^2"),
+    # a mass term: changes the mass matrix, hence A and B
+    "double_cart_mass": ("m1*axm1 + m2*axm2", "2*m1*axm1 + m2*axm2"),
+}
+
+
+@pytest.fixture(scope="session")
+def defective_plant_fmus(tmp_path_factory) -> dict:
+    """{defect: Path} of FMI 2.0 InvertedDoublePendulum FMUs built with one :data:`MODEL_DEFECTS` each."""
+    import shutil
+
+    from fmu.build import build_package
+
+    built = {}
+    for defect, (original, replacement) in MODEL_DEFECTS.items():
+        root = tmp_path_factory.mktemp(defect)
+        shutil.copytree(REPO / "modelica", root / "modelica")
+        source = root / "modelica" / "DIPC" / "CartDoublePendulum.mo"
+        text = source.read_text()
+        assert text.count(original) == 1, f"defect {defect}: {original!r} must occur once in {source.name}"
+        source.write_text(text.replace(original, replacement))
+        fmus = build_package(root / "modelica", root / "fmus", ["DIPC.InvertedDoublePendulum"])
+        built[defect] = next(b.path for b in fmus if b.fmi_version == 2)
+    return built
