@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import ctypes
 from collections.abc import Callable, Mapping
+from contextlib import contextmanager, suppress
 from ctypes import POINTER, byref, c_double, c_uint32
 from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Boolean, fmi2True
 from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
 from fmpy.sundials import CVodeSolver
@@ -144,24 +146,35 @@ class FmuInstance:
         relative_tolerance : float
             Passed to the FMU and, for Model Exchange, used by the master's CVode integrator.
         """
-        self.fmu.instantiate()
-        self._instantiated = True
-        self._apply_start_values(self.component.start_values)
-        if self.fmi_major == 2:
-            self.fmu.setupExperiment(tolerance=relative_tolerance, startTime=start_time, stopTime=stop_time)
-            self.fmu.enterInitializationMode()
-        else:
-            self.fmu.enterInitializationMode(tolerance=relative_tolerance, startTime=start_time,
-                                             stopTime=stop_time)
+        with self._named_failures():
+            self.fmu.instantiate()
+            self._instantiated = True
+            self._apply_start_values(self.component.start_values)
+            if self.fmi_major == 2:
+                self.fmu.setupExperiment(tolerance=relative_tolerance, startTime=start_time, stopTime=stop_time)
+                self.fmu.enterInitializationMode()
+            else:
+                self.fmu.enterInitializationMode(tolerance=relative_tolerance, startTime=start_time,
+                                                 stopTime=stop_time)
         self._start_time, self._relative_tolerance = start_time, relative_tolerance
 
     def exit_initialisation(self) -> None:
         """Leave initialisation mode; a Model Exchange instance continues into continuous time."""
-        self.fmu.exitInitializationMode()
+        with self._named_failures():
+            self.fmu.exitInitializationMode()
+            if self.interface is Interface.MODEL_EXCHANGE:
+                self._handle_event()
+                self.fmu.enterContinuousTimeMode()
         if self.interface is Interface.MODEL_EXCHANGE:
-            self._handle_event()
-            self.fmu.enterContinuousTimeMode()
             self._solver = self._make_solver(self._start_time, self._relative_tolerance)
+
+    @contextmanager
+    def _named_failures(self):
+        """Turn fmpy's status exception into an :class:`FmuCallError` naming this FMU."""
+        try:
+            yield
+        except FMICallException as error:
+            raise FmuCallError(self.path, error.function, error.status) from None
 
     def _apply_start_values(self, values: Mapping[str, float]) -> None:
         fmu, fmi3 = self.fmu, self.fmi_major == 3
@@ -298,10 +311,11 @@ class FmuInstance:
         if self._instantiated:
             self._instantiated = False
             self._solver = None
-            try:
+            # An instance in the error state may refuse to terminate; it must still be freed,
+            # and the error that stopped the run is the one to report.
+            with suppress(FMICallException):
                 self.fmu.terminate()
-            finally:
-                self.fmu.freeInstance()
+            self.fmu.freeInstance()
 
     def start_value(self, name: str) -> float:
         """Value a real variable holds before anything is connected: the configured start value,

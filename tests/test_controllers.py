@@ -153,3 +153,12 @@ def test_gains_are_designed_for_the_plant_parameters_built_for(plant_fmus, tmp_p
                            Component("plant", plant, start_values={**parameters, "theta1": 0.1})))
     result = simulate(system, Scenario(stop_time=10.0, step_size=1e-3))
     assert (result[[f"plant.{s}" for s in STATES]].iloc[-1].abs() < 1e-3).all()
+
+
+def test_a_controller_refusing_its_parameters_fails_initialisation_by_name(plant_fmus, controllers):
+    from cosim.errors import FmuCallError
+
+    system = SystemConfig((Component("controller", controllers["OpenLoopController"], start_values={"mode": 7}),
+                           Component("plant", plant_fmus[("gantry", 2)])))
+    with pytest.raises(FmuCallError, match=r"OpenLoopController\.fmu: fmi2ExitInitializationMode returned status"):
+        simulate(system, Scenario(stop_time=0.1))

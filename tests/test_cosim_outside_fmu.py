@@ -27,7 +27,10 @@ SUITE_STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 C_SOURCE = r"""
 /* Static state feedback force = -sum k_i (s_i - ref_i), FMI 2.0 Co-Simulation.
    Value references: 0-6 inputs (pos, ang1, ang2, vel, rate1, rate2, pos_ref), 7 output force,
-   8-13 parameters k_pos ... k_rate2. The force is computed at the start of each step. */
+   8-13 parameters k_pos ... k_rate2. The force is computed at the start of each step; a step
+   with a non-finite measurement or an angle beyond 1 rad (outside the range a linear design is
+   valid for) fails with fmi2Error instead of commanding a meaningless force. */
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
@@ -68,7 +71,13 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     for (size_t i = 0; i < n; i++) { if (vr[i] >= N_VALUES || vr[i] == FORCE) return fmi2Error; ((Instance *)c)->values[vr[i]] = value[i]; }
     return fmi2OK;
 }
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) { compute_force((Instance *)c); return fmi2OK; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    const double *v = ((Instance *)c)->values;
+    for (int i = 0; i < 7; i++) if (!isfinite(v[i])) return fmi2Error;
+    if (fabs(v[1]) > 1.0 || fabs(v[2]) > 1.0) return fmi2Error;
+    compute_force((Instance *)c);
+    return fmi2OK;
+}
 /* Unused parts of the API: present because importers bind every function. */
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) { return n ? fmi2Error : fmi2OK; }
@@ -198,3 +207,13 @@ def test_misspelt_connection_to_the_outside_controller_names_fmu_and_variable(pl
     components = (Component("controller", outside_controller_fmu), Component("plant", plant_fmus[("inverted", 2)]))
     with pytest.raises(UnknownVariableError, match=r"OutsideController\.fmu.*'position'"):
         simulate(SystemConfig(components, (Connection("plant.x", "controller.position"),)), Scenario(stop_time=0.1))
+
+
+def test_a_failing_step_names_the_fmu_function_and_time(plant_fmus, outside_controller_fmu):
+    from cosim.errors import FmuCallError
+
+    aliases = dict(zip(INPUT_NAMES, (*SUITE_STATE_NAMES, "x_ref")), force="F")
+    components = (Component("controller", outside_controller_fmu, aliases=aliases),
+                  Component("plant", plant_fmus[("inverted", 2)], start_values={"theta1": 1.5}))
+    with pytest.raises(FmuCallError, match=r"OutsideController\.fmu: fmi2DoStep returned status 3 at t = 0 s"):
+        simulate(SystemConfig(components), Scenario(stop_time=0.1, step_size=1e-2))
