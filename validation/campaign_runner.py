@@ -1,0 +1,662 @@
+"""Running a campaign: every scenario in worker processes, each result stored as it finishes.
+
+Layout of a campaign's results directory::
+
+    DIR/scenarios/<id>/records.json     written last, atomically: the scenario is done
+    DIR/scenarios/<id>/<label>.csv      trajectories (or .parquet), tubes and closed-loop runs
+    DIR/campaign.log                    one line per finished scenario ("done <id> <verdict> <label>")
+    DIR/results.json                    the aggregate read by ``dipc report`` (reports.results)
+
+A scenario whose ``records.json`` exists is not run again, so a campaign interrupted at any
+point resumes where it stopped. Scenarios run in long-lived worker processes (so imports, the
+truth's compiled model and the controller FMUs' Python start-up are paid once per worker, not
+per scenario). A worker that dies (a segfault or ``abort()`` in an FMU) or runs past the time
+limit is killed and replaced; its scenario is stored as an ERROR record and the others go on.
+With a Dask scheduler the FMUs are shipped to the workers as bytes and written into a
+temporary folder of each worker, which also holds everything the scenario extracts.
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import shutil
+import signal
+import tempfile
+import time
+import traceback
+from collections import Counter, deque
+from dataclasses import dataclass, field, replace
+from datetime import datetime, timezone
+from multiprocessing.connection import wait
+from pathlib import Path
+from typing import Callable, Iterable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from cosim.config import (Component, Disturbance, Saturation, Scenario as CosimScenario, SensorNoise,
+                          SystemConfig)
+from cosim.master import TIME_COLUMN, CoSimulation, write_result
+from validation.campaign import DEFAULT_SETTLING_TOLERANCE, TRUTH_CHECKS, Campaign, CampaignScenario
+from validation.commands import _git_commit, _tool_versions, _write_json_atomically, write_trajectory_csv
+from validation.records import CheckRecord, Verdict, fmu_failures
+from validation.truth import STATE_NAMES
+
+SCENARIOS_FOLDER = "scenarios"
+RECORDS_FILE = "records.json"
+LOG_FILE = "campaign.log"
+RESULTS_FILE = "results.json"
+#: Reference step of the step-size study, as a fraction of its smallest step.
+REFERENCE_STEP_FRACTION = 0.1
+#: Seconds a worker gets to exit after it was asked to.
+WORKER_EXIT_GRACE = 5.0
+
+#: Receives each scenario's outcome as soon as it is stored (progress bars, logs).
+OutcomeCallback = Callable[["ScenarioOutcome"], None]
+
+
+@dataclass
+class ScenarioOutcome:
+    """What running one scenario produced.
+
+    Parameters
+    ----------
+    scenario : CampaignScenario
+        The scenario.
+    records : list of CheckRecord
+        Every verdict; an ERROR record when the scenario failed, crashed or hung.
+    frames : dict of str to pandas.DataFrame
+        Name -> signals to store: ``"trajectory:<name>"`` (tube columns, for the report) and
+        ``"closed_loop"``.
+    eigenvalues : dict
+        Label -> ``{"open_loop": [[re, im], ...], "closed_loop": [...]}`` (1/s).
+    step_size_study : dict or None
+        ``{"steps": [...], "errors": {order: [...]}}``.
+    timings : dict
+        Seconds: ``"total"`` and, for co-simulations, ``"stepping"`` (the stepping loops) and
+        ``"startup"`` (loading, instantiation, initialisation), and which worker ran it.
+    """
+
+    scenario: CampaignScenario
+    records: list[CheckRecord]
+    frames: dict[str, pd.DataFrame] = field(default_factory=dict)
+    eigenvalues: dict = field(default_factory=dict)
+    step_size_study: dict | None = None
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def verdict(self) -> Verdict:
+        """ERROR if any record is one, else FAIL if any FMU check failed, else PASS."""
+        if any(r.verdict is Verdict.ERROR for r in self.records):
+            return Verdict.ERROR
+        return Verdict.FAIL if fmu_failures(self.records) else Verdict.PASS
+
+
+def error_outcome(scenario: CampaignScenario, message: str, element: str = "scenario") -> ScenarioOutcome:
+    """An outcome holding one ERROR record: the scenario could not be evaluated."""
+    return ScenarioOutcome(scenario, [CheckRecord(
+        name="campaign", stage="campaign", element=element, expected=None, measured=None, tolerance=None,
+        verdict=Verdict.ERROR, message=message, scenario=scenario.label, extra={"scenario_id": scenario.id})])
+
+
+# -------------------------------------------------------------------------------------------
+# executing one scenario (in a worker)
+
+
+def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Path] | None = None) -> ScenarioOutcome:
+    """Run every check of ``scenario``; an exception in one check family becomes its ERROR record.
+
+    Parameters
+    ----------
+    scenario : CampaignScenario
+        What to run.
+    fmu_locations : mapping of str to Path, optional
+        FMU content hash -> local file (a Dask worker's copy); by default the campaign's paths.
+    """
+    started = time.perf_counter()
+    locations = dict(fmu_locations or {})
+    plant = locations.get(scenario.plant.sha256, scenario.plant.path) if scenario.plant else None
+    controller = (locations.get(scenario.controller.sha256, scenario.controller.path)
+                  if scenario.controller else None)
+    outcome = ScenarioOutcome(scenario, [], timings={"stepping": 0.0, "startup": 0.0})
+    families: list[tuple[str, Callable[[], None]]] = []
+    if "audit" in scenario.checks:
+        families.append(("audit", lambda: _audit(outcome)))
+    if any(c in TRUTH_CHECKS for c in scenario.checks):
+        families.append(("truth", lambda: _truth_checks(outcome, plant)))
+    if "closed_loop" in scenario.checks:
+        families.append(("closed_loop", lambda: _closed_loop(outcome, plant, controller)))
+    if "step_size_study" in scenario.checks:
+        families.append(("step_size_study", lambda: _step_size_study(outcome, plant, controller)))
+    for family, run in families:
+        try:
+            run()
+        except Exception as error:  # one family's failure is a verdict; the other families still run
+            outcome.records += error_outcome(scenario, f"{type(error).__name__}: {error}", family).records
+    outcome.timings["total"] = time.perf_counter() - started
+    outcome.timings["worker_pid"] = os.getpid()
+    return outcome
+
+
+def _tagged(records: Iterable[CheckRecord], scenario: CampaignScenario) -> list[CheckRecord]:
+    return [replace(r, extra={**r.extra, "scenario_id": scenario.id, "campaign_scenario": scenario.label})
+            for r in records]
+
+
+def _audit(outcome: ScenarioOutcome) -> None:
+    from validation.audit import audit_derivation
+
+    outcome.records += _tagged(audit_derivation(), outcome.scenario)
+
+
+def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
+    """The FMU-against-truth checks of validation.fmu_checks on this scenario's plant."""
+    from validation.fmu_checks import parameter_set_label, run_fmu_checks
+    from validation.namemap import load_name_map
+    from validation.scenarios import Scenario, StepInput
+    from validation.tubes import TubeTolerance
+
+    scenario = outcome.scenario
+    step = scenario.step_input
+    inputs = (StepInput(step["before"], step["after"], step["time"]) if step else scenario.inputs)
+    truth_scenario = Scenario(scenario.label, scenario.configuration, parameters=scenario.parameters,
+                              initial_state=scenario.initial_state, inputs=inputs, stop_time=scenario.stop_time,
+                              output_interval=scenario.step_size)
+    tolerances = None
+    if "trajectory" in scenario.tolerances:
+        relative = scenario.tolerances["trajectory"]
+        from validation.fmu_checks import TRAJECTORY_SIGNALS
+        tolerances = {name: TubeTolerance(rel=relative, abs_floor=relative) for name in TRAJECTORY_SIGNALS}
+    result = run_fmu_checks(plant, [truth_scenario], load_name_map(scenario.name_map) if scenario.name_map else None,
+                            scenario.configuration, tolerances)
+    own_parameter_set = parameter_set_label(truth_scenario.plant_parameters())
+    linear_stages = {"fmu:linearisation", "fmu:eigenvalues", "fmu:controllability"}
+    kept = []
+    for record in result.records:
+        check = record.stage.removeprefix("fmu:")
+        if record.stage in linear_stages:
+            # Each parameter set is checked in the scenarios that use it, not also the defaults.
+            if record.scenario != own_parameter_set or check not in scenario.checks:
+                continue
+            record = replace(record, scenario=f"{scenario.label} {own_parameter_set}")
+        elif check != "setup" and check not in scenario.checks:
+            continue
+        kept.append(record)
+    for name in result.trajectories:
+        outcome.frames[f"trajectory:{name}"] = _tube_frame(result, name)
+    outcome.records += _tagged(kept, scenario)
+
+
+def _tube_frame(result, scenario_name: str) -> pd.DataFrame:
+    """The tube columns ``dipc validate`` writes, as a frame (written by write_trajectory_csv)."""
+    with tempfile.TemporaryDirectory(prefix="dipc-tube-") as folder:
+        path = Path(folder) / "tube.csv"
+        write_trajectory_csv(path, result, scenario_name)
+        return pd.read_csv(path, float_precision="round_trip")
+
+
+def _system(scenario: CampaignScenario, plant: Path, controller: Path | None) -> SystemConfig:
+    """Controller first: under Gauss–Seidel it acts on the current measurement."""
+    plant_component = Component("plant", plant, start_values={**scenario.parameters, **scenario.initial_state,
+                                                              **scenario.inputs})
+    if controller is None:
+        return SystemConfig((plant_component,))
+    return SystemConfig((Component("controller", controller, start_values=scenario.controller_parameters),
+                         plant_component))
+
+
+def _cosim_scenario(scenario: CampaignScenario, plant: Path, step_size: float, order: str) -> CosimScenario:
+    from fmpy import read_model_description
+
+    outputs = [v.name for v in read_model_description(str(plant)).modelVariables
+               if v.causality == "output" and v.type in ("Real", "Float64")]
+    noise = scenario.noise
+    return CosimScenario(
+        stop_time=scenario.stop_time, step_size=step_size, order=order,
+        disturbances=tuple(Disturbance(**d) for d in scenario.disturbances),
+        saturations=tuple(Saturation(**s) for s in scenario.saturations),
+        noise=SensorNoise(noise["standard_deviations"], noise["seed"]) if noise else None,
+        extra_outputs=tuple(f"plant.{name}" for name in outputs))
+
+
+def _cosimulate(outcome: ScenarioOutcome, system: SystemConfig, cosim_scenario: CosimScenario) -> pd.DataFrame:
+    """Run one co-simulation and add its start-up and stepping seconds to the outcome."""
+    started = time.perf_counter()
+    with CoSimulation(system, cosim_scenario) as cosimulation:
+        frame = cosimulation.run()
+        stepping = cosimulation.loop_seconds
+    outcome.timings["stepping"] += stepping
+    outcome.timings["startup"] += time.perf_counter() - started - stepping
+    return frame
+
+
+def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None) -> None:
+    """Co-simulate plant and controller (or the plant alone); check the final state.
+
+    With a controller that ``settles``, every plant state must end within the closed_loop
+    tolerance (SI units) of the set-point: the cart at ``x_ref``, everything else 0. Otherwise
+    the run only has to reach the stop time with finite signals.
+    """
+    scenario = outcome.scenario
+    frame = _cosimulate(outcome, _system(scenario, plant, controller),
+                        _cosim_scenario(scenario, plant, scenario.step_size, scenario.order))
+    outcome.frames["closed_loop"] = frame
+    tolerance = scenario.tolerances.get("closed_loop", DEFAULT_SETTLING_TOLERANCE)
+    signals = [c for c in frame.columns if c != TIME_COLUMN]
+    record = (lambda element, expected, measured, verdict, message, rule=tolerance: CheckRecord(
+        name="closed_loop", stage="cosim:closed_loop", element=element, expected=expected, measured=measured,
+        tolerance=rule, verdict=verdict, message=message, scenario=scenario.label))
+    final = frame.iloc[-1]
+    not_finite = [s for s in signals if s.startswith("plant.") and not np.isfinite(frame[s]).all()]
+    if not_finite:
+        outcome.records += _tagged([record("finite", "finite signals", not_finite, Verdict.FAIL,
+                                           f"signals become NaN or infinite: {not_finite}", None)], scenario)
+        return
+    if controller is None or not scenario.settles:
+        outcome.records += _tagged([record(
+            "stop_time", scenario.stop_time, float(final[TIME_COLUMN]), Verdict.PASS,
+            f"ran to {final[TIME_COLUMN]:g} s with finite signals", None)], scenario)
+        return
+    set_point = {name: 0.0 for name in STATE_NAMES} | {"x": scenario.controller_parameters.get("x_ref", 0.0)}
+    records = []
+    for name, target in set_point.items():
+        value = float(final[f"plant.{name}"])
+        settled = abs(value - target) <= tolerance
+        records.append(record(name, target, value, Verdict.PASS if settled else Verdict.FAIL,
+                              f"{name} at {scenario.stop_time:g} s is {value:.3g}, set-point {target:g} "
+                              f"({'within' if settled else 'outside'} {tolerance:g})"))
+    outcome.records += _tagged(records, scenario)
+
+
+def _step_size_study(outcome: ScenarioOutcome, plant: Path, controller: Path) -> None:
+    """Co-simulation error against communication step, both coupling orders.
+
+    The reference is a Gauss–Seidel run at a tenth of the smallest step. The error of a run is
+    the largest deviation of any plant state from the reference on the coarsest step's grid
+    (SI units). The check: for each order the error at the smallest step is below the error at
+    the largest (the coupling converges as the step shrinks).
+    """
+    scenario = outcome.scenario
+    system = _system(scenario, plant, controller)
+    steps = sorted(scenario.steps)
+    states = [f"plant.{name}" for name in STATE_NAMES]
+    reference = _cosimulate(outcome, system, _cosim_scenario(
+        scenario, plant, steps[0] * REFERENCE_STEP_FRACTION, "gauss-seidel"))
+    grid = np.arange(round(scenario.stop_time / steps[-1]) + 1) * steps[-1]
+
+    def on_grid(frame: pd.DataFrame) -> np.ndarray:
+        return np.column_stack([np.interp(grid, frame[TIME_COLUMN], frame[s]) for s in states])
+
+    expected = on_grid(reference)
+    errors = {}
+    for order in ("gauss-seidel", "jacobi"):
+        errors[order] = [float(np.abs(on_grid(_cosimulate(outcome, system, _cosim_scenario(
+            scenario, plant, step, order))) - expected).max()) for step in steps]
+    outcome.step_size_study = {"steps": steps, "errors": errors}
+    outcome.records += _tagged([CheckRecord(
+        name="step_size_study", stage="cosim:step_size_study", element=order,
+        expected=f"error at {steps[0]:g} s < error at {steps[-1]:g} s", measured=order_errors,
+        tolerance=None, verdict=Verdict.PASS if order_errors[0] < order_errors[-1] else Verdict.FAIL,
+        message=f"{order}: max state error {order_errors[-1]:.3g} at h = {steps[-1]:g} s, "
+                f"{order_errors[0]:.3g} at h = {steps[0]:g} s", scenario=scenario.label)
+        for order, order_errors in errors.items()], scenario)
+
+
+# -------------------------------------------------------------------------------------------
+# storing (in the main process: the only writer of the results directory)
+
+
+def scenario_folder(out_dir: Path, scenario: CampaignScenario) -> Path:
+    """Where a scenario's files go."""
+    return Path(out_dir) / SCENARIOS_FOLDER / scenario.id
+
+
+def _file_name(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_=." else "_" for c in name)
+
+
+def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str) -> Path:
+    """Write a scenario's frames, then its ``records.json`` (the done marker); return the latter.
+
+    Every file is written to a temporary name and renamed, so a kill at any point leaves either
+    no ``records.json`` (the scenario reruns) or a complete one.
+    """
+    folder = scenario_folder(out_dir, outcome.scenario)
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {}
+    for name, frame in outcome.frames.items():
+        # Tubes stay CSV: the report reads them; closed-loop runs follow the campaign's format.
+        suffix = ".csv" if name.startswith("trajectory:") else f".{trajectory_format}"
+        final = folder / (_file_name(name.replace(":", "__")) + suffix)
+        temporary = folder / f".{final.stem}.tmp{suffix}"
+        write_result(frame, temporary)
+        os.replace(temporary, final)
+        files[name] = final.relative_to(out_dir).as_posix()
+    records_path = folder / RECORDS_FILE
+    _write_json_atomically(records_path, {
+        "id": outcome.scenario.id, "label": outcome.scenario.label, "verdict": outcome.verdict.value,
+        "definition": outcome.scenario.definition(),
+        "records": [r.to_json() for r in outcome.records], "files": files,
+        "eigenvalues": outcome.eigenvalues, "step_size_study": outcome.step_size_study,
+        "timings": outcome.timings, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+    with open(Path(out_dir) / LOG_FILE, "a", encoding="utf-8") as log:
+        log.write(f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} done {outcome.scenario.id} "
+                  f"{outcome.verdict.value} {outcome.scenario.label}\n")
+    return records_path
+
+
+def load_stored(out_dir: Path, scenario: CampaignScenario) -> dict | None:
+    """The stored ``records.json`` of a finished scenario, or None when it has not finished."""
+    path = scenario_folder(out_dir, scenario) / RECORDS_FILE
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+# -------------------------------------------------------------------------------------------
+# local worker processes
+
+
+def _worker_main(connection, temporary_folder: str) -> None:
+    """Worker loop: receive a scenario, send its outcome, until told to stop (None).
+
+    Everything the scenario extracts goes into the worker's own temporary folder.
+    """
+    tempfile.tempdir = temporary_folder
+    # The parent handles Ctrl-C; a worker interrupted mid-scenario would only lose its result.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while True:
+        scenario = connection.recv()
+        if scenario is None:
+            return
+        try:
+            outcome = execute_scenario(scenario)
+        except BaseException as error:  # whatever escapes execute_scenario is still reported
+            outcome = error_outcome(scenario, f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
+        connection.send(outcome)
+
+
+class _Worker:
+    """One worker process, its pipe, its temporary folder and the scenario it runs."""
+
+    def __init__(self, context):
+        self.folder = tempfile.mkdtemp(prefix="dipc-campaign-worker-")
+        self.connection, child_connection = context.Pipe()
+        self.process = context.Process(target=_worker_main, args=(child_connection, self.folder), daemon=True)
+        self.process.start()
+        child_connection.close()
+        self.scenario: CampaignScenario | None = None
+        self.deadline = float("inf")
+
+    def assign(self, scenario: CampaignScenario, time_limit: float) -> None:
+        self.scenario, self.deadline = scenario, time.monotonic() + time_limit
+        self.connection.send(scenario)
+
+    def stop(self, kill: bool = False) -> None:
+        """End the process (asking first unless ``kill``) and delete its folder."""
+        if not kill and self.process.is_alive():
+            try:
+                self.connection.send(None)
+            except OSError:
+                pass
+            self.process.join(WORKER_EXIT_GRACE)
+        if self.process.is_alive():
+            self.process.kill()
+        self.process.join()
+        self.connection.close()
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _death_message(exit_code: int | None) -> str:
+    if exit_code is not None and exit_code < 0:
+        return f"the worker process died from signal {signal.Signals(-exit_code).name} (crash in an FMU?)"
+    return f"the worker process exited with code {exit_code}"
+
+
+def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float,
+              on_outcome: OutcomeCallback) -> None:
+    """Run ``scenarios`` on ``workers`` local processes; hand each outcome to ``on_outcome``.
+
+    A worker is given one scenario at a time, so a crash or a hang is tied to its scenario:
+    the worker is killed (at ``time_limit`` s for a hang), replaced, and the scenario's outcome
+    is an ERROR record.
+    """
+    context = multiprocessing.get_context("spawn")  # no forked copies of locks or FMU state
+    pending = deque(scenarios)
+    pool = [_Worker(context) for _ in range(min(workers, len(scenarios)))]
+    try:
+        while pending or any(w.scenario is not None for w in pool):
+            for worker in pool:
+                if worker.scenario is None and pending:
+                    worker.assign(pending.popleft(), time_limit)
+            busy = [w for w in pool if w.scenario is not None]
+            timeout = max(0.0, min(w.deadline for w in busy) - time.monotonic())
+            wait([w.connection for w in busy] + [w.process.sentinel for w in busy], timeout)
+            for index, worker in enumerate(pool):
+                if worker.scenario is None:
+                    continue
+                outcome, replace_worker = _collect(worker, time_limit)
+                if outcome is None:
+                    continue
+                worker.scenario = None
+                if replace_worker:
+                    worker.stop(kill=True)
+                    pool[index] = _Worker(context)
+                on_outcome(outcome)
+    finally:
+        for worker in pool:
+            worker.stop(kill=worker.scenario is not None)
+
+
+def _collect(worker: _Worker, time_limit: float) -> tuple[ScenarioOutcome | None, bool]:
+    """The worker's outcome if it has one (and whether the worker must be replaced)."""
+    scenario = worker.scenario
+    if worker.connection.poll():
+        try:
+            return worker.connection.recv(), False
+        except (EOFError, OSError):
+            worker.process.join(WORKER_EXIT_GRACE)
+            return error_outcome(scenario, _death_message(worker.process.exitcode), "worker"), True
+    if not worker.process.is_alive():
+        return error_outcome(scenario, _death_message(worker.process.exitcode), "worker"), True
+    if time.monotonic() > worker.deadline:
+        return error_outcome(scenario, f"exceeded the time limit of {time_limit:g} s; the worker was killed",
+                             "time_limit"), True
+    return None, False
+
+
+# -------------------------------------------------------------------------------------------
+# Dask
+
+
+#: Per Dask worker process: its temporary folder, where shipped FMUs are written once.
+_DASK_WORKER_FOLDER: dict[str, str] = {}
+
+
+def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_limit: float) -> ScenarioOutcome:
+    """Run ``scenario`` on a Dask worker from the FMUs' bytes; a hang returns an ERROR outcome.
+
+    The FMUs are written into the worker's own temporary folder (inside its local directory),
+    once per worker, and the scenario runs with that folder as the temporary directory, so
+    nothing is extracted outside it. A scenario running past ``time_limit`` s is abandoned
+    with ``extra["restart_worker"]`` set: the client then restarts the worker, which ends the
+    stuck thread.
+    """
+    import threading
+
+    from distributed import get_worker
+
+    worker = get_worker()
+    if worker.address not in _DASK_WORKER_FOLDER:
+        _DASK_WORKER_FOLDER[worker.address] = tempfile.mkdtemp(prefix="dipc-campaign-", dir=worker.local_directory)
+        tempfile.tempdir = _DASK_WORKER_FOLDER[worker.address]
+    folder = Path(_DASK_WORKER_FOLDER[worker.address])
+    locations = {}
+    for fmu in scenario.fmus:
+        path = folder / fmu.sha256 / fmu.path.name
+        if not path.is_file():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            temporary = path.with_suffix(".tmp")
+            temporary.write_bytes(fmu_bytes[fmu.sha256])
+            os.replace(temporary, path)
+        locations[fmu.sha256] = path
+    result: list[ScenarioOutcome] = []
+    thread = threading.Thread(target=lambda: result.append(execute_scenario(scenario, locations)), daemon=True)
+    thread.start()
+    thread.join(time_limit)
+    if result:
+        return result[0]
+    outcome = error_outcome(scenario, f"exceeded the time limit of {time_limit:g} s; the worker is restarted",
+                            "time_limit")
+    outcome.timings["restart_worker"] = worker.address
+    return outcome
+
+
+def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
+             on_outcome: OutcomeCallback) -> None:
+    """Run ``scenarios`` on the Dask cluster at ``address``; hand each outcome to ``on_outcome``.
+
+    A scenario whose worker dies every time it is tried (Dask retries a task whose worker died,
+    then gives up with ``KilledWorker``) is stored as an ERROR record.
+    """
+    from distributed import Client, as_completed
+
+    with Client(address) as client:
+        blobs = {sha: fmu.path.read_bytes() for scenario in scenarios for sha, fmu in
+                 ((f.sha256, f) for f in scenario.fmus)}
+        shipped = client.scatter(blobs, broadcast=True) if blobs else {}
+        futures = {client.submit(_dask_execute, scenario, {f.sha256: shipped[f.sha256] for f in scenario.fmus},
+                                 time_limit, key=f"dipc-scenario-{scenario.id}", pure=False): scenario
+                   for scenario in scenarios}
+        for future in as_completed(futures):
+            scenario = futures[future]
+            try:
+                outcome = future.result()
+            except Exception as error:  # KilledWorker after crashes, or a serialisation failure
+                outcome = error_outcome(scenario, f"{type(error).__name__}: {error} (the worker died running it)",
+                                        "worker")
+            restart = outcome.timings.pop("restart_worker", None)
+            if restart:
+                client.restart_workers([restart])
+            on_outcome(outcome)
+
+
+# -------------------------------------------------------------------------------------------
+# the campaign
+
+
+@dataclass(frozen=True)
+class CampaignRun:
+    """What :func:`run_campaign` did.
+
+    Attributes
+    ----------
+    results_path : Path
+        ``DIR/results.json``.
+    ran, resumed : int
+        Scenarios run now, and scenarios found finished from an earlier run.
+    verdicts : dict
+        Verdict value -> number of scenarios.
+    failed : bool
+        True when an FMU check failed or a scenario errored (the exit status is 1).
+    """
+
+    results_path: Path
+    ran: int
+    resumed: int
+    verdicts: dict
+    failed: bool
+
+
+def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = None, scheduler: str | None = None,
+                 command: list[str] | None = None, progress: bool = True) -> CampaignRun:
+    """Run every unfinished scenario of ``campaign`` and aggregate all into ``DIR/results.json``.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        A loaded campaign.
+    out_dir : path
+        Results directory; finished scenarios found in it are not run again.
+    workers : int, optional
+        Local worker processes; default: the number of CPU cores.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler; when given, scenarios run there.
+    command : list of str, optional
+        The command line, for the provenance.
+    progress : bool
+        Show a progress bar (tqdm, on stderr) with counts and ETA.
+    """
+    from tqdm import tqdm
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    to_run = [s for s in campaign.scenarios if load_stored(out_dir, s) is None]
+    resumed = len(campaign.scenarios) - len(to_run)
+    counts: Counter = Counter()
+    bar = tqdm(total=len(campaign.scenarios), initial=resumed, unit="scenario", desc=campaign.name,
+               disable=not progress, dynamic_ncols=True)
+
+    def stored(outcome: ScenarioOutcome) -> None:
+        store_outcome(out_dir, outcome, campaign.trajectory_format)
+        counts[outcome.verdict.value] += 1
+        bar.update(1)
+        bar.set_postfix({verdict.value: counts[verdict.value] for verdict in Verdict}, refresh=False)
+
+    try:
+        if to_run and scheduler:
+            run_dask(to_run, scheduler, campaign.time_limit, stored)
+        elif to_run:
+            run_local(to_run, workers or os.cpu_count() or 1, campaign.time_limit, stored)
+    finally:
+        bar.close()
+    results_path, records, verdicts = aggregate(campaign, out_dir, command or [])
+    failed = bool(fmu_failures(records)) or any(r.verdict is Verdict.ERROR for r in records)
+    return CampaignRun(results_path, len(to_run), resumed, dict(verdicts), failed)
+
+
+def aggregate(campaign: Campaign, out_dir: Path, command: list[str]) -> tuple[Path, list[CheckRecord], Counter]:
+    """Write ``DIR/results.json`` (the layout of ``dipc validate``, read by ``dipc report``) from
+    every stored scenario of ``campaign``; return its path, the records and the number of
+    scenarios per verdict."""
+    records: list[CheckRecord] = []
+    verdicts: Counter = Counter()
+    trajectories, closed_loop_runs, eigenvalues, studies = {}, {}, {}, []
+    for scenario in campaign.scenarios:
+        stored = load_stored(out_dir, scenario)
+        if stored is None:  # only when the run was interrupted before finishing
+            continue
+        verdicts[stored["verdict"]] += 1
+        for name, relative in stored["files"].items():
+            if name.startswith("trajectory:"):
+                trajectories[name.removeprefix("trajectory:")] = relative
+            elif name == "closed_loop" and relative.endswith(".csv"):
+                closed_loop_runs[scenario.label] = relative
+        scenario_records = [CheckRecord.from_json(r) for r in stored["records"]]
+        records += [replace(r, extra={**r.extra, "trajectory": r.scenario})
+                    if r.stage == "fmu:trajectory" and r.scenario in trajectories else r for r in scenario_records]
+        eigenvalues.update(stored.get("eigenvalues") or {})
+        if stored.get("step_size_study"):
+            studies.append(stored["step_size_study"])
+    campaign_file = str(campaign.path)
+    results = {
+        "records": [r.to_json() for r in records],
+        "provenance": {
+            "fmus": {str(f.path): sha for sha, f in campaign.fmus().items()},
+            "tool_versions": _tool_versions(), "git_commit": _git_commit(),
+            "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "command": command, "campaign_file": campaign_file},
+        "campaign_file": campaign_file,
+        "trajectories": trajectories,
+    }
+    if closed_loop_runs:
+        results["closed_loop_runs"] = closed_loop_runs
+    if eigenvalues:
+        results["eigenvalues"] = eigenvalues
+    if studies:
+        results["step_size_study"] = studies[0]  # the report shows one study: the campaign's first
+    path = out_dir / RESULTS_FILE
+    _write_json_atomically(path, results)
+    return path, records, verdicts
