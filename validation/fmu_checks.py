@@ -345,10 +345,18 @@ class _FmuChecker:
             _, mirrored = self._simulate(mirror)
         except Exception as error:
             return [_setup_record("simulation", f"cannot simulate the mirrored scenario: {error}", scenario.name)]
-        return [compare_to_tube(name, times, (-1 if name in ODD_SIGNALS else 1) * simulated[name],
-                                mirrored.get(name), MIRROR_TOLERANCE, unit=VARIABLE_UNITS[name],
-                                name="symmetry", stage="fmu:symmetry", scenario=scenario.name).record
-                for name in TRAJECTORY_SIGNALS if name in simulated]
+        records = []
+        for name in TRAJECTORY_SIGNALS:
+            if name not in simulated:
+                continue  # already an ERROR of the trajectory check
+            record = compare_to_tube(name, times, (-1 if name in ODD_SIGNALS else 1) * simulated[name],
+                                     mirrored.get(name), MIRROR_TOLERANCE, unit=VARIABLE_UNITS[name],
+                                     name="symmetry", stage="fmu:symmetry", scenario=scenario.name).record
+            parity = "negated" if name in ODD_SIGNALS else "unchanged"
+            records.append(replace(record, expected=f"{parity} under the mirror",
+                                   message=f"from the mirrored initial state, {name} should come out {parity}: "
+                                           f"{record.message}"))
+        return records
 
     # -- linearisation -------------------------------------------------------------------------
 
@@ -425,6 +433,11 @@ def _printed_eigenvalues(parameters: truth.PlantParameters) -> np.ndarray | None
     return None
 
 
+def _complex_text(value: complex) -> str:
+    """``"re+imj"`` to 6 decimals, without the sign of a rounded zero (-0.000000)."""
+    return f"{round(value.real, 6) + 0.0:.6f}{round(value.imag, 6) + 0.0:+.6f}j"
+
+
 def _eigenvalue_records(expected: np.ndarray, measured: np.ndarray, tolerance: float, source: str,
                         label: str) -> list[CheckRecord]:
     """Pair eigenvalues by least total distance; each pair agrees when |re| and |im| differ <= tolerance."""
@@ -435,11 +448,11 @@ def _eigenvalue_records(expected: np.ndarray, measured: np.ndarray, tolerance: f
         want, got = expected[row], measured[column]
         difference = got - want
         agrees = max(abs(difference.real), abs(difference.imag)) <= tolerance
-        message = (f"eigenvalue {got:.6f} agrees with the {source} value {want:.6f}" if agrees
-                   else f"eigenvalue {got:.6f} expected {want:.6f} ({source}); nearest pairing, "
-                        f"difference {abs(difference):.3g} 1/s")
+        message = (f"eigenvalue {_complex_text(got)} agrees with the {source} value {_complex_text(want)}"
+                   if agrees else f"eigenvalue {_complex_text(got)} expected {_complex_text(want)} ({source}); "
+                                  f"nearest pairing, difference {abs(difference):.3g} 1/s")
         records.append(CheckRecord(name="eigenvalues", stage="fmu:eigenvalues", element=f"eig[{k}] vs {source}",
-                                   expected=f"{want:.6f}", measured=f"{got:.6f}",
+                                   expected=_complex_text(want), measured=_complex_text(got),
                                    tolerance=f"|re|, |im| of the difference <= {tolerance:.3g} 1/s",
                                    verdict=Verdict.PASS if agrees else Verdict.FAIL, message=message,
                                    scenario=label))

@@ -1,0 +1,233 @@
+"""FMU checks (validation.fmu_checks): the suite's FMUs pass every check, deliberately wrong models
+fail the checks that should catch them with messages naming the symptom, and name maps translate
+an FMU with other variable names.
+
+The truth is validation.truth (sympy Lagrange equations from the mass positions, scipy DOP853 at
+rtol = atol = 1e-12); the tolerances are the module's documented defaults (trajectory tubes
+1e-6 of the range for Co-Simulation, 1e-4 for Model Exchange; energy drift 1e-8 / 1e-6 of the
+energy scale; mirror 1e-8; linearisation 1e-8 of max |A|). Scenarios are 1 s long here to keep
+the tests fast; the defects below change the motion by percent within 0.1 s.
+"""
+import re
+import zipfile
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from validation.fmu_checks import check_fmu, run_fmu_checks
+from validation.namemap import NameMap, NameMapError, load_name_map
+from validation.records import Verdict
+from validation.scenarios import (LARGE_ANGLES, OTHER_PARAMETERS, SMALL_ANGLES, Scenario, StepInput,
+                                  default_scenarios)
+
+NAMEMAP_FOLDER = Path(__file__).resolve().parents[1] / "validation" / "namemaps"
+ALL_STAGES = {"fmu:trajectory", "fmu:energy", "fmu:symmetry", "fmu:linearisation", "fmu:eigenvalues",
+              "fmu:controllability"}
+
+
+def short_scenarios(configuration: str) -> list[Scenario]:
+    """Unforced large angles, a force step with torques, other parameters: 1 s each."""
+    return [
+        Scenario("large_angles", configuration, initial_state=LARGE_ANGLES, stop_time=1.0),
+        Scenario("forced_step", configuration, initial_state=SMALL_ANGLES, stop_time=1.0,
+                 inputs=StepInput(before={"T1": -0.4, "T2": 0.25}, after={"F": 1.5, "T1": -0.4, "T2": 0.25},
+                                  time=0.5)),
+        Scenario("other_parameters", configuration, parameters=OTHER_PARAMETERS, initial_state=LARGE_ANGLES,
+                 stop_time=1.0),
+    ]
+
+
+def failing(records, stage=None):
+    return [r for r in records if r.verdict is not Verdict.PASS and (stage is None or r.stage == stage)]
+
+
+def edited_fmu(source: Path, target: Path, edit) -> Path:
+    """Copy an FMU, rewriting its modelDescription.xml with ``edit(text) -> text``."""
+    with zipfile.ZipFile(source) as original, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as copy:
+        for item in original.infolist():
+            data = original.read(item)
+            if item.filename == "modelDescription.xml":
+                data = edit(data.decode()).encode()
+            copy.writestr(item, data)
+    return target
+
+
+# -- the suite's FMUs ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+@pytest.mark.parametrize("configuration", ["inverted", "gantry"])
+def test_suite_fmus_pass_every_check(plant_fmus, configuration, version):
+    result = run_fmu_checks(plant_fmus[configuration, version], scenarios=short_scenarios(configuration))
+    assert result.configuration == configuration and result.interface == "CoSimulation"
+    assert failing(result.records) == []
+    stages = Counter(r.stage for r in result.records)
+    assert set(stages) == ALL_STAGES
+    # 15 signals x 3 scenarios; energy and mirror only for the 2 unforced ones; 2 parameter sets of
+    # 36 + 18 entries, 6 eigenvalues vs truth each and 6 vs the printed values (defaults only)
+    assert stages == {"fmu:trajectory": 45, "fmu:energy": 2, "fmu:symmetry": 30, "fmu:linearisation": 108,
+                      "fmu:eigenvalues": 18, "fmu:controllability": 2}
+    assert {r.extra["fmu"] for r in result.records} == {str(plant_fmus[configuration, version])}
+    assert set(result.trajectories) == {"large_angles", "forced_step", "other_parameters"}
+
+
+def test_printed_eigenvalues_are_checked_for_the_default_parameters_only(plant_fmus):
+    records = check_fmu(plant_fmus["gantry", 2], scenarios=short_scenarios("gantry"))
+    printed = [r for r in records if r.element.endswith("vs printed")]
+    assert len(printed) == 6 and {r.scenario for r in printed} == {"default_parameters"}
+    # the derivation prints 0, 0, +-6.8099i, +-3.5250i for the gantry
+    assert {r.expected for r in printed} == {"0.000000+0.000000j", "0.000000+6.809900j", "0.000000-6.809900j",
+                                             "0.000000+3.525000j", "0.000000-3.525000j"}
+
+
+def test_scenarios_of_the_other_configuration_are_not_run(plant_fmus):
+    records = check_fmu(plant_fmus["inverted", 2], scenarios=short_scenarios("gantry"))
+    assert [r.element for r in records if r.stage == "fmu:setup"] == ["scenarios"]
+
+
+def test_default_scenarios_cover_both_configurations_forced_and_unforced():
+    scenarios = default_scenarios()
+    for configuration in ("inverted", "gantry"):
+        mine = [s for s in scenarios if s.configuration == configuration]
+        assert any(s.is_forced for s in mine) and any(not s.is_forced for s in mine)
+        assert any(s.uses_default_parameters() for s in mine) and any(not s.uses_default_parameters() for s in mine)
+        assert all(s.stop_time <= 3.0 for s in mine)
+
+
+def test_model_exchange_only_fmu_without_directional_derivatives_passes(plant_fmus, tmp_path):
+    """Another tool's FMU may lack Co-Simulation and exact Jacobians: CVode and central differences."""
+    def model_exchange_only(text):
+        text = re.sub(r"\s*<CoSimulation [^>]*/>", "", text)
+        return text.replace('providesDirectionalDerivative="true"', 'providesDirectionalDerivative="false"')
+
+    fmu = edited_fmu(plant_fmus["inverted", 2], tmp_path / "MeOnly.fmu", model_exchange_only)
+    result = run_fmu_checks(fmu, scenarios=short_scenarios("inverted")[:2])
+    assert result.interface == "ModelExchange"
+    assert failing(result.records) == []
+    assert {r.tolerance["method"] for r in result.records if r.stage == "fmu:linearisation"} == {"finite-differences"}
+
+
+# -- deliberately wrong models ------------------------------------------------------------------
+
+def test_dropped_centrifugal_term_keeps_the_linearisation_but_fails_motion_and_energy(defective_plant_fmus):
+    records = check_fmu(defective_plant_fmus["no_centrifugal"], scenarios=short_scenarios("inverted")[:1])
+    assert failing(records, "fmu:linearisation") == failing(records, "fmu:eigenvalues") == []
+    assert failing(records, "fmu:symmetry") == []  # the dropped term is odd, like the equation
+    theta1 = next(r for r in records if r.stage == "fmu:trajectory" and r.element == "theta1")
+    assert theta1.verdict is Verdict.FAIL
+    assert re.match(r"theta1 leaves the tube at t = 0\.\d+ s by [0-9.e-]+ rad", theta1.message)
+    energy = failing(records, "fmu:energy")
+    assert len(energy) == 1 and "total energy drifts by" in energy[0].message
+
+
+def test_even_term_in_an_odd_equation_breaks_the_mirror_symmetry(defective_plant_fmus):
+    # small angles: from the large ones the wrong model's motion runs away within a second
+    small = Scenario("small_angles", "inverted", initial_state=SMALL_ANGLES, stop_time=1.0)
+    records = check_fmu(defective_plant_fmus["cos_centrifugal"], scenarios=[small])
+    assert failing(records, "fmu:linearisation") == []  # quadratic in omega1: no first-order change
+    symmetry = {r.element: r for r in failing(records, "fmu:symmetry")}
+    assert {"x", "theta1", "theta2"} <= set(symmetry)
+    assert re.match(r"from the mirrored initial state, theta1 should come out negated: theta1 leaves the tube "
+                    r"at t = 0\.\d+ s", symmetry["theta1"].message)
+
+
+def test_doubled_cart_mass_fails_the_linearisation_entries_it_changes(defective_plant_fmus):
+    records = check_fmu(defective_plant_fmus["double_cart_mass"], scenarios=short_scenarios("inverted")[:1])
+    wrong = {r.element: r for r in failing(records, "fmu:linearisation") if r.scenario == "default_parameters"}
+    # independent expectation: with m1 -> 2 m1 the cart row of M(0) becomes (4, 2, 1) instead of
+    # (3, 2, 1), which changes column theta1 of A and every entry of B, and nothing else
+    assert set(wrong) == {"A[3][1]", "A[4][1]", "A[5][1]"} | {f"B[{i}][{j}]" for i in (3, 4, 5) for j in range(3)}
+    assert wrong["A[3][1]"].message.startswith("A[3][1] = -9.8 expected -19.6")
+    assert wrong["B[3][0]"].message.startswith("B[3][0] = 0.5 expected 1")
+    assert any(r.element.endswith("vs printed") for r in failing(records, "fmu:eigenvalues"))
+    assert failing(records, "fmu:trajectory") and failing(records, "fmu:energy")
+
+
+def test_unreadable_fmu_is_an_error_record(tmp_path):
+    broken = tmp_path / "broken.fmu"
+    broken.write_bytes(b"not a zip")
+    records = check_fmu(broken)
+    assert [(r.stage, r.verdict) for r in records] == [("fmu:setup", Verdict.ERROR)]
+    assert str(broken) in records[0].message
+
+
+# -- name maps ----------------------------------------------------------------------------------
+
+RENAMED = {"theta1": "pendulum.phi1", "theta2": "pendulum.phi2", "omega1": "pendulum.w1", "F": "cart.f",
+           "m1": "cart.m", "totalEnergy": "energy.total"}
+
+
+def renamed_fmu(source: Path, target: Path) -> Path:
+    """The FMU with other variable names and a model name that names no configuration."""
+    def rename(text):
+        for suite_name, fmu_name in RENAMED.items():
+            text = text.replace(f'name="{suite_name}"', f'name="{fmu_name}"')
+        return re.sub(r'modelName="[^"]*"', 'modelName="Plant"', text)
+
+    return edited_fmu(source, target, rename)
+
+
+def test_renamed_fmu_passes_through_a_name_map(plant_fmus, tmp_path):
+    """Also detects the configuration from the linearisation, as the model name says nothing."""
+    fmu = renamed_fmu(plant_fmus["gantry", 2], tmp_path / "Plant.fmu")
+    map_file = tmp_path / "plant.toml"
+    map_file.write_text("[variables]\n" + "".join(f'{k} = "{v}"\n' for k, v in RENAMED.items() if k != "m1")
+                        + '[parameters]\nm1 = "cart.m"\n')
+    result = run_fmu_checks(fmu, scenarios=short_scenarios("gantry")[:2], name_map=load_name_map(map_file))
+    assert result.configuration == "gantry"
+    assert failing(result.records) == []
+
+
+def test_renamed_fmu_without_a_name_map_reports_the_missing_names(plant_fmus, tmp_path):
+    fmu = renamed_fmu(plant_fmus["gantry", 2], tmp_path / "Plant.fmu")
+    records = check_fmu(fmu, scenarios=short_scenarios("gantry")[:1], configuration="gantry")
+    assert records and all(r.verdict is Verdict.ERROR for r in records)
+    assert "theta1" in records[0].message and "theta2" in records[0].message
+
+
+def test_suite_name_map_passes_the_suite_fmu(plant_fmus):
+    name_map = load_name_map(NAMEMAP_FOLDER / "suite.toml")
+    assert set(name_map.variables) >= {"x", "theta1", "totalEnergy"} and set(name_map.parameters) == {
+        "m1", "m2", "m3", "l1", "l2", "g"}
+    assert failing(check_fmu(plant_fmus["inverted", 3], scenarios=short_scenarios("inverted")[:1],
+                             name_map=name_map)) == []
+
+
+def test_every_example_name_map_loads():
+    examples = sorted(NAMEMAP_FOLDER.glob("*.toml"))
+    assert len(examples) >= 2
+    for path in examples:
+        assert load_name_map(path).variables
+
+
+def test_name_map_errors_are_all_reported_with_file_and_key(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text('[variables]\ntheta1 = "phi"\nthetaX = "a"\nm1 = "cart.m"\nomega1 = 3\nomega2 = "phi"\n'
+                    '[parameters]\ng = ""\n[extra]\nfoo = 1\n')
+    with pytest.raises(NameMapError) as caught:
+        load_name_map(path)
+    problems = caught.value.problems
+    assert len(problems) == 6
+    text = str(caught.value)
+    assert str(path) in text
+    for fragment in ["[extra]", "variables.thetaX: unknown suite name", "variables.m1: unknown suite name "
+                     "(it belongs in [parameters])", "variables.omega1: the FMU name must be a non-empty string",
+                     "parameters.g: the FMU name must be a non-empty string",
+                     "variables.omega2: FMU name 'phi' is already mapped by variables.theta1"]:
+        assert fragment in text
+
+
+def test_name_map_file_that_is_not_toml(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[variables\n")
+    with pytest.raises(NameMapError, match="not valid TOML"):
+        load_name_map(path)
+    with pytest.raises(NameMapError, match="cannot read"):
+        load_name_map(tmp_path / "absent.toml")
+
+
+def test_name_map_lookups_are_inverse():
+    name_map = NameMap(variables={"theta1": "pendulum.phi1"}, parameters={"m1": "cart.m"})
+    assert name_map.fmu_name("theta1") == "pendulum.phi1" and name_map.fmu_name("m1") == "cart.m"
+    assert name_map.fmu_name("x") == "x"
+    assert name_map.suite_name("pendulum.phi1") == "theta1" and name_map.suite_name("x") == "x"
