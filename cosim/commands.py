@@ -26,7 +26,13 @@ DEFAULT_RESULT = Path("out/simulate/result.csv")
 
 
 def register(subparsers) -> None:
-    """Add ``simulate`` to the ``dipc`` subcommands."""
+    """Add ``simulate`` to the ``dipc`` subcommands, and the controller FMUs to ``dipc build``
+    (through the build stage's hook: ``fmu`` must not import ``cosim``)."""
+    from fmu import commands as build_commands
+    from .controllers import build_for_dipc_build
+
+    if build_for_dipc_build not in build_commands.EXTRA_BUILDERS:
+        build_commands.EXTRA_BUILDERS.append(build_for_dipc_build)
     parser = subparsers.add_parser(
         "simulate", help="co-simulate a plant FMU with a controller FMU",
         description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -110,6 +110,18 @@ def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: boo
     FileNotFoundError
         When a plant FMU needed for a linearisation is missing.
     """
+    return [path for path, _ in _build_all(plant_fmu_dir, out_dir, force, plant_parameters)]
+
+
+def build_for_dipc_build(out_dir: Path | str, plant_fmus) -> list[Path]:
+    """``dipc build`` hook (``fmu.commands.EXTRA_BUILDERS``): build the controller FMUs next to
+    the plant FMUs just built in ``out_dir``; return those (re)built, for its report."""
+    del plant_fmus  # found again under out_dir, where the plant build put them
+    return [path for path, rebuilt in _build_all(out_dir, out_dir) if rebuilt]
+
+
+def _build_all(plant_fmu_dir, out_dir, force: bool = False, plant_parameters=None) -> list[tuple[Path, bool]]:
+    """(FMU path, whether it was rebuilt now) for every controller; see :func:`build_controllers`."""
     destination = Path(out_dir) / "controllers"
     destination.mkdir(parents=True, exist_ok=True)
     manifest_path = destination / MANIFEST_FILE
@@ -121,11 +133,12 @@ def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: boo
         linearisation = linearisations.get(spec.plant)
         fmu_path = destination / f"{spec.model_name}.fmu"
         content_hash = _content_hash(spec, linearisation)
-        if force or manifest.get(spec.model_name) != content_hash or not fmu_path.is_file():
+        rebuild = force or manifest.get(spec.model_name) != content_hash or not fmu_path.is_file()
+        if rebuild:
             _build_one(spec, linearisation, fmu_path)
             manifest[spec.model_name] = content_hash
             manifest_path.write_text(json.dumps(manifest, indent=1, sort_keys=True))
-        built.append(fmu_path)
+        built.append((fmu_path, rebuild))
     return built
 
 
