@@ -236,8 +236,12 @@ class Scenario:
             raise CosimConfigError(f"step size must be positive, got {self.step_size}")
         if not self.stop_time > self.start_time:
             raise CosimConfigError(f"stop time {self.stop_time} is not after start time {self.start_time}")
+        duration = self.stop_time - self.start_time
+        if abs(self.step_count * self.step_size - duration) > 1e-9 * max(1.0, duration):
+            raise CosimConfigError(f"the simulated time {duration} s is not a whole number of steps of "
+                                   f"{self.step_size} s")
 
     @property
     def step_count(self) -> int:
-        """Number of communication steps; the last one ends at (or within rounding of) stop_time."""
+        """Number of communication steps; the last one ends at the stop time."""
         return int(round((self.stop_time - self.start_time) / self.step_size))

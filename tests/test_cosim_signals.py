@@ -123,6 +123,8 @@ def test_errors_name_the_fmu_and_the_variable(plant_fmus, controllers, tmp_path)
         simulate(SystemConfig(components), Scenario(stop_time=0.1, noise=SensorNoise({"plant.xm1": 1.0})))
     with pytest.raises(CosimConfigError, match="step size"):
         Scenario(step_size=0.0)
+    with pytest.raises(CosimConfigError, match="whole number of steps"):
+        Scenario(stop_time=1.0, step_size=0.3)
     assert issubclass(UnknownVariableError, ValueError) and issubclass(ConnectionError_, ValueError)
 
 
