@@ -1,0 +1,102 @@
+"""``dipc validate``: results.json with every record and its provenance, trajectory CSVs in the
+documented layout, and the exit status (0 pass, 1 an FMU check fails, 2 unusable input)."""
+import csv
+import hashlib
+import json
+import re
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reports.cli import main
+from validation.audit import audit_derivation
+from validation.commands import fmu_labels
+from validation.fmu_checks import TRAJECTORY_SIGNALS, check_fmu
+from validation.records import CheckRecord, Verdict
+from validation.scenarios import default_scenarios
+
+SCENARIOS = [s.name for s in default_scenarios() if s.configuration == "inverted"]
+
+
+@pytest.fixture(scope="module")
+def validated(plant_fmus, tmp_path_factory):
+    """One run on the suite's inverted FMI 2.0 FMU: (exit status, output folder, FMU)."""
+    out = tmp_path_factory.mktemp("validate")
+    fmu = plant_fmus["inverted", 2]
+    return main(["validate", "--fmu", str(fmu), "--out", str(out)]), out, fmu
+
+
+def test_passing_fmu_exits_0_and_results_hold_every_record(validated):
+    status, out, fmu = validated
+    assert status == 0
+    results = json.loads((out / "results.json").read_text())
+    records = [CheckRecord.from_json(r) for r in results["records"]]
+    audit = [r for r in records if not r.fmu_check]
+    checks = [r for r in records if r.fmu_check]
+    # every record of the two producers, computed again independently of the command
+    assert [(r.stage, r.element, r.verdict) for r in audit] == [(r.stage, r.element, r.verdict)
+                                                                 for r in audit_derivation()]
+    expected = check_fmu(fmu)
+    assert [(r.stage, r.scenario, r.element) for r in checks] == [(r.stage, r.scenario, r.element) for r in expected]
+    assert all(r.verdict is Verdict.PASS for r in checks)
+    assert not list(out.glob(".results.json.*"))  # the temporary file was renamed, not left behind
+
+
+def test_provenance_names_fmus_tools_commit_date_and_command(validated):
+    _, out, fmu = validated
+    provenance = json.loads((out / "results.json").read_text())["provenance"]
+    assert provenance["fmus"] == {str(fmu): hashlib.sha256(fmu.read_bytes()).hexdigest()}
+    assert set(provenance["tool_versions"]) == {"python", "fmpy", "numpy", "scipy", "sympy", "casadi", "pymoca"}
+    assert provenance["tool_versions"]["numpy"] == np.__version__
+    assert re.fullmatch(r"[0-9a-f]{40}", provenance["git_commit"])
+    date = datetime.fromisoformat(provenance["date"])
+    assert date.utcoffset().total_seconds() == 0 and abs((datetime.now(timezone.utc) - date).total_seconds()) < 3600
+    assert provenance["command"] == ["dipc", "validate", "--fmu", str(fmu), "--out", str(out)]
+
+
+def test_trajectory_csvs_hold_signal_reference_and_tube(validated):
+    _, out, fmu = validated
+    results = json.loads((out / "results.json").read_text())
+    stem = fmu.stem
+    assert results["trajectories"] == {f"{stem}/{s}": f"trajectories/{stem}__{s}.csv" for s in SCENARIOS}
+    with open(out / results["trajectories"][f"{stem}/large_angles"], newline="") as handle:
+        rows = list(csv.reader(handle))
+    header = rows[0]
+    assert header == ["time"] + [f"{sig}{suffix}" for sig in TRAJECTORY_SIGNALS
+                                 for suffix in ("", "__reference", "__lower", "__upper")]
+    table = np.array(rows[1:], dtype=float)
+    assert table.shape == (301, len(header))  # 0 to 3 s every 0.01 s
+    column = {name: table[:, k] for k, name in enumerate(header)}
+    record = next(CheckRecord.from_json(r) for r in results["records"]
+                  if r["stage"] == "fmu:trajectory" and r["scenario"] == "large_angles" and r["element"] == "theta1")
+    assert record.extra["trajectory"] == f"{stem}/large_angles"
+    # the CSV holds exactly the compared values (17 significant digits)
+    assert np.abs(column["theta1"] - column["theta1__reference"]).max() == pytest.approx(record.measured, rel=1e-12)
+    assert np.all(column["theta1__lower"] <= column["theta1"]) and np.all(column["theta1"] <= column["theta1__upper"])
+
+
+def test_defective_fmu_exits_1_and_names_the_symptom(defective_plant_fmus, tmp_path, capsys):
+    status = main(["validate", "--fmu", str(defective_plant_fmus["double_cart_mass"]), "--out", str(tmp_path)])
+    assert status == 1
+    printed = capsys.readouterr().out
+    assert "FAIL fmu:" in printed and "FAILED" in printed and str(tmp_path / "results.json") in printed
+    records = json.loads((tmp_path / "results.json").read_text())["records"]
+    assert any(r["element"] == "A[3][1]" and r["verdict"] == "fail" for r in records)
+
+
+def test_unusable_name_map_or_missing_fmu_exits_2(tmp_path, capsys):
+    bad_map = tmp_path / "bad.toml"
+    bad_map.write_text('[variables]\nthetaX = "a"\nomega1 = 1\n')
+    assert main(["validate", "--name-map", str(bad_map), "--out", str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert str(bad_map) in error and "variables.thetaX" in error and "variables.omega1" in error
+    assert main(["validate", "--fmu", str(tmp_path / "absent.fmu"), "--out", str(tmp_path)]) == 2
+    assert "no such FMU" in capsys.readouterr().err
+    assert not (tmp_path / "results.json").exists()
+
+
+def test_fmu_labels_are_stems_unless_two_fmus_share_one():
+    paths = [Path("build/fmus/fmi2/Inverted.fmu"), Path("build/fmus/fmi3/Inverted.fmu"), Path("other/Gantry.fmu")]
+    assert fmu_labels(paths) == {paths[0]: "fmi2-Inverted", paths[1]: "fmi3-Inverted", paths[2]: "Gantry"}
