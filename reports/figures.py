@@ -1,0 +1,229 @@
+"""The report's figures, each rendered by matplotlib as an inline SVG string.
+
+SVG keeps the figures vector graphics both in the browser and in the PDF (WeasyPrint draws
+inline SVG as vectors), and inline markup keeps ``report.html`` a single self-contained file.
+Figures are built on :class:`matplotlib.figure.Figure` directly, without pyplot, so no global
+figure state leaks between reports.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import re
+
+import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
+
+from .results import Eigenvalues, StepSizeStudy
+
+TIME_COLUMN = "time"
+TUBE_SUFFIXES = ("__reference", "__lower", "__upper")
+#: More samples than this per line only enlarge the SVG: the figures are a few hundred pixels wide.
+MAX_PLOTTED_SAMPLES = 1500
+FILMSTRIP_FRAMES = 8
+CLOSED_LOOP_SIGNALS = ("x", "theta1", "theta2", "F")
+CART_WIDTH, CART_HEIGHT = 0.4, 0.2
+INVERTED_UP, GANTRY_UP = 1, -1
+_SVG_PREAMBLE = re.compile(r"^.*?(?=<svg)", re.DOTALL)
+#: Where matplotlib's SVG defines or refers to an element id: id="...", href="#...", url(#...).
+_ID_REFERENCE = re.compile(r'(\bid="|href="#|url\(#)')
+
+
+def inline_svg(figure: Figure) -> str:
+    """Render ``figure`` as an ``<svg>`` element (without the XML prolog) for inlining.
+
+    matplotlib numbers its element ids per figure (``line2d_1``, glyph ``DejaVuSans-30``), so
+    the figures of one document would share ids. Each figure's ids get a prefix from a hash of
+    its content: unique per figure, and reproducible (a fixed hash salt and no date).
+    """
+    buffer = io.StringIO()
+    with matplotlib.rc_context({"svg.hashsalt": "dipc-report", "svg.fonttype": "none"}):
+        figure.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
+    svg = _SVG_PREAMBLE.sub("", buffer.getvalue(), count=1)
+    prefix = "f" + hashlib.sha1(svg.encode("utf-8")).hexdigest()[:10] + "-"
+    return _ID_REFERENCE.sub(lambda match: match.group(1) + prefix, svg)
+
+
+def signal_name(column: str) -> str:
+    """A column's signal without its component prefix (``"plant.theta1"`` -> ``"theta1"``)."""
+    return column.rsplit(".", 1)[-1]
+
+
+def _decimated(frame: pd.DataFrame) -> pd.DataFrame:
+    stride = max(1, int(np.ceil(len(frame) / MAX_PLOTTED_SAMPLES)))
+    return frame.iloc[::stride]
+
+
+def tube_signals(frame: pd.DataFrame) -> list[str]:
+    """Signals of a trajectory CSV that come with a reference and a tolerance tube."""
+    return [column for column in frame.columns
+            if all(column + suffix in frame.columns for suffix in TUBE_SUFFIXES)]
+
+
+def trajectory_figure(frame: pd.DataFrame, title: str) -> str:
+    """FMU against truth: one panel per signal with the tolerance tube, reference and measured.
+
+    Samples outside the tube are marked in red, so a failing signal shows where it fails.
+    """
+    signals = tube_signals(frame)
+    frame = _decimated(frame)
+    figure = Figure(figsize=(7.5, 1.7 * len(signals) + 0.4))
+    axes_list = figure.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
+    time = frame[TIME_COLUMN].to_numpy()
+    for axes, signal in zip(axes_list, signals):
+        measured = frame[signal].to_numpy()
+        lower, upper = frame[signal + "__lower"].to_numpy(), frame[signal + "__upper"].to_numpy()
+        axes.fill_between(time, lower, upper, color="#9ecae1", alpha=0.6, linewidth=0,
+                          label="tolerance tube")
+        axes.plot(time, frame[signal + "__reference"], color="#08519c", linestyle="--",
+                  linewidth=1, label="truth")
+        axes.plot(time, measured, color="#e6550d", linewidth=1, label="FMU")
+        outside = (measured < lower) | (measured > upper)
+        if outside.any():
+            axes.plot(time[outside], measured[outside], "o", color="#cb181d", markersize=2.5,
+                      label="outside the tube")
+        axes.set_ylabel(signal)
+        axes.grid(True, linewidth=0.3)
+    axes_list[0].set_title(title, fontsize=10)
+    axes_list[0].legend(fontsize=7, loc="best", ncols=4)
+    axes_list[-1].set_xlabel("time [s]")
+    return inline_svg(figure)
+
+
+def eigenvalue_figure(eigenvalues: Eigenvalues) -> str:
+    """Open- and closed-loop eigenvalues in the complex plane, with the imaginary axis."""
+    figure = Figure(figsize=(5, 3.6))
+    axes = figure.subplots()
+    for values, marker, label in ((eigenvalues.open_loop, "x", "open loop"),
+                                  (eigenvalues.closed_loop, "o", "closed loop")):
+        if values:
+            axes.plot(np.real(values), np.imag(values), marker, linestyle="none",
+                      markersize=7, fillstyle="none", label=label)
+    axes.axvline(0.0, color="black", linewidth=0.6)
+    axes.axhline(0.0, color="black", linewidth=0.3)
+    axes.set_xlabel("Re [1/s]")
+    axes.set_ylabel("Im [1/s]")
+    axes.set_title(eigenvalues.label, fontsize=10)
+    axes.grid(True, linewidth=0.3)
+    axes.legend(fontsize=8)
+    return inline_svg(figure)
+
+
+def closed_loop_columns(frame: pd.DataFrame) -> list[str]:
+    """The first column of each of x, theta1, theta2 and F (any component prefix)."""
+    chosen: dict[str, str] = {}
+    for column in frame.columns:
+        name = signal_name(column)
+        if name in CLOSED_LOOP_SIGNALS and name not in chosen:
+            chosen[name] = column
+    return [chosen[name] for name in CLOSED_LOOP_SIGNALS if name in chosen]
+
+
+def closed_loop_figure(runs: dict[str, pd.DataFrame]) -> str:
+    """Closed-loop runs overlaid: one panel per signal, one line per controller."""
+    panels = list(dict.fromkeys(signal_name(c) for frame in runs.values()
+                                for c in closed_loop_columns(frame)))
+    figure = Figure(figsize=(7.5, 1.6 * len(panels) + 0.4))
+    axes_by_signal = dict(zip(panels, figure.subplots(len(panels), 1, sharex=True,
+                                                      squeeze=False)[:, 0]))
+    for controller, frame in runs.items():
+        frame = _decimated(frame)
+        for column in closed_loop_columns(frame):
+            axes_by_signal[signal_name(column)].plot(frame[TIME_COLUMN], frame[column],
+                                                     linewidth=1, label=controller)
+    for signal, axes in axes_by_signal.items():
+        axes.set_ylabel(signal)
+        axes.grid(True, linewidth=0.3)
+    axes_list = list(axes_by_signal.values())
+    axes_list[0].legend(fontsize=7, ncols=min(4, len(runs)))
+    axes_list[-1].set_xlabel("time [s]")
+    return inline_svg(figure)
+
+
+def mass_positions(x, theta1, theta2, up: int = INVERTED_UP, l1: float = 1.0,
+                   l2: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions of the cart and the two pendulum masses.
+
+    Parameters
+    ----------
+    x, theta1, theta2 : float or array_like
+        Cart position [m] and link angles [rad] (``theta2`` relative to the first link).
+    up : {1, -1}
+        +1 for the inverted pendulum (masses above the cart), -1 for the gantry crane.
+    l1, l2 : float
+        Link lengths [m].
+
+    Returns
+    -------
+    cart, m2, m3 : ndarray
+        Arrays of shape ``(2, ...)``: horizontal and vertical coordinates [m].
+    """
+    x, theta1, theta2 = (np.asarray(v, dtype=float) for v in (x, theta1, theta2))
+    cart = np.stack([x, np.zeros_like(x)])
+    m2 = cart + np.stack([l1 * np.sin(theta1), up * l1 * np.cos(theta1)])
+    m3 = m2 + np.stack([l2 * np.sin(theta1 + theta2), up * l2 * np.cos(theta1 + theta2)])
+    return cart, m2, m3
+
+
+def configuration_up(name: str) -> int:
+    """-1 for a gantry-crane source (``"gantry"`` in its name), else +1 (inverted)."""
+    return GANTRY_UP if "gantry" in name.lower() else INVERTED_UP
+
+
+def filmstrip_columns(frame: pd.DataFrame) -> dict[str, str] | None:
+    """{"x", "theta1", "theta2": column} of a trajectory, or None when one is missing."""
+    columns = {}
+    for column in frame.columns:
+        name = signal_name(column)
+        if name in ("x", "theta1", "theta2"):
+            columns.setdefault(name, column)
+    return columns if len(columns) == 3 else None
+
+
+def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
+                     l2: float = 1.0) -> str:
+    """Frames of the cart and pendulum at evenly spaced times, side by side.
+
+    Every frame shares one scale and a window centred on the cart, so the swing reads
+    directly across frames; the cart's travel is given in each frame's label.
+    """
+    columns = filmstrip_columns(frame)
+    rows = frame.iloc[np.linspace(0, len(frame) - 1, FILMSTRIP_FRAMES).round().astype(int)]
+    cart, m2, m3 = mass_positions(rows[columns["x"]], rows[columns["theta1"]],
+                                  rows[columns["theta2"]], up, l1, l2)
+    reach = l1 + l2 + 0.2
+    figure = Figure(figsize=(1.2 * FILMSTRIP_FRAMES, 2.0))
+    for index, axes in enumerate(figure.subplots(1, FILMSTRIP_FRAMES)):
+        centre = cart[0, index]
+        axes.axhline(0.0, color="#888888", linewidth=0.8)
+        axes.add_patch(Rectangle((centre - CART_WIDTH / 2, -CART_HEIGHT / 2), CART_WIDTH,
+                                 CART_HEIGHT, facecolor="#636363"))
+        axes.plot([centre, m2[0, index], m3[0, index]], [0.0, m2[1, index], m3[1, index]],
+                  color="#3182bd", linewidth=2)
+        for mass in (m2, m3):
+            axes.add_patch(Circle((mass[0, index], mass[1, index]), 0.09, color="#e6550d"))
+        axes.set_xlim(centre - reach, centre + reach)
+        axes.set_ylim(-reach, reach)
+        axes.set_aspect("equal")
+        axes.set_xticks([])
+        axes.set_yticks([])
+        axes.set_xlabel(f"t={rows[TIME_COLUMN].iloc[index]:.2f} s\nx={centre:+.2f} m", fontsize=7)
+    figure.suptitle(title, fontsize=10)
+    return inline_svg(figure)
+
+
+def step_size_figure(study: StepSizeStudy) -> str:
+    """Co-simulation error against communication step, log-log, one line per coupling order."""
+    figure = Figure(figsize=(5, 3.6))
+    axes = figure.subplots()
+    for order, errors in study.errors.items():
+        axes.loglog(study.steps, errors, "o-", markersize=4, label=order)
+    axes.set_xlabel("communication step [s]")
+    axes.set_ylabel("error")
+    axes.grid(True, which="both", linewidth=0.3)
+    axes.legend(fontsize=8)
+    return inline_svg(figure)
+

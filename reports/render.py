@@ -1,0 +1,230 @@
+"""Build the report of a results directory: ``report.html``, ``report.pdf``, ``junit.xml``,
+``summary.json``.
+
+Everything is rendered in memory first and only then written, each file atomically (a temporary
+file in the directory, then :func:`os.replace`), so a failure half-way leaves the previous
+report intact and a reader never sees a partial file.
+
+The HTML and the PDF come from one Jinja2 template: the HTML variant carries the table filters
+(inline JavaScript), the PDF variant does not. Figures are inline SVG in both, so the HTML
+needs no network and the PDF keeps them as vector graphics.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import pandas as pd
+from markupsafe import Markup
+
+from validation.records import CheckRecord, Verdict
+
+from . import figures
+from .junit import junit_xml
+from .results import Results, load_results
+from .summary import derivation_findings, fmu_checks, stage_counts, summary
+
+HTML_FILE, PDF_FILE, JUNIT_FILE, SUMMARY_FILE = ("report.html", "report.pdf", "junit.xml",
+                                                 "summary.json")
+TEMPLATE = "report.html.j2"
+#: mkstemp creates files readable by the owner only; the report is meant to be shared.
+REPORT_FILE_MODE = 0o644
+
+
+@dataclass(frozen=True)
+class ReportFigure:
+    """One figure of the report, or the reason it could not be drawn."""
+
+    title: str
+    svg: Markup | None = None
+    problem: str = ""
+
+
+@dataclass(frozen=True)
+class ReportFiles:
+    """Paths of the files ``build_report`` wrote, and the overall verdict."""
+
+    verdict: str
+    html: Path
+    pdf: Path
+    junit: Path
+    summary: Path
+
+
+def _template_file(name: str) -> str:
+    return resources.files("reports").joinpath("templates", name).read_text(encoding="utf-8")
+
+
+def _environment() -> jinja2.Environment:
+    environment = jinja2.Environment(
+        loader=jinja2.PackageLoader("reports", "templates"), autoescape=True,
+        undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
+    environment.filters["value"] = display_value
+    return environment
+
+
+def display_value(value: Any) -> str:
+    """A record's expected/measured/tolerance as table text (terms verbatim, numbers to 6 digits)."""
+    if value is None:
+        return "—"
+    if isinstance(value, str):
+        return value
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return json.dumps(value, default=str)
+
+
+def _read_csv(path: Path, what: str) -> tuple[pd.DataFrame | None, str]:
+    """The CSV and an empty problem, or None and why it cannot be plotted."""
+    try:
+        frame = pd.read_csv(path)
+    except FileNotFoundError:
+        return None, f"{what}: {path} not found"
+    except (OSError, ValueError) as error:  # pandas' parser errors derive from ValueError
+        return None, f"{what}: {path} unreadable ({error})"
+    if figures.TIME_COLUMN not in frame.columns:
+        return None, f"{what}: {path} has no {figures.TIME_COLUMN!r} column"
+    return frame, ""
+
+
+def _trajectory_figures(results: Results) -> tuple[list[ReportFigure], dict[str, pd.DataFrame]]:
+    """Tube plots, and the frames read (the filmstrip may draw from them)."""
+    plotted, frames = [], {}
+    for key, path in results.trajectories.items():
+        frame, problem = _read_csv(path, f"trajectory {key}")
+        if frame is not None and not figures.tube_signals(frame):
+            frame, problem = None, (f"trajectory {key}: {path} has no signal with __reference, "
+                                    "__lower and __upper columns")
+        if frame is None:
+            plotted.append(ReportFigure(key, problem=problem))
+            continue
+        frames[key] = frame
+        plotted.append(ReportFigure(key, Markup(figures.trajectory_figure(frame, key))))
+    return plotted, frames
+
+
+def _closed_loop_figures(results: Results, l1: float, l2: float) -> tuple[list[ReportFigure],
+                                                                          list[ReportFigure]]:
+    """The overlaid closed-loop runs (one figure, or none) and one filmstrip per controller."""
+    runs, problems, filmstrips = {}, [], []
+    for controller, path in results.closed_loop_runs.items():
+        frame, problem = _read_csv(path, f"closed-loop run {controller}")
+        if frame is not None and not figures.closed_loop_columns(frame):
+            frame, problem = None, (f"closed-loop run {controller}: {path} has none of the "
+                                    f"signals {', '.join(figures.CLOSED_LOOP_SIGNALS)}")
+        if frame is None:
+            problems.append(ReportFigure(controller, problem=problem))
+            continue
+        runs[controller] = frame
+        if figures.filmstrip_columns(frame):
+            up = figures.configuration_up(f"{controller} {path}")
+            filmstrips.append(ReportFigure(controller, Markup(
+                figures.filmstrip_figure(frame, controller, up, l1, l2))))
+    overlaid = [ReportFigure("closed-loop runs", Markup(figures.closed_loop_figure(runs)))] if runs else []
+    return overlaid + problems, filmstrips
+
+
+def _first_trajectory_filmstrip(frames: dict[str, pd.DataFrame], l1: float,
+                                l2: float) -> list[ReportFigure]:
+    for key, frame in frames.items():
+        if figures.filmstrip_columns(frame):
+            return [ReportFigure(key, Markup(figures.filmstrip_figure(
+                frame, f"{key} (FMU)", figures.configuration_up(key), l1, l2)))]
+    return []
+
+
+def _record_row(record: CheckRecord) -> dict:
+    return {"record": record, "kind": "FMU check" if record.fmu_check else "derivation"}
+
+
+def _context(results: Results, report_summary: dict, l1: float, l2: float) -> dict:
+    trajectory_figures, frames = _trajectory_figures(results)
+    closed_loop, filmstrips = _closed_loop_figures(results, l1, l2)
+    if not filmstrips:
+        filmstrips = _first_trajectory_filmstrip(frames, l1, l2)
+    findings = derivation_findings(results.records)
+    study = results.step_size_study
+    return {
+        "summary": report_summary,
+        "records": [_record_row(r) for r in results.records],
+        "stages": list(dict.fromkeys(r.stage for r in results.records)),
+        "verdicts": [v.value for v in Verdict],
+        "fmu_failures": [r for r in fmu_checks(results.records) if r.verdict is not Verdict.PASS],
+        "findings_by_stage": stage_counts(findings),
+        "disagreements": [r for r in findings if r.verdict is not Verdict.PASS],
+        "trajectory_figures": trajectory_figures,
+        "eigenvalue_figures": [ReportFigure(e.label, Markup(figures.eigenvalue_figure(e)))
+                               for e in results.eigenvalues],
+        "closed_loop_figures": closed_loop,
+        "filmstrips": filmstrips,
+        "lengths": (l1, l2),
+        "step_size_figure": (ReportFigure("step size", Markup(figures.step_size_figure(study)))
+                             if study else None),
+        "provenance": results.provenance,
+        "campaign_file": results.campaign_file,
+        "results_file": str(results.results_file),
+        "css": Markup(_template_file("report.css")),
+        "script": Markup(_template_file("filters.js")),
+    }
+
+
+def write_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same directory."""
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                                             suffix=".tmp")
+    try:
+        os.fchmod(descriptor, REPORT_FILE_MODE)
+        with os.fdopen(descriptor, "wb") as handle:
+            handle.write(data)
+        os.replace(temporary, path)
+    except BaseException:
+        os.unlink(temporary)
+        raise
+
+
+def build_report(directory: Path | str, l1: float = 1.0, l2: float = 1.0) -> ReportFiles:
+    """Write the report files of a results directory into it.
+
+    Parameters
+    ----------
+    directory : Path or str
+        A results directory written by ``dipc validate``.
+    l1, l2 : float
+        Link lengths [m] for the filmstrip.
+
+    Returns
+    -------
+    ReportFiles
+
+    Raises
+    ------
+    reports.results.ResultsError
+        When ``results.json`` is missing or malformed.
+    """
+    import weasyprint  # slow to import: only when a report is actually built
+
+    results = load_results(directory)
+    directory = results.directory
+    names = {"html": HTML_FILE, "pdf": PDF_FILE, "junit": JUNIT_FILE, "summary": SUMMARY_FILE}
+    report_summary = summary(results.records, names)
+    context = _context(results, report_summary, l1, l2)
+    template = _environment().get_template(TEMPLATE)
+    html = template.render(context, interactive=True)
+    pdf = weasyprint.HTML(string=template.render(context, interactive=False),
+                          base_url=str(directory)).write_pdf()
+    contents = {
+        HTML_FILE: html.encode("utf-8"),
+        PDF_FILE: pdf,
+        JUNIT_FILE: junit_xml(results.records).encode("utf-8"),
+        SUMMARY_FILE: (json.dumps(report_summary, indent=2) + "\n").encode("utf-8"),
+    }
+    for name, data in contents.items():
+        write_atomically(directory / name, data)
+    return ReportFiles(report_summary["verdict"],
+                       *(directory / names[kind] for kind in ("html", "pdf", "junit", "summary")))

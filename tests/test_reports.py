@@ -1,0 +1,428 @@
+"""Tests of ``dipc report`` (reports/): HTML in headless Chromium, PDF through poppler, JUnit,
+summary, exit codes.
+
+The derivation-audit records are the real ones (:func:`validation.audit.audit_derivation`); the
+FMU records, trajectories, closed-loop runs, eigenvalues and step-size study are synthetic, in
+the layout ``dipc validate`` writes (see :func:`write_results_dir`).
+"""
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from reports import figures
+from reports.cli import main
+from reports.render import display_value
+from reports.results import RESULTS_FILE
+from validation.audit import audit_derivation
+from validation.records import CheckRecord, Verdict
+
+FMU_STEMS = ("InvertedDoublePendulum", "GantryDoublePendulum")
+SCENARIOS = ("free_swing", "impulse")
+SIGNALS = ("x", "theta1", "theta2")
+TUBE_HALF_WIDTH = 0.01
+REPO = Path(__file__).resolve().parents[1]
+REPORT_FILES = ("report.html", "report.pdf", "junit.xml", "summary.json")
+CHROMIUM = shutil.which("chromium")
+POPPLER = shutil.which("pdftoppm") and shutil.which("pdftotext") and shutil.which("pdfimages")
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
+needs_poppler = pytest.mark.skipif(not POPPLER, reason="poppler-utils not installed (apt-get install poppler-utils)")
+
+
+# ---------------------------------------------------------------------------------------------
+# Synthetic results directory in the layout of `dipc validate`
+# ---------------------------------------------------------------------------------------------
+
+def _reference(signal: str, time: np.ndarray, up: int) -> np.ndarray:
+    """A smooth stand-in for the truth's trajectory of ``signal``."""
+    return {"x": 0.2 * np.sin(time), "theta1": 0.1 * np.cos(3 * time) * up,
+            "theta2": -0.05 * np.sin(5 * time)}[signal]
+
+
+def _trajectory_frame(up: int, leaves_tube: bool) -> pd.DataFrame:
+    time = np.linspace(0.0, 2.0, 201)
+    columns = {"time": time}
+    for signal in SIGNALS:
+        reference = _reference(signal, time, up)
+        measured = reference + 0.3 * TUBE_HALF_WIDTH * np.sin(7 * time)
+        if leaves_tube and signal == "theta1":
+            measured = measured + np.where(time > 1.5, 3 * TUBE_HALF_WIDTH, 0.0)
+        columns.update({signal: measured, f"{signal}__reference": reference,
+                        f"{signal}__lower": reference - TUBE_HALF_WIDTH,
+                        f"{signal}__upper": reference + TUBE_HALF_WIDTH})
+    return pd.DataFrame(columns)
+
+
+def _trajectory_record(stem: str, scenario: str, signal: str, fails: bool) -> CheckRecord:
+    return CheckRecord(
+        name="trajectory", stage="fmu:trajectory", element=signal, expected=0.0,
+        measured=3 * TUBE_HALF_WIDTH if fails else 0.3 * TUBE_HALF_WIDTH,
+        tolerance=TUBE_HALF_WIDTH, verdict=Verdict.FAIL if fails else Verdict.PASS,
+        message="leaves the tolerance tube at t = 1.51 s" if fails else "inside the tube",
+        scenario=f"{stem}/{scenario}")
+
+
+def _closed_loop_frame(decay: float) -> pd.DataFrame:
+    time = np.linspace(0.0, 5.0, 501)
+    envelope = np.exp(-decay * time)
+    return pd.DataFrame({"time": time, "plant.x": 0.5 * (1 - envelope),
+                         "plant.theta1": 0.1 * envelope * np.cos(4 * time),
+                         "plant.theta2": -0.05 * envelope * np.cos(6 * time),
+                         "controller.F": -3 * envelope * np.sin(4 * time)})
+
+
+def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
+                      failing_fmu: bool = False, optional_sections: bool = True) -> dict:
+    """Write ``results.json`` and its CSVs as ``dipc validate`` does; return the JSON written.
+
+    Parameters
+    ----------
+    directory : Path
+    audit_records : list of CheckRecord
+        Derivation-audit records to include with the synthetic FMU records.
+    failing_fmu : bool
+        Make the inverted FMU's theta1 leave the tube in the impulse scenario (a failing FMU
+        check), and add one ERROR FMU check.
+    optional_sections : bool
+        Include eigenvalues, closed-loop runs, the step-size study and a campaign file.
+    """
+    (directory / "trajectories").mkdir(parents=True, exist_ok=True)
+    records, trajectories = [], {}
+    for stem in FMU_STEMS:
+        up = figures.configuration_up(stem)
+        for scenario in SCENARIOS:
+            fails = failing_fmu and stem == FMU_STEMS[0] and scenario == "impulse"
+            relative = f"trajectories/{stem}__{scenario}.csv"
+            _trajectory_frame(up, fails).to_csv(directory / relative, index=False)
+            trajectories[f"{stem}/{scenario}"] = relative
+            records += [_trajectory_record(stem, scenario, signal, fails and signal == "theta1")
+                        for signal in SIGNALS]
+    records.append(CheckRecord("eigenvalues", "fmu:eigenvalues", "lambda[0]", 3.1416, 3.1417,
+                               1e-3, Verdict.PASS, scenario=FMU_STEMS[0]))
+    if failing_fmu:
+        records.append(CheckRecord("energy", "fmu:energy", "totalEnergy", 0.0, None, 1e-6,
+                                   Verdict.ERROR, "signal totalEnergy missing from the FMU",
+                                   scenario=f"{FMU_STEMS[1]}/free_swing"))
+    data = {
+        "records": [r.to_json() for r in [*records, *audit_records]],
+        "provenance": {"fmus": {f"build/fmus/fmi2/{stem}.fmu": f"{index:064x}"
+                                for index, stem in enumerate(FMU_STEMS, start=1)},
+                       "tool_versions": {"python": "3.11.9", "fmpy": "0.3.32"},
+                       "git_commit": "0123456789abcdef0123456789abcdef01234567",
+                       "date": "2026-12-13T18:00:00+00:00",
+                       "command": ["dipc", "validate", "--out", str(directory)]},
+        "trajectories": trajectories,
+    }
+    if optional_sections:
+        (directory / "closed_loop").mkdir(exist_ok=True)
+        for controller, decay in (("LqrController", 1.5), ("PolePlacement", 0.8)):
+            _closed_loop_frame(decay).to_csv(directory / f"closed_loop/{controller}.csv", index=False)
+        open_loop = [[0, 0], [0, 0], [4.9, 0], [-4.9, 0], [2.1, 0], [-2.1, 0]]
+        data.update({
+            "eigenvalues": {"inverted, LQR": {"open_loop": open_loop,
+                                              "closed_loop": [[-1, 1], [-1, -1], [-2, 0.5],
+                                                              [-2, -0.5], [-3, 0], [-4, 0]]}},
+            "closed_loop_runs": {c: f"closed_loop/{c}.csv" for c in ("LqrController", "PolePlacement")},
+            "step_size_study": {"steps": [1e-3, 2e-3, 5e-3, 1e-2],
+                                "errors": {"gauss-seidel": [1e-4, 2e-4, 5e-4, 1e-3],
+                                           "jacobi": [2e-4, 4e-4, 1e-3, 2e-3]}},
+            "campaign_file": "validation/campaigns/default.toml",
+        })
+    (directory / RESULTS_FILE).write_text(json.dumps(data, indent=1))
+    return data
+
+
+# ---------------------------------------------------------------------------------------------
+# Fixtures
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def audit_records() -> list[CheckRecord]:
+    return audit_derivation()
+
+
+@pytest.fixture(scope="module")
+def passing_report(tmp_path_factory, audit_records) -> tuple[Path, dict]:
+    """A report whose FMU checks all pass while the derivation audit has findings."""
+    directory = tmp_path_factory.mktemp("passing")
+    data = write_results_dir(directory, audit_records)
+    assert main(["report", str(directory)]) == 0
+    return directory, data
+
+
+@pytest.fixture(scope="module")
+def failing_report(tmp_path_factory) -> tuple[Path, dict, subprocess.CompletedProcess]:
+    """A report with a failing and an erroring FMU check, built by the command in a process."""
+    directory = tmp_path_factory.mktemp("failing")
+    data = write_results_dir(directory, failing_fmu=True, optional_sections=False)
+    run = subprocess.run([sys.executable, "-m", "reports.cli", "report", str(directory)],
+                         capture_output=True, text=True, timeout=120, cwd=REPO)
+    return directory, data, run
+
+
+def _summary(directory: Path) -> dict:
+    return json.loads((directory / "summary.json").read_text())
+
+
+# ---------------------------------------------------------------------------------------------
+# Verdict, summary, files
+# ---------------------------------------------------------------------------------------------
+
+def test_all_files_written_atomically(passing_report):
+    directory, _ = passing_report
+    assert all((directory / name).stat().st_size > 0 for name in REPORT_FILES)
+    assert not list(directory.glob(".*.tmp")), "temporary files left behind"
+
+
+def test_audit_findings_do_not_fail_the_verdict(passing_report, audit_records):
+    directory, _ = passing_report
+    summary = _summary(directory)
+    assert any(r.verdict is Verdict.FAIL for r in audit_records)
+    assert summary["verdict"] == "PASS"
+    assert summary["fmu_checks"]["fail"] == summary["fmu_checks"]["error"] == 0
+    assert summary["derivation_findings"]["fail"] == sum(r.verdict is Verdict.FAIL
+                                                         for r in audit_records)
+
+
+def test_summary_counts_equal_the_records(passing_report):
+    directory, data = passing_report
+    summary = _summary(directory)
+    records = data["records"]
+    assert summary["total"] == len(records) == sum(summary["by_verdict"].values())
+    for verdict in ("pass", "fail", "error"):
+        assert summary["by_verdict"][verdict] == sum(r["verdict"] == verdict for r in records)
+    for stage, counts in summary["by_stage"].items():
+        assert sum(counts.values()) == sum(r["stage"] == stage for r in records)
+    assert sum(sum(c.values()) for c in summary["by_stage"].values()) == len(records)
+    assert summary["files"] == dict(zip(("html", "pdf", "junit", "summary"), REPORT_FILES))
+
+
+def test_failing_fmu_check_fails_the_verdict_but_exits_0(failing_report):
+    directory, _, run = failing_report
+    assert run.returncode == 0, run.stderr  # a FAIL verdict is still a written report
+    assert "verdict: FAIL" in run.stdout
+    for name in REPORT_FILES:
+        assert f"wrote {directory / name}" in run.stdout
+    summary = _summary(directory)
+    assert summary["verdict"] == "FAIL"
+    assert summary["fmu_checks"] == {"pass": 12, "fail": 1, "error": 1}
+    html = (directory / "report.html").read_text()
+    assert 'class="verdict verdict-fail"' in html
+    assert "leaves the tolerance tube at t = 1.51 s" in html
+
+
+def test_report_files_are_readable_by_others(passing_report):
+    for name in REPORT_FILES:
+        assert (passing_report[0] / name).stat().st_mode & 0o777 == 0o644
+
+
+# ---------------------------------------------------------------------------------------------
+# Unusable input: exit 2, the file and the problem named
+# ---------------------------------------------------------------------------------------------
+
+def _corrupt_record(data: dict) -> dict:
+    del data["records"][0]["verdict"]
+    return data
+
+
+def _bad_verdict(data: dict) -> dict:
+    data["records"][0]["verdict"] = "passed"
+    return data
+
+
+@pytest.mark.parametrize("corrupt, problem", [
+    pytest.param(None, "file not found", id="missing"),
+    pytest.param(lambda data: "{not json", "not valid JSON", id="not-json"),
+    pytest.param(lambda data: [], "top level must be an object", id="not-an-object"),
+    pytest.param(lambda data: {k: v for k, v in data.items() if k != "provenance"},
+                 "missing key(s) 'provenance'", id="missing-key"),
+    pytest.param(lambda data: {**data, "records": {}}, "'records' must be a list", id="records-type"),
+    pytest.param(_corrupt_record, "records[0] lacks verdict", id="record-field"),
+    pytest.param(_bad_verdict, "verdict 'passed' is not one of", id="verdict-value"),
+    pytest.param(lambda data: {**data, "eigenvalues": {"a": {"open_loop": [[1]]}}},
+                 "eigenvalues['a'].open_loop must be a list of [re, im] pairs", id="eigenvalues"),
+    pytest.param(lambda data: {**data, "step_size_study": {"steps": [1, 2], "errors": {"jacobi": [1]}}},
+                 "must list one error per step", id="step-size-study"),
+])
+def test_malformed_results_exit_2_naming_the_file(tmp_path, capsys, corrupt, problem):
+    results_file = tmp_path / RESULTS_FILE
+    if corrupt is None:
+        tmp_path.mkdir(exist_ok=True)
+    else:
+        data = corrupt(write_results_dir(tmp_path, optional_sections=False))
+        results_file.write_text(data if isinstance(data, str) else json.dumps(data))
+    assert main(["report", str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert str(results_file) in error and problem in error
+    assert not (tmp_path / "report.html").exists()
+
+
+def test_missing_trajectory_file_is_shown_not_fatal(tmp_path):
+    data = write_results_dir(tmp_path, optional_sections=False)
+    missing = tmp_path / next(iter(data["trajectories"].values()))
+    missing.unlink()
+    assert main(["report", str(tmp_path)]) == 0
+    assert f"{missing} not found" in (tmp_path / "report.html").read_text()
+
+
+# ---------------------------------------------------------------------------------------------
+# JUnit
+# ---------------------------------------------------------------------------------------------
+
+def test_junit_has_one_testcase_per_record(passing_report, failing_report):
+    for directory, data, *_ in (passing_report, failing_report):
+        root = ET.parse(directory / "junit.xml").getroot()
+        cases = root.findall("./testsuite/testcase")
+        assert len(cases) == len(data["records"]) == int(root.get("tests"))
+        for case, record in zip(cases, sorted(data["records"], key=lambda r: not r["fmu_check"])):
+            assert case.get("classname") == record["stage"]
+            assert case.get("name").startswith(record["element"])
+            if record["scenario"]:
+                assert case.get("name").endswith(f"[{record['scenario']}]")
+            outcome = {"pass": None, "fail": "failure", "error": "error"}[record["verdict"]]
+            assert [child.tag for child in case] == ([outcome] if outcome else [])
+
+
+def test_junit_separates_the_derivation_audit(passing_report, failing_report, audit_records):
+    suites = {s.get("name"): s for s in ET.parse(passing_report[0] / "junit.xml").getroot()}
+    assert set(suites) == {"fmu checks", "hand-derivation audit"}
+    audit = suites["hand-derivation audit"]
+    assert int(audit.get("tests")) == len(audit_records)
+    assert int(audit.get("failures")) == sum(r.verdict is Verdict.FAIL for r in audit_records)
+    assert int(audit.get("errors")) == sum(r.verdict is Verdict.ERROR for r in audit_records)
+    assert int(suites["fmu checks"].get("failures")) == 0
+    failing = {s.get("name"): s for s in ET.parse(failing_report[0] / "junit.xml").getroot()}
+    assert (failing["fmu checks"].get("failures"), failing["fmu checks"].get("errors")) == ("1", "1")
+
+
+# ---------------------------------------------------------------------------------------------
+# HTML: self-contained, and clean in headless Chromium
+# ---------------------------------------------------------------------------------------------
+
+def test_html_is_self_contained(passing_report):
+    html = (passing_report[0] / "report.html").read_text()
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html), "external resource"
+    assert not re.search(r"<(link|img|iframe)\b", html)
+    assert "@import" not in html
+    for section in ("checks", "audit", "trajectories", "eigenvalues", "closed-loop", "filmstrip",
+                    "step-size", "provenance"):
+        assert f'<section id="{section}">' in html
+    assert html.count("<svg") == 4 + 1 + 1 + 2 + 1  # tubes, eigenvalues, runs, filmstrips, study
+
+
+def test_optional_sections_absent_without_their_data(failing_report):
+    html = (failing_report[0] / "report.html").read_text()
+    for section in ("eigenvalues", "closed-loop", "step-size"):
+        assert f'<section id="{section}">' not in html
+    # Without closed-loop runs the filmstrip is drawn from the first FMU trajectory.
+    assert '<section id="filmstrip">' in html
+
+
+def _chromium(url: str, user_data: Path, *options: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+         "--no-first-run", "--disable-background-networking", "--disable-component-update",
+         "--disable-sync", f"--user-data-dir={user_data}", "--window-size=1200,900",
+         "--enable-logging=stderr", "--v=0", *options, url],
+        capture_output=True, text=True, timeout=60)
+
+
+def _console_messages(stderr: str) -> list[str]:
+    # The report's script never logs, so any console line is an error (an uncaught exception
+    # or a resource that failed to load).
+    return [line for line in stderr.splitlines() if ":CONSOLE" in line]
+
+
+@needs_chromium
+@pytest.mark.parametrize("report", ["passing_report", "failing_report"])
+def test_html_in_chromium_without_console_errors_shows_verdict(report, request, tmp_path):
+    directory = request.getfixturevalue(report)[0]
+    screenshot = tmp_path / "report.png"
+    run = _chromium((directory / "report.html").resolve().as_uri(), tmp_path / "profile",
+                    f"--screenshot={screenshot}")
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert _console_messages(run.stderr) == []
+    image = Image.open(screenshot).convert("RGB")
+    assert image.size == (1200, 900)
+    colours = np.asarray(image).reshape(-1, 3)
+    assert len(np.unique(colours, axis=0)) > 50, "screenshot is blank"
+    # The verdict banner, first thing on the page, is green for PASS and red for FAIL.
+    expected = (0x1A, 0x7F, 0x37) if report == "passing_report" else (0xC6, 0x28, 0x28)
+    banner = np.all(np.abs(colours.astype(int) - expected) <= 3, axis=1).reshape(900, 1200)
+    assert banner[:250].sum() > 20_000, "verdict banner not visible at the top"
+
+
+@needs_chromium
+def test_html_filters_follow_the_url_fragment(passing_report, tmp_path):
+    directory, data = passing_report
+    url = (directory / "report.html").resolve().as_uri() + "#verdict=fail&stage=matrix_form"
+    run = _chromium(url, tmp_path / "profile", "--dump-dom")
+    assert run.returncode == 0 and _console_messages(run.stderr) == []
+    rows = [dict(re.findall(r'([\w-]+)="([^"]*)"', attributes))
+            for attributes in re.findall(r"<tr ([^>]*data-verdict[^>]*)>", run.stdout)]
+    assert len(rows) == len(data["records"])
+    shown = [(row["data-verdict"], row["data-stage"]) for row in rows
+             if "hidden" not in row.get("class", "")]
+    assert shown and set(shown) == {("fail", "matrix_form")}
+    assert f"{len(shown)} of {len(rows)} shown" in run.stdout
+
+
+# ---------------------------------------------------------------------------------------------
+# PDF: pages, text, vector figures
+# ---------------------------------------------------------------------------------------------
+
+@needs_poppler
+def test_pdf_renders_with_verdicts_and_audit_table(passing_report, audit_records, tmp_path):
+    pdf = passing_report[0] / "report.pdf"
+    subprocess.run(["pdftoppm", "-r", "30", "-png", str(pdf), str(tmp_path / "page")],
+                   check=True, timeout=60)
+    pages = sorted(tmp_path.glob("page-*.png"))
+    assert len(pages) >= 3
+    assert len(np.unique(np.asarray(Image.open(pages[0]).convert("L")))) > 10
+    text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], check=True, text=True,
+                          capture_output=True, timeout=60).stdout
+    assert "PASS" in text and "FMU checks: 13 pass, 0 fail, 0 error" in text
+    assert "findings about the hand derivation" in text.lower()
+    assert "derivation's term" in text and "truth's term" in text
+    # In content-stream order each table cell's text is contiguous, only wrapped.
+    squeezed = re.sub(r"\s+", "", subprocess.run(["pdftotext", "-raw", str(pdf), "-"], check=True,
+                                                  text=True, capture_output=True,
+                                                  timeout=60).stdout)
+    for record in audit_records:
+        if record.verdict is not Verdict.PASS:
+            assert record.element in text
+            assert re.sub(r"\s+", "", display_value(record.measured)) in squeezed
+    # Figures stay vector graphics: the PDF holds no raster image.
+    images = subprocess.run(["pdfimages", "-list", str(pdf)], check=True, text=True,
+                            capture_output=True, timeout=60).stdout.splitlines()
+    assert images[2:] == []
+
+
+@needs_poppler
+def test_pdf_has_no_filters(passing_report):
+    text = subprocess.run(["pdftotext", str(passing_report[0] / "report.pdf"), "-"], check=True,
+                          text=True, capture_output=True, timeout=60).stdout
+    assert not re.search(r"\d+ of \d+ shown", text)
+
+
+# ---------------------------------------------------------------------------------------------
+# Filmstrip kinematics
+# ---------------------------------------------------------------------------------------------
+
+def test_mass_positions_inverted_and_gantry():
+    cart, m2, m3 = figures.mass_positions(0.5, np.pi / 2, -np.pi / 2, up=1, l1=1.0, l2=2.0)
+    np.testing.assert_allclose(cart, [0.5, 0.0])
+    np.testing.assert_allclose(m2, [1.5, 0.0], atol=1e-12)
+    np.testing.assert_allclose(m3, [1.5, 2.0], atol=1e-12)
+    _, m2, m3 = figures.mass_positions([0.0], [0.0], [0.0], up=-1)
+    np.testing.assert_allclose(np.hstack([m2, m3]), [[0.0, 0.0], [-1.0, -2.0]])
