@@ -51,6 +51,8 @@ RESULTS_FILE = "results.json"
 REFERENCE_STEP_FRACTION = 0.1
 #: Seconds a worker gets to exit after it was asked to.
 WORKER_EXIT_GRACE = 5.0
+#: A worker's first message: it has imported everything and waits for scenarios.
+READY = "ready"
 
 #: Receives each scenario's outcome as soon as it is stored (progress bars, logs).
 OutcomeCallback = Callable[["ScenarioOutcome"], None]
@@ -367,6 +369,7 @@ def _worker_main(connection, temporary_folder: str) -> None:
     tempfile.tempdir = temporary_folder
     # The parent handles Ctrl-C; a worker interrupted mid-scenario would only lose its result.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    connection.send(READY)  # imports done: the time limit of a first scenario excludes them
     while True:
         scenario = connection.recv()
         if scenario is None:
@@ -379,20 +382,32 @@ def _worker_main(connection, temporary_folder: str) -> None:
 
 
 class _Worker:
-    """One worker process, its pipe, its temporary folder and the scenario it runs."""
+    """One worker process, its pipe, its temporary folder and the scenario it runs.
 
-    def __init__(self, context):
+    A scenario is handed over at once; its time limit starts counting when the worker is
+    ready (has imported everything), so a slow start is not mistaken for a hang.
+    """
+
+    def __init__(self, context, time_limit: float):
         self.folder = tempfile.mkdtemp(prefix="dipc-campaign-worker-")
         self.connection, child_connection = context.Pipe()
         self.process = context.Process(target=_worker_main, args=(child_connection, self.folder), daemon=True)
         self.process.start()
         child_connection.close()
+        self.time_limit = time_limit
+        self.ready = False
         self.scenario: CampaignScenario | None = None
         self.deadline = float("inf")
 
-    def assign(self, scenario: CampaignScenario, time_limit: float) -> None:
-        self.scenario, self.deadline = scenario, time.monotonic() + time_limit
+    def assign(self, scenario: CampaignScenario) -> None:
+        self.scenario = scenario
+        self.deadline = time.monotonic() + self.time_limit if self.ready else float("inf")
         self.connection.send(scenario)
+
+    def mark_ready(self) -> None:
+        self.ready = True
+        if self.scenario is not None:
+            self.deadline = time.monotonic() + self.time_limit
 
     def stop(self, kill: bool = False) -> None:
         """End the process (asking first unless ``kill``) and delete its folder."""
@@ -425,45 +440,50 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
     """
     context = multiprocessing.get_context("spawn")  # no forked copies of locks or FMU state
     pending = deque(scenarios)
-    pool = [_Worker(context) for _ in range(min(workers, len(scenarios)))]
+    pool = [_Worker(context, time_limit) for _ in range(min(workers, len(scenarios)))]
     try:
         while pending or any(w.scenario is not None for w in pool):
             for worker in pool:
                 if worker.scenario is None and pending:
-                    worker.assign(pending.popleft(), time_limit)
+                    worker.assign(pending.popleft())
             busy = [w for w in pool if w.scenario is not None]
             timeout = max(0.0, min(w.deadline for w in busy) - time.monotonic())
-            wait([w.connection for w in busy] + [w.process.sentinel for w in busy], timeout)
+            wait([w.connection for w in busy] + [w.process.sentinel for w in busy],
+                 None if timeout == float("inf") else timeout)
             for index, worker in enumerate(pool):
                 if worker.scenario is None:
                     continue
-                outcome, replace_worker = _collect(worker, time_limit)
+                outcome, replace_worker = _collect(worker)
                 if outcome is None:
                     continue
                 worker.scenario = None
                 if replace_worker:
                     worker.stop(kill=True)
-                    pool[index] = _Worker(context)
+                    pool[index] = _Worker(context, time_limit)
                 on_outcome(outcome)
     finally:
         for worker in pool:
             worker.stop(kill=worker.scenario is not None)
 
 
-def _collect(worker: _Worker, time_limit: float) -> tuple[ScenarioOutcome | None, bool]:
+def _collect(worker: _Worker) -> tuple[ScenarioOutcome | None, bool]:
     """The worker's outcome if it has one (and whether the worker must be replaced)."""
     scenario = worker.scenario
     if worker.connection.poll():
         try:
-            return worker.connection.recv(), False
+            message = worker.connection.recv()
         except (EOFError, OSError):
             worker.process.join(WORKER_EXIT_GRACE)
             return error_outcome(scenario, _death_message(worker.process.exitcode), "worker"), True
+        if message == READY:
+            worker.mark_ready()
+            return _collect(worker)  # the outcome may be queued behind it
+        return message, False
     if not worker.process.is_alive():
         return error_outcome(scenario, _death_message(worker.process.exitcode), "worker"), True
     if time.monotonic() > worker.deadline:
-        return error_outcome(scenario, f"exceeded the time limit of {time_limit:g} s; the worker was killed",
-                             "time_limit"), True
+        return error_outcome(scenario, f"exceeded the time limit of {worker.time_limit:g} s; the worker was "
+                             "killed", "time_limit"), True
     return None, False
 
 
