@@ -18,6 +18,7 @@ import pytest
 from validation.fmu_checks import check_fmu, run_fmu_checks
 from validation.namemap import NameMap, NameMapError, load_name_map
 from validation.records import Verdict
+from validation.tubes import TubeTolerance
 from validation.scenarios import (LARGE_ANGLES, OTHER_PARAMETERS, SMALL_ANGLES, Scenario, StepInput,
                                   default_scenarios)
 
@@ -231,3 +232,11 @@ def test_name_map_lookups_are_inverse():
     assert name_map.fmu_name("theta1") == "pendulum.phi1" and name_map.fmu_name("m1") == "cart.m"
     assert name_map.fmu_name("x") == "x"
     assert name_map.suite_name("pendulum.phi1") == "theta1" and name_map.suite_name("x") == "x"
+
+
+def test_tolerance_per_signal_replaces_the_default_tube(plant_fmus):
+    """A tube of 1e-15 rad (below the integrator's 1e-10 tolerance) must fail theta1 and only theta1."""
+    scenario = short_scenarios("inverted")[:1]
+    records = check_fmu(plant_fmus["inverted", 2], scenarios=scenario,
+                        tolerances={"theta1": TubeTolerance(rel=0.0, abs_floor=1e-15)})
+    assert [r.element for r in failing(records)] == ["theta1"]

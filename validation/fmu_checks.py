@@ -154,12 +154,18 @@ def run_fmu_checks(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = 
     FmuCheckResult
     """
     fmu_path = Path(fmu_path)
-    name_map = name_map or NameMap()
-    checker = _FmuChecker(fmu_path, name_map, dict(tolerances or {}))
     try:
-        result = checker.run(list(default_scenarios() if scenarios is None else scenarios), configuration)
-    finally:
-        checker.close()
+        description = read_model_description(str(fmu_path))
+        unzip_dir = extract(str(fmu_path))
+    except Exception as error:  # a missing or broken file is a verdict, not a crash
+        result = FmuCheckResult(fmu_path, configuration, None,
+                                [_setup_record("fmu", f"cannot read {fmu_path}: {error}")], {})
+    else:
+        try:
+            checker = _FmuChecker(fmu_path, description, unzip_dir, name_map or NameMap(), dict(tolerances or {}))
+            result = checker.run(list(default_scenarios() if scenarios is None else scenarios), configuration)
+        finally:
+            shutil.rmtree(unzip_dir, ignore_errors=True)
     tagged = [replace(record, extra={**record.extra, "fmu": str(fmu_path)}) for record in result.records]
     return replace(result, records=tagged)
 
@@ -205,29 +211,19 @@ def reference_signals(scenario: Scenario, times: np.ndarray) -> dict[str, np.nda
 
 
 class _FmuChecker:
-    """State shared by the checks of one FMU: its description, names and extracted files."""
+    """The checks of one FMU, sharing its description, name map and extracted files."""
 
-    def __init__(self, fmu_path: Path, name_map: NameMap, tolerances: dict[str, TubeTolerance]):
+    def __init__(self, fmu_path: Path, description, unzip_dir: str, name_map: NameMap,
+                 tolerances: dict[str, TubeTolerance]):
         self.fmu_path = fmu_path
+        self.description = description
+        self.unzip_dir = unzip_dir
         self.name_map = name_map
         self.tolerances = tolerances
-        self.unzip_dir: str | None = None
-
-    def close(self) -> None:
-        if self.unzip_dir is not None:
-            shutil.rmtree(self.unzip_dir, ignore_errors=True)
-
-    # -- setup ---------------------------------------------------------------------------------
+        self.variables = {v.name: v for v in description.modelVariables}
+        self.interface = CO_SIMULATION if description.coSimulation is not None else MODEL_EXCHANGE
 
     def run(self, scenarios: list[Scenario], configuration: str | None) -> FmuCheckResult:
-        try:
-            self.description = read_model_description(str(self.fmu_path))
-            self.unzip_dir = extract(str(self.fmu_path))
-        except Exception as error:  # a missing or broken file is a verdict, not a crash
-            return FmuCheckResult(self.fmu_path, configuration, None,
-                                  [_setup_record("fmu", f"cannot read {self.fmu_path}: {error}")], {})
-        self.variables = {v.name: v for v in self.description.modelVariables}
-        self.interface = CO_SIMULATION if self.description.coSimulation is not None else MODEL_EXCHANGE
         try:
             configuration = configuration or self._detect_configuration()
         except _SetupError as error:
@@ -280,6 +276,7 @@ class _FmuChecker:
         table = scenario.input_table()
         self._require([name for k, name in enumerate(truth.INPUT_NAMES) if any(row[k] != 0 for _, row in table)],
                       f"scenario {scenario.name}")
+        # an input the FMU lacks is allowed while the scenario keeps it at zero
         used_inputs = [k for k, name in enumerate(truth.INPUT_NAMES) if self._present(name)]
         signal = np.array([(t, *row[used_inputs]) for t, row in table],
                           dtype=[("time", float), *((self.name_map.fmu_name(truth.INPUT_NAMES[k]), float)
