@@ -11,14 +11,19 @@ REFERENCE = 2.0 * np.sin(2.0 * TIME)  # range 4, max |r| 2
 TOLERANCE = TubeTolerance(rel=1e-3, abs_floor=1e-6)  # half-height 1e-3 * 4 = 4e-3
 
 
+def half_height(reference, **tolerance):
+    return make_tube(TIME, reference, TubeTolerance(**tolerance)).half_height
+
+
 def test_half_height_is_the_larger_of_range_and_floor_terms():
-    assert make_tube(TIME, REFERENCE, TubeTolerance(rel=1e-3, abs_floor=1e-6)).half_height == pytest.approx(4e-3, rel=1e-4)
+    # range term: 1e-3 * 4; max |r| on the grid is 2 to 1e-4 relative
+    assert half_height(REFERENCE, rel=1e-3, abs_floor=1e-6) == pytest.approx(4e-3, rel=1e-4)
     # floor term: abs_floor * max(1, max |r|) = 0.01 * 2
-    assert make_tube(TIME, REFERENCE, TubeTolerance(rel=1e-3, abs_floor=1e-2)).half_height == pytest.approx(2e-2, rel=1e-4)
+    assert half_height(REFERENCE, rel=1e-3, abs_floor=1e-2) == pytest.approx(2e-2, rel=1e-4)
     # an explicit nominal replaces max(1, max |r|)
-    assert make_tube(TIME, REFERENCE, TubeTolerance(rel=0, abs_floor=1e-2, nominal=10.0)).half_height == pytest.approx(0.1)
+    assert half_height(REFERENCE, rel=0, abs_floor=1e-2, nominal=10.0) == pytest.approx(0.1)
     # a small signal: the nominal is floored at 1
-    assert make_tube(TIME, 1e-3 * REFERENCE, TubeTolerance(rel=0, abs_floor=1e-2)).half_height == pytest.approx(1e-2)
+    assert half_height(1e-3 * REFERENCE, rel=0, abs_floor=1e-2) == pytest.approx(1e-2)
 
 
 def test_signal_inside_the_tube_passes_and_reports_its_deviation():

@@ -175,7 +175,8 @@ def run_validate(args: argparse.Namespace) -> int:
         records += fmu_records
         print(_summary_line(f"{fmu_path} ({result.configuration}, {result.interface})", fmu_records))
         for record in fmu_failures(fmu_records)[:FAILURES_SHOWN]:
-            print(f"  {record.verdict.value.upper()} {record.stage} {record.scenario} {record.element}: {record.message}")
+            print(f"  {record.verdict.value.upper()} {record.stage} {record.scenario} {record.element}: "
+                  f"{record.message}")
 
     results_path = args.out / "results.json"
     _write_json_atomically(results_path, {

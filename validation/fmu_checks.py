@@ -406,7 +406,8 @@ def _matrix_records(matrix: str, measured: np.ndarray, expected: np.ndarray, met
         element = f"{matrix}[{i}][{j}]"
         meaning = f"d({STATE_DERIVATIVES[i]})/d{column_names[j]}"
         if np.isnan(got):
-            verdict, message, got = Verdict.ERROR, f"{element} ({meaning}): the FMU has no input {column_names[j]}", None
+            verdict, got = Verdict.ERROR, None
+            message = f"{element} ({meaning}): the FMU has no input {column_names[j]}"
         elif abs(got - want) <= tolerance:
             verdict, message = Verdict.PASS, f"{element} = {got:.6g} agrees with the truth"
         else:
@@ -415,8 +416,8 @@ def _matrix_records(matrix: str, measured: np.ndarray, expected: np.ndarray, met
             message = f"{element} = {got:.6g} expected {want:.6g}{flipped}: {meaning} at the equilibrium"
         records.append(CheckRecord(name="linearisation", stage="fmu:linearisation", element=element,
                                    expected=float(want), measured=got,
-                                   tolerance={"absolute": tolerance, "rule": f"{LINEARISATION_TOLERANCE:g} * max|{matrix}|",
-                                              "method": method},
+                                   tolerance={"absolute": tolerance, "method": method,
+                                              "rule": f"{LINEARISATION_TOLERANCE:g} * max|{matrix}|"},
                                    verdict=verdict, message=message, scenario=label))
     return records
 

@@ -105,7 +105,8 @@ class Scenario:
         if not (self.stop_time > 0 and self.output_interval > 0):
             problems.append(f"stop_time {self.stop_time} s and output_interval {self.output_interval} s must be > 0")
         elif not _is_multiple(self.stop_time, self.output_interval):
-            problems.append(f"stop_time {self.stop_time} s is not a multiple of output_interval {self.output_interval} s")
+            problems.append(f"stop_time {self.stop_time} s is not a multiple of output_interval "
+                            f"{self.output_interval} s")
         if isinstance(self.inputs, StepInput) and self.output_interval > 0 and not (
                 0 < self.inputs.time < self.stop_time and _is_multiple(self.inputs.time, self.output_interval)):
             problems.append(f"step time {self.inputs.time} s must lie inside (0, {self.stop_time}) s on the "
