@@ -195,7 +195,7 @@ def _tube_frame(result, scenario_name: str) -> pd.DataFrame:
     with tempfile.TemporaryDirectory(prefix="dipc-tube-") as folder:
         path = Path(folder) / "tube.csv"
         write_trajectory_csv(path, result, scenario_name)
-        return pd.read_csv(path, float_precision="round_trip")
+        return pd.read_csv(path)
 
 
 def _system(scenario: CampaignScenario, plant: Path, controller: Path | None) -> SystemConfig:

@@ -1,0 +1,209 @@
+"""Campaign files: every problem reported at once with its location, expansion, stable ids, and
+the checks a scenario runs on the suite's plant and controller FMUs."""
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from cosim.controllers import build_controllers
+from validation.campaign import CampaignError, load_campaign
+from validation.campaign_runner import execute_scenario
+from validation.records import Verdict
+
+DEFAULT_CAMPAIGN = Path(__file__).resolve().parents[1] / "validation" / "campaigns" / "default.toml"
+
+
+@pytest.fixture(scope="module")
+def fmu_folder(plant_fmus, tmp_path_factory) -> Path:
+    """A folder laid out like `dipc build` output: fmi2/, fmi3/ and controllers/."""
+    plant_dir = plant_fmus[("inverted", 2)].parent.parent
+    controllers = build_controllers(plant_dir, plant_dir.parent / "test-cosim")
+    folder = tmp_path_factory.mktemp("fmus")
+    for version in ("fmi2", "fmi3"):
+        (folder / version).symlink_to(plant_dir / version)
+    (folder / "controllers").symlink_to(controllers[0].parent)
+    return folder
+
+
+def campaign_file(folder: Path, fmus: Path, body: str, name: str = "c.toml") -> Path:
+    path = folder / name
+    path.write_text(f"""
+[campaign]
+fmu_directory = "{fmus}"
+
+[plants.inverted]
+fmu = "fmi2/InvertedDoublePendulum.fmu"
+configuration = "inverted"
+
+[plants.gantry]
+fmu = "fmi2/GantryDoublePendulum.fmu"
+configuration = "gantry"
+
+[controllers.lqr]
+fmu = "controllers/LqrController.fmu"
+{body}""")
+    return path
+
+
+def test_a_bad_campaign_file_lists_all_its_problems_with_their_locations(fmu_folder, tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(f"""
+scenario = []                       # typo of scenarios
+
+[campaign]
+fmu_directory = "{fmu_folder}"
+time_limit = "long"
+
+[plants.inverted]
+fmu = "fmi2/InvertedDoublePendulum.fmu"
+configuration = "upside-down"
+
+[plants.ghost]
+fmu = "fmi2/NoSuchPlant.fmu"
+
+[controllers.lqr]
+fmu = "controllers/LqrController.fmu"
+parameters = {{ r_F = 0.1, q_z = 1.0 }}
+
+[[scenarios]]
+name = "angles"
+checks = ["trajectory"]
+plants = ["inverted"]
+initial = {{ theta1 = "a", theta3 = 0.1 }}
+
+[[scenarios]]
+name = "loop"
+checks = ["closed_loop", "teleport"]
+plants = ["nowhere"]
+stop_time = -1.0
+
+[[scenarios]]
+checks = ["audit"]
+frobnicate = 1
+""")
+    with pytest.raises(CampaignError) as raised:
+        load_campaign(path)
+    expected = [
+        "bad.toml: scenario: unknown key",
+        'bad.toml: campaign.time_limit: expected a number, got "long"',
+        'bad.toml: plants.inverted.configuration: expected one of inverted, gantry, got "upside-down"',
+        "bad.toml: plants.ghost.fmu: file not found",
+        "bad.toml: controllers.lqr.parameters.q_z: the controller FMU has no variable 'q_z'",
+        'bad.toml: scenarios[0].initial.theta1: expected a number, got "a"',
+        "bad.toml: scenarios[0].initial.theta3: the plant 'inverted' FMU has no variable 'theta3'",
+        'bad.toml: scenarios[1].checks[1]: expected one of audit, ',
+        "bad.toml: scenarios[1].plants[0]: no plant 'nowhere'",
+        "bad.toml: scenarios[1].stop_time: expected a positive number, got -1.0",
+        "bad.toml: scenarios[2].frobnicate: unknown key",
+        "bad.toml: scenarios[2].name: missing (required)",
+    ]
+    problems = raised.value.problems
+    for text in expected:
+        assert any(problem.startswith(text) for problem in problems), (text, problems)
+    assert len(problems) == len(expected), problems
+    assert isinstance(raised.value, ValueError) and all(p in str(raised.value) for p in problems)
+
+
+def test_toml_syntax_errors_name_the_file_and_line(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[campaign]\nname = \n")
+    with pytest.raises(CampaignError) as raised:
+        load_campaign(path)
+    assert raised.value.problems[0].startswith("broken.toml: not valid TOML") and "line 2" in raised.value.problems[0]
+
+
+def test_lists_multiply_cases_are_explicit_and_ids_are_stable(fmu_folder, tmp_path):
+    body = """
+[[scenarios]]
+name = "grid"
+checks = ["trajectory"]
+plants = ["inverted", "gantry"]
+parameters = { m2 = [1.0, 2.0] }
+initial = { theta1 = [0.1, 0.2, 0.3] }
+
+[[scenarios]]
+name = "picked"
+checks = ["closed_loop"]
+plants = ["inverted"]
+controllers = ["lqr"]
+order = ["gauss-seidel", "jacobi"]
+
+[[scenarios.cases]]
+name = "small"
+initial = { theta1 = 0.05 }
+
+[[scenarios.cases]]
+initial = { theta1 = 0.1, theta2 = -0.1 }
+"""
+    campaign = load_campaign(campaign_file(tmp_path, fmu_folder, body))
+    labels = [s.label for s in campaign.scenarios]
+    assert len(labels) == 2 * 2 * 3 + 2 * 2 and len(set(labels)) == len(labels)
+    assert "grid/gantry/m2=2,theta1=0.3" in labels
+    assert "picked/inverted/lqr/jacobi/small" in labels
+    assert "picked/inverted/lqr/gauss-seidel/theta1=0.1,theta2=-0.1" in labels
+    ids = {s.label: s.id for s in campaign.scenarios}
+    assert len(set(ids.values())) == len(ids)
+
+    # The same definitions elsewhere give the same ids; a changed value changes only its scenarios.
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    again = load_campaign(campaign_file(moved, fmu_folder, body.replace("[0.1, 0.2, 0.3]", "[0.1, 0.2, 0.4]")))
+    changed = {s.label: s.id for s in again.scenarios}
+    assert {label for label in ids if changed.get(label) != ids[label]} == {
+        label for label in ids if label.endswith("theta1=0.3")}
+
+
+def test_the_default_campaign_is_valid_and_covers_both_configurations_and_every_controller(fmu_folder, tmp_path):
+    text = DEFAULT_CAMPAIGN.read_text().replace('fmu_directory = "../../build/fmus"', f'fmu_directory = "{fmu_folder}"')
+    path = tmp_path / "default.toml"
+    path.write_text(text)
+    campaign = load_campaign(path)
+    checks = {c for s in campaign.scenarios for c in s.checks}
+    assert {"audit", "trajectory", "linearisation", "eigenvalues", "controllability", "energy", "symmetry",
+            "closed_loop", "step_size_study"} <= checks
+    assert {s.configuration for s in campaign.scenarios if s.configuration} == {"inverted", "gantry"}
+    from cosim.controllers import CONTROLLERS
+    assert {s.controller.path.stem for s in campaign.scenarios if s.controller} == {c.model_name for c in CONTROLLERS}
+    assert any(s.parameters for s in campaign.scenarios) and any(not s.parameters for s in campaign.scenarios
+                                                                  if s.configuration)
+    for scenario in campaign.scenarios:  # lean enough for `make demo`
+        assert scenario.stop_time <= (10.0 if {"closed_loop", "step_size_study"} & set(scenario.checks) else 3.0)
+
+
+def test_a_scenario_runs_its_truth_closed_loop_and_step_size_checks(fmu_folder, tmp_path):
+    campaign = load_campaign(campaign_file(tmp_path, fmu_folder, """
+[[scenarios]]
+name = "truth"
+checks = ["trajectory", "energy"]
+plants = ["inverted"]
+stop_time = 1.0
+initial = { theta1 = 0.1 }
+
+[[scenarios]]
+name = "upright"
+checks = ["closed_loop", "step_size_study"]
+plants = ["inverted"]
+controllers = ["lqr"]
+stop_time = 10.0
+step_size = 1e-3
+steps = [2e-3, 1e-2]
+initial = { theta1 = 0.1 }
+"""))
+    truth_scenario, loop_scenario = campaign.scenarios
+    truth = execute_scenario(truth_scenario)
+    stages = {r.stage for r in truth.records}
+    assert stages == {"fmu:trajectory", "fmu:energy"}, stages  # only the checks asked for
+    assert all(r.verdict is Verdict.PASS for r in truth.records), [r.message for r in truth.records
+                                                                   if r.verdict is not Verdict.PASS]
+    tube = truth.frames[f"trajectory:{truth_scenario.label}"]
+    assert {"time", "theta1", "theta1__reference", "theta1__lower", "theta1__upper"} <= set(tube.columns)
+
+    loop = execute_scenario(loop_scenario)
+    settled = [r for r in loop.records if r.stage == "cosim:closed_loop"]
+    assert [r.element for r in settled] == ["x", "theta1", "theta2", "v", "omega1", "omega2"]
+    assert all(r.verdict is Verdict.PASS for r in loop.records), [r.message for r in loop.records]
+    study = loop.step_size_study
+    assert study["steps"] == [2e-3, 1e-2] and set(study["errors"]) == {"gauss-seidel", "jacobi"}
+    assert 0 < loop.timings["startup"] and 0 < loop.timings["stepping"] < loop.timings["total"]
