@@ -95,6 +95,25 @@ def test_default_scenarios_cover_both_configurations_forced_and_unforced():
         assert all(s.stop_time <= 3.0 for s in mine)
 
 
+def test_scenario_rejects_every_bad_field_at_once():
+    with pytest.raises(ValueError) as caught:
+        Scenario("bad", "upside_down", parameters={"mass": 1.0}, initial_state={"phi": 0.1},
+                 inputs=StepInput(before={}, after={"F": 1.0}, time=0.505), stop_time=1.0)
+    message = str(caught.value)
+    for fragment in ["'bad'", "upside_down", "['mass']", "['phi']", "step time 0.505 s"]:
+        assert fragment in message
+
+
+def test_scenario_inputs_and_mirror():
+    step = Scenario("step", "inverted", initial_state={"theta1": 0.1, "v": -0.2},
+                    inputs=StepInput(before={"T1": 1.0}, after={"F": 2.0}, time=0.5), stop_time=1.0)
+    assert step.inputs_at(0.49).tolist() == [0.0, 1.0, 0.0] and step.inputs_at(0.5).tolist() == [2.0, 0.0, 0.0]
+    assert [t for t, _ in step.input_table()] == [0.0, 0.5, 0.5, 1.0] and step.is_forced
+    mirrored = step.mirrored()
+    assert mirrored.initial_state == {"theta1": -0.1, "v": 0.2} and not mirrored.is_forced
+    assert len(step.output_times()) == 101 and step.output_times()[-1] == pytest.approx(1.0)
+
+
 def test_model_exchange_only_fmu_without_directional_derivatives_passes(plant_fmus, tmp_path):
     """Another tool's FMU may lack Co-Simulation and exact Jacobians: CVode and central differences."""
     def model_exchange_only(text):

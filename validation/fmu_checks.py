@@ -259,7 +259,7 @@ class _FmuChecker:
         named = [c for c in truth.CONFIGURATIONS if c in model_name]
         if len(named) == 1:
             return named[0]
-        a_matrix, _, _ = self._linearisation(None)
+        a_matrix = self._linearisation(None)[0]
         # Upright: a real eigenvalue pair +-6.8 1/s; hanging: purely imaginary (oscillation).
         largest_real_part = float(np.max(np.linalg.eigvals(a_matrix).real))
         return "inverted" if largest_real_part > 1e-6 * max(1.0, float(np.abs(a_matrix).max())) else "gantry"
@@ -323,7 +323,10 @@ class _FmuChecker:
         bound = relative * scale
         drift = np.abs(total - total[0])
         largest = float(drift.max())
-        if largest <= bound:
+        if not np.isfinite(largest):
+            verdict, largest = Verdict.FAIL, None
+            message = f"total energy is not finite from t = {times[np.argmax(~np.isfinite(drift))]:.4g} s"
+        elif largest <= bound:
             verdict = Verdict.PASS
             message = f"total energy conserved: drift {largest:.2g} J <= {bound:.2g} J"
         else:
@@ -358,8 +361,12 @@ class _FmuChecker:
     # -- linearisation -------------------------------------------------------------------------
 
     def _linearisation(self, parameters: truth.PlantParameters | None):
-        """The FMU's (A, B) in the suite's state and input order (NaN columns for absent inputs)."""
-        self._require(truth.STATE_NAMES, "linearisation")
+        """The FMU's A, B in the suite's state and input order, the method, and the absent inputs.
+
+        The columns of B for the torques the FMU lacks are NaN; the force is required (the
+        controllability check needs it).
+        """
+        self._require([*truth.STATE_NAMES, "F"], "linearisation")
         values = None if parameters is None else {
             self.name_map.fmu_name(name): value for name, value in zip(truth.PARAMETER_NAMES, parameters.values())}
         try:
@@ -373,17 +380,20 @@ class _FmuChecker:
         input_names = [self.name_map.suite_name(name) for name in lin.input_names]
         b_matrix = np.column_stack([lin.B[order, input_names.index(name)] if name in input_names
                                     else np.full(6, np.nan) for name in truth.INPUT_NAMES])
-        return lin.A[np.ix_(order, order)], b_matrix, lin.method
+        a_matrix = lin.A[np.ix_(order, order)]
+        if not (np.all(np.isfinite(a_matrix)) and np.all(np.isfinite(b_matrix[:, 0]))):
+            raise _SetupError("the FMU's linearisation is not finite (NaN or inf in A or in the force column of B)")
+        return a_matrix, b_matrix, lin.method, {name for name in truth.INPUT_NAMES if name not in input_names}
 
     def _linear_checks(self, parameters: truth.PlantParameters) -> list[CheckRecord]:
         label = parameter_set_label(parameters)
         try:
-            a_fmu, b_fmu, method = self._linearisation(parameters)
+            a_fmu, b_fmu, method, absent_inputs = self._linearisation(parameters)
         except _SetupError as error:
             return [_setup_record("linearisation", str(error), label)]
         a_truth, b_truth = truth.linearisation(parameters)
         records = _matrix_records("A", a_fmu, a_truth, method, label, truth.STATE_NAMES)
-        records += _matrix_records("B", b_fmu, b_truth, method, label, truth.INPUT_NAMES)
+        records += _matrix_records("B", b_fmu, b_truth, method, label, truth.INPUT_NAMES, absent_inputs)
         truth_eigenvalues = np.linalg.eigvals(a_truth)
         fmu_eigenvalues = np.linalg.eigvals(a_fmu)
         records += _eigenvalue_records(truth_eigenvalues, fmu_eigenvalues,
@@ -397,15 +407,18 @@ class _FmuChecker:
 
 
 def _matrix_records(matrix: str, measured: np.ndarray, expected: np.ndarray, method: str, label: str,
-                    column_names: Sequence[str]) -> list[CheckRecord]:
-    """One record per entry; tolerance LINEARISATION_TOLERANCE * max |expected|."""
+                    column_names: Sequence[str], absent_columns: frozenset | set = frozenset()) -> list[CheckRecord]:
+    """One record per entry; tolerance LINEARISATION_TOLERANCE * max |expected|.
+
+    Entries in ``absent_columns`` (inputs the FMU lacks) are ERROR records.
+    """
     tolerance = LINEARISATION_TOLERANCE * float(np.abs(expected).max())
     records = []
     for (i, j), want in np.ndenumerate(expected):
         got = float(measured[i, j])
         element = f"{matrix}[{i}][{j}]"
         meaning = f"d({STATE_DERIVATIVES[i]})/d{column_names[j]}"
-        if np.isnan(got):
+        if column_names[j] in absent_columns:
             verdict, got = Verdict.ERROR, None
             message = f"{element} ({meaning}): the FMU has no input {column_names[j]}"
         elif abs(got - want) <= tolerance:
