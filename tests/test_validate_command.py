@@ -4,6 +4,7 @@ import csv
 import hashlib
 import json
 import re
+import shutil
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -100,3 +101,46 @@ def test_unusable_name_map_or_missing_fmu_exits_2(tmp_path, capsys):
 def test_fmu_labels_are_stems_unless_two_fmus_share_one():
     paths = [Path("build/fmus/fmi2/Inverted.fmu"), Path("build/fmus/fmi3/Inverted.fmu"), Path("other/Gantry.fmu")]
     assert fmu_labels(paths) == {paths[0]: "fmi2-Inverted", paths[1]: "fmi3-Inverted", paths[2]: "Gantry"}
+
+
+@pytest.fixture
+def quick_defaults(monkeypatch, tmp_path):
+    """Default-FMU discovery in a temporary folder, with one short scenario and no audit (whose
+    records other tests check): only the wiring of the defaults is under test here."""
+    from validation import commands, fmu_checks
+    from validation.scenarios import LARGE_ANGLES, Scenario
+
+    folder = tmp_path / "fmus"
+    monkeypatch.setattr(commands, "DEFAULT_FMU_FOLDER", folder)
+    monkeypatch.setattr(commands, "audit_derivation", lambda: [])
+    monkeypatch.setattr(fmu_checks, "default_scenarios", lambda: [
+        Scenario("short", c, initial_state=LARGE_ANGLES, stop_time=0.2) for c in ("inverted", "gantry")])
+    return folder
+
+
+def test_default_fmus_are_the_fmi2_and_fmi3_folders(quick_defaults, plant_fmus, tmp_path):
+    for version in (2, 3):
+        (quick_defaults / f"fmi{version}").mkdir(parents=True)
+        shutil.copy(plant_fmus["gantry", version], quick_defaults / f"fmi{version}")
+    assert main(["validate", "--out", str(tmp_path / "out")]) == 0
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert set(results["trajectories"]) == {"fmi2-GantryDoublePendulum/short", "fmi3-GantryDoublePendulum/short"}
+    assert len(results["provenance"]["fmus"]) == 2
+
+
+def test_missing_default_fmus_are_built_from_the_suites_modelica(quick_defaults, plant_fmus, tmp_path, monkeypatch):
+    import fmu.build
+    from fmu.build import BuiltFmu
+
+    calls = []
+
+    def build_package(modelica_folder, out_dir):  # stands in for the 8 s compile of four FMUs
+        calls.append((Path(modelica_folder), Path(out_dir)))
+        target = Path(out_dir) / "fmi2" / "InvertedDoublePendulum.fmu"
+        target.parent.mkdir(parents=True)
+        shutil.copy(plant_fmus["inverted", 2], target)
+        return [BuiltFmu("DIPC.InvertedDoublePendulum", 2, target, "", True)]
+
+    monkeypatch.setattr(fmu.build, "build_package", build_package)
+    assert main(["validate", "--out", str(tmp_path / "out")]) == 0
+    assert calls == [(Path(__file__).resolve().parents[1] / "modelica", quick_defaults)]

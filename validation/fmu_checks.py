@@ -55,7 +55,7 @@ CO_SIMULATION, MODEL_EXCHANGE = "CoSimulation", "ModelExchange"
 #: Default trajectory tubes per interface. Largest observed deviations of the suite's FMUs over
 #: the default scenarios (3 s; the worst is the forced upright run with other parameters, where
 #: the instability amplifies local errors most) are 1.7e-8 of a signal's range with
-#: Co-Simulation (embedded DOPRI5) and 1.1e-5 of it with Model Exchange (fmpy's CVode controls
+#: Co-Simulation (embedded DOPRI5) and 2.2e-6 of it with Model Exchange (fmpy's CVode controls
 #: its local error more loosely); the tubes leave a margin of about 50. A wrong term moves a
 #: signal by percent of its range.
 TRAJECTORY_TOLERANCE = {
