@@ -49,13 +49,15 @@ class UnsupportedFmuError(CosimConfigError):
 class FmuCallError(RuntimeError):
     """An FMI function returned error or fatal status."""
 
-    def __init__(self, fmu_path: Path | str, function: str, status: int, time: float | None = None):
+    def __init__(self, fmu_path: Path | str, function: str, status: int, time: float | None = None,
+                 detail: str = ""):
         self.fmu_path = Path(fmu_path)
         self.function = function
         self.status = status
         self.time = time
         at = "" if time is None else f" at t = {time:.6g} s"
-        super().__init__(f"{self.fmu_path.name}: {function} returned status {status}{at}")
+        super().__init__(f"{self.fmu_path.name}: {function} returned status {status}{at}"
+                         + (f": {detail}" if detail else ""))
 
 
 class ControllerBuildError(RuntimeError):

@@ -269,25 +269,30 @@ class FmuInstance:
                     check("fmi2DoStep", status, time)
             return step
         do_step = self.functions["fmi3DoStep"]
+        # Instantiated without event mode or early return, so only a termination request
+        # needs looking at among the flags fmi3DoStep reports.
         event_needed, terminate, early_return = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
         last_time = fmi3Float64()
         flags = (byref(event_needed), byref(terminate), byref(early_return), byref(last_time))
-
         no_prior_state = fmi3Boolean(True)
+        path = self.path
 
         def step(step_index: int, time: float) -> None:
             status = do_step(component, time, step_size, no_prior_state, *flags)
             if status > WARNING_STATUS:
                 check("fmi3DoStep", status, time)
+            if terminate.value:
+                raise FmuCallError(path, "fmi3DoStep", status, time, "the FMU asked to terminate")
         return step
 
     def _model_exchange_stepper(self, step_size: float) -> StepAction:
         solver, fmu, component = self._solver, self.fmu, self.fmu.component
         set_time = self.functions[self._prefix + "SetTime"]
-        completed = self.functions[self._prefix + "CompletedIntegratorStep"]
+        completed_name = self._prefix + "CompletedIntegratorStep"
+        completed = self.functions[completed_name]
         enter_event, terminate = (fmi2Boolean(), fmi2Boolean()) if self.fmi_major == 2 else (fmi3Boolean(), fmi3Boolean())
         no_prior_state = fmi2True if self.fmi_major == 2 else fmi3Boolean(True)
-        check, handle_event = self._check, self._handle_event
+        check, handle_event, path = self._check, self._handle_event, self.path
 
         def step(step_index: int, time: float) -> None:
             # The inputs jump at every communication point (zero-order hold), so CVode restarts
@@ -297,7 +302,9 @@ class FmuInstance:
             solver.step(time, next_time)
             set_time(component, next_time)  # CVode's last RHS call may have been elsewhere
             status = completed(component, no_prior_state, byref(enter_event), byref(terminate))
-            check("CompletedIntegratorStep", status, next_time)
+            check(completed_name, status, next_time)
+            if terminate.value:
+                raise FmuCallError(path, completed_name, status, next_time, "the FMU asked to terminate")
             if enter_event.value:
                 fmu.enterEventMode()
                 handle_event()
