@@ -77,7 +77,8 @@ class ScenarioOutcome:
         ``{"steps": [...], "errors": {order: [...]}}``.
     timings : dict
         Seconds: ``"total"`` and, for co-simulations, ``"stepping"`` (the stepping loops) and
-        ``"startup"`` (loading, instantiation, initialisation), and which worker ran it.
+        ``"startup"`` (loading, instantiation, initialisation); ``"started"`` (s since the
+        epoch) and ``"worker_pid"``: when and in which worker process it ran.
     """
 
     scenario: CampaignScenario
@@ -89,10 +90,17 @@ class ScenarioOutcome:
 
     @property
     def verdict(self) -> Verdict:
-        """ERROR if any record is one, else FAIL if any FMU check failed, else PASS."""
-        if any(r.verdict is Verdict.ERROR for r in self.records):
-            return Verdict.ERROR
-        return Verdict.FAIL if fmu_failures(self.records) else Verdict.PASS
+        """ERROR if an FMU check or the scenario itself errored, else FAIL if an FMU check failed,
+        else PASS; findings about the hand derivation (``fmu_check=False``) do not count."""
+        return scenario_verdict(self.records)
+
+
+def scenario_verdict(records: list[CheckRecord]) -> Verdict:
+    """The verdict of a scenario from its records (see :attr:`ScenarioOutcome.verdict`)."""
+    failures = fmu_failures(records)
+    if any(r.verdict is Verdict.ERROR for r in failures):
+        return Verdict.ERROR
+    return Verdict.FAIL if failures else Verdict.PASS
 
 
 def error_outcome(scenario: CampaignScenario, message: str, element: str = "scenario") -> ScenarioOutcome:
@@ -117,6 +125,7 @@ def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Pat
         FMU content hash -> local file (a Dask worker's copy); by default the campaign's paths.
     """
     started = time.perf_counter()
+    started_at = time.time()  # s since the epoch: orders the scenarios of a worker
     locations = dict(fmu_locations or {})
     plant = locations.get(scenario.plant.sha256, scenario.plant.path) if scenario.plant else None
     controller = (locations.get(scenario.controller.sha256, scenario.controller.path)
@@ -137,7 +146,7 @@ def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Pat
         except Exception as error:  # one family's failure is a verdict; the other families still run
             outcome.records += error_outcome(scenario, f"{type(error).__name__}: {error}", family).records
     outcome.timings["total"] = time.perf_counter() - started
-    outcome.timings["worker_pid"] = os.getpid()
+    outcome.timings.update(started=started_at, worker_pid=os.getpid())
     return outcome
 
 
@@ -222,12 +231,16 @@ def _cosim_scenario(scenario: CampaignScenario, plant: Path, step_size: float, o
         extra_outputs=tuple(f"plant.{name}" for name in outputs))
 
 
-def _cosimulate(outcome: ScenarioOutcome, system: SystemConfig, cosim_scenario: CosimScenario) -> pd.DataFrame:
-    """Run one co-simulation and add its start-up and stepping seconds to the outcome."""
+def _cosimulate(outcome: ScenarioOutcome, system: SystemConfig, cosim_scenario: CosimScenario,
+                inspect: Callable[[CoSimulation], None] | None = None) -> pd.DataFrame:
+    """Run one co-simulation and add its start-up and stepping seconds to the outcome;
+    ``inspect`` sees the co-simulation after the run, before its FMUs are freed."""
     started = time.perf_counter()
     with CoSimulation(system, cosim_scenario) as cosimulation:
         frame = cosimulation.run()
         stepping = cosimulation.loop_seconds
+        if inspect is not None:
+            inspect(cosimulation)
     outcome.timings["stepping"] += stepping
     outcome.timings["startup"] += time.perf_counter() - started - stepping
     return frame
@@ -241,16 +254,20 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
     the run only has to reach the stop time with finite signals.
     """
     scenario = outcome.scenario
-    frame = _cosimulate(outcome, _system(scenario, plant, controller),
-                        _cosim_scenario(scenario, plant, scenario.step_size, scenario.order))
+    cosim_scenario = _cosim_scenario(scenario, plant, scenario.step_size, scenario.order)
+    gains: dict[str, float] = {}
+    frame = _cosimulate(outcome, _system(scenario, plant, controller), cosim_scenario,
+                        lambda cosimulation: gains.update(_feedback_gain(cosimulation)))
     outcome.frames["closed_loop"] = frame
+    if gains:
+        outcome.eigenvalues[scenario.label] = _eigenvalues(scenario, plant, gains)
     tolerance = scenario.tolerances.get("closed_loop", DEFAULT_SETTLING_TOLERANCE)
-    signals = [c for c in frame.columns if c != TIME_COLUMN]
     record = (lambda element, expected, measured, verdict, message, rule=tolerance: CheckRecord(
         name="closed_loop", stage="cosim:closed_loop", element=element, expected=expected, measured=measured,
         tolerance=rule, verdict=verdict, message=message, scenario=scenario.label))
     final = frame.iloc[-1]
-    not_finite = [s for s in signals if s.startswith("plant.") and not np.isfinite(frame[s]).all()]
+    # Plant outputs only: a modified input's last row is NaN by design (nothing is applied after it).
+    not_finite = [s for s in cosim_scenario.extra_outputs if not np.isfinite(frame[s]).all()]
     if not_finite:
         outcome.records += _tagged([record("finite", "finite signals", not_finite, Verdict.FAIL,
                                            f"signals become NaN or infinite: {not_finite}", None)], scenario)
@@ -269,6 +286,32 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
                               f"{name} at {scenario.stop_time:g} s is {value:.3g}, set-point {target:g} "
                               f"({'within' if settled else 'outside'} {tolerance:g})"))
     outcome.records += _tagged(records, scenario)
+
+
+def _feedback_gain(cosimulation: CoSimulation) -> dict[str, float]:
+    """The controller's state-feedback gain ``K_<state>`` (N per SI unit), when it has one."""
+    controller = cosimulation.instances.get("controller")
+    if controller is None:
+        return {}
+    names = [f"K_{state}" for state in STATE_NAMES]
+    if not all(name in controller.variables for name in names):
+        return {}  # not a state-feedback controller (open loop)
+    values = controller.fmu.getReal([controller.variables[name].valueReference for name in names])
+    return dict(zip(STATE_NAMES, map(float, values)))
+
+
+def _eigenvalues(scenario: CampaignScenario, plant: Path, gains: dict[str, float]) -> dict:
+    """Eigenvalues (1/s) of the plant's linearisation at the scenario's parameters, open loop
+    and closed by ``F = -K s``, as [re, im] pairs for the report."""
+    from fmu.linearise import linearise
+
+    linearisation = linearise(plant, scenario.parameters or None)
+    order = [linearisation.state_names.index(name) for name in STATE_NAMES]
+    a_matrix = linearisation.A[np.ix_(order, order)]
+    b_force = linearisation.B[order][:, [linearisation.input_names.index("F")]]
+    gain = np.array([[gains[name] for name in STATE_NAMES]])
+    pairs = (lambda values: [[float(v.real), float(v.imag)] for v in sorted(values, key=lambda v: (v.real, v.imag))])
+    return {"open_loop": pairs(np.linalg.eigvals(a_matrix)), "closed_loop": pairs(np.linalg.eigvals(a_matrix - b_force @ gain))}
 
 
 def _step_size_study(outcome: ScenarioOutcome, plant: Path, controller: Path) -> None:
@@ -633,7 +676,7 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
     finally:
         bar.close()
     results_path, records, verdicts = aggregate(campaign, out_dir, command or [])
-    failed = bool(fmu_failures(records)) or any(r.verdict is Verdict.ERROR for r in records)
+    failed = scenario_verdict(records) is not Verdict.PASS
     return CampaignRun(results_path, len(to_run), resumed, dict(verdicts), failed)
 
 

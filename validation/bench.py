@@ -1,0 +1,127 @@
+"""Benchmark of the campaign runner: ``python -m validation.bench --out DIR``.
+
+One campaign of closed-loop scenarios (suite plant, FMI 2.0 Co-Simulation, with the Python LQR
+controller FMU; 10 s at 1 ms; the initial angle varies) runs with 1 and then 2 local worker
+processes. Figures:
+
+- scenarios per minute with 1 and 2 workers and their ratio (target :data:`TARGET_SPEED_UP`),
+  wall-clock time of the whole :func:`~validation.campaign_runner.run_campaign` call, worker
+  start-up included;
+- the share of a scenario's time spent on start-up (loading, instantiation, initialisation of
+  the FMUs) against stepping, for the first scenario of each worker (cold: the controller FMU's
+  embedded Python imports numpy/scipy, the plant library is loaded for the first time) and for
+  the later ones (warm: the worker process and its imports are reused).
+
+Writes ``DIR/campaign.json`` and ``DIR/campaign.txt``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cosim.controllers import build_controllers, find_plant_fmu
+from validation.campaign import load_campaign
+from validation.campaign_runner import load_stored, run_campaign
+
+TARGET_SPEED_UP = 1.8  # 2 workers against 1, in scenarios per minute
+SCENARIO_COUNT = 24
+STOP_TIME, STEP_SIZE = 10.0, 1e-3  # s
+
+CAMPAIGN = """
+[campaign]
+name = "bench"
+
+[plants.inverted]
+fmu = "{plant}"
+configuration = "inverted"
+
+[controllers.lqr]
+fmu = "{controller}"
+
+[[scenarios]]
+name = "bench"
+checks = ["closed_loop"]
+plants = ["inverted"]
+controllers = ["lqr"]
+stop_time = {stop_time}
+step_size = {step_size}
+initial = {{ theta1 = {angles} }}
+"""
+
+
+def bench_campaign(folder: Path, plant: Path, controller: Path, count: int) -> Path:
+    """Write the benchmark campaign (``count`` scenarios, theta1 from 0.01 to 0.2 rad)."""
+    path = folder / "bench.toml"
+    angles = [round(float(a), 6) for a in np.linspace(0.01, 0.2, count)]
+    path.write_text(CAMPAIGN.format(plant=plant, controller=controller, stop_time=STOP_TIME,
+                                    step_size=STEP_SIZE, angles=angles))
+    return path
+
+
+def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
+    """Run the campaign into an empty ``out_dir`` with ``workers`` workers; return its figures."""
+    campaign = load_campaign(campaign_path)
+    started = time.perf_counter()
+    run = run_campaign(campaign, out_dir, workers=workers, progress=False)
+    seconds = time.perf_counter() - started
+    timings = [load_stored(out_dir, s)["timings"] for s in campaign.scenarios]
+    first_of_worker, cold, warm = set(), [], []
+    for timing in sorted(timings, key=lambda t: t["started"]):
+        (warm if timing["worker_pid"] in first_of_worker else cold).append(timing)
+        first_of_worker.add(timing["worker_pid"])
+
+    def shares(group: list[dict]) -> dict:
+        total = sum(t["total"] for t in group)
+        return {"scenarios": len(group), "mean_seconds": total / len(group) if group else None,
+                "startup_share": sum(t["startup"] for t in group) / total if total else None,
+                "stepping_share": sum(t["stepping"] for t in group) / total if total else None}
+
+    return {"workers": workers, "scenarios": len(campaign.scenarios), "verdicts": run.verdicts,
+            "wall_seconds": seconds, "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
+            "cold": shares(cold), "warm": shares(warm)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m validation.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="folder for campaign.json and campaign.txt")
+    parser.add_argument("--fmus", type=Path, default=Path("build/fmus"), help="plant FMU folder (dipc build --out)")
+    parser.add_argument("--scenarios", type=int, default=SCENARIO_COUNT, help="scenarios in the campaign")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    plant = find_plant_fmu(args.fmus, "InvertedDoublePendulum").resolve()
+    controller = next(p for p in build_controllers(args.fmus, args.fmus) if p.stem == "LqrController").resolve()
+    with tempfile.TemporaryDirectory(prefix="dipc-bench-") as folder:
+        campaign_path = bench_campaign(Path(folder), plant, controller, args.scenarios)
+        runs = [measure(campaign_path, workers, Path(folder) / f"out-{workers}") for workers in (1, 2)]
+    speed_up = runs[1]["scenarios_per_minute"] / runs[0]["scenarios_per_minute"]
+    figures = {"stop_time": STOP_TIME, "step_size": STEP_SIZE, "cpu_count": os.cpu_count(),
+               "load_average": os.getloadavg(), "runs": runs, "speed_up": speed_up,
+               "target_speed_up": TARGET_SPEED_UP, "meets_target": speed_up >= TARGET_SPEED_UP}
+    (args.out / "campaign.json").write_text(json.dumps(figures, indent=1))
+    lines = [f"campaign benchmark: {args.scenarios} closed-loop scenarios (LQR, {STOP_TIME:g} s at "
+             f"{STEP_SIZE:g} s), {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}"]
+    for run in runs:
+        lines.append(f"  {run['workers']} worker(s): {run['scenarios_per_minute']:.1f} scenarios/min "
+                     f"({run['wall_seconds']:.1f} s wall)")
+        for kind in ("cold", "warm"):
+            group = run[kind]
+            if group["scenarios"]:
+                lines.append(f"    {kind} ({group['scenarios']}): {group['mean_seconds']:.3f} s/scenario, start-up "
+                             f"{100 * group['startup_share']:.1f} %, stepping {100 * group['stepping_share']:.1f} %")
+    lines.append(f"  speed-up 2 vs 1 workers: {speed_up:.2f}x (target >= {TARGET_SPEED_UP}x: "
+                 f"{'met' if speed_up >= TARGET_SPEED_UP else 'NOT met'})")
+    text = "\n".join(lines)
+    (args.out / "campaign.txt").write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
