@@ -24,6 +24,7 @@ TUBE_SUFFIXES = ("__reference", "__lower", "__upper")
 #: More samples than this per line only enlarge the SVG: the figures are a few hundred pixels wide.
 MAX_PLOTTED_SAMPLES = 1500
 FILMSTRIP_FRAMES = 8
+PANELS_PER_ROW = 3
 CLOSED_LOOP_SIGNALS = ("x", "theta1", "theta2", "F")
 CART_WIDTH, CART_HEIGHT = 0.4, 0.2
 INVERTED_UP, GANTRY_UP = 1, -1
@@ -41,7 +42,8 @@ def inline_svg(figure: Figure) -> str:
     """
     buffer = io.StringIO()
     with matplotlib.rc_context({"svg.hashsalt": "dipc-report", "svg.fonttype": "none"}):
-        figure.savefig(buffer, format="svg", bbox_inches="tight", metadata={"Date": None})
+        # Every figure has the constrained layout; a tight bounding box would draw it twice.
+        figure.savefig(buffer, format="svg", metadata={"Date": None})
     svg = _SVG_PREAMBLE.sub("", buffer.getvalue(), count=1)
     prefix = "f" + hashlib.sha1(svg.encode("utf-8")).hexdigest()[:10] + "-"
     return _ID_REFERENCE.sub(lambda match: match.group(1) + prefix, svg)
@@ -63,6 +65,21 @@ def tube_signals(frame: pd.DataFrame) -> list[str]:
             if all(column + suffix in frame.columns for suffix in TUBE_SUFFIXES)]
 
 
+def _panel_grid(count: int, title: str) -> tuple[Figure, list]:
+    """A figure with ``count`` panels sharing the time axis, up to three per row."""
+    columns = min(count, PANELS_PER_ROW)
+    rows = -(-count // columns)
+    figure = Figure(figsize=(3.2 * columns, 1.7 * rows + 0.5), layout="constrained")
+    grid = figure.subplots(rows, columns, sharex=True, squeeze=False).ravel()
+    for unused in grid[count:]:
+        unused.set_visible(False)
+    for axes in grid[count - columns:count]:
+        axes.xaxis.set_tick_params(labelbottom=True)
+        axes.set_xlabel("time [s]")
+    figure.suptitle(title, fontsize=10)
+    return figure, list(grid[:count])
+
+
 def trajectory_figure(frame: pd.DataFrame, title: str) -> str:
     """FMU against truth: one panel per signal with the tolerance tube, reference and measured.
 
@@ -70,12 +87,12 @@ def trajectory_figure(frame: pd.DataFrame, title: str) -> str:
     """
     signals = tube_signals(frame)
     frame = _decimated(frame)
-    figure = Figure(figsize=(7.5, 1.7 * len(signals) + 0.4))
-    axes_list = figure.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
+    figure, panels = _panel_grid(len(signals), title)
     time = frame[TIME_COLUMN].to_numpy()
-    for axes, signal in zip(axes_list, signals):
-        measured = frame[signal].to_numpy()
-        lower, upper = frame[signal + "__lower"].to_numpy(), frame[signal + "__upper"].to_numpy()
+    for axes, signal in zip(panels, signals):
+        measured = frame[signal].to_numpy(dtype=float)
+        lower = frame[signal + "__lower"].to_numpy(dtype=float)
+        upper = frame[signal + "__upper"].to_numpy(dtype=float)
         axes.fill_between(time, lower, upper, color="#9ecae1", alpha=0.6, linewidth=0,
                           label="tolerance tube")
         axes.plot(time, frame[signal + "__reference"], color="#08519c", linestyle="--",
@@ -85,17 +102,16 @@ def trajectory_figure(frame: pd.DataFrame, title: str) -> str:
         if outside.any():
             axes.plot(time[outside], measured[outside], "o", color="#cb181d", markersize=2.5,
                       label="outside the tube")
-        axes.set_ylabel(signal)
+        axes.set_title(signal, fontsize=9)
+        axes.tick_params(labelsize=7)
         axes.grid(True, linewidth=0.3)
-    axes_list[0].set_title(title, fontsize=10)
-    axes_list[0].legend(fontsize=7, loc="best", ncols=4)
-    axes_list[-1].set_xlabel("time [s]")
+    panels[0].legend(fontsize=6, loc="best")
     return inline_svg(figure)
 
 
 def eigenvalue_figure(eigenvalues: Eigenvalues) -> str:
     """Open- and closed-loop eigenvalues in the complex plane, with the imaginary axis."""
-    figure = Figure(figsize=(5, 3.6))
+    figure = Figure(figsize=(5, 3.6), layout="constrained")
     axes = figure.subplots()
     for values, marker, label in ((eigenvalues.open_loop, "x", "open loop"),
                                   (eigenvalues.closed_loop, "o", "closed loop")):
@@ -122,24 +138,16 @@ def closed_loop_columns(frame: pd.DataFrame) -> list[str]:
     return [chosen[name] for name in CLOSED_LOOP_SIGNALS if name in chosen]
 
 
-def closed_loop_figure(runs: dict[str, pd.DataFrame]) -> str:
-    """Closed-loop runs overlaid: one panel per signal, one line per controller."""
-    panels = list(dict.fromkeys(signal_name(c) for frame in runs.values()
-                                for c in closed_loop_columns(frame)))
-    figure = Figure(figsize=(7.5, 1.6 * len(panels) + 0.4))
-    axes_by_signal = dict(zip(panels, figure.subplots(len(panels), 1, sharex=True,
-                                                      squeeze=False)[:, 0]))
-    for controller, frame in runs.items():
-        frame = _decimated(frame)
-        for column in closed_loop_columns(frame):
-            axes_by_signal[signal_name(column)].plot(frame[TIME_COLUMN], frame[column],
-                                                     linewidth=1, label=controller)
-    for signal, axes in axes_by_signal.items():
-        axes.set_ylabel(signal)
+def closed_loop_figure(frame: pd.DataFrame, title: str) -> str:
+    """One closed-loop run: a panel per signal of :func:`closed_loop_columns`."""
+    columns = closed_loop_columns(frame)
+    frame = _decimated(frame)
+    figure, panels = _panel_grid(len(columns), title)
+    for axes, column in zip(panels, columns):
+        axes.plot(frame[TIME_COLUMN], frame[column], color="#3182bd", linewidth=1)
+        axes.set_title(column, fontsize=9)
+        axes.tick_params(labelsize=7)
         axes.grid(True, linewidth=0.3)
-    axes_list = list(axes_by_signal.values())
-    axes_list[0].legend(fontsize=7, ncols=min(4, len(runs)))
-    axes_list[-1].set_xlabel("time [s]")
     return inline_svg(figure)
 
 
@@ -195,7 +203,7 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
     cart, m2, m3 = mass_positions(rows[columns["x"]], rows[columns["theta1"]],
                                   rows[columns["theta2"]], up, l1, l2)
     reach = l1 + l2 + 0.2
-    figure = Figure(figsize=(1.2 * FILMSTRIP_FRAMES, 2.0))
+    figure = Figure(figsize=(1.2 * FILMSTRIP_FRAMES, 2.0), layout="constrained")
     for index, axes in enumerate(figure.subplots(1, FILMSTRIP_FRAMES)):
         centre = cart[0, index]
         axes.axhline(0.0, color="#888888", linewidth=0.8)
@@ -217,7 +225,7 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
 
 def step_size_figure(study: StepSizeStudy) -> str:
     """Co-simulation error against communication step, log-log, one line per coupling order."""
-    figure = Figure(figsize=(5, 3.6))
+    figure = Figure(figsize=(5, 3.6), layout="constrained")
     axes = figure.subplots()
     for order, errors in study.errors.items():
         axes.loglog(study.steps, errors, "o-", markersize=4, label=order)

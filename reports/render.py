@@ -28,11 +28,12 @@ from validation.records import CheckRecord, Verdict
 from . import figures
 from .junit import junit_xml
 from .results import Results, load_results
-from .summary import derivation_findings, fmu_checks, stage_counts, summary
+from .summary import derivation_findings, fmu_checks, stage_counts, summary, verdict_counts
 
 HTML_FILE, PDF_FILE, JUNIT_FILE, SUMMARY_FILE = ("report.html", "report.pdf", "junit.xml",
                                                  "summary.json")
 TEMPLATE = "report.html.j2"
+PARQUET_SUFFIXES = (".parquet", ".pq")
 #: mkstemp creates files readable by the owner only; the report is meant to be shared.
 REPORT_FILE_MODE = 0o644
 
@@ -44,6 +45,7 @@ class ReportFigure:
     title: str
     svg: Markup | None = None
     problem: str = ""
+    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -80,10 +82,10 @@ def display_value(value: Any) -> str:
     return json.dumps(value, default=str)
 
 
-def _read_csv(path: Path, what: str) -> tuple[pd.DataFrame | None, str]:
-    """The CSV and an empty problem, or None and why it cannot be plotted."""
+def _read_table(path: Path, what: str) -> tuple[pd.DataFrame | None, str]:
+    """The CSV (or Parquet) table and an empty problem, or None and why it cannot be plotted."""
     try:
-        frame = pd.read_csv(path)
+        frame = pd.read_parquet(path) if path.suffix in PARQUET_SUFFIXES else pd.read_csv(path)
     except FileNotFoundError:
         return None, f"{what}: {path} not found"
     except (OSError, ValueError) as error:  # pandas' parser errors derive from ValueError
@@ -93,11 +95,28 @@ def _read_csv(path: Path, what: str) -> tuple[pd.DataFrame | None, str]:
     return frame, ""
 
 
+def _trajectory_notes(records: list[CheckRecord]) -> dict[str, str]:
+    """{trajectory key: "n checks: ... (failing elements)"} from the records that name it."""
+    by_trajectory: dict[str, list[CheckRecord]] = {}
+    for record in records:
+        key = record.extra.get("trajectory")
+        if record.fmu_check and isinstance(key, str):
+            by_trajectory.setdefault(key, []).append(record)
+    notes = {}
+    for key, group in by_trajectory.items():
+        counts = ", ".join(f"{n} {verdict}" for verdict, n in verdict_counts(group).items() if n)
+        failing = [r.element for r in group if r.verdict is not Verdict.PASS]
+        notes[key] = (f"{len(group)} checks: {counts}"
+                      + (f" ({', '.join(failing)})" if failing else ""))
+    return notes
+
+
 def _trajectory_figures(results: Results) -> tuple[list[ReportFigure], dict[str, pd.DataFrame]]:
     """Tube plots, and the frames read (the filmstrip may draw from them)."""
+    notes = _trajectory_notes(results.records)
     plotted, frames = [], {}
     for key, path in results.trajectories.items():
-        frame, problem = _read_csv(path, f"trajectory {key}")
+        frame, problem = _read_table(path, f"trajectory {key}")
         if frame is not None and not figures.tube_signals(frame):
             frame, problem = None, (f"trajectory {key}: {path} has no signal with __reference, "
                                     "__lower and __upper columns")
@@ -105,29 +124,29 @@ def _trajectory_figures(results: Results) -> tuple[list[ReportFigure], dict[str,
             plotted.append(ReportFigure(key, problem=problem))
             continue
         frames[key] = frame
-        plotted.append(ReportFigure(key, Markup(figures.trajectory_figure(frame, key))))
+        plotted.append(ReportFigure(key, Markup(figures.trajectory_figure(frame, key)),
+                                    note=notes.get(key, "")))
     return plotted, frames
 
 
-def _closed_loop_figures(results: Results, l1: float, l2: float) -> tuple[list[ReportFigure],
-                                                                          list[ReportFigure]]:
-    """The overlaid closed-loop runs (one figure, or none) and one filmstrip per controller."""
-    runs, problems, filmstrips = {}, [], []
-    for controller, path in results.closed_loop_runs.items():
-        frame, problem = _read_csv(path, f"closed-loop run {controller}")
+def _closed_loop_figures(results: Results, l1: float,
+                         l2: float) -> tuple[list[ReportFigure], list[ReportFigure]]:
+    """One figure per closed-loop run, and the filmstrip of each run that has the coordinates."""
+    runs, filmstrips = [], []
+    for label, path in results.closed_loop_runs.items():
+        frame, problem = _read_table(path, f"closed-loop run {label}")
         if frame is not None and not figures.closed_loop_columns(frame):
-            frame, problem = None, (f"closed-loop run {controller}: {path} has none of the "
+            frame, problem = None, (f"closed-loop run {label}: {path} has none of the "
                                     f"signals {', '.join(figures.CLOSED_LOOP_SIGNALS)}")
         if frame is None:
-            problems.append(ReportFigure(controller, problem=problem))
+            runs.append(ReportFigure(label, problem=problem))
             continue
-        runs[controller] = frame
+        runs.append(ReportFigure(label, Markup(figures.closed_loop_figure(frame, label))))
         if figures.filmstrip_columns(frame):
-            up = figures.configuration_up(f"{controller} {path}")
-            filmstrips.append(ReportFigure(controller, Markup(
-                figures.filmstrip_figure(frame, controller, up, l1, l2))))
-    overlaid = [ReportFigure("closed-loop runs", Markup(figures.closed_loop_figure(runs)))] if runs else []
-    return overlaid + problems, filmstrips
+            up = figures.configuration_up(f"{label} {path}")
+            filmstrips.append(ReportFigure(label, Markup(
+                figures.filmstrip_figure(frame, label, up, l1, l2))))
+    return runs, filmstrips
 
 
 def _first_trajectory_filmstrip(frames: dict[str, pd.DataFrame], l1: float,
@@ -145,7 +164,7 @@ def _record_row(record: CheckRecord) -> dict:
 
 def _context(results: Results, report_summary: dict, l1: float, l2: float) -> dict:
     trajectory_figures, frames = _trajectory_figures(results)
-    closed_loop, filmstrips = _closed_loop_figures(results, l1, l2)
+    closed_loop_runs, filmstrips = _closed_loop_figures(results, l1, l2)
     if not filmstrips:
         filmstrips = _first_trajectory_filmstrip(frames, l1, l2)
     findings = derivation_findings(results.records)
@@ -161,7 +180,7 @@ def _context(results: Results, report_summary: dict, l1: float, l2: float) -> di
         "trajectory_figures": trajectory_figures,
         "eigenvalue_figures": [ReportFigure(e.label, Markup(figures.eigenvalue_figure(e)))
                                for e in results.eigenvalues],
-        "closed_loop_figures": closed_loop,
+        "closed_loop_figures": closed_loop_runs,
         "filmstrips": filmstrips,
         "lengths": (l1, l2),
         "step_size_figure": (ReportFigure("step size", Markup(figures.step_size_figure(study)))

@@ -31,6 +31,7 @@ FMU_STEMS = ("InvertedDoublePendulum", "GantryDoublePendulum")
 SCENARIOS = ("free_swing", "impulse")
 SIGNALS = ("x", "theta1", "theta2")
 TUBE_HALF_WIDTH = 0.01
+MISSING_TRAJECTORY = "InvertedDoublePendulum/crashed"
 REPO = Path(__file__).resolve().parents[1]
 REPORT_FILES = ("report.html", "report.pdf", "junit.xml", "summary.json")
 CHROMIUM = shutil.which("chromium")
@@ -69,7 +70,7 @@ def _trajectory_record(stem: str, scenario: str, signal: str, fails: bool) -> Ch
         measured=3 * TUBE_HALF_WIDTH if fails else 0.3 * TUBE_HALF_WIDTH,
         tolerance=TUBE_HALF_WIDTH, verdict=Verdict.FAIL if fails else Verdict.PASS,
         message="leaves the tolerance tube at t = 1.51 s" if fails else "inside the tube",
-        scenario=f"{stem}/{scenario}")
+        scenario=scenario, extra={"trajectory": f"{stem}/{scenario}"})
 
 
 def _closed_loop_frame(decay: float) -> pd.DataFrame:
@@ -82,7 +83,8 @@ def _closed_loop_frame(decay: float) -> pd.DataFrame:
 
 
 def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
-                      failing_fmu: bool = False, optional_sections: bool = True) -> dict:
+                      failing_fmu: bool = False, optional_sections: bool = True,
+                      missing_trajectory: bool = False) -> dict:
     """Write ``results.json`` and its CSVs as ``dipc validate`` does; return the JSON written.
 
     Parameters
@@ -95,6 +97,8 @@ def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
         check), and add one ERROR FMU check.
     optional_sections : bool
         Include eigenvalues, closed-loop runs, the step-size study and a campaign file.
+    missing_trajectory : bool
+        List one more trajectory, whose CSV does not exist (a run that died before writing).
     """
     (directory / "trajectories").mkdir(parents=True, exist_ok=True)
     records, trajectories = [], {}
@@ -113,6 +117,8 @@ def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
         records.append(CheckRecord("energy", "fmu:energy", "totalEnergy", 0.0, None, 1e-6,
                                    Verdict.ERROR, "signal totalEnergy missing from the FMU",
                                    scenario=f"{FMU_STEMS[1]}/free_swing"))
+    if missing_trajectory:
+        trajectories[MISSING_TRAJECTORY] = "trajectories/never_written.csv"
     data = {
         "records": [r.to_json() for r in [*records, *audit_records]],
         "provenance": {"fmus": {f"build/fmus/fmi2/{stem}.fmu": f"{index:064x}"
@@ -162,9 +168,11 @@ def passing_report(tmp_path_factory, audit_records) -> tuple[Path, dict]:
 
 @pytest.fixture(scope="module")
 def failing_report(tmp_path_factory) -> tuple[Path, dict, subprocess.CompletedProcess]:
-    """A report with a failing and an erroring FMU check, built by the command in a process."""
+    """A report with a failing and an erroring FMU check and a missing trajectory file, built by
+    the command in a process of its own."""
     directory = tmp_path_factory.mktemp("failing")
-    data = write_results_dir(directory, failing_fmu=True, optional_sections=False)
+    data = write_results_dir(directory, failing_fmu=True, optional_sections=False,
+                             missing_trajectory=True)
     run = subprocess.run([sys.executable, "-m", "reports.cli", "report", str(directory)],
                          capture_output=True, text=True, timeout=120, cwd=REPO)
     return directory, data, run
@@ -219,6 +227,7 @@ def test_failing_fmu_check_fails_the_verdict_but_exits_0(failing_report):
     html = (directory / "report.html").read_text()
     assert 'class="verdict verdict-fail"' in html
     assert "leaves the tolerance tube at t = 1.51 s" in html
+    assert f"{FMU_STEMS[0]}/impulse: 3 checks: 2 pass, 1 fail (theta1)" in html
 
 
 def test_report_files_are_readable_by_others(passing_report):
@@ -267,12 +276,11 @@ def test_malformed_results_exit_2_naming_the_file(tmp_path, capsys, corrupt, pro
     assert not (tmp_path / "report.html").exists()
 
 
-def test_missing_trajectory_file_is_shown_not_fatal(tmp_path):
-    data = write_results_dir(tmp_path, optional_sections=False)
-    missing = tmp_path / next(iter(data["trajectories"].values()))
-    missing.unlink()
-    assert main(["report", str(tmp_path)]) == 0
-    assert f"{missing} not found" in (tmp_path / "report.html").read_text()
+def test_missing_trajectory_file_is_shown_not_fatal(failing_report):
+    directory, data, run = failing_report
+    assert run.returncode == 0
+    missing = directory / data["trajectories"][MISSING_TRAJECTORY]
+    assert f"trajectory {MISSING_TRAJECTORY}: {missing} not found" in (directory / "report.html").read_text()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -317,7 +325,7 @@ def test_html_is_self_contained(passing_report):
     for section in ("checks", "audit", "trajectories", "eigenvalues", "closed-loop", "filmstrip",
                     "step-size", "provenance"):
         assert f'<section id="{section}">' in html
-    assert html.count("<svg") == 4 + 1 + 1 + 2 + 1  # tubes, eigenvalues, runs, filmstrips, study
+    assert html.count("<svg") == 4 + 1 + 2 + 2 + 1  # tubes, eigenvalues, runs, filmstrips, study
 
 
 def test_optional_sections_absent_without_their_data(failing_report):
