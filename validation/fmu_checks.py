@@ -401,7 +401,8 @@ class _FmuChecker:
                                        "truth", label)
         printed = _printed_eigenvalues(parameters)
         if printed is not None:
-            records += _eigenvalue_records(printed, fmu_eigenvalues, 0.5e-4, "printed", label)
+            printed_values, rounding = printed
+            records += _eigenvalue_records(printed_values, fmu_eigenvalues, rounding, "printed", label)
         records.append(_controllability_record(a_fmu, b_fmu, a_truth, b_truth, label))
         return records
 
@@ -435,12 +436,15 @@ def _matrix_records(matrix: str, measured: np.ndarray, expected: np.ndarray, met
     return records
 
 
-def _printed_eigenvalues(parameters: truth.PlantParameters) -> np.ndarray | None:
-    """The hand derivation's MATLAB eigenvalues when it prints them for exactly these parameters."""
+def _printed_eigenvalues(parameters: truth.PlantParameters) -> tuple[np.ndarray, float] | None:
+    """The hand derivation's MATLAB eigenvalues for exactly these parameters, if it prints them,
+    with the rounding tolerance of their printed decimals (half a unit of the last digit)."""
     for stage in derivation.hand_derivation_stages():
-        values = [complex(e.printed) for e in stage.elements if e.quantity is derivation.Quantity.EIGENVALUE]
-        if values and truth.PlantParameters(**stage.fixed_parameters, configuration=stage.configuration) == parameters:
-            return np.array(values)
+        printed = [e for e in stage.elements if e.quantity is derivation.Quantity.EIGENVALUE]
+        stage_parameters = truth.PlantParameters(**stage.fixed_parameters, configuration=stage.configuration)
+        if printed and stage_parameters == parameters:
+            decimals = min(e.decimals for e in printed)
+            return np.array([complex(e.printed) for e in printed]), 0.5 * 10.0 ** -decimals
     return None
 
 
@@ -471,11 +475,20 @@ def _eigenvalue_records(expected: np.ndarray, measured: np.ndarray, tolerance: f
 
 
 def _force_controllability_rank(a_matrix: np.ndarray, b_matrix: np.ndarray) -> int:
-    """Numerical rank of [b, Ab, ..., A^5 b], b the force column (numpy's SVD default threshold)."""
-    blocks = [b_matrix[:, 0]]
-    for _ in range(5):
-        blocks.append(a_matrix @ blocks[-1])
-    return int(np.linalg.matrix_rank(np.column_stack(blocks)))
+    """Numerical rank of [b, Ab, ..., A^5 b], b the force column (numpy's SVD default threshold).
+
+    Each column is scaled to unit length (the rank is unchanged): unscaled, A^5 b is about
+    30^5 times b and the threshold, relative to the largest singular value, would hide b.
+    """
+    columns = []
+    column = b_matrix[:, 0]
+    for _ in range(6):
+        norm = np.linalg.norm(column)
+        if norm == 0:
+            break  # every later A^k b is zero too
+        columns.append(column / norm)
+        column = a_matrix @ columns[-1]
+    return int(np.linalg.matrix_rank(np.column_stack(columns))) if columns else 0
 
 
 def _controllability_record(a_fmu, b_fmu, a_truth, b_truth, label: str) -> CheckRecord:
