@@ -34,6 +34,8 @@ MODEL_DEFECTS = {
     "cos_centrifugal": ("sin(theta1)*omega1^2", "cos(theta1)*omega1^2"),
     # a mass term: changes the mass matrix, hence A and B
     "double_cart_mass": ("m1*axm1 + m2*axm2", "2*m1*axm1 + m2*axm2"),
+    # the force never reaches the cart: only forced motions and the force column of B change
+    "force_ignored": ("m3*axm3 = F;", "m3*axm3 = 0;"),
 }
 
 

@@ -163,6 +163,18 @@ def test_doubled_cart_mass_fails_the_linearisation_entries_it_changes(defective_
     assert failing(records, "fmu:trajectory") and failing(records, "fmu:energy")
 
 
+def test_ignored_force_fails_forced_motion_b_and_controllability(defective_plant_fmus):
+    unforced, forced = short_scenarios("inverted")[:2]
+    records = check_fmu(defective_plant_fmus["force_ignored"], scenarios=[unforced, forced])
+    assert {r.scenario for r in failing(records, "fmu:trajectory")} == {"forced_step"}
+    assert {r.element for r in failing(records, "fmu:linearisation")} == {"B[3][0]", "B[4][0]", "B[5][0]"}
+    controllability = failing(records, "fmu:controllability")
+    assert controllability and controllability[0].message.startswith("rank [b, Ab, ..., A^5 b] = 0 expected 6")
+    # x reacts to the force first: it leaves its tube right after the step at 0.5 s
+    x = next(r for r in records if r.stage == "fmu:trajectory" and r.scenario == "forced_step" and r.element == "x")
+    assert 0.5 < x.extra["first_violation_time"] <= 0.6
+
+
 def test_unreadable_fmu_is_an_error_record(tmp_path):
     broken = tmp_path / "broken.fmu"
     broken.write_bytes(b"not a zip")
