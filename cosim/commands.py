@@ -156,7 +156,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 print(f"system written to {write_ssp(system, scenario, args.write_ssp)}")
             result = simulate(system, scenario)
         path = write_result(result, args.out)
-    except (CosimConfigError, FmuCallError, FileNotFoundError, OSError) as error:
+    except (ValueError, FmuCallError, OSError) as error:  # configuration, FMU file or FMU call
         print(f"dipc simulate: {error}", file=sys.stderr)
         return 1
     print(f"result written to {path} ({len(result)} rows, {len(result.columns) - 1} signals)")

@@ -14,11 +14,12 @@ from ctypes import POINTER, byref, c_double, c_uint32
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Boolean, fmi2True
 from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
 from fmpy.sundials import CVodeSolver
+
+from fmu.archive import open_fmu
 
 from .config import Component, Interface
 from .errors import FmuCallError, UnknownVariableError, UnsupportedFmuError, VariableKindError
@@ -61,19 +62,25 @@ class FmuInstance:
     component : Component
         What to load and how to configure it.
     unzip_directory : Path
-        Empty folder to extract the FMU into (kept until :meth:`close`).
+        Empty or new folder to extract the FMU into (kept until :meth:`close`).
+
+    Raises
+    ------
+    FileNotFoundError
+        The FMU file does not exist.
+    fmu.archive.FmuFileError
+        The file is not a usable FMU (a ``ValueError`` naming the file and the problem).
+    UnsupportedFmuError
+        The FMU lacks the requested interface.
     """
 
     def __init__(self, component: Component, unzip_directory: Path):
         self.component = component
         self.path = component.path
-        if not self.path.is_file():
-            raise FileNotFoundError(f"FMU of component {component.name!r} not found: {self.path}")
-        self.model_description = read_model_description(str(self.path))
-        self.fmi_major = int(self.model_description.fmiVersion.split(".")[0])
-        if self.fmi_major not in (2, 3):
-            raise UnsupportedFmuError(
-                f"{self.path.name}: FMI {self.model_description.fmiVersion} is not supported (2.0, 3.0 are)")
+        # Checked before anything is extracted or loaded: zip, paths, schema, version, binary.
+        opened = open_fmu(self.path, unzip_directory)
+        self.model_description = opened.model_description
+        self.fmi_major = opened.fmi_major
         self.interface = self._choose_interface(component.interface)
         self.variables = {v.name: v for v in self.model_description.modelVariables}
         self._alias_to_name = {alias: name for name, alias in component.aliases.items()}
@@ -85,7 +92,7 @@ class FmuInstance:
                      (3, Interface.CO_SIMULATION): FMU3Slave, (3, Interface.MODEL_EXCHANGE): FMU3Model}
         self.fmu = fmu_class[self.fmi_major, self.interface](
             guid=self.model_description.guid,
-            unzipDirectory=extract(str(self.path), unzipdir=str(unzip_directory)),
+            unzipDirectory=str(opened.unzip_directory),
             modelIdentifier=description.modelIdentifier,
             instanceName=component.name)
         #: Raw ctypes FMI functions by name (argtypes set by fmpy), for loops that bypass fmpy.

@@ -173,3 +173,13 @@ def test_dipc_simulate(plant_fmus, controllers, tmp_path, capsys):
     assert dipc(["simulate", "--plant", str(tmp_path / "none.fmu"), "--controller", str(controllers["LqrController"]),
                  "--out", str(tmp_path / "x.csv")]) == 1
     assert "none.fmu" in capsys.readouterr().err
+
+
+def test_a_file_that_is_not_an_fmu_is_refused_by_name(plant_fmus, tmp_path, capsys):
+    not_an_fmu = tmp_path / "notes.fmu"
+    not_an_fmu.write_text("not a zip")
+    with pytest.raises(ValueError, match=r"notes\.fmu: not a zip archive"):
+        simulate(SystemConfig((Component("plant", not_an_fmu),)), Scenario(stop_time=0.1))
+    assert dipc(["simulate", "--plant", str(plant_fmus[("inverted", 2)]), "--controller", str(not_an_fmu),
+                 "--out", str(tmp_path / "x.csv")]) == 1
+    assert "notes.fmu" in capsys.readouterr().err
