@@ -12,7 +12,7 @@ import shutil
 import tempfile
 import zipfile
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
 from fmpy.ssp.ssd import System, read_ssd
@@ -155,6 +155,9 @@ def read_ssp(path: Path | str, fmu_directory: Path | str) -> SspSystem:
         with zipfile.ZipFile(path) as archive:
             for member in archive.namelist():
                 if member.endswith(".fmu"):
+                    parts = PurePosixPath(member.replace("\\", "/")).parts
+                    if member.startswith("/") or ".." in parts:
+                        raise CosimConfigError(f"{path.name}: entry {member!r} would be written outside {fmu_directory}")
                     target = fmu_directory / member
                     target.parent.mkdir(parents=True, exist_ok=True)
                     with archive.open(member) as source, open(target, "wb") as destination:

@@ -183,3 +183,17 @@ def test_a_file_that_is_not_an_fmu_is_refused_by_name(plant_fmus, tmp_path, caps
     assert dipc(["simulate", "--plant", str(plant_fmus[("inverted", 2)]), "--controller", str(not_an_fmu),
                  "--out", str(tmp_path / "x.csv")]) == 1
     assert "notes.fmu" in capsys.readouterr().err
+
+
+def test_an_ssp_entry_escaping_the_extraction_folder_is_refused(tmp_path):
+    import zipfile
+
+    package = tmp_path / "evil.ssp"
+    with zipfile.ZipFile(package, "w") as archive:
+        archive.writestr("SystemStructure.ssd", '<?xml version="1.0"?><ssd:SystemStructureDescription '
+                         'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" version="1.0" '
+                         'name="evil"><ssd:System name="s"/></ssd:SystemStructureDescription>')
+        archive.writestr("../outside.fmu", b"")
+    with pytest.raises(CosimConfigError, match="outside"):
+        read_ssp(package, tmp_path / "extracted")
+    assert not (tmp_path / "outside.fmu").exists()
