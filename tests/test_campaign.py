@@ -106,6 +106,40 @@ frobnicate = 1
     assert isinstance(raised.value, ValueError) and all(p in str(raised.value) for p in problems)
 
 
+def test_what_the_truth_or_the_master_cannot_run_and_unused_settings_are_reported_at_load(fmu_folder, tmp_path):
+    path = campaign_file(tmp_path, fmu_folder, """
+[[scenarios]]
+name = "grid"
+checks = ["trajectory"]
+plants = ["inverted"]
+stop_time = 1.0
+step_size = 0.3
+disturbances = [{ target = "plant.F", time = 0.5, magnitude = 1.0 }]
+
+[[scenarios]]
+name = "limits"
+checks = ["closed_loop"]
+plants = ["inverted"]
+controllers = ["lqr"]
+saturations = [{ target = "plant.F", lower = 5.0, upper = -5.0 }]
+step_input = { time = 1.0, after = { F = 1.0 } }
+""", name="semantic.toml")
+    with pytest.raises(CampaignError) as raised:
+        load_campaign(path)
+    assert raised.value.problems == [
+        "semantic.toml: scenarios[0].disturbances: applies to closed_loop and step_size_study only, not to "
+        "['trajectory']",
+        "semantic.toml: scenarios[1].step_input: applies to the truth checks only (use disturbances in closed_loop)",
+    ]
+    path.write_text(path.read_text().replace("disturbances = [", "# ").replace("step_input", "# step_input"))
+    with pytest.raises(CampaignError) as raised:
+        load_campaign(path)
+    assert raised.value.problems == [
+        "semantic.toml: scenarios[0]: stop_time 1.0 s is not a multiple of output_interval 0.3 s",
+        "semantic.toml: scenarios[1]: saturation of plant.F: lower 5.0 > upper -5.0",
+    ]
+
+
 def test_toml_syntax_errors_name_the_file_and_line(tmp_path):
     path = tmp_path / "broken.toml"
     path.write_text("[campaign]\nname = \n")

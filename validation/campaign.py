@@ -60,8 +60,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from cosim.config import CouplingOrder, DisturbanceKind
-from validation.truth import CONFIGURATIONS, INPUT_NAMES
+from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation, SensorNoise
+from validation.scenarios import Scenario, StepInput
+from validation.truth import CONFIGURATIONS
 
 #: Checks of an FMU against the first-principles truth (run by validation.fmu_checks).
 TRUTH_CHECKS = ("trajectory", "linearisation", "eigenvalues", "controllability", "energy", "symmetry")
@@ -174,7 +175,9 @@ class CampaignScenario:
         FMUs enter by name and content hash, not by path, so moving the build folder keeps the
         ids while rebuilding an FMU changes them.
         """
-        fmu = (lambda f: None if f is None else {"name": f.name, "sha256": f.sha256})
+        def fmu(file: FmuFile | None) -> dict | None:
+            return None if file is None else {"name": file.name, "sha256": file.sha256}
+
         return {
             "group": self.group, "label": self.label, "checks": list(self.checks),
             "plant": fmu(self.plant), "controller": fmu(self.controller),
@@ -530,18 +533,10 @@ def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], control
     orders = _string_list(group.get("order", CouplingOrder.GAUSS_SEIDEL.value), _join(where, "order"), problems,
                           tuple(o.value for o in CouplingOrder))
     axes = {key: _value_axes(group[key], _join(where, key), problems) for key in AXIS_KEYS if key in group}
-    for index, value in enumerate(group.get("steps", [])) if isinstance(group.get("steps", []), list) else ():
-        _number(value, _join(_join(where, "steps"), index), problems, positive=True)
-    if "steps" in group and not isinstance(group["steps"], list):
-        problems.add(_join(where, "steps"), f"expected a list of numbers, got {_describe(group['steps'])}")
-    if "step_size_study" in checks and len(group.get("steps", [])) < 2:
-        problems.add(_join(where, "steps"), "step_size_study needs at least two communication steps")
+    steps = _steps(group, checks, where, problems)
     cases = _cases(group.get("cases", [{}]), _join(where, "cases"), problems)
     modifiers = _modifiers(group, where, problems)
-    for key in ("inputs",):
-        unknown = sorted(set(axes.get(key, {})) - set(INPUT_NAMES))
-        if unknown and any(c in TRUTH_CHECKS for c in checks):
-            problems.add(_join(where, key), f"unknown inputs {unknown} (known: {', '.join(INPUT_NAMES)})")
+    _require_applicable(group, checks, where, problems)
     for plant in plant_names:
         if plant in plants:
             for key in ("parameters", "initial", "inputs"):
@@ -584,9 +579,84 @@ def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], control
                 controller_parameters={**controller_settings.get("parameters", {}),
                                        **values["controller_parameters"]},
                 stop_time=stop_time, step_size=step_size, order=order,
-                steps=tuple(float(s) for s in group.get("steps", ())), tolerances=tolerances,
+                steps=steps, tolerances=tolerances,
                 settles=controller_settings.get("settles", True), **modifiers))
-    return scenarios
+    return _checked_by_their_stages(scenarios, where, problems)
+
+
+def _checked_by_their_stages(scenarios: list[CampaignScenario], where: str,
+                             problems: _Problems) -> list[CampaignScenario]:
+    """Build each scenario's truth scenario and signal modifiers, so that the checks of
+    :mod:`validation.scenarios` and :mod:`cosim.config` (grid multiples, step times, signal
+    names, limits) are reported at load time; each distinct problem once per group."""
+    found: list[str] = []
+    for scenario in scenarios:
+        try:
+            if any(c in TRUTH_CHECKS for c in scenario.checks):
+                truth_scenario(scenario)
+            signal_modifiers(scenario)
+        except ValueError as error:  # validation's ValueError and cosim's CosimConfigError
+            message = str(error).replace(f"scenario {scenario.label!r}: ", "")
+            if message not in found:
+                found.append(message)
+    for message in found:
+        problems.add(where, message)
+    return [] if found else scenarios
+
+
+def truth_scenario(scenario: CampaignScenario) -> Scenario:
+    """The :class:`validation.scenarios.Scenario` of the truth checks of ``scenario``.
+
+    Raises
+    ------
+    ValueError
+        Listing what the truth cannot simulate (unknown names, grid, step time).
+    """
+    step = scenario.step_input
+    inputs = StepInput(step["before"], step["after"], step["time"]) if step else scenario.inputs
+    return Scenario(scenario.label, scenario.configuration, parameters=scenario.parameters,
+                    initial_state=scenario.initial_state, inputs=inputs, stop_time=scenario.stop_time,
+                    output_interval=scenario.step_size)
+
+
+def signal_modifiers(scenario: CampaignScenario) -> dict:
+    """``disturbances``, ``saturations`` and ``noise`` of ``scenario`` as the
+    :class:`cosim.config.Scenario` fields.
+
+    Raises
+    ------
+    cosim.errors.CosimConfigError
+        For a malformed signal name, an unknown kind, lower limit above upper, negative noise.
+    """
+    noise = scenario.noise
+    return {"disturbances": tuple(Disturbance(**d) for d in scenario.disturbances),
+            "saturations": tuple(Saturation(**s) for s in scenario.saturations),
+            "noise": SensorNoise(noise["standard_deviations"], noise["seed"]) if noise else None}
+
+
+def _steps(group: dict, checks: list[str], where: str, problems: _Problems) -> tuple[float, ...]:
+    """The communication steps of a step-size study, s."""
+    steps = group.get("steps", [])
+    if not isinstance(steps, list):
+        problems.add(_join(where, "steps"), f"expected a list of numbers, got {_describe(steps)}")
+        return ()
+    checked = [_number(value, _join(_join(where, "steps"), i), problems, positive=True) for i, value in enumerate(steps)]
+    if "step_size_study" in checks and len(steps) < 2:
+        problems.add(_join(where, "steps"), "step_size_study needs at least two communication steps")
+    return tuple(value for value in checked if value is not None)
+
+
+def _require_applicable(group: dict, checks: list[str], where: str, problems: _Problems) -> None:
+    """Report settings that none of the group's checks uses (they would be silently ignored)."""
+    cosimulates = any(c in COSIM_CHECKS for c in checks)
+    for key in ("disturbances", "saturations", "noise", "controller_parameters", "order"):
+        if key in group and not cosimulates:
+            problems.add(_join(where, key), f"applies to {' and '.join(COSIM_CHECKS)} only, not to {checks}")
+    if "step_input" in group and not any(c in TRUTH_CHECKS for c in checks):
+        problems.add(_join(where, "step_input"), "applies to the truth checks only (use disturbances in "
+                                                 "closed_loop)")
+    if "steps" in group and "step_size_study" not in checks:
+        problems.add(_join(where, "steps"), "applies to step_size_study only")
 
 
 def _plant_variables(entry: _FmuEntry) -> set[str] | None:

@@ -35,10 +35,10 @@ from typing import Callable, Iterable, Mapping
 import numpy as np
 import pandas as pd
 
-from cosim.config import (Component, Disturbance, Saturation, Scenario as CosimScenario, SensorNoise,
-                          SystemConfig)
+from cosim.config import Component, Scenario as CosimScenario, SystemConfig
 from cosim.master import TIME_COLUMN, CoSimulation, write_result
-from validation.campaign import DEFAULT_SETTLING_TOLERANCE, TRUTH_CHECKS, Campaign, CampaignScenario
+from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, TRUTH_CHECKS, Campaign, CampaignScenario,
+                                 signal_modifiers, truth_scenario)
 from validation.commands import _git_commit, _tool_versions, _write_json_atomically, write_trajectory_csv
 from validation.records import CheckRecord, Verdict, fmu_failures
 from validation.truth import STATE_NAMES
@@ -163,25 +163,19 @@ def _audit(outcome: ScenarioOutcome) -> None:
 
 def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
     """The FMU-against-truth checks of validation.fmu_checks on this scenario's plant."""
-    from validation.fmu_checks import parameter_set_label, run_fmu_checks
+    from validation.fmu_checks import TRAJECTORY_SIGNALS, parameter_set_label, run_fmu_checks
     from validation.namemap import load_name_map
-    from validation.scenarios import Scenario, StepInput
     from validation.tubes import TubeTolerance
 
     scenario = outcome.scenario
-    step = scenario.step_input
-    inputs = (StepInput(step["before"], step["after"], step["time"]) if step else scenario.inputs)
-    truth_scenario = Scenario(scenario.label, scenario.configuration, parameters=scenario.parameters,
-                              initial_state=scenario.initial_state, inputs=inputs, stop_time=scenario.stop_time,
-                              output_interval=scenario.step_size)
+    checked_scenario = truth_scenario(scenario)
     tolerances = None
     if "trajectory" in scenario.tolerances:
         relative = scenario.tolerances["trajectory"]
-        from validation.fmu_checks import TRAJECTORY_SIGNALS
         tolerances = {name: TubeTolerance(rel=relative, abs_floor=relative) for name in TRAJECTORY_SIGNALS}
-    result = run_fmu_checks(plant, [truth_scenario], load_name_map(scenario.name_map) if scenario.name_map else None,
-                            scenario.configuration, tolerances)
-    own_parameter_set = parameter_set_label(truth_scenario.plant_parameters())
+    name_map = load_name_map(scenario.name_map) if scenario.name_map else None
+    result = run_fmu_checks(plant, [checked_scenario], name_map, scenario.configuration, tolerances)
+    own_parameter_set = parameter_set_label(checked_scenario.plant_parameters())
     linear_stages = {"fmu:linearisation", "fmu:eigenvalues", "fmu:controllability"}
     kept = []
     for record in result.records:
@@ -222,13 +216,8 @@ def _cosim_scenario(scenario: CampaignScenario, plant: Path, step_size: float, o
 
     outputs = [v.name for v in read_model_description(str(plant)).modelVariables
                if v.causality == "output" and v.type in ("Real", "Float64")]
-    noise = scenario.noise
-    return CosimScenario(
-        stop_time=scenario.stop_time, step_size=step_size, order=order,
-        disturbances=tuple(Disturbance(**d) for d in scenario.disturbances),
-        saturations=tuple(Saturation(**s) for s in scenario.saturations),
-        noise=SensorNoise(noise["standard_deviations"], noise["seed"]) if noise else None,
-        extra_outputs=tuple(f"plant.{name}" for name in outputs))
+    return CosimScenario(stop_time=scenario.stop_time, step_size=step_size, order=order,
+                         extra_outputs=tuple(f"plant.{name}" for name in outputs), **signal_modifiers(scenario))
 
 
 def _cosimulate(outcome: ScenarioOutcome, system: SystemConfig, cosim_scenario: CosimScenario,
