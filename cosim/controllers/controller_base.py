@@ -73,6 +73,7 @@ class PendulumController(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        self.start_time = 0.0  # s; FMI 2 passes it in setup_experiment
         units = dict(zip(STATE_NAMES, ("m", "rad", "rad", "m/s", "rad/s", "rad/s")))
         for name in STATE_NAMES:
             setattr(self, name, 0.0)
@@ -90,19 +91,6 @@ class PendulumController(Fmi2Slave):
         self.register_variable(variable_type(name, causality=Fmi2Causality.parameter,
                                              variability=Fmi2Variability.fixed, description=description))
 
-    def register_gain_outputs(self) -> None:
-        """Expose the designed gain ``K`` (F = -K (s - s_ref)) as calculated parameters."""
-        self.gain = np.zeros(len(STATE_NAMES))
-        for index, name in enumerate(STATE_NAMES):
-            self.register_variable(Real(
-                f"K_{name}", causality=Fmi2Causality.calculatedParameter, variability=Fmi2Variability.fixed,
-                description=f"feedback gain on {name} [N per SI unit]",
-                getter=lambda index=index: float(self.gain[index])))
-
-    def measured_state(self) -> np.ndarray:
-        """The measured state vector in :data:`STATE_NAMES` order."""
-        return np.array([self.x, self.theta1, self.theta2, self.v, self.omega1, self.omega2])
-
     def linearisation(self) -> tuple[np.ndarray, np.ndarray]:
         """``A`` and the force column ``b`` of the plant linearisation shipped in the FMU."""
         return load_linearisation(Path(self.resources) / LINEARISATION_FILE)
@@ -113,7 +101,7 @@ class PendulumController(Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self.configure()
         # The first output already acts on the initial measurement the master passed in.
-        self.F = float(self.force(getattr(self, "start_time", 0.0)))
+        self.F = float(self.force(self.start_time))
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         self.F = float(self.force(current_time))
@@ -128,11 +116,20 @@ class PendulumController(Fmi2Slave):
 
 
 class StateFeedbackController(PendulumController):
-    """``F = -K (s - s_ref)`` with ``s_ref`` the cart at ``x_ref`` and everything else zero."""
+    """``F = -K (s - s_ref)`` with ``s_ref`` the cart at ``x_ref`` and everything else zero.
+
+    The designed gain is exposed as calculated parameters ``K_<state>`` (N per SI unit of the
+    state), so users and tests can read what the FMU computed.
+    """
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.register_gain_outputs()
+        self.gain = np.zeros(len(STATE_NAMES))
+        for index, name in enumerate(STATE_NAMES):
+            self.register_variable(Real(
+                f"K_{name}", causality=Fmi2Causality.calculatedParameter, variability=Fmi2Variability.fixed,
+                description=f"feedback gain on {name} [N per SI unit]",
+                getter=lambda index=index: float(self.gain[index])))
 
     @abstractmethod
     def design_gain(self) -> np.ndarray:
