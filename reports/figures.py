@@ -24,6 +24,7 @@ TUBE_SUFFIXES = ("__reference", "__lower", "__upper")
 #: More samples than this per line only enlarge the SVG: the figures are a few hundred pixels wide.
 MAX_PLOTTED_SAMPLES = 1500
 FILMSTRIP_FRAMES = 8
+FILMSTRIP_FRAMES_PER_ROW = 4
 PANELS_PER_ROW = 3
 CLOSED_LOOP_SIGNALS = ("x", "theta1", "theta2", "F")
 CART_WIDTH, CART_HEIGHT = 0.4, 0.2
@@ -193,18 +194,21 @@ def filmstrip_columns(frame: pd.DataFrame) -> dict[str, str] | None:
 
 def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
                      l2: float = 1.0) -> str:
-    """Frames of the cart and pendulum at evenly spaced times, side by side.
+    """Frames of the cart and pendulum at evenly spaced times, in rows of four.
 
     Every frame shares one scale and a window centred on the cart, so the swing reads
     directly across frames; the cart's travel is given in each frame's label.
     """
     columns = filmstrip_columns(frame)
-    rows = frame.iloc[np.linspace(0, len(frame) - 1, FILMSTRIP_FRAMES).round().astype(int)]
-    cart, m2, m3 = mass_positions(rows[columns["x"]], rows[columns["theta1"]],
-                                  rows[columns["theta2"]], up, l1, l2)
+    samples = frame.iloc[np.linspace(0, len(frame) - 1, FILMSTRIP_FRAMES).round().astype(int)]
+    cart, m2, m3 = mass_positions(samples[columns["x"]], samples[columns["theta1"]],
+                                  samples[columns["theta2"]], up, l1, l2)
     reach = l1 + l2 + 0.2
-    figure = Figure(figsize=(1.2 * FILMSTRIP_FRAMES, 2.0), layout="constrained")
-    for index, axes in enumerate(figure.subplots(1, FILMSTRIP_FRAMES)):
+    grid_rows = -(-FILMSTRIP_FRAMES // FILMSTRIP_FRAMES_PER_ROW)
+    figure = Figure(figsize=(1.8 * FILMSTRIP_FRAMES_PER_ROW, 2.1 * grid_rows + 0.3),
+                    layout="constrained")
+    grid = figure.subplots(grid_rows, FILMSTRIP_FRAMES_PER_ROW, squeeze=False).ravel()
+    for index, axes in enumerate(grid[:FILMSTRIP_FRAMES]):
         centre = cart[0, index]
         axes.axhline(0.0, color="#888888", linewidth=0.8)
         axes.add_patch(Rectangle((centre - CART_WIDTH / 2, -CART_HEIGHT / 2), CART_WIDTH,
@@ -218,7 +222,7 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
         axes.set_aspect("equal")
         axes.set_xticks([])
         axes.set_yticks([])
-        axes.set_xlabel(f"t={rows[TIME_COLUMN].iloc[index]:.2f} s\nx={centre:+.2f} m", fontsize=7)
+        axes.set_xlabel(f"t={samples[TIME_COLUMN].iloc[index]:.2f} s\nx={centre:+.2f} m", fontsize=7)
     figure.suptitle(title, fontsize=10)
     return inline_svg(figure)
 

@@ -94,6 +94,9 @@ def _record(data: Any, index: int, path: Path) -> CheckRecord:
     verdicts = [v.value for v in Verdict]
     _require(data["verdict"] in verdicts, path,
              f"{where}: verdict {data['verdict']!r} is not one of {', '.join(verdicts)}")
+    _require(isinstance(data.get("fmu_check", True), bool), path,
+             f"{where}: fmu_check must be true or false")
+    _require(isinstance(data.get("extra", {}), dict), path, f"{where}: extra must be an object")
     # Keys a later version of the record may add are ignored rather than refused: the report
     # shows the fields it knows.
     return CheckRecord.from_json({key: value for key, value in data.items() if key in RECORD_FIELDS})

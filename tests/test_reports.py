@@ -258,6 +258,8 @@ def _bad_verdict(data: dict) -> dict:
     pytest.param(lambda data: {**data, "records": {}}, "'records' must be a list", id="records-type"),
     pytest.param(_corrupt_record, "records[0] lacks verdict", id="record-field"),
     pytest.param(_bad_verdict, "verdict 'passed' is not one of", id="verdict-value"),
+    pytest.param(lambda data: {**data, "records": [{**data["records"][0], "fmu_check": "no"}]},
+                 "records[0]: fmu_check must be true or false", id="fmu-check-type"),
     pytest.param(lambda data: {**data, "eigenvalues": {"a": {"open_loop": [[1]]}}},
                  "eigenvalues['a'].open_loop must be a list of [re, im] pairs", id="eigenvalues"),
     pytest.param(lambda data: {**data, "step_size_study": {"steps": [1, 2], "errors": {"jacobi": [1]}}},
