@@ -69,6 +69,7 @@ def test_suite_fmus_pass_every_check(plant_fmus, configuration, version):
     assert stages == {"fmu:trajectory": 45, "fmu:energy": 2, "fmu:symmetry": 30, "fmu:linearisation": 108,
                       "fmu:eigenvalues": 18, "fmu:controllability": 2}
     assert {r.extra["fmu"] for r in result.records} == {str(plant_fmus[configuration, version])}
+    assert {r.tolerance["method"] for r in result.records if r.stage == "fmu:linearisation"} == {"directional"}
     assert set(result.trajectories) == {"large_angles", "forced_step", "other_parameters"}
 
 
@@ -114,13 +115,14 @@ def test_scenario_inputs_and_mirror():
     assert len(step.output_times()) == 101 and step.output_times()[-1] == pytest.approx(1.0)
 
 
-def test_model_exchange_only_fmu_without_directional_derivatives_passes(plant_fmus, tmp_path):
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_model_exchange_only_fmu_without_directional_derivatives_passes(plant_fmus, tmp_path, version):
     """Another tool's FMU may lack Co-Simulation and exact Jacobians: CVode and central differences."""
     def model_exchange_only(text):
         text = re.sub(r"\s*<CoSimulation [^>]*/>", "", text)
-        return text.replace('providesDirectionalDerivative="true"', 'providesDirectionalDerivative="false"')
+        return re.sub(r'providesDirectionalDerivatives?="true"', lambda m: m.group(0).replace("true", "false"), text)
 
-    fmu = edited_fmu(plant_fmus["inverted", 2], tmp_path / "MeOnly.fmu", model_exchange_only)
+    fmu = edited_fmu(plant_fmus["inverted", version], tmp_path / "MeOnly.fmu", model_exchange_only)
     result = run_fmu_checks(fmu, scenarios=short_scenarios("inverted")[:2])
     assert result.interface == "ModelExchange"
     assert failing(result.records) == []
