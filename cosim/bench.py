@@ -122,7 +122,7 @@ def time_simulate_fmu(plant: Path, scenario: Scenario) -> float:
     return time.perf_counter() - start
 
 
-def run_benchmark(plant: Path, controller: Path, repeats: int = 5) -> dict:
+def run_benchmark(plant: Path, controller: Path, repeats: int = 7) -> dict:
     """Time every case ``repeats`` times; return figures in microseconds per communication step."""
     system, scenario = _system(plant, controller), Scenario(stop_time=STOP_TIME, step_size=STEP_SIZE)
     cases = {"master": lambda: time_master(system, scenario), "floor": lambda: time_floor(system, scenario),
@@ -168,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m cosim.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for cosim.json and cosim.txt")
     parser.add_argument("--plants", type=Path, default=Path("build/fmus"), help="plant FMU folder (dipc build)")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args(argv)
     try:
         plant = find_plant_fmu(args.plants, "InvertedDoublePendulum")
