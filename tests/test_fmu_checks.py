@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from validation.fmu_checks import check_fmu, run_fmu_checks
+from validation.fmu_checks import check_fmu, parameter_set_label, run_fmu_checks
 from validation.namemap import NameMap, NameMapError, load_name_map
 from validation.records import Verdict
 from validation.tubes import TubeTolerance
@@ -92,7 +92,8 @@ def test_default_scenarios_cover_both_configurations_forced_and_unforced():
     for configuration in ("inverted", "gantry"):
         mine = [s for s in scenarios if s.configuration == configuration]
         assert any(s.is_forced for s in mine) and any(not s.is_forced for s in mine)
-        assert any(s.uses_default_parameters() for s in mine) and any(not s.uses_default_parameters() for s in mine)
+        labels = {parameter_set_label(s.plant_parameters()) for s in mine}
+        assert "default_parameters" in labels and len(labels) > 1
         assert all(s.stop_time <= 3.0 for s in mine)
 
 
@@ -103,6 +104,8 @@ def test_scenario_rejects_every_bad_field_at_once():
     message = str(caught.value)
     for fragment in ["'bad'", "upside_down", "['mass']", "['phi']", "step time 0.505 s"]:
         assert fragment in message
+    with pytest.raises(ValueError, match="PlantParameters.l2 must be a finite positive number, got -1"):
+        Scenario("negative", "gantry", parameters={"l2": -1.0})
 
 
 def test_scenario_inputs_and_mirror():

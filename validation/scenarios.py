@@ -17,7 +17,7 @@ from typing import Mapping, Union
 
 import numpy as np
 
-from validation.truth import CONFIGURATIONS, INPUT_NAMES, PARAMETER_NAMES, STATE_NAMES, PlantParameters
+from validation.truth import CONFIGURATIONS, INPUT_NAMES, PARAMETER_NAMES, STATE_NAMES, ParameterError, PlantParameters
 
 #: Parameters other than the defaults, chosen so that no two masses or lengths are equal and
 #: g differs from the derivation's 9.8 m/s^2: a term with a swapped index or a hard-coded value
@@ -80,7 +80,8 @@ class Scenario:
     Raises
     ------
     ValueError
-        Listing every unknown name, non-positive time and misplaced step time.
+        Listing every unknown name, non-positive time and misplaced step time, or naming an
+        out-of-range parameter.
     """
 
     name: str
@@ -111,16 +112,17 @@ class Scenario:
                 0 < self.inputs.time < self.stop_time and _is_multiple(self.inputs.time, self.output_interval)):
             problems.append(f"step time {self.inputs.time} s must lie inside (0, {self.stop_time}) s on the "
                             f"output grid (interval {self.output_interval} s)")
+        if not problems:
+            try:
+                self.plant_parameters()
+            except ParameterError as error:
+                problems.append(str(error))
         if problems:
             raise ValueError(f"scenario {self.name!r}: " + "; ".join(problems))
 
     def plant_parameters(self) -> PlantParameters:
         """The truth's parameters of this scenario."""
         return PlantParameters(**self.parameters, configuration=self.configuration)
-
-    def uses_default_parameters(self) -> bool:
-        """True when every parameter has its default value (the derivation's printed case)."""
-        return self.plant_parameters() == PlantParameters(configuration=self.configuration)
 
     def initial_state_vector(self) -> np.ndarray:
         """Initial state in the order of :data:`~validation.truth.STATE_NAMES`, shape (6,)."""
