@@ -7,11 +7,12 @@ the layout ``dipc validate`` writes (see :func:`write_results_dir`).
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import re
 import shutil
 import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -32,7 +33,6 @@ SCENARIOS = ("free_swing", "impulse")
 SIGNALS = ("x", "theta1", "theta2")
 TUBE_HALF_WIDTH = 0.01
 MISSING_TRAJECTORY = "InvertedDoublePendulum/crashed"
-REPO = Path(__file__).resolve().parents[1]
 REPORT_FILES = ("report.html", "report.pdf", "junit.xml", "summary.json")
 CHROMIUM = shutil.which("chromium")
 POPPLER = shutil.which("pdftoppm") and shutil.which("pdftotext") and shutil.which("pdfimages")
@@ -167,15 +167,15 @@ def passing_report(tmp_path_factory, audit_records) -> tuple[Path, dict]:
 
 
 @pytest.fixture(scope="module")
-def failing_report(tmp_path_factory) -> tuple[Path, dict, subprocess.CompletedProcess]:
-    """A report with a failing and an erroring FMU check and a missing trajectory file, built by
-    the command in a process of its own."""
+def failing_report(tmp_path_factory) -> tuple[Path, dict, int, str]:
+    """A report with a failing and an erroring FMU check and a missing trajectory file: the
+    directory, the JSON written, the exit status and what the command printed."""
     directory = tmp_path_factory.mktemp("failing")
     data = write_results_dir(directory, failing_fmu=True, optional_sections=False,
                              missing_trajectory=True)
-    run = subprocess.run([sys.executable, "-m", "reports.cli", "report", str(directory)],
-                         capture_output=True, text=True, timeout=120, cwd=REPO)
-    return directory, data, run
+    with contextlib.redirect_stdout(io.StringIO()) as printed:
+        status = main(["report", str(directory)])
+    return directory, data, status, printed.getvalue()
 
 
 def _summary(directory: Path) -> dict:
@@ -216,11 +216,11 @@ def test_summary_counts_equal_the_records(passing_report):
 
 
 def test_failing_fmu_check_fails_the_verdict_but_exits_0(failing_report):
-    directory, _, run = failing_report
-    assert run.returncode == 0, run.stderr  # a FAIL verdict is still a written report
-    assert "verdict: FAIL" in run.stdout
+    directory, _, status, printed = failing_report
+    assert status == 0  # a FAIL verdict is still a written report
+    assert "verdict: FAIL" in printed
     for name in REPORT_FILES:
-        assert f"wrote {directory / name}" in run.stdout
+        assert f"wrote {directory / name}" in printed
     summary = _summary(directory)
     assert summary["verdict"] == "FAIL"
     assert summary["fmu_checks"] == {"pass": 12, "fail": 1, "error": 1}
@@ -279,8 +279,8 @@ def test_malformed_results_exit_2_naming_the_file(tmp_path, capsys, corrupt, pro
 
 
 def test_missing_trajectory_file_is_shown_not_fatal(failing_report):
-    directory, data, run = failing_report
-    assert run.returncode == 0
+    directory, data, status, _ = failing_report
+    assert status == 0
     missing = directory / data["trajectories"][MISSING_TRAJECTORY]
     assert f"trajectory {MISSING_TRAJECTORY}: {missing} not found" in (directory / "report.html").read_text()
 
