@@ -48,13 +48,13 @@ FAILURES_SHOWN = 5
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``validate`` to the ``dipc`` command."""
-    parser = subparsers.add_parser(
-        "validate", help="audit the hand derivation and check plant FMUs against the first-principles truth",
-        description=__doc__.splitlines()[0])
+    summary = "audit the hand derivation and check plant FMUs against the first-principles truth"
+    parser = subparsers.add_parser("validate", help=summary, description=summary[0].upper() + summary[1:] + ".")
     parser.add_argument("--fmu", type=Path, action="append", default=[], metavar="PATH",
                         help=f"FMU to check (repeatable; default: {DEFAULT_FMU_FOLDER}/fmi2/*.fmu and fmi3/*.fmu, "
                              "built if missing)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: {DEFAULT_OUT})")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
+                        help=f"output folder for results.json and trajectories/ (default: {DEFAULT_OUT})")
     parser.add_argument("--name-map", type=Path, metavar="FILE",
                         help="TOML name map: suite names -> the FMUs' names (validation/namemaps/ has examples)")
     parser.add_argument("--configuration", choices=CONFIGURATIONS,
@@ -174,7 +174,11 @@ def run_validate(args: argparse.Namespace) -> int:
                        else record for record in result.records]
         records += fmu_records
         print(_summary_line(f"{fmu_path} ({result.configuration}, {result.interface})", fmu_records))
-        for record in fmu_failures(fmu_records)[:FAILURES_SHOWN]:
+        failures = fmu_failures(fmu_records)
+        if failures:
+            by_stage = Counter(record.stage for record in failures)
+            print("  failing: " + ", ".join(f"{stage} {count}" for stage, count in by_stage.items()))
+        for record in failures[:FAILURES_SHOWN]:
             print(f"  {record.verdict.value.upper()} {record.stage} {record.scenario} {record.element}: "
                   f"{record.message}")
 
