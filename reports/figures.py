@@ -43,7 +43,7 @@ def inline_svg(figure: Figure) -> str:
     """
     buffer = io.StringIO()
     with matplotlib.rc_context({"svg.hashsalt": "dipc-report", "svg.fonttype": "none"}):
-        # Every figure has the constrained layout; a tight bounding box would draw it twice.
+        # Every figure has a layout of its own; a tight bounding box would draw it twice.
         figure.savefig(buffer, format="svg", metadata={"Date": None})
     svg = _SVG_PREAMBLE.sub("", buffer.getvalue(), count=1)
     prefix = "f" + hashlib.sha1(svg.encode("utf-8")).hexdigest()[:10] + "-"
@@ -67,10 +67,17 @@ def tube_signals(frame: pd.DataFrame) -> list[str]:
 
 
 def _panel_grid(count: int, title: str) -> tuple[Figure, list]:
-    """A figure with ``count`` panels sharing the time axis, up to three per row."""
+    """A figure with ``count`` panels sharing the time axis, up to three per row.
+
+    The margins are fixed (in inches) rather than computed by a layout engine: with fifteen
+    panels the constrained layout costs as much as drawing the figure.
+    """
     columns = min(count, PANELS_PER_ROW)
     rows = -(-count // columns)
-    figure = Figure(figsize=(3.2 * columns, 1.7 * rows + 0.5), layout="constrained")
+    width, height = 3.2 * columns, 1.7 * rows + 0.6
+    figure = Figure(figsize=(width, height))
+    figure.subplots_adjust(left=0.75 / width, right=1 - 0.15 / width, bottom=0.5 / height,
+                           top=1 - 0.55 / height, wspace=0.45, hspace=0.6)
     grid = figure.subplots(rows, columns, sharex=True, squeeze=False).ravel()
     for unused in grid[count:]:
         unused.set_visible(False)
@@ -79,6 +86,25 @@ def _panel_grid(count: int, title: str) -> tuple[Figure, list]:
         axes.set_xlabel("time [s]")
     figure.suptitle(title, fontsize=10)
     return figure, list(grid[:count])
+
+
+def _tube_use(measured: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> str:
+    """How far into its tube a signal goes, as a title suffix (``"  (<= 3% of tube)"``).
+
+    A tube far wider than the deviation looks empty at the signal's scale; the largest
+    deviation from the tube's centre, as a share of the half-height, says what the plot cannot
+    (above 100% the signal leaves the tube). Samples without a value are ignored.
+    """
+    deviation, half_height = np.abs(measured - (upper + lower) / 2), (upper - lower) / 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        used = np.where(half_height > 0, deviation / half_height,
+                        np.where(deviation > 0, np.inf, 0.0))
+    used = used[~np.isnan(used)]
+    if not used.size:
+        return ""
+    largest = used.max()
+    return ("  (outside a zero-width tube)" if np.isinf(largest)
+            else f"  (<= {largest:.0%} of tube)")
 
 
 def trajectory_figure(frame: pd.DataFrame, title: str) -> str:
@@ -103,7 +129,7 @@ def trajectory_figure(frame: pd.DataFrame, title: str) -> str:
         if outside.any():
             axes.plot(time[outside], measured[outside], "o", color="#cb181d", markersize=2.5,
                       label="outside the tube")
-        axes.set_title(signal, fontsize=9)
+        axes.set_title(f"{signal}{_tube_use(measured, lower, upper)}", fontsize=9)
         axes.tick_params(labelsize=7)
         axes.grid(True, linewidth=0.3)
     panels[0].legend(fontsize=6, loc="best")

@@ -12,7 +12,7 @@ import xml.etree.ElementTree as ET
 
 from validation.records import CheckRecord, Verdict
 
-from .summary import derivation_findings, fmu_checks
+from .summary import derivation_findings, fmu_check_records
 
 FMU_SUITE = "fmu checks"
 AUDIT_SUITE = "hand-derivation audit"
@@ -56,7 +56,7 @@ def junit_xml(records: list[CheckRecord]) -> str:
         A ``<testsuites>`` document with the suites ``"fmu checks"`` and
         ``"hand-derivation audit"``.
     """
-    suites = [_testsuite(FMU_SUITE, fmu_checks(records)),
+    suites = [_testsuite(FMU_SUITE, fmu_check_records(records)),
               _testsuite(AUDIT_SUITE, derivation_findings(records))]
     root = ET.Element("testsuites", tests=str(len(records)),
                       failures=str(sum(int(s.get("failures")) for s in suites)),

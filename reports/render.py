@@ -23,12 +23,12 @@ import jinja2
 import pandas as pd
 from markupsafe import Markup
 
-from validation.records import CheckRecord, Verdict
+from validation.records import CheckRecord, Verdict, fmu_failures
 
 from . import figures
 from .junit import junit_xml
 from .results import Results, load_results
-from .summary import derivation_findings, fmu_checks, stage_counts, summary, verdict_counts
+from .summary import derivation_findings, stage_counts, summary, verdict_counts
 
 HTML_FILE, PDF_FILE, JUNIT_FILE, SUMMARY_FILE = ("report.html", "report.pdf", "junit.xml",
                                                  "summary.json")
@@ -174,7 +174,7 @@ def _context(results: Results, report_summary: dict, l1: float, l2: float) -> di
         "records": [_record_row(r) for r in results.records],
         "stages": list(dict.fromkeys(r.stage for r in results.records)),
         "verdicts": [v.value for v in Verdict],
-        "fmu_failures": [r for r in fmu_checks(results.records) if r.verdict is not Verdict.PASS],
+        "fmu_failures": fmu_failures(results.records),
         "findings_by_stage": stage_counts(findings),
         "disagreements": [r for r in findings if r.verdict is not Verdict.PASS],
         "trajectory_figures": trajectory_figures,

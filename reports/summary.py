@@ -20,7 +20,7 @@ def overall_verdict(records: list[CheckRecord]) -> str:
     return FAIL if fmu_failures(records) else PASS
 
 
-def fmu_checks(records: Iterable[CheckRecord]) -> list[CheckRecord]:
+def fmu_check_records(records: Iterable[CheckRecord]) -> list[CheckRecord]:
     """Records whose failure is a failure of an FMU."""
     return [r for r in records if r.fmu_check]
 
@@ -51,7 +51,8 @@ def summary(records: list[CheckRecord], files: dict[str, str]) -> dict:
     ----------
     records : list of CheckRecord
     files : dict
-        {kind: path} of the files written (``html``, ``pdf``, ``junit``, ``summary``).
+        {kind: file name} of the files written (``html``, ``pdf``, ``junit``, ``summary``),
+        relative to the results directory so that the summary stays valid when it is moved.
 
     Returns
     -------
@@ -64,7 +65,7 @@ def summary(records: list[CheckRecord], files: dict[str, str]) -> dict:
         "total": len(records),
         "by_verdict": verdict_counts(records),
         "by_stage": stage_counts(records),
-        "fmu_checks": verdict_counts(fmu_checks(records)),
+        "fmu_checks": verdict_counts(fmu_check_records(records)),
         "derivation_findings": verdict_counts(derivation_findings(records)),
         "files": files,
     }

@@ -7,6 +7,7 @@ the layout ``dipc validate`` writes (see :func:`write_results_dir`).
 """
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import json
@@ -22,7 +23,7 @@ import pytest
 from PIL import Image
 
 from reports import figures
-from reports.cli import main
+from reports import commands
 from reports.render import display_value
 from reports.results import RESULTS_FILE
 from validation.audit import audit_derivation
@@ -152,6 +153,18 @@ def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
 # Fixtures
 # ---------------------------------------------------------------------------------------------
 
+def dipc_report(directory: Path) -> int:
+    """Run ``dipc report DIRECTORY`` and return its exit status.
+
+    The parser holds only the ``report`` subcommand, so that work in progress on another
+    stage's commands cannot fail these tests.
+    """
+    parser = argparse.ArgumentParser(prog="dipc")
+    commands.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["report", str(directory)])
+    return args.handler(args)
+
+
 @pytest.fixture(scope="module")
 def audit_records() -> list[CheckRecord]:
     return audit_derivation()
@@ -162,7 +175,7 @@ def passing_report(tmp_path_factory, audit_records) -> tuple[Path, dict]:
     """A report whose FMU checks all pass while the derivation audit has findings."""
     directory = tmp_path_factory.mktemp("passing")
     data = write_results_dir(directory, audit_records)
-    assert main(["report", str(directory)]) == 0
+    assert dipc_report(directory) == 0
     return directory, data
 
 
@@ -174,7 +187,7 @@ def failing_report(tmp_path_factory) -> tuple[Path, dict, int, str]:
     data = write_results_dir(directory, failing_fmu=True, optional_sections=False,
                              missing_trajectory=True)
     with contextlib.redirect_stdout(io.StringIO()) as printed:
-        status = main(["report", str(directory)])
+        status = dipc_report(directory)
     return directory, data, status, printed.getvalue()
 
 
@@ -272,7 +285,7 @@ def test_malformed_results_exit_2_naming_the_file(tmp_path, capsys, corrupt, pro
     else:
         data = corrupt(write_results_dir(tmp_path, optional_sections=False))
         results_file.write_text(data if isinstance(data, str) else json.dumps(data))
-    assert main(["report", str(tmp_path)]) == 2
+    assert dipc_report(tmp_path) == 2
     error = capsys.readouterr().err
     assert str(results_file) in error and problem in error
     assert not (tmp_path / "report.html").exists()
