@@ -2,8 +2,8 @@
 ``summary.json``.
 
 Everything is rendered in memory first and only then written, each file atomically (a temporary
-file in the directory, then :func:`os.replace`), so a failure half-way leaves the previous
-report intact and a reader never sees a partial file.
+file in the directory, then a rename: :func:`fmu.files.write_atomically`), so a failure half-way
+leaves the previous report intact and a reader never sees a partial file.
 
 The HTML and the PDF come from one Jinja2 template: the HTML variant carries the table filters
 (inline JavaScript), the PDF variant does not. Figures are inline SVG in both, so the HTML
@@ -12,8 +12,6 @@ needs no network and the PDF keeps them as vector graphics.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -21,8 +19,10 @@ from typing import Any
 
 import jinja2
 import pandas as pd
+import weasyprint
 from markupsafe import Markup
 
+from fmu.files import write_atomically
 from validation.records import CheckRecord, Verdict, fmu_failures
 
 from . import figures
@@ -34,8 +34,6 @@ HTML_FILE, PDF_FILE, JUNIT_FILE, SUMMARY_FILE = ("report.html", "report.pdf", "j
                                                  "summary.json")
 TEMPLATE = "report.html.j2"
 PARQUET_SUFFIXES = (".parquet", ".pq")
-#: mkstemp creates files readable by the owner only; the report is meant to be shared.
-REPORT_FILE_MODE = 0o644
 
 
 @dataclass(frozen=True)
@@ -193,20 +191,6 @@ def _context(results: Results, report_summary: dict, l1: float, l2: float) -> di
     }
 
 
-def write_atomically(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory."""
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                             suffix=".tmp")
-    try:
-        os.fchmod(descriptor, REPORT_FILE_MODE)
-        with os.fdopen(descriptor, "wb") as handle:
-            handle.write(data)
-        os.replace(temporary, path)
-    except BaseException:
-        os.unlink(temporary)
-        raise
-
-
 def build_report(directory: Path | str, l1: float = 1.0, l2: float = 1.0) -> ReportFiles:
     """Write the report files of a results directory into it.
 
@@ -226,8 +210,6 @@ def build_report(directory: Path | str, l1: float = 1.0, l2: float = 1.0) -> Rep
     reports.results.ResultsError
         When ``results.json`` is missing or malformed.
     """
-    import weasyprint  # slow to import: only when a report is actually built
-
     results = load_results(directory)
     directory = results.directory
     names = {"html": HTML_FILE, "pdf": PDF_FILE, "junit": JUNIT_FILE, "summary": SUMMARY_FILE}
