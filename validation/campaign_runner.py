@@ -527,6 +527,11 @@ def _collect(worker: _Worker) -> tuple[ScenarioOutcome | None, bool]:
 _DASK_WORKER_FOLDER: dict[str, str] = {}
 
 
+def _fmu_bytes(content: bytes) -> bytes:
+    """The FMU file's content, as a Dask task result (see :func:`run_dask`)."""
+    return content
+
+
 def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_limit: float) -> ScenarioOutcome:
     """Run ``scenario`` on a Dask worker from the FMUs' bytes; a hang returns an ERROR outcome.
 
@@ -576,9 +581,12 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
     from distributed import Client, as_completed
 
     with Client(address) as client:
-        blobs = {sha: fmu.path.read_bytes() for scenario in scenarios for sha, fmu in
-                 ((f.sha256, f) for f in scenario.fmus)}
-        shipped = client.scatter(blobs, broadcast=True) if blobs else {}
+        fmus = {f.sha256: f for scenario in scenarios for f in scenario.fmus}
+        # One task per FMU returning its bytes rather than scatter: the scheduler keeps a task's
+        # input, so the bytes are recomputed when a worker holding them dies (a crashing FMU
+        # kills workers), where scattered data would be lost with every task needing it.
+        shipped = {sha: client.submit(_fmu_bytes, fmu.path.read_bytes(), key=f"dipc-fmu-{sha}", pure=False)
+                   for sha, fmu in fmus.items()}
         futures = {client.submit(_dask_execute, scenario, {f.sha256: shipped[f.sha256] for f in scenario.fmus},
                                  time_limit, key=f"dipc-scenario-{scenario.id}", pure=False): scenario
                    for scenario in scenarios}
