@@ -85,7 +85,7 @@ def _closed_loop_frame(decay: float) -> pd.DataFrame:
 
 def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
                       failing_fmu: bool = False, optional_sections: bool = True,
-                      missing_trajectory: bool = False) -> dict:
+                      missing_trajectory: bool = False, gantry_as_parquet: bool = False) -> dict:
     """Write ``results.json`` and its CSVs as ``dipc validate`` does; return the JSON written.
 
     Parameters
@@ -100,6 +100,8 @@ def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
         Include eigenvalues, closed-loop runs, the step-size study and a campaign file.
     missing_trajectory : bool
         List one more trajectory, whose CSV does not exist (a run that died before writing).
+    gantry_as_parquet : bool
+        Store the gantry FMU's trajectories as Parquet, as a campaign may.
     """
     (directory / "trajectories").mkdir(parents=True, exist_ok=True)
     records, trajectories = [], {}
@@ -107,8 +109,13 @@ def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
         up = figures.configuration_up(stem)
         for scenario in SCENARIOS:
             fails = failing_fmu and stem == FMU_STEMS[0] and scenario == "impulse"
-            relative = f"trajectories/{stem}__{scenario}.csv"
-            _trajectory_frame(up, fails).to_csv(directory / relative, index=False)
+            frame = _trajectory_frame(up, fails)
+            if gantry_as_parquet and up == figures.GANTRY_UP:
+                relative = f"trajectories/{stem}__{scenario}.parquet"
+                frame.to_parquet(directory / relative, index=False)
+            else:
+                relative = f"trajectories/{stem}__{scenario}.csv"
+                frame.to_csv(directory / relative, index=False)
             trajectories[f"{stem}/{scenario}"] = relative
             records += [_trajectory_record(stem, scenario, signal, fails and signal == "theta1")
                         for signal in SIGNALS]
@@ -181,11 +188,11 @@ def passing_report(tmp_path_factory, audit_records) -> tuple[Path, dict]:
 
 @pytest.fixture(scope="module")
 def failing_report(tmp_path_factory) -> tuple[Path, dict, int, str]:
-    """A report with a failing and an erroring FMU check and a missing trajectory file: the
-    directory, the JSON written, the exit status and what the command printed."""
+    """A report with a failing and an erroring FMU check, a missing trajectory file and Parquet
+    trajectories: the directory, the JSON written, the exit status and what the command printed."""
     directory = tmp_path_factory.mktemp("failing")
     data = write_results_dir(directory, failing_fmu=True, optional_sections=False,
-                             missing_trajectory=True)
+                             missing_trajectory=True, gantry_as_parquet=True)
     with contextlib.redirect_stdout(io.StringIO()) as printed:
         status = dipc_report(directory)
     return directory, data, status, printed.getvalue()
@@ -241,6 +248,7 @@ def test_failing_fmu_check_fails_the_verdict_but_exits_0(failing_report):
     assert 'class="verdict verdict-fail"' in html
     assert "leaves the tolerance tube at t = 1.51 s" in html
     assert f"{FMU_STEMS[0]}/impulse: 3 checks: 2 pass, 1 fail (theta1)" in html
+    assert f"{FMU_STEMS[1]}/impulse: 3 checks: 3 pass" in html  # read from Parquet
 
 
 def test_report_files_are_readable_by_others(passing_report):
