@@ -2,7 +2,6 @@
 the checks a scenario runs on the suite's plant and controller FMUs."""
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest

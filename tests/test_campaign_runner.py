@@ -210,9 +210,10 @@ initial = { x = [1.0, 2.0] }
     out = tmp_path / "out"
     scenarios = out / SCENARIOS_FOLDER
     command = [str(DIPC), "campaign", str(file), "--out", str(out), "--workers", "2", "--no-progress"]
-    first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     deadline = time.monotonic() + 60
     while len(list(scenarios.glob(f"*/{RECORDS_FILE}"))) < 3 and time.monotonic() < deadline:
+        assert first.poll() is None, f"dipc campaign exited early: {first.stderr.read().decode()}"
         time.sleep(0.02)
     os.killpg(first.pid, signal.SIGKILL)  # the command and its workers, at once
     first.wait()

@@ -61,6 +61,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation, SensorNoise
+from fmu.files import sha256_of
 from validation.scenarios import Scenario, StepInput
 from validation.truth import CONFIGURATIONS
 
@@ -326,10 +327,6 @@ def _check_names(names, known_names: set[str] | None, where: str, what: str, pro
             problems.add(_join(where, name), f"the {what} FMU has no variable {name!r}")
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 @dataclass
 class _FmuEntry:
     """A plant or controller table, checked."""
@@ -358,7 +355,7 @@ def _fmu_entry(name: str, data: Any, where: str, base: Path, known: tuple[str, .
     except FmuFileError as error:
         problems.add(_join(where, "fmu"), error.problem)
         return entry
-    entry.file = FmuFile(name, path, _sha256(path))
+    entry.file = FmuFile(name, path, sha256_of(path))
     entry.variables = {v.name for v in description.modelVariables}
     return entry
 

@@ -36,10 +36,12 @@ import numpy as np
 import pandas as pd
 
 from cosim.config import Component, Scenario as CosimScenario, SystemConfig
-from cosim.master import TIME_COLUMN, CoSimulation, write_result
+from cosim.master import TIME_COLUMN, CoSimulation
+from fmu.files import write_atomically
 from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, TRUTH_CHECKS, Campaign, CampaignScenario,
                                  signal_modifiers, truth_scenario)
-from validation.commands import _git_commit, _tool_versions, _write_json_atomically, write_trajectory_csv
+from validation.commands import write_trajectory_csv
+from validation.provenance import provenance
 from validation.records import CheckRecord, Verdict, fmu_failures
 from validation.truth import STATE_NAMES
 
@@ -361,14 +363,13 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
     files = {}
     for name, frame in outcome.frames.items():
         # Tubes stay CSV: the report reads them; closed-loop runs follow the campaign's format.
-        suffix = ".csv" if name.startswith("trajectory:") else f".{trajectory_format}"
-        final = folder / (_file_name(name.replace(":", "__")) + suffix)
-        temporary = folder / f".{final.stem}.tmp{suffix}"
-        write_result(frame, temporary)
-        os.replace(temporary, final)
-        files[name] = final.relative_to(out_dir).as_posix()
+        file_format = "csv" if name.startswith("trajectory:") else trajectory_format
+        path = folder / f"{_file_name(name.replace(':', '__'))}.{file_format}"
+        content = frame.to_csv(index=False) if file_format == "csv" else frame.to_parquet(index=False)
+        write_atomically(path, content)
+        files[name] = path.relative_to(out_dir).as_posix()
     records_path = folder / RECORDS_FILE
-    _write_json_atomically(records_path, {
+    _write_json(records_path, {
         "id": outcome.scenario.id, "label": outcome.scenario.label, "verdict": outcome.verdict.value,
         "definition": outcome.scenario.definition(),
         "records": [r.to_json() for r in outcome.records], "files": files,
@@ -378,6 +379,10 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
         log.write(f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} done {outcome.scenario.id} "
                   f"{outcome.verdict.value} {outcome.scenario.label}\n")
     return records_path
+
+
+def _write_json(path: Path, data: dict) -> None:
+    write_atomically(path, json.dumps(data, indent=1))
 
 
 def load_stored(out_dir: Path, scenario: CampaignScenario) -> dict | None:
@@ -703,11 +708,7 @@ def aggregate(campaign: Campaign, out_dir: Path, command: list[str]) -> tuple[Pa
     campaign_file = str(campaign.path)
     results = {
         "records": [r.to_json() for r in records],
-        "provenance": {
-            "fmus": {str(f.path): sha for sha, f in campaign.fmus().items()},
-            "tool_versions": _tool_versions(), "git_commit": _git_commit(),
-            "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "command": command, "campaign_file": campaign_file},
+        "provenance": provenance([f.path for f in campaign.fmus().values()], command, campaign_file=campaign_file),
         "campaign_file": campaign_file,
         "trajectories": trajectories,
     }
@@ -718,5 +719,5 @@ def aggregate(campaign: Campaign, out_dir: Path, command: list[str]) -> tuple[Pa
     if studies:
         results["step_size_study"] = studies[0]  # the report shows one study: the campaign's first
     path = out_dir / RESULTS_FILE
-    _write_json_atomically(path, results)
+    _write_json(path, results)
     return path, records, verdicts
