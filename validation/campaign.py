@@ -19,7 +19,8 @@ Schema (every key optional unless marked)::
     [plants.inverted]                 # one table per plant, any name
     fmu = "fmi2/InvertedDoublePendulum.fmu"   # required, relative to fmu_directory
     configuration = "inverted"        # "inverted" or "gantry"; needed by the truth checks
-    name_map = "names.toml"           # FMU with other variable names (validation.namemap)
+    name_map = "names.toml"           # FMU with other variable names (validation.namemap);
+                                      # relative to this file
 
     [controllers.lqr]
     fmu = "controllers/LqrController.fmu"     # required
@@ -61,6 +62,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation, SensorNoise
+from fmu.archive import FmuFileError, check_fmu
 from fmu.files import sha256_of
 from validation.scenarios import Scenario, StepInput
 from validation.truth import CONFIGURATIONS
@@ -339,8 +341,6 @@ class _FmuEntry:
 def _fmu_entry(name: str, data: Any, where: str, base: Path, known: tuple[str, ...],
                problems: _Problems) -> _FmuEntry:
     """Check a ``[plants.X]`` or ``[controllers.X]`` table and the FMU it names."""
-    from fmu.archive import FmuFileError, check_fmu  # reads model descriptions, fmu stage
-
     table = _table(data, where, known, problems, required=("fmu",))
     entry = _FmuEntry(None, None, table)
     path_text = _string(table["fmu"], _join(where, "fmu"), problems) if "fmu" in table else None
@@ -504,7 +504,7 @@ def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], control
     """Check one ``[[scenarios]]`` group and expand it; [] when it has problems."""
     count_before = len(problems.items)
     group = _table(group, where, GROUP_KEYS, problems, required=("name", "checks"))
-    name = _string(group.get("name", ""), _join(where, "name"), problems) if "name" in group else None
+    name = _string(group["name"], _join(where, "name"), problems) if "name" in group else None
     if name is not None:
         if name in seen_groups:
             problems.add(_join(where, "name"), f"group name {name!r} is used twice")
@@ -550,10 +550,16 @@ def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], control
     if len(problems.items) > count_before or unusable:
         return []  # the problems are reported; an unusable FMU was reported with its table
 
-    cosimulates = any(c in COSIM_CHECKS for c in checks)
-    controller_choices = [controllers[c] for c in controller_names] if cosimulates and controller_names else [None]
-    plant_choices = [plants[p] for p in plant_names] or [None]
-    order_choices = orders if cosimulates else [CouplingOrder.GAUSS_SEIDEL.value]
+    scenarios = _scenarios_of_group(
+        name, tuple(c for c in CHECKS if c in checks), [plants[p] for p in plant_names] or [None],
+        [controllers[c] for c in controller_names] or [None], orders, axes, cases,
+        dict(stop_time=stop_time, step_size=step_size, steps=steps, tolerances=tolerances, **modifiers))
+    return _checked_by_their_stages(scenarios, where, problems)
+
+
+def _scenarios_of_group(name: str, checks: tuple[str, ...], plant_choices: list, controller_choices: list,
+                        order_choices: list[str], axes: dict, cases: list[dict], common: dict) -> list[CampaignScenario]:
+    """The cross product plants x controllers x orders x cases x list-valued entries of a checked group."""
     scenarios = []
     for plant, controller, order, case in itertools.product(plant_choices, controller_choices, order_choices,
                                                              cases):
@@ -568,17 +574,15 @@ def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], control
             parts += [",".join(varying)] if varying else []
             controller_settings = controller.settings if controller else {}
             scenarios.append(CampaignScenario(
-                group=name, label="/".join(parts), checks=tuple(c for c in CHECKS if c in checks),
+                group=name, label="/".join(parts), checks=checks,
                 plant=plant.file if plant else None, controller=controller.file if controller else None,
                 configuration=plant.settings.get("configuration") if plant else None,
                 name_map=plant.settings.get("name_map") if plant else None,
                 parameters=values["parameters"], initial_state=values["initial_state"], inputs=values["inputs"],
                 controller_parameters={**controller_settings.get("parameters", {}),
                                        **values["controller_parameters"]},
-                stop_time=stop_time, step_size=step_size, order=order,
-                steps=steps, tolerances=tolerances,
-                settles=controller_settings.get("settles", True), **modifiers))
-    return _checked_by_their_stages(scenarios, where, problems)
+                order=order, settles=controller_settings.get("settles", True), **common))
+    return scenarios
 
 
 def _checked_by_their_stages(scenarios: list[CampaignScenario], where: str,
@@ -646,7 +650,7 @@ def _steps(group: dict, checks: list[str], where: str, problems: _Problems) -> t
 def _require_applicable(group: dict, checks: list[str], where: str, problems: _Problems) -> None:
     """Report settings that none of the group's checks uses (they would be silently ignored)."""
     cosimulates = any(c in COSIM_CHECKS for c in checks)
-    for key in ("disturbances", "saturations", "noise", "controller_parameters", "order"):
+    for key in ("controllers", "controller_parameters", "order", "disturbances", "saturations", "noise"):
         if key in group and not cosimulates:
             problems.add(_join(where, key), f"applies to {' and '.join(COSIM_CHECKS)} only, not to {checks}")
     if "step_input" in group and not any(c in TRUTH_CHECKS for c in checks):
