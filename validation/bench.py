@@ -7,8 +7,9 @@ processes. Figures:
 - scenarios per minute with 1 and 2 workers and their ratio (target :data:`TARGET_SPEED_UP`),
   wall-clock time of the whole :func:`~validation.campaign_runner.run_campaign` call, worker
   start-up included;
-- the share of a scenario's time spent on start-up (loading, instantiation, initialisation of
-  the FMUs) against stepping, for the first scenario of each worker (cold: the controller FMU's
+- the share of a scenario's time spent on start-up (loading the FMUs: extraction and their
+  libraries; instantiation and initialisation; freeing them and deleting the extracted files)
+  against stepping, for the first scenario of each worker (cold: the controller FMU's
   embedded Python imports numpy/scipy, the plant library is loaded for the first time) and for
   the later ones (warm: the worker process and its imports are reused).
 
@@ -28,7 +29,7 @@ import numpy as np
 
 from cosim.controllers import build_controllers, find_plant_fmu
 from validation.campaign import load_campaign
-from validation.campaign_runner import load_stored, run_campaign
+from validation.campaign_runner import COSIM_PHASES, load_stored, run_campaign
 
 TARGET_SPEED_UP = 1.8  # 2 workers against 1, in scenarios per minute
 SCENARIO_COUNT = 24
@@ -80,8 +81,8 @@ def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
     def shares(group: list[dict]) -> dict:
         total = sum(t["total"] for t in group)
         return {"scenarios": len(group), "mean_seconds": total / len(group) if group else None,
-                "startup_share": sum(t["startup"] for t in group) / total if total else None,
-                "stepping_share": sum(t["stepping"] for t in group) / total if total else None}
+                **{f"{phase}_share": sum(t[phase] for t in group) / total if total else None
+                   for phase in ("startup", *COSIM_PHASES)}}
 
     return {"workers": workers, "scenarios": len(campaign.scenarios), "verdicts": run.verdicts,
             "wall_seconds": seconds, "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
@@ -113,8 +114,9 @@ def main(argv: list[str] | None = None) -> int:
         for kind in ("cold", "warm"):
             group = run[kind]
             if group["scenarios"]:
+                phases = ", ".join(f"{phase} {100 * group[f'{phase}_share']:.1f} %" for phase in COSIM_PHASES)
                 lines.append(f"    {kind} ({group['scenarios']}): {group['mean_seconds']:.3f} s/scenario, start-up "
-                             f"{100 * group['startup_share']:.1f} %, stepping {100 * group['stepping_share']:.1f} %")
+                             f"{100 * group['startup_share']:.1f} % ({phases})")
     lines.append(f"  speed-up 2 vs 1 workers: {speed_up:.2f}x (target >= {TARGET_SPEED_UP}x: "
                  f"{'met' if speed_up >= TARGET_SPEED_UP else 'NOT met'})")
     text = "\n".join(lines)

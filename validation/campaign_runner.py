@@ -53,6 +53,8 @@ RESULTS_FILE = "results.json"
 REFERENCE_STEP_FRACTION = 0.1
 #: Seconds a worker gets to exit after it was asked to.
 WORKER_EXIT_GRACE = 5.0
+#: Phases of a co-simulation timed per scenario (see ScenarioOutcome.timings).
+COSIM_PHASES = ("load", "initialise", "stepping", "release")
 #: A worker's first message: it has imported everything and waits for scenarios.
 READY = "ready"
 
@@ -78,9 +80,12 @@ class ScenarioOutcome:
     step_size_study : dict or None
         ``{"steps": [...], "errors": {order: [...]}}``.
     timings : dict
-        Seconds: ``"total"`` and, for co-simulations, ``"stepping"`` (the stepping loops) and
-        ``"startup"`` (loading, instantiation, initialisation); ``"started"`` (s since the
-        epoch) and ``"worker_pid"``: when and in which worker process it ran.
+        Seconds: ``"total"`` and, summed over its co-simulations, ``"load"`` (extract the
+        FMUs, load their libraries), ``"initialise"`` (instantiate, start values,
+        initialisation), ``"stepping"`` (the stepping loops), ``"release"`` (free the instances,
+        delete the extracted files) and ``"startup"`` (load + initialise + release: what
+        reusing instances would save); ``"started"`` (s since the epoch) and ``"worker_pid"``:
+        when and in which worker process it ran.
     """
 
     scenario: CampaignScenario
@@ -132,7 +137,7 @@ def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Pat
     plant = locations.get(scenario.plant.sha256, scenario.plant.path) if scenario.plant else None
     controller = (locations.get(scenario.controller.sha256, scenario.controller.path)
                   if scenario.controller else None)
-    outcome = ScenarioOutcome(scenario, [], timings={"stepping": 0.0, "startup": 0.0})
+    outcome = ScenarioOutcome(scenario, [], timings=dict.fromkeys(COSIM_PHASES + ("startup",), 0.0))
     families: list[tuple[str, Callable[[], None]]] = []
     if "audit" in scenario.checks:
         families.append(("audit", lambda: _audit(outcome)))
@@ -226,14 +231,21 @@ def _cosimulate(outcome: ScenarioOutcome, system: SystemConfig, cosim_scenario: 
                 inspect: Callable[[CoSimulation], None] | None = None) -> pd.DataFrame:
     """Run one co-simulation and add its start-up and stepping seconds to the outcome;
     ``inspect`` sees the co-simulation after the run, before its FMUs are freed."""
-    started = time.perf_counter()
+    times = [time.perf_counter()]
     with CoSimulation(system, cosim_scenario) as cosimulation:
+        times.append(time.perf_counter())
         frame = cosimulation.run()
-        stepping = cosimulation.loop_seconds
+        times.append(time.perf_counter())
         if inspect is not None:
             inspect(cosimulation)
-    outcome.timings["stepping"] += stepping
-    outcome.timings["startup"] += time.perf_counter() - started - stepping
+        times.append(time.perf_counter())
+    times.append(time.perf_counter())
+    load, run, _, release = np.diff(times)
+    phases = {"load": load, "initialise": run - cosimulation.loop_seconds,
+              "stepping": cosimulation.loop_seconds, "release": release}
+    for phase, seconds in phases.items():
+        outcome.timings[phase] += float(seconds)
+    outcome.timings["startup"] += float(load + phases["initialise"] + release)
     return frame
 
 
