@@ -21,8 +21,9 @@ from .results import Eigenvalues, StepSizeStudy
 
 TIME_COLUMN = "time"
 TUBE_SUFFIXES = ("__reference", "__lower", "__upper")
-#: More samples than this per line only enlarge the SVG: the figures are a few hundred pixels wide.
-MAX_PLOTTED_SAMPLES = 1500
+#: More samples than this per line only enlarge the SVG (and slow the PDF): a panel is a few
+#: hundred points wide.
+MAX_PLOTTED_SAMPLES = 600
 FILMSTRIP_FRAMES = 8
 FILMSTRIP_FRAMES_PER_ROW = 4
 PANELS_PER_ROW = 3
@@ -55,9 +56,13 @@ def signal_name(column: str) -> str:
     return column.rsplit(".", 1)[-1]
 
 
+def _stride(length: int) -> int:
+    """Step between drawn samples so that at most ``MAX_PLOTTED_SAMPLES`` are drawn."""
+    return max(1, int(np.ceil(length / MAX_PLOTTED_SAMPLES)))
+
+
 def _decimated(frame: pd.DataFrame) -> pd.DataFrame:
-    stride = max(1, int(np.ceil(len(frame) / MAX_PLOTTED_SAMPLES)))
-    return frame.iloc[::stride]
+    return frame.iloc[::_stride(len(frame))]
 
 
 def tube_signals(frame: pd.DataFrame) -> list[str]:
@@ -110,27 +115,31 @@ def _tube_use(measured: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> str
 def trajectory_figure(frame: pd.DataFrame, title: str) -> str:
     """FMU against truth: one panel per signal with the tolerance tube, reference and measured.
 
-    Samples outside the tube are marked in red, so a failing signal shows where it fails.
+    Samples outside the tube are marked in red, so a failing signal shows where it fails. They
+    and the tube's use in the panel title come from every sample; only the drawn lines are
+    decimated, so an excursion between drawn samples still shows.
     """
     signals = tube_signals(frame)
-    frame = _decimated(frame)
     figure, panels = _panel_grid(len(signals), title)
     time = frame[TIME_COLUMN].to_numpy()
+    drawn = slice(None, None, _stride(len(frame)))
     for axes, signal in zip(panels, signals):
         measured = frame[signal].to_numpy(dtype=float)
         lower = frame[signal + "__lower"].to_numpy(dtype=float)
         upper = frame[signal + "__upper"].to_numpy(dtype=float)
-        axes.fill_between(time, lower, upper, color="#9ecae1", alpha=0.6, linewidth=0,
-                          label="tolerance tube")
-        axes.plot(time, frame[signal + "__reference"], color="#08519c", linestyle="--",
-                  linewidth=1, label="truth")
-        axes.plot(time, measured, color="#e6550d", linewidth=1, label="FMU")
-        outside = (measured < lower) | (measured > upper)
-        if outside.any():
+        axes.fill_between(time[drawn], lower[drawn], upper[drawn], color="#9ecae1", alpha=0.6,
+                          linewidth=0, label="tolerance tube")
+        axes.plot(time[drawn], frame[signal + "__reference"].to_numpy()[drawn], color="#08519c",
+                  linestyle="--", linewidth=1, label="truth")
+        axes.plot(time[drawn], measured[drawn], color="#e6550d", linewidth=1, label="FMU")
+        outside = np.flatnonzero((measured < lower) | (measured > upper))
+        if outside.size:
+            outside = outside[::_stride(outside.size)]
             axes.plot(time[outside], measured[outside], "o", color="#cb181d", markersize=2.5,
                       label="outside the tube")
         axes.set_title(f"{signal}{_tube_use(measured, lower, upper)}", fontsize=9)
         axes.tick_params(labelsize=7)
+        axes.locator_params(nbins=4)  # fewer ticks: each is several SVG elements to draw
         axes.grid(True, linewidth=0.3)
     panels[0].legend(fontsize=6, loc="best")
     return inline_svg(figure)
@@ -174,6 +183,7 @@ def closed_loop_figure(frame: pd.DataFrame, title: str) -> str:
         axes.plot(frame[TIME_COLUMN], frame[column], color="#3182bd", linewidth=1)
         axes.set_title(column, fontsize=9)
         axes.tick_params(labelsize=7)
+        axes.locator_params(nbins=4)
         axes.grid(True, linewidth=0.3)
     return inline_svg(figure)
 
