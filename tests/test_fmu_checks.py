@@ -8,6 +8,7 @@ rtol = atol = 1e-12); the tolerances are the module's documented defaults (traje
 energy scale; mirror 1e-8; linearisation 1e-8 of max |A|). Scenarios are 1 s long here to keep
 the tests fast; the defects below change the motion by percent within 0.1 s.
 """
+import json
 import re
 import zipfile
 from collections import Counter
@@ -15,12 +16,13 @@ from pathlib import Path
 
 import pytest
 
-from validation.fmu_checks import check_fmu, parameter_set_label, run_fmu_checks
+from validation.fmu_checks import (FmuSetupError, check_fmu, detect_configuration, parameter_set_label,
+                                   run_fmu_checks, simulate_scenario)
 from validation.namemap import NameMap, NameMapError, load_name_map
 from validation.records import Verdict
 from validation.tubes import TubeTolerance
 from validation.scenarios import (LARGE_ANGLES, OTHER_PARAMETERS, SMALL_ANGLES, Scenario, StepInput,
-                                  default_scenarios)
+                                  default_scenarios, scenario_from_json, scenario_to_json)
 
 NAMEMAP_FOLDER = Path(__file__).resolve().parents[1] / "validation" / "namemaps"
 ALL_STAGES = {"fmu:trajectory", "fmu:energy", "fmu:symmetry", "fmu:linearisation", "fmu:eigenvalues",
@@ -118,6 +120,13 @@ def test_scenario_inputs_and_mirror():
     assert len(step.output_times()) == 101 and step.output_times()[-1] == pytest.approx(1.0)
 
 
+def test_scenarios_round_trip_through_json():
+    for scenario in default_scenarios():
+        assert scenario_from_json(json.loads(json.dumps(scenario_to_json(scenario)))) == scenario
+    with pytest.raises(ValueError, match="exactly one of 'constant' or 'step'"):
+        scenario_from_json({**scenario_to_json(default_scenarios()[0]), "inputs": {}})
+
+
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
 def test_model_exchange_only_fmu_without_directional_derivatives_passes(plant_fmus, tmp_path, version):
     """Another tool's FMU may lack Co-Simulation and exact Jacobians: CVode and central differences."""
@@ -213,6 +222,22 @@ def test_renamed_fmu_passes_through_a_name_map(plant_fmus, tmp_path):
     result = run_fmu_checks(fmu, scenarios=short_scenarios("gantry")[:2], name_map=load_name_map(map_file))
     assert result.configuration == "gantry"
     assert failing(result.records) == []
+
+
+def test_simulate_scenario_and_detect_configuration_through_a_name_map(plant_fmus, tmp_path):
+    """The public pieces the checks are built from: the same signals under the suite's names."""
+    fmu = renamed_fmu(plant_fmus["inverted", 3], tmp_path / "Plant.fmu")
+    name_map = NameMap(variables={k: v for k, v in RENAMED.items() if k != "m1"}, parameters={"m1": "cart.m"})
+    assert detect_configuration(fmu, name_map) == "inverted"
+    scenario = short_scenarios("inverted")[0]
+    times, signals = simulate_scenario(fmu, scenario, name_map)
+    expected_times, expected = simulate_scenario(plant_fmus["inverted", 3], scenario)
+    assert set(signals) == set(expected) and signals["theta1"].tolist() == expected["theta1"].tolist()
+    assert times.tolist() == expected_times.tolist()
+    with pytest.raises(FmuSetupError, match="theta1"):
+        simulate_scenario(fmu, scenario)
+    with pytest.raises(FmuSetupError, match="cannot read"):
+        detect_configuration(tmp_path / "absent.fmu")
 
 
 def test_renamed_fmu_without_a_name_map_reports_the_missing_names(plant_fmus, tmp_path):

@@ -35,9 +35,10 @@ linearisation checks name the parameter set. Every record's ``extra["fmu"]`` is 
 from __future__ import annotations
 
 import shutil
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Iterator, Mapping, Sequence
 
 import numpy as np
 from fmpy import extract, read_model_description, simulate_fmu
@@ -87,8 +88,9 @@ ODD_SIGNALS = frozenset((*truth.STATE_NAMES, "xm1", "xm2", "xm3"))
 STATE_DERIVATIVES = ("dx/dt", "dtheta1/dt", "dtheta2/dt", "dv/dt", "domega1/dt", "domega2/dt")
 
 
-class _SetupError(Exception):
-    """A check cannot run on this FMU; the message says why."""
+class FmuSetupError(Exception):
+    """The FMU cannot be read, lacks a variable a check needs, or cannot be linearised; the
+    message says which."""
 
 
 @dataclass(frozen=True)
@@ -155,19 +157,86 @@ def run_fmu_checks(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = 
     """
     fmu_path = Path(fmu_path)
     try:
-        description = read_model_description(str(fmu_path))
-        unzip_dir = extract(str(fmu_path))
-    except Exception as error:  # a missing or broken file is a verdict, not a crash
-        result = FmuCheckResult(fmu_path, configuration, None,
-                                [_setup_record("fmu", f"cannot read {fmu_path}: {error}")], {})
-    else:
-        try:
-            checker = _FmuChecker(fmu_path, description, unzip_dir, name_map or NameMap(), dict(tolerances or {}))
+        with _opened(fmu_path, name_map, tolerances) as checker:
             result = checker.run(list(default_scenarios() if scenarios is None else scenarios), configuration)
-        finally:
-            shutil.rmtree(unzip_dir, ignore_errors=True)
+    except FmuSetupError as error:  # a missing or broken file is a verdict, not a crash
+        result = FmuCheckResult(fmu_path, configuration, None, [_setup_record("fmu", str(error))], {})
     tagged = [replace(record, extra={**record.extra, "fmu": str(fmu_path)}) for record in result.records]
     return replace(result, records=tagged)
+
+
+def detect_configuration(fmu_path: str | Path, name_map: NameMap | None = None) -> str:
+    """The FMU's configuration: from its model name, else from its linearisation.
+
+    Parameters
+    ----------
+    fmu_path : path
+        FMI 2.0 or 3.0 FMU.
+    name_map : NameMap, optional
+        Suite name -> FMU name.
+
+    Returns
+    -------
+    str
+        ``"inverted"`` when the model name contains "inverted" (and not "gantry"), ``"gantry"``
+        in the opposite case; otherwise ``"inverted"`` when ``A`` has an eigenvalue with positive
+        real part (the upright equilibrium is unstable), else ``"gantry"`` (imaginary pairs).
+
+    Raises
+    ------
+    FmuSetupError
+        If the FMU cannot be read, or the name is silent and it cannot be linearised.
+    """
+    with _opened(Path(fmu_path), name_map) as checker:
+        return checker.detect_configuration()
+
+
+def simulate_scenario(fmu_path: str | Path, scenario: Scenario,
+                      name_map: NameMap | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Simulate one scenario on the FMU as the trajectory check does.
+
+    Co-Simulation when the FMU has it, else Model Exchange (CVode), at relative tolerance
+    :data:`INTEGRATOR_TOLERANCE`; all parameters and the whole initial state are set.
+
+    Parameters
+    ----------
+    fmu_path : path
+        FMI 2.0 or 3.0 FMU.
+    scenario : Scenario
+        What to simulate (its configuration is not checked against the FMU's).
+    name_map : NameMap, optional
+        Suite name -> FMU name.
+
+    Returns
+    -------
+    times : numpy.ndarray, shape (n,)
+        The scenario's output grid [s].
+    signals : dict of str to numpy.ndarray
+        The :data:`TRAJECTORY_SIGNALS` the FMU has, by suite name, in SI units.
+
+    Raises
+    ------
+    FmuSetupError
+        If the FMU cannot be read, lacks a state, parameter or a forced input, or returns
+        another time grid. Errors of the FMU during the run propagate from fmpy.
+    """
+    with _opened(Path(fmu_path), name_map) as checker:
+        return checker.simulate(scenario)
+
+
+@contextmanager
+def _opened(fmu_path: Path, name_map: NameMap | None,
+            tolerances: Mapping[str, TubeTolerance] | None = None) -> Iterator["_FmuChecker"]:
+    """A checker on the FMU, extracted once for all its simulations and removed afterwards."""
+    try:
+        description = read_model_description(str(fmu_path))
+        unzip_dir = extract(str(fmu_path))
+    except Exception as error:  # fmpy raises whatever zipfile or the XML parser raised
+        raise FmuSetupError(f"cannot read {fmu_path}: {error}") from None
+    try:
+        yield _FmuChecker(fmu_path, description, unzip_dir, name_map or NameMap(), dict(tolerances or {}))
+    finally:
+        shutil.rmtree(unzip_dir, ignore_errors=True)
 
 
 def _setup_record(element: str, message: str, scenario: str = "") -> CheckRecord:
@@ -225,8 +294,8 @@ class _FmuChecker:
 
     def run(self, scenarios: list[Scenario], configuration: str | None) -> FmuCheckResult:
         try:
-            configuration = configuration or self._detect_configuration()
-        except _SetupError as error:
+            configuration = configuration or self.detect_configuration()
+        except FmuSetupError as error:
             return FmuCheckResult(self.fmu_path, None, self.interface,
                                   [_setup_record("configuration", str(error))], {})
         records: list[CheckRecord] = []
@@ -252,9 +321,9 @@ class _FmuChecker:
         missing = [f"{n} (as {self.name_map.fmu_name(n)!r})" if self.name_map.fmu_name(n) != n else n
                    for n in suite_names if not self._present(n)]
         if missing:
-            raise _SetupError(f"{purpose} needs variables the FMU lacks: {', '.join(missing)}")
+            raise FmuSetupError(f"{purpose} needs variables the FMU lacks: {', '.join(missing)}")
 
-    def _detect_configuration(self) -> str:
+    def detect_configuration(self) -> str:
         model_name = self.description.modelName.lower()
         named = [c for c in truth.CONFIGURATIONS if c in model_name]
         if len(named) == 1:
@@ -266,7 +335,7 @@ class _FmuChecker:
 
     # -- simulation ----------------------------------------------------------------------------
 
-    def _simulate(self, scenario: Scenario) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def simulate(self, scenario: Scenario) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Run ``scenario``: sample times [s] and the trajectory signals the FMU has (suite names)."""
         self._require([*truth.STATE_NAMES, *truth.PARAMETER_NAMES], f"scenario {scenario.name}")
         p = scenario.plant_parameters()
@@ -293,13 +362,13 @@ class _FmuChecker:
         times = np.asarray(result["time"], dtype=float)
         expected_times = scenario.output_times()
         if times.shape != expected_times.shape or np.abs(times - expected_times).max() > 1e-9:
-            raise _SetupError(f"scenario {scenario.name}: the FMU returned {len(times)} samples, not the "
+            raise FmuSetupError(f"scenario {scenario.name}: the FMU returned {len(times)} samples, not the "
                               f"{len(expected_times)} of the {scenario.output_interval} s grid")
         return times, {name: np.asarray(result[self.name_map.fmu_name(name)], dtype=float) for name in outputs}
 
     def _scenario_checks(self, scenario: Scenario) -> tuple[list[CheckRecord], dict[str, TubeComparison]]:
         try:
-            times, simulated = self._simulate(scenario)
+            times, simulated = self.simulate(scenario)
         except Exception as error:  # an FMU that cannot run the scenario fails it, others still run
             return [_setup_record("simulation", f"cannot simulate: {error}", scenario.name)], {}
         reference = reference_signals(scenario, times)
@@ -342,7 +411,7 @@ class _FmuChecker:
     def _symmetry_records(self, scenario: Scenario, times: np.ndarray, simulated: dict) -> list[CheckRecord]:
         mirror = scenario.mirrored()
         try:
-            _, mirrored = self._simulate(mirror)
+            _, mirrored = self.simulate(mirror)
         except Exception as error:
             return [_setup_record("simulation", f"cannot simulate the mirrored scenario: {error}", scenario.name)]
         records = []
@@ -372,24 +441,24 @@ class _FmuChecker:
         try:
             lin = linearise(self.fmu_path, parameters=values)
         except Exception as error:
-            raise _SetupError(f"cannot linearise: {error}") from None
+            raise FmuSetupError(f"cannot linearise: {error}") from None
         state_names = [self.name_map.suite_name(name) for name in lin.state_names]
         if sorted(state_names) != sorted(truth.STATE_NAMES):
-            raise _SetupError(f"the FMU's states {lin.state_names} are not the suite's {list(truth.STATE_NAMES)}")
+            raise FmuSetupError(f"the FMU's states {lin.state_names} are not the suite's {list(truth.STATE_NAMES)}")
         order = [state_names.index(name) for name in truth.STATE_NAMES]
         input_names = [self.name_map.suite_name(name) for name in lin.input_names]
         b_matrix = np.column_stack([lin.B[order, input_names.index(name)] if name in input_names
                                     else np.full(6, np.nan) for name in truth.INPUT_NAMES])
         a_matrix = lin.A[np.ix_(order, order)]
         if not (np.all(np.isfinite(a_matrix)) and np.all(np.isfinite(b_matrix[:, 0]))):
-            raise _SetupError("the FMU's linearisation is not finite (NaN or inf in A or in the force column of B)")
+            raise FmuSetupError("the FMU's linearisation is not finite (NaN or inf in A or in the force column of B)")
         return a_matrix, b_matrix, lin.method, {name for name in truth.INPUT_NAMES if name not in input_names}
 
     def _linear_checks(self, parameters: truth.PlantParameters) -> list[CheckRecord]:
         label = parameter_set_label(parameters)
         try:
             a_fmu, b_fmu, method, absent_inputs = self._linearisation(parameters)
-        except _SetupError as error:
+        except FmuSetupError as error:
             return [_setup_record("linearisation", str(error), label)]
         a_truth, b_truth = truth.linearisation(parameters)
         records = _matrix_records("A", a_fmu, a_truth, method, label, truth.STATE_NAMES)

@@ -199,3 +199,39 @@ def default_scenarios() -> tuple[Scenario, ...]:
                      initial_state=SMALL_ANGLES, inputs=CONSTANT_INPUTS),
         )
     )
+
+
+def scenario_to_json(scenario: Scenario) -> dict:
+    """The scenario as a JSON-serialisable dict (read back by :func:`scenario_from_json`).
+
+    Inputs are ``{"constant": {...}}`` or ``{"step": {"before": {...}, "after": {...}, "time": t}}``.
+    """
+    if isinstance(scenario.inputs, StepInput):
+        inputs = {"step": {"before": dict(scenario.inputs.before), "after": dict(scenario.inputs.after),
+                           "time": scenario.inputs.time}}
+    else:
+        inputs = {"constant": dict(scenario.inputs)}
+    return {"name": scenario.name, "configuration": scenario.configuration,
+            "parameters": dict(scenario.parameters), "initial_state": dict(scenario.initial_state),
+            "inputs": inputs, "stop_time": scenario.stop_time, "output_interval": scenario.output_interval}
+
+
+def scenario_from_json(data: Mapping) -> Scenario:
+    """The scenario written by :func:`scenario_to_json`.
+
+    Raises
+    ------
+    KeyError, TypeError, ValueError
+        If a field is missing, has the wrong type, or the scenario is invalid.
+    """
+    inputs_data = data["inputs"]
+    if set(inputs_data) == {"step"}:
+        step = inputs_data["step"]
+        inputs: InputSpec = StepInput(before=dict(step["before"]), after=dict(step["after"]), time=float(step["time"]))
+    elif set(inputs_data) == {"constant"}:
+        inputs = dict(inputs_data["constant"])
+    else:
+        raise ValueError(f"inputs must hold exactly one of 'constant' or 'step', got {sorted(inputs_data)}")
+    return Scenario(name=str(data["name"]), configuration=str(data["configuration"]),
+                    parameters=dict(data["parameters"]), initial_state=dict(data["initial_state"]),
+                    inputs=inputs, stop_time=float(data["stop_time"]), output_interval=float(data["output_interval"]))
