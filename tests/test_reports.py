@@ -457,3 +457,15 @@ def test_mass_positions_inverted_and_gantry():
     np.testing.assert_allclose(m3, [1.5, 2.0], atol=1e-12)
     _, m2, m3 = figures.mass_positions([0.0], [0.0], [0.0], up=-1)
     np.testing.assert_allclose(np.hstack([m2, m3]), [[0.0, 0.0], [-1.0, -2.0]])
+
+
+def test_excursion_between_drawn_samples_is_marked():
+    time = np.linspace(0.0, 1.0, 20 * figures.MAX_PLOTTED_SAMPLES + 2)
+    reference = np.sin(time)
+    measured = reference.copy()
+    measured[1] += 1.0  # one sample, which the decimated lines skip
+    frame = pd.DataFrame({"time": time, "x": measured, "x__reference": reference,
+                          "x__lower": reference - 0.1, "x__upper": reference + 0.1})
+    svg = figures.trajectory_figure(frame, "spike")
+    assert "outside the tube" in svg and "x  (&lt;= 1000% of tube)" in svg
+    assert "outside the tube" not in figures.trajectory_figure(frame.assign(x=reference), "clean")
