@@ -49,7 +49,7 @@ def test_provenance_names_fmus_tools_commit_date_and_command(validated):
     _, out, fmu = validated
     provenance = json.loads((out / "results.json").read_text())["provenance"]
     assert provenance["fmus"] == {str(fmu): hashlib.sha256(fmu.read_bytes()).hexdigest()}
-    assert set(provenance["tool_versions"]) == {"python", "fmpy", "numpy", "scipy", "sympy", "casadi", "pymoca"}
+    assert set(provenance["tool_versions"]) >= {"python", "fmpy", "numpy", "scipy", "sympy", "casadi", "pymoca"}
     assert provenance["tool_versions"]["numpy"] == np.__version__
     assert re.fullmatch(r"[0-9a-f]{40}", provenance["git_commit"])
     date = datetime.fromisoformat(provenance["date"])

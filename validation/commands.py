@@ -18,31 +18,26 @@ and ``"trajectory"`` (its key in ``trajectories``). Exit status: 1 when an FMU c
 from __future__ import annotations
 
 import argparse
-import hashlib
+import io
 import json
-import os
-import platform
-import subprocess
 import sys
-import tempfile
 from collections import Counter
 from dataclasses import replace
-from datetime import datetime, timezone
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
+from fmu.files import write_atomically
 from validation.audit import audit_derivation
 from validation.fmu_checks import FmuCheckResult, run_fmu_checks
 from validation.namemap import NameMapError, load_name_map
+from validation.provenance import provenance
 from validation.records import CheckRecord, Verdict, fmu_failures
 from validation.truth import CONFIGURATIONS
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 DEFAULT_FMU_FOLDER = Path("build/fmus")
 DEFAULT_OUT = Path("out/validate")
-TOOL_DISTRIBUTIONS = ("fmpy", "numpy", "scipy", "sympy", "casadi", "pymoca")
 FAILURES_SHOWN = 5
 
 
@@ -78,29 +73,6 @@ def fmu_labels(paths: list[Path]) -> dict[Path, str]:
     return {path: path.stem if stems[path.stem] == 1 else f"{path.parent.name}-{path.stem}" for path in paths}
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def _tool_versions() -> dict[str, str | None]:
-    versions: dict[str, str | None] = {"python": platform.python_version()}
-    for distribution in TOOL_DISTRIBUTIONS:
-        try:
-            versions[distribution] = metadata.version(distribution)
-        except metadata.PackageNotFoundError:
-            versions[distribution] = None
-    return versions
-
-
-def _git_commit() -> str | None:
-    try:
-        completed = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPOSITORY, capture_output=True,
-                                   text=True, timeout=10, check=True)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return completed.stdout.strip()
-
-
 def _command_line(args: argparse.Namespace) -> list[str]:
     """The ``dipc validate`` command equivalent to ``args`` (argv of the run, options spelled out)."""
     command = ["dipc", "validate"]
@@ -124,17 +96,10 @@ def write_trajectory_csv(path: Path, result: FmuCheckResult, scenario: str) -> N
         measured = comparison.measured if comparison.measured is not None else np.full(time.shape, np.nan)
         header += [signal, f"{signal}__reference", f"{signal}__lower", f"{signal}__upper"]
         columns += [measured, tube.reference, tube.lower, tube.upper]
+    text = io.StringIO()
     # repr precision (17 significant digits) so that the report re-reads the tested values exactly
-    np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
-
-
-def _write_json_atomically(path: Path, data: dict) -> None:
-    """Write to a temporary file next to ``path``, then rename: readers never see half a file."""
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=f".{path.name}.", suffix=".tmp",
-                                     delete=False) as handle:
-        json.dump(data, handle, indent=1)
-        temporary = Path(handle.name)
-    os.replace(temporary, path)
+    np.savetxt(text, np.column_stack(columns), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+    write_atomically(path, text.getvalue())
 
 
 def _summary_line(label: str, records: list[CheckRecord]) -> str:
@@ -183,17 +148,12 @@ def run_validate(args: argparse.Namespace) -> int:
                   f"{record.message}")
 
     results_path = args.out / "results.json"
-    _write_json_atomically(results_path, {
+    # atomic (temporary file in DIR, then a rename): a reader never sees half a results file
+    write_atomically(results_path, json.dumps({
         "records": [record.to_json() for record in records],
-        "provenance": {
-            "fmus": {str(path): _sha256(path) for path in fmus},
-            "tool_versions": _tool_versions(),
-            "git_commit": _git_commit(),
-            "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "command": _command_line(args),
-        },
+        "provenance": provenance(fmus, _command_line(args)),
         "trajectories": trajectories,
-    })
+    }, indent=1))
     failures = fmu_failures(records)
     print(f"{'FAILED' if failures else 'passed'}: {len(failures)} failing FMU check(s); results in {results_path}")
     return 1 if failures else 0
