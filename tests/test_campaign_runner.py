@@ -194,6 +194,19 @@ parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
         assert all(r["scenario"] == label for r in records)
 
 
+def session_processes(session: int) -> list[int]:
+    """Live (not zombie) processes of a session, from /proc."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # ended meanwhile
+        if int(fields[3]) == session and fields[0] != "Z":  # fields: state, ppid, pgrp, session
+            found.append(int(stat.parent.name))
+    return found
+
+
 def test_killed_campaign_resumes_and_runs_every_scenario_exactly_once(probe_fmu, tmp_path):
     # 12 scenarios of 0.2 s (20 steps of 10 ms) on 2 workers: about 1.2 s of stepping after the
     # workers start, long enough to kill the command after some but not all have finished.
@@ -215,8 +228,12 @@ initial = { x = [1.0, 2.0] }
     while len(list(scenarios.glob(f"*/{RECORDS_FILE}"))) < 3 and time.monotonic() < deadline:
         assert first.poll() is None, f"dipc campaign exited early: {first.stderr.read().decode()}"
         time.sleep(0.02)
-    os.killpg(first.pid, signal.SIGKILL)  # the command and its workers, at once
+    first.kill()  # SIGKILL to the command alone: its workers must not outlive it
     first.wait()
+    deadline = time.monotonic() + 10
+    while session_processes(first.pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not session_processes(first.pid), "workers outlived the killed command"
     finished_first = {p.parent.name: p.stat().st_mtime_ns for p in scenarios.glob(f"*/{RECORDS_FILE}")}
     assert 3 <= len(finished_first) < 12, "the kill should land mid-way"
     assert not (out / "results.json").exists()

@@ -17,6 +17,7 @@ temporary folder of each worker, which also holds everything the scenario extrac
 """
 from __future__ import annotations
 
+import ctypes
 import json
 import multiprocessing
 import os
@@ -55,6 +56,7 @@ REFERENCE_STEP_FRACTION = 0.1
 WORKER_EXIT_GRACE = 5.0
 #: Phases of a co-simulation timed per scenario (see ScenarioOutcome.timings).
 COSIM_PHASES = ("load", "initialise", "stepping", "release")
+PR_SET_PDEATHSIG = 1  # prctl option, linux/prctl.h
 #: A worker's first message: it has imported everything and waits for scenarios.
 READY = "ready"
 
@@ -418,16 +420,30 @@ def _worker_main(connection, temporary_folder: str) -> None:
     tempfile.tempdir = temporary_folder
     # The parent handles Ctrl-C; a worker interrupted mid-scenario would only lose its result.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    connection.send(READY)  # imports done: the time limit of a first scenario excludes them
-    while True:
-        scenario = connection.recv()
-        if scenario is None:
-            return
-        try:
-            outcome = execute_scenario(scenario)
-        except BaseException as error:  # whatever escapes execute_scenario is still reported
-            outcome = error_outcome(scenario, f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
-        connection.send(outcome)
+    _die_with_parent()
+    try:
+        connection.send(READY)  # imports done: the time limit of a first scenario excludes them
+        while True:
+            scenario = connection.recv()
+            if scenario is None:
+                return
+            try:
+                outcome = execute_scenario(scenario)
+            except Exception as error:  # whatever escapes execute_scenario is still reported
+                outcome = error_outcome(scenario, f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
+            connection.send(outcome)
+    except (EOFError, BrokenPipeError, ConnectionResetError):
+        return  # the campaign process is gone (interrupted): nothing to report to
+
+
+def _die_with_parent() -> None:
+    """Have Linux kill this process when its parent dies, even by SIGKILL: a worker stuck in an
+    FMU's endless loop must not outlive an interrupted campaign (no-op elsewhere)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass  # no prctl: not Linux
 
 
 class _Worker:
