@@ -13,6 +13,7 @@ import sys
 
 STAGE_COMMAND_MODULES = (
     "fmu.commands", "cosim.commands", "validation.commands", "reports.commands", "reports.campaign_command",
+    "reports.equivalence_command",
 )
 
 

@@ -1,0 +1,118 @@
+"""Model equivalence as a CI gate: the fresh FMU matches the golden record; a changed model does not."""
+import json
+import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmu.build import build_package
+from reports.cli import main as dipc
+from validation.equivalence import REFERENCE_FILE, compare_sides, load_side
+from validation.fmu_checks import TRAJECTORY_TOLERANCE, reference_signals
+from validation.records import Verdict
+from validation.scenarios import scenario_from_json
+from validation.tubes import compare_to_tube
+
+REPO = Path(__file__).resolve().parents[1]
+GOLDEN = REPO / "validation" / "golden" / "InvertedDoublePendulum"
+
+
+def build_variant(tmp_path: Path, old: str, new: str) -> Path:
+    """The inverted plant FMU (FMI 2) built from a copy of the Modelica source with one edit."""
+    source = tmp_path / "modelica"
+    shutil.copytree(REPO / "modelica", source)
+    model = source / "DIPC" / "CartDoublePendulum.mo"
+    text = model.read_text()
+    assert old in text, f"edit target {old!r} not in the model"
+    model.write_text(text.replace(old, new, 1))
+    built = build_package(source, tmp_path / "fmus", ["DIPC.InvertedDoublePendulum"])
+    return next(b.path for b in built if b.fmi_version == 2)
+
+
+def test_golden_record_agrees_with_the_first_principles_truth():
+    """The committed record is anchored to the truth, not only to an earlier build."""
+    manifest = json.loads((GOLDEN / REFERENCE_FILE).read_text())
+    side = load_side(GOLDEN)
+    for scenario in map(scenario_from_json, manifest["scenarios"]):
+        times, signals = side.signals(scenario)
+        truth_signals = reference_signals(scenario, times)
+        for name in ("x", "theta1", "theta2", "omega1", "totalEnergy"):
+            record = compare_to_tube(name, times, truth_signals[name], signals[name],
+                                     TRAJECTORY_TOLERANCE["CoSimulation"], scenario=scenario.name).record
+            assert record.verdict is Verdict.PASS, record.message
+
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_fresh_fmu_is_equivalent_to_the_golden_record(plant_fmus, version, tmp_path, capsys):
+    junit = tmp_path / "junit.xml"
+    status = dipc(["equiv", str(GOLDEN), str(plant_fmus["inverted", version]), "--junit", str(junit)])
+    output = capsys.readouterr().out
+    assert status == 0, output
+    assert "EQUIVALENT: all" in output
+    cases = ET.parse(junit).getroot().findall(".//testcase")
+    assert cases and not ET.parse(junit).getroot().findall(".//failure")
+
+
+def test_two_fmus_of_the_same_system_are_equivalent(plant_fmus):
+    records = compare_sides(load_side(plant_fmus["inverted", 2]), load_side(plant_fmus["inverted", 3]))
+    assert records and all(r.verdict is Verdict.PASS for r in records)
+
+
+def test_other_configuration_is_not_equivalent(plant_fmus):
+    records = compare_sides(load_side(plant_fmus["inverted", 2]), load_side(plant_fmus["gantry", 2]))
+    assert [r.element for r in records if r.verdict is Verdict.FAIL] == ["configuration"]
+
+
+@pytest.mark.parametrize("old, new, symptom", [
+    ("parameter Real m1(unit = \"kg\", min = 0) = 1 ", "parameter Real m1(unit = \"kg\", min = 0) = 1.05 ",
+     "eigenvalues lambda"),
+    ("- sin(theta1)*omega1^2)", ")", "trajectory theta1"),
+], ids=["cart-mass-default-changed", "centrifugal-term-dropped"])
+def test_perturbed_model_is_not_equivalent(tmp_path, capsys, old, new, symptom):
+    variant = build_variant(tmp_path, old, new)
+    status = dipc(["equiv", str(GOLDEN), str(variant), "--junit", str(tmp_path / "junit.xml")])
+    output = capsys.readouterr().out
+    assert status == 1
+    assert "NOT EQUIVALENT" in output and symptom in output
+    failures = ET.parse(tmp_path / "junit.xml").getroot().findall(".//failure")
+    assert failures
+
+
+def test_dropped_velocity_term_keeps_the_linearisation_invariants(tmp_path):
+    """A centrifugal term vanishes at the equilibrium: only the trajectories can see it."""
+    variant = build_variant(tmp_path, "- sin(theta1)*omega1^2)", ")")
+    records = compare_sides(load_side(GOLDEN), load_side(variant))
+    failing_stages = {r.stage for r in records if r.verdict is not Verdict.PASS}
+    assert failing_stages == {"equivalence:trajectory"}
+
+
+def test_unusable_inputs_exit_2(tmp_path, plant_fmus, capsys):
+    not_a_zip = tmp_path / "plain.fmu"
+    not_a_zip.write_text("no zip")
+    assert dipc(["equiv", str(GOLDEN), str(not_a_zip), "--junit", str(tmp_path / "j.xml")]) == 2
+    assert "plain.fmu: not a zip archive" in capsys.readouterr().err
+
+    broken = tmp_path / "broken-reference"
+    broken.mkdir()
+    (broken / REFERENCE_FILE).write_text("{not json")
+    assert dipc(["equiv", str(broken), str(plant_fmus["inverted", 2]), "--junit", str(tmp_path / "j.xml")]) == 2
+    assert "reference.json: not valid JSON" in capsys.readouterr().err
+
+    assert dipc(["equiv", str(tmp_path / "absent"), str(plant_fmus["inverted", 2])]) == 2
+    assert "no such FMU or reference result set" in capsys.readouterr().err
+
+
+def test_reference_round_trip(plant_fmus, tmp_path):
+    """A reference written now compares equal to the FMU it came from, sample for sample."""
+    out = tmp_path / "ref"
+    assert dipc(["reference", str(plant_fmus["gantry", 3]), "--out", str(out)]) == 0
+    side = load_side(out)
+    fmu_side = load_side(plant_fmus["gantry", 3])
+    scenario = side.scenarios[0]
+    times, stored = side.signals(scenario)
+    fresh_times, fresh = fmu_side.signals(scenario)
+    np.testing.assert_array_equal(times, fresh_times)
+    for name, values in stored.items():
+        np.testing.assert_array_equal(values, fresh[name])  # 17 significant digits: exact

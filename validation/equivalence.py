@@ -1,0 +1,191 @@
+"""Model equivalence: is a new FMU still the same system as an old one, or as a golden record?
+
+Each side of a comparison is an FMU or a stored reference result set (:func:`write_reference`).
+Both sides run the same scenarios; the trajectories are compared in tolerance tubes
+(:mod:`validation.tubes`, the second side against the first) and the linearisations by
+invariants that do not depend on state order, state names or coordinates
+(:mod:`validation.invariants`). Names are matched after an optional name map.
+
+A reference result set is a folder::
+
+    reference.json                 format, FMU identity, scenarios, tube tolerance, invariants
+    trajectories/<scenario>.csv    time and every compared signal
+
+meant to be committed as the golden record of a model.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from fmu.archive import check_fmu
+from fmu.files import sha256_of, write_atomically
+from fmu.linearise import linearise
+
+from .fmu_checks import TRAJECTORY_SIGNALS, detect_configuration, simulate_scenario
+from .invariants import Invariants, compare_invariants, invariants
+from .namemap import NameMap
+from .provenance import tool_versions
+from .records import CheckRecord, Verdict
+from .scenarios import Scenario, default_scenarios, scenario_from_json, scenario_to_json
+from .tubes import TubeTolerance, compare_to_tube
+
+REFERENCE_FORMAT = "dipc-reference/1"
+REFERENCE_FILE = "reference.json"
+#: Default tube of an equivalence check: two FMUs of one system, integrated at tolerance 1e-10
+#: by different integrators (embedded DOPRI5, CVode), agree to about 1e-5 of a signal's range
+#: over 3 s (see validation.fmu_checks); 1e-4 leaves a margin of 10. A changed term or parameter
+#: moves signals by percent.
+DEFAULT_TUBE = TubeTolerance(rel=1e-4, abs_floor=1e-4)
+#: Linearisation invariants: exact and finite-difference Jacobians agree to ~1e-10 relative.
+DEFAULT_INVARIANT_RTOL = 1e-6
+
+
+class EquivalenceInputError(ValueError):
+    """A side of the comparison is unusable (missing, not an FMU, malformed reference)."""
+
+
+@dataclass(frozen=True)
+class Side:
+    """One side of a comparison: its label, configuration, scenarios and how to get signals."""
+
+    label: str
+    configuration: str
+    scenarios: tuple[Scenario, ...] | None  # a reference fixes its scenarios; an FMU runs any
+    invariants: Invariants
+    signals: Callable[[Scenario], tuple[np.ndarray, dict[str, np.ndarray]]]
+    tube: TubeTolerance | None = None
+
+
+def _fmu_side(path: Path, name_map: NameMap | None) -> Side:
+    check_fmu(path)  # unusable FMU files fail here with the specific reason
+    configuration = detect_configuration(path, name_map)
+    lin = linearise(path)
+    rename = {fmu_name: suite_name for suite_name, fmu_name in name_map.variables.items()} if name_map else None
+    return Side(label=str(path), configuration=configuration, scenarios=None,
+                invariants=invariants(lin, rename=rename),
+                signals=lambda scenario: simulate_scenario(path, scenario, name_map))
+
+
+def _reference_side(folder: Path) -> Side:
+    manifest_path = folder / REFERENCE_FILE
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except FileNotFoundError:
+        raise EquivalenceInputError(f"{folder}: neither an FMU nor a reference result set (no {REFERENCE_FILE})") from None
+    except json.JSONDecodeError as error:
+        raise EquivalenceInputError(f"{manifest_path}: not valid JSON: {error}") from None
+    if manifest.get("format") != REFERENCE_FORMAT:
+        raise EquivalenceInputError(f"{manifest_path}: format {manifest.get('format')!r}; expected {REFERENCE_FORMAT!r}")
+    try:
+        scenarios = tuple(scenario_from_json(s) for s in manifest["scenarios"])
+        tube = TubeTolerance(**manifest["tube"])
+        reference_invariants = Invariants.from_json(manifest["invariants"])
+        configuration = manifest["configuration"]
+    except (KeyError, TypeError, ValueError) as error:
+        raise EquivalenceInputError(f"{manifest_path}: malformed reference: {error!r}") from None
+
+    def signals(scenario: Scenario):
+        path = folder / "trajectories" / f"{scenario.name}.csv"
+        try:
+            table = np.genfromtxt(path, delimiter=",", names=True)
+        except OSError:
+            raise EquivalenceInputError(f"{path}: trajectory of scenario {scenario.name!r} missing") from None
+        return np.asarray(table["time"]), {name: np.asarray(table[name]) for name in table.dtype.names if name != "time"}
+
+    return Side(label=str(folder), configuration=configuration, scenarios=scenarios,
+                invariants=reference_invariants, signals=signals, tube=tube)
+
+
+def load_side(path: str | Path, name_map: NameMap | None = None) -> Side:
+    """An FMU file or a reference result set folder as one side of a comparison."""
+    path = Path(path)
+    if path.is_dir():
+        return _reference_side(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such FMU or reference result set")
+    return _fmu_side(path, name_map)
+
+
+def equivalence_scenarios(configuration: str) -> tuple[Scenario, ...]:
+    """Scenarios run when neither side fixes them: the validation set of that configuration."""
+    return tuple(s for s in default_scenarios() if s.configuration == configuration)
+
+
+def compare_sides(first: Side, second: Side, tube: TubeTolerance | None = None,
+                  invariant_rtol: float = DEFAULT_INVARIANT_RTOL) -> list[CheckRecord]:
+    """Every record of the comparison of ``second`` against ``first`` (the reference side)."""
+    if first.configuration != second.configuration:
+        return [CheckRecord("configuration", "equivalence:configuration", "configuration", first.configuration,
+                            second.configuration, "equal", Verdict.FAIL,
+                            f"{second.label} is the {second.configuration} configuration, "
+                            f"{first.label} the {first.configuration}")]
+    scenarios = first.scenarios or second.scenarios or equivalence_scenarios(first.configuration)
+    tube = tube or first.tube or second.tube or DEFAULT_TUBE
+    records: list[CheckRecord] = []
+    for scenario in scenarios:
+        times, expected = first.signals(scenario)
+        measured_times, measured = second.signals(scenario)
+        if measured_times.shape != times.shape or np.abs(measured_times - times).max() > 1e-9:
+            records.append(CheckRecord("trajectory", "equivalence:trajectory", "time", len(times),
+                                       len(measured_times), 1e-9, Verdict.ERROR,
+                                       "the two sides sample the scenario on different time grids",
+                                       scenario.name))
+            continue
+        for signal in sorted(set(expected) | set(measured)):
+            if signal not in expected:
+                continue  # extra signals of the second side are not part of the record
+            comparison = compare_to_tube(signal, times, expected[signal], measured.get(signal), tube,
+                                         name="trajectory", stage="equivalence:trajectory", scenario=scenario.name)
+            records.append(comparison.record)
+    records += compare_invariants(first.invariants, second.invariants, invariant_rtol)
+    return records
+
+
+def write_reference(fmu_path: str | Path, out_dir: str | Path, scenarios: Sequence[Scenario] | None = None,
+                    name_map: NameMap | None = None, tube: TubeTolerance = DEFAULT_TUBE) -> Path:
+    """Write the reference result set of ``fmu_path`` to ``out_dir``; return the manifest's path."""
+    fmu_path, out_dir = Path(fmu_path), Path(out_dir)
+    side = _fmu_side(fmu_path, name_map)
+    scenarios = tuple(scenarios or equivalence_scenarios(side.configuration))
+    (out_dir / "trajectories").mkdir(parents=True, exist_ok=True)
+    for scenario in scenarios:
+        times, signals = side.signals(scenario)
+        names = [n for n in TRAJECTORY_SIGNALS if n in signals]
+        table = np.column_stack([times, *(signals[n] for n in names)])
+        lines = [",".join(["time", *names])] + [",".join(f"{v:.17g}" for v in row) for row in table]
+        write_atomically(out_dir / "trajectories" / f"{scenario.name}.csv", "\n".join(lines) + "\n")
+    description = check_fmu(fmu_path)
+    manifest = {
+        "format": REFERENCE_FORMAT,
+        "fmu": {"file": fmu_path.name, "sha256": sha256_of(fmu_path), "model_name": description.modelName,
+                "fmi_version": description.fmiVersion},
+        "configuration": side.configuration,
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "tool_versions": tool_versions(),
+        "tube": asdict(tube),
+        "scenarios": [scenario_to_json(s) for s in scenarios],
+        "invariants": side.invariants.to_json(),
+    }
+    manifest_path = out_dir / REFERENCE_FILE
+    write_atomically(manifest_path, json.dumps(manifest, indent=1) + "\n")
+    return manifest_path
+
+
+def readable_diff(records: list[CheckRecord], limit: int = 40) -> str:
+    """What differs and by how much, one line per differing element (at most ``limit``)."""
+    differing = [r for r in records if r.verdict is not Verdict.PASS]
+    if not differing:
+        return f"EQUIVALENT: all {len(records)} checks agree"
+    lines = [f"NOT EQUIVALENT: {len(differing)} of {len(records)} checks differ"]
+    for record in differing[:limit]:
+        where = f" [{record.scenario}]" if record.scenario else ""
+        lines.append(f"  {record.stage.split(':')[-1]} {record.element}{where}: {record.message or record.verdict.value}")
+    if len(differing) > limit:
+        lines.append(f"  ... and {len(differing) - limit} more (see the JUnit file)")
+    return "\n".join(lines)
