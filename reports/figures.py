@@ -234,15 +234,37 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
 
     Every frame shares one scale and a window centred on the cart, so the swing reads
     directly across frames; the cart's travel is given in each frame's label.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        A trajectory with ``time`` and x, theta1, theta2 columns (any component prefix).
+    title : str
+    up : {1, -1}
+        See :func:`mass_positions`.
+    l1, l2 : float
+        Link lengths [m].
+
+    Returns
+    -------
+    str
+        The inline SVG.
     """
     columns = filmstrip_columns(frame)
     samples = frame.iloc[np.linspace(0, len(frame) - 1, FILMSTRIP_FRAMES).round().astype(int)]
     cart, m2, m3 = mass_positions(samples[columns["x"]], samples[columns["theta1"]],
                                   samples[columns["theta2"]], up, l1, l2)
     reach = l1 + l2 + 0.2
+    # Vertical extent from the frames drawn: the upright pendulum needs no room below the
+    # rail, the crane none above it, unless a frame swings there.
+    heights = np.concatenate([m2[1], m3[1], [-CART_HEIGHT, CART_HEIGHT]])
+    bottom, top = heights.min() - 0.2, heights.max() + 0.2
     grid_rows = -(-FILMSTRIP_FRAMES // FILMSTRIP_FRAMES_PER_ROW)
-    figure = Figure(figsize=(1.8 * FILMSTRIP_FRAMES_PER_ROW, 2.1 * grid_rows + 0.3),
-                    layout="constrained")
+    # Equal axis scales: a frame's height follows from its width and the vertical extent.
+    frame_width = 1.8
+    frame_height = frame_width * (top - bottom) / (2 * reach)
+    figure = Figure(figsize=(frame_width * FILMSTRIP_FRAMES_PER_ROW,
+                             (frame_height + 0.45) * grid_rows + 0.4), layout="constrained")
     grid = figure.subplots(grid_rows, FILMSTRIP_FRAMES_PER_ROW, squeeze=False).ravel()
     for index, axes in enumerate(grid[:FILMSTRIP_FRAMES]):
         centre = cart[0, index]
@@ -254,7 +276,7 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
         for mass in (m2, m3):
             axes.add_patch(Circle((mass[0, index], mass[1, index]), 0.09, color="#e6550d"))
         axes.set_xlim(centre - reach, centre + reach)
-        axes.set_ylim(-reach, reach)
+        axes.set_ylim(bottom, top)
         axes.set_aspect("equal")
         axes.set_xticks([])
         axes.set_yticks([])
