@@ -2,7 +2,8 @@
 
 Writes report.html (self-contained), report.pdf, junit.xml and summary.json into the directory.
 Exits 0 whenever the report is written, whatever the verdict (the report is the product; CI gates
-on junit.xml or summary.json), and 2 when results.json is missing or malformed.
+on junit.xml or summary.json), 1 when it cannot be written, and 2 when results.json is missing or
+malformed.
 
 Examples
 --------
@@ -16,6 +17,7 @@ from pathlib import Path
 
 from .results import ResultsError
 
+EXIT_FAILURE = 1
 EXIT_UNUSABLE_INPUT = 2
 
 
@@ -40,6 +42,10 @@ def run_report(args: argparse.Namespace) -> int:
     except ResultsError as error:
         print(f"dipc report: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT
+    except OSError as error:  # the directory is not writable, or a target is not a file
+        print(f"dipc report: cannot write the report into {args.directory}: {error}",
+              file=sys.stderr)
+        return EXIT_FAILURE
     print(f"verdict: {written.verdict}")
     for path in (written.html, written.pdf, written.junit, written.summary):
         print(f"wrote {path}")

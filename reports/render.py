@@ -2,8 +2,9 @@
 ``summary.json``.
 
 Everything is rendered in memory first and only then written, each file atomically (a temporary
-file in the directory, then a rename: :func:`fmu.files.write_atomically`), so a failure half-way
-leaves the previous report intact and a reader never sees a partial file.
+file in the directory, then a rename: :func:`fmu.files.write_atomically`), so a failure while
+rendering leaves the previous report intact and a reader never sees a partial file.
+``summary.json`` is written last: once it is new, so are the others.
 
 The HTML and the PDF come from one Jinja2 template: the HTML variant carries the table filters
 (inline JavaScript), the PDF variant does not. Figures are inline SVG in both, so the HTML

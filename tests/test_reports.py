@@ -306,6 +306,15 @@ def test_missing_trajectory_file_is_shown_not_fatal(failing_report):
     assert f"trajectory {MISSING_TRAJECTORY}: {missing} not found" in (directory / "report.html").read_text()
 
 
+def test_unwritable_report_exits_1(tmp_path, capsys):
+    (tmp_path / RESULTS_FILE).write_text(json.dumps(
+        {"records": [_trajectory_record("Plant", "s", "x", False).to_json()], "provenance": {},
+         "trajectories": {}}))
+    (tmp_path / "summary.json").mkdir()  # a folder where the file should go
+    assert dipc_report(tmp_path) == 1
+    assert "cannot write the report into" in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------------------------------------
 # JUnit
 # ---------------------------------------------------------------------------------------------
