@@ -19,7 +19,7 @@ from matplotlib.patches import Circle, Rectangle
 
 from .results import Eigenvalues, StepSizeStudy
 
-TIME_COLUMN = "time"
+TIME_COLUMN = "time"  # of trajectory CSVs and co-simulation results alike
 TUBE_SUFFIXES = ("__reference", "__lower", "__upper")
 #: More samples than this per line only enlarge the SVG (and slow the PDF): a panel is a few
 #: hundred points wide.
@@ -38,9 +38,10 @@ _ID_REFERENCE = re.compile(r'(\bid="|href="#|url\(#)')
 def inline_svg(figure: Figure) -> str:
     """Render ``figure`` as an ``<svg>`` element (without the XML prolog) for inlining.
 
-    matplotlib numbers its element ids per figure (``line2d_1``, glyph ``DejaVuSans-30``), so
-    the figures of one document would share ids. Each figure's ids get a prefix from a hash of
-    its content: unique per figure, and reproducible (a fixed hash salt and no date).
+    matplotlib numbers its element ids per figure (``line2d_1``, ``patch_2``), so the figures
+    of one document would share ids. Each figure's ids get a prefix from a hash of its content:
+    unique per figure, and reproducible (a fixed hash salt and no date). Text stays text
+    (``svg.fonttype: none``): smaller than glyph outlines, and searchable in the PDF.
     """
     buffer = io.StringIO()
     with matplotlib.rc_context({"svg.hashsalt": "dipc-report", "svg.fonttype": "none"}):
