@@ -188,11 +188,21 @@ initial = { theta1 = 0.1, theta2 = -0.1 }
         label for label in ids if label.endswith("theta1=0.3")}
 
 
-def test_the_default_campaign_is_valid_and_covers_both_configurations_and_every_controller(fmu_folder, tmp_path):
-    text = DEFAULT_CAMPAIGN.read_text().replace('fmu_directory = "../../build/fmus"', f'fmu_directory = "{fmu_folder}"')
-    path = tmp_path / "default.toml"
-    path.write_text(text)
-    campaign = load_campaign(path)
+def with_fmu_folder(campaign: Path, fmu_folder: Path, folder: Path) -> Path:
+    """A copy of a shipped campaign file reading its FMUs from ``fmu_folder``."""
+    path = folder / campaign.name
+    path.write_text(campaign.read_text().replace('fmu_directory = "../../build/fmus"',
+                                                 f'fmu_directory = "{fmu_folder}"'))
+    return path
+
+
+@pytest.mark.parametrize("campaign", sorted(DEFAULT_CAMPAIGN.parent.glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_campaign_is_valid(campaign, fmu_folder, tmp_path):
+    assert load_campaign(with_fmu_folder(campaign, fmu_folder, tmp_path)).scenarios
+
+
+def test_the_default_campaign_covers_both_configurations_and_every_controller(fmu_folder, tmp_path):
+    campaign = load_campaign(with_fmu_folder(DEFAULT_CAMPAIGN, fmu_folder, tmp_path))
     checks = {c for s in campaign.scenarios for c in s.checks}
     assert {"audit", "trajectory", "linearisation", "eigenvalues", "controllability", "energy", "symmetry",
             "closed_loop", "step_size_study"} <= checks

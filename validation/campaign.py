@@ -29,6 +29,8 @@ Schema (every key optional unless marked)::
 
     [tolerances]                      # campaign-wide, overridden per group
     closed_loop = 1e-3                # |state - set-point| at stop time, SI units
+    trajectory = 1e-6                 # tube: rel and abs_floor of validation.tubes (default:
+                                      # validation.fmu_checks.TRAJECTORY_TOLERANCE)
 
     [[scenarios]]                     # a group
     name = "truth"                    # required, unique
@@ -73,6 +75,11 @@ TRUTH_CHECKS = ("trajectory", "linearisation", "eigenvalues", "controllability",
 CHECKS = ("audit", *TRUTH_CHECKS, "closed_loop", "step_size_study")
 #: Checks that co-simulate a plant with a controller (or the plant alone for closed_loop).
 COSIM_CHECKS = ("closed_loop", "step_size_study")
+#: Tolerances a campaign may set: check -> meaning.
+TOLERANCES = {
+    "trajectory": "tube half-height relative to each signal's range, and its floor (validation.tubes)",
+    "closed_loop": "largest |state - set-point| at stop time, SI units",
+}
 TRAJECTORY_FORMATS = ("csv", "parquet")
 DEFAULT_TIME_LIMIT = 300.0  # s
 DEFAULT_STOP_TIME = 3.0  # s
@@ -493,9 +500,10 @@ def _name_map(settings: dict, where: str, file_folder: Path, problems: _Problems
 def _tolerances(data: Any, where: str, problems: _Problems) -> dict[str, float]:
     values = _value_axes(data, where, problems, allow_lists=False)
     for name in values:
-        if name not in CHECKS:
-            problems.add(_join(where, name), f"unknown check (known: {', '.join(CHECKS)})")
-    return {name: value[0] for name, value in values.items() if name in CHECKS}
+        if name not in TOLERANCES:
+            problems.add(_join(where, name), f"no tolerance to set (settable: {', '.join(TOLERANCES)}; the "
+                                             "other checks use validation.fmu_checks' documented ones)")
+    return {name: value[0] for name, value in values.items() if name in TOLERANCES}
 
 
 def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], controllers: dict[str, _FmuEntry],

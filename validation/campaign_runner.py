@@ -35,16 +35,23 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 import pandas as pd
+from fmpy import read_model_description
+from tqdm import tqdm
 
 from cosim.config import Component, Scenario as CosimScenario, SystemConfig
 from cosim.master import TIME_COLUMN, CoSimulation
 from fmu.files import write_atomically
+from fmu.linearise import linearise
+from validation.audit import audit_derivation
 from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, TRUTH_CHECKS, Campaign, CampaignScenario,
                                  signal_modifiers, truth_scenario)
 from validation.commands import write_trajectory_csv
+from validation.fmu_checks import TRAJECTORY_SIGNALS, parameter_set_label, run_fmu_checks
+from validation.namemap import load_name_map
 from validation.provenance import provenance
 from validation.records import CheckRecord, Verdict, fmu_failures
 from validation.truth import STATE_NAMES
+from validation.tubes import TubeTolerance
 
 SCENARIOS_FOLDER = "scenarios"
 RECORDS_FILE = "records.json"
@@ -165,17 +172,11 @@ def _tagged(records: Iterable[CheckRecord], scenario: CampaignScenario) -> list[
 
 
 def _audit(outcome: ScenarioOutcome) -> None:
-    from validation.audit import audit_derivation
-
     outcome.records += _tagged(audit_derivation(), outcome.scenario)
 
 
 def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
     """The FMU-against-truth checks of validation.fmu_checks on this scenario's plant."""
-    from validation.fmu_checks import TRAJECTORY_SIGNALS, parameter_set_label, run_fmu_checks
-    from validation.namemap import load_name_map
-    from validation.tubes import TubeTolerance
-
     scenario = outcome.scenario
     checked_scenario = truth_scenario(scenario)
     tolerances = None
@@ -221,8 +222,6 @@ def _system(scenario: CampaignScenario, plant: Path, controller: Path | None) ->
 
 
 def _cosim_scenario(scenario: CampaignScenario, plant: Path, step_size: float, order: str) -> CosimScenario:
-    from fmpy import read_model_description
-
     outputs = [v.name for v in read_model_description(str(plant)).modelVariables
                if v.causality == "output" and v.type in ("Real", "Float64")]
     return CosimScenario(stop_time=scenario.stop_time, step_size=step_size, order=order,
@@ -308,8 +307,6 @@ def _feedback_gain(cosimulation: CoSimulation) -> dict[str, float]:
 def _eigenvalues(scenario: CampaignScenario, plant: Path, gains: dict[str, float]) -> dict:
     """Eigenvalues (1/s) of the plant's linearisation at the scenario's parameters, open loop
     and closed by ``F = -K s``, as [re, im] pairs for the report."""
-    from fmu.linearise import linearise
-
     linearisation = linearise(plant, scenario.parameters or None)
     order = [linearisation.state_names.index(name) for name in STATE_NAMES]
     a_matrix = linearisation.A[np.ix_(order, order)]
@@ -682,8 +679,6 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
     progress : bool
         Show a progress bar (tqdm, on stderr) with counts and ETA.
     """
-    from tqdm import tqdm
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     to_run = [s for s in campaign.scenarios if load_stored(out_dir, s) is None]
@@ -695,8 +690,8 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
     def stored(outcome: ScenarioOutcome) -> None:
         store_outcome(out_dir, outcome, campaign.trajectory_format)
         counts[outcome.verdict.value] += 1
-        bar.update(1)
         bar.set_postfix({verdict.value: counts[verdict.value] for verdict in Verdict}, refresh=False)
+        bar.update(1)
 
     try:
         if to_run and scheduler:
