@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .config import (Component, CouplingOrder, Disturbance, DisturbanceKind, Interface, Saturation, Scenario,
                      SensorNoise, SystemConfig, split_signal)
-from .errors import CosimConfigError, FmuCallError
+from .errors import CosimConfigError, DivergenceError, FmuCallError
 from .master import simulate, write_result
 from .name_map import load_name_map
 from .ssp import read_ssp, write_ssp
@@ -156,7 +156,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 print(f"system written to {write_ssp(system, scenario, args.write_ssp)}")
             result = simulate(system, scenario)
         path = write_result(result, args.out)
-    except (ValueError, FmuCallError, OSError) as error:  # configuration, FMU file or FMU call
+    except (ValueError, FmuCallError, DivergenceError, OSError) as error:  # configuration, FMU file, FMU call, divergence
         print(f"dipc simulate: {error}", file=sys.stderr)
         return 1
     print(f"result written to {path} ({len(result)} rows, {len(result.columns) - 1} signals)")

@@ -62,3 +62,13 @@ class FmuCallError(RuntimeError):
 
 class ControllerBuildError(RuntimeError):
     """A controller FMU could not be built from its Python source."""
+
+
+class DivergenceError(RuntimeError):
+    """A recorded signal became NaN or infinite: the run diverged (or an FMU misbehaved)."""
+
+    def __init__(self, time: float, signals: list[str]):
+        self.time = time
+        self.signals = signals
+        super().__init__(f"the simulation diverged at t = {time:.6g} s: {', '.join(signals)} "
+                         "became NaN or infinite")

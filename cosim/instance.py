@@ -8,6 +8,7 @@ initialisation) go through fmpy's methods, where their cost does not matter.
 from __future__ import annotations
 
 import ctypes
+from collections import deque
 from collections.abc import Callable, Mapping
 from contextlib import contextmanager, suppress
 from ctypes import POINTER, byref, c_double, c_uint32
@@ -15,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Boolean, fmi2True
+from fmpy.fmi2 import (FMU2Model, FMU2Slave, addLoggerProxy, calloc, fmi2Boolean, fmi2CallbackAllocateMemoryTYPE,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True, free)
 from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
 from fmpy.sundials import CVodeSolver
 
@@ -26,6 +28,9 @@ from .errors import FmuCallError, UnknownVariableError, UnsupportedFmuError, Var
 
 #: Highest FMI status the loop accepts: OK (0) and Warning (1); Discard, Error, Fatal fail.
 WARNING_STATUS = 1
+STATUS_ERROR = 3
+#: The FMU's latest log messages kept for error reports (a long run may log without end).
+LOG_MESSAGES_KEPT = 20
 
 REAL_TYPES = ("Real", "Float64")
 INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
@@ -75,6 +80,7 @@ class FmuInstance:
     """
 
     def __init__(self, component: Component, unzip_directory: Path):
+        self._log_messages: deque[str] = deque(maxlen=LOG_MESSAGES_KEPT)
         self.component = component
         self.path = component.path
         # Checked before anything is extracted or loaded: zip, paths, schema, version, binary.
@@ -154,7 +160,7 @@ class FmuInstance:
             Passed to the FMU and, for Model Exchange, used by the master's CVode integrator.
         """
         with self._named_failures():
-            self.fmu.instantiate()
+            self._instantiate()
             self._instantiated = True
             self._apply_start_values(self.component.start_values)
             if self.fmi_major == 2:
@@ -175,13 +181,42 @@ class FmuInstance:
         if self.interface is Interface.MODEL_EXCHANGE:
             self._solver = self._make_solver(self._start_time, self._relative_tolerance)
 
+    def _instantiate(self) -> None:
+        """Instantiate with a logger that keeps the FMU's messages, so that a refusal (a GUID or
+        instantiation token that does not match the binary, missing resources) says why."""
+        messages = self._log_messages
+        if self.fmi_major == 2:
+            callbacks = fmi2CallbackFunctions()
+            callbacks.logger = fmi2CallbackLoggerTYPE(
+                lambda environment, name, status, category, message: messages.append(message.decode(errors="replace")))
+            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            addLoggerProxy(byref(callbacks))
+            self._callbacks = callbacks  # the FMU keeps the pointer: it must live as long as the instance
+            instantiate = lambda: self.fmu.instantiate(callbacks=callbacks)  # noqa: E731
+        else:
+            instantiate = lambda: self.fmu.instantiate(  # noqa: E731
+                logMessage=lambda environment, status, category, message: messages.append(
+                    message.decode(errors="replace")))
+        try:
+            instantiate()
+        except FMICallException:  # a status, not a refusal: _named_failures names it
+            raise
+        except Exception:  # fmpy raises a bare Exception when the FMU returns no instance
+            raise FmuCallError(self.path, f"fmi{self.fmi_major}Instantiate", STATUS_ERROR,
+                               detail="the FMU refused to instantiate: " + (self._last_message() or "it logged no reason")) from None
+
+    def _last_message(self) -> str:
+        """What the FMU logged last: the reason behind a failed call, in its own words."""
+        return self._log_messages[-1] if self._log_messages else ""
+
     @contextmanager
     def _named_failures(self):
         """Turn fmpy's status exception into an :class:`FmuCallError` naming this FMU."""
         try:
             yield
         except FMICallException as error:
-            raise FmuCallError(self.path, error.function, error.status) from None
+            raise FmuCallError(self.path, error.function, error.status, detail=self._last_message()) from None
 
     def _apply_start_values(self, values: Mapping[str, float]) -> None:
         fmu, fmi3 = self.fmu, self.fmi_major == 3
@@ -231,7 +266,7 @@ class FmuInstance:
 
     def _check(self, function: str, status: int, time: float | None = None) -> None:
         if status > WARNING_STATUS:
-            raise FmuCallError(self.path, function, status, time)
+            raise FmuCallError(self.path, function, status, time, self._last_message())
 
     def getter(self, vrs: np.ndarray, destination: np.ndarray, offset: int) -> StepAction:
         """Action writing the real values of ``vrs`` into ``destination[offset:offset+len(vrs)]``."""

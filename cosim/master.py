@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .config import Connection, CouplingOrder, DisturbanceKind, Scenario, SystemConfig, split_signal
-from .errors import CosimConfigError
+from .errors import CosimConfigError, DivergenceError
 from .instance import FmuInstance, StepAction, value_references
 from .wiring import resolve_connections
 
@@ -306,7 +306,21 @@ class CoSimulation:
                 action(step_index, time)
             record[step_index + 1] = outputs
         self.loop_seconds = time_module.perf_counter() - loop_start
+        self._check_finite(record)
         return self._frame(record, applied)
+
+    def _check_finite(self, record: np.ndarray) -> None:
+        """Raise :class:`DivergenceError` at the first sample with a NaN or infinite output.
+
+        Checked once after the loop (one vectorised pass) rather than per step: an FMU that
+        keeps stepping with non-finite outputs is caught all the same, with the time.
+        """
+        finite = np.isfinite(record)
+        if finite.all():
+            return
+        first_row = int(np.argmin(finite.all(axis=1)))
+        signals = [self.bus_signals[i] for i in np.flatnonzero(~finite[first_row])]
+        raise DivergenceError(self.scenario.start_time + first_row * self.scenario.step_size, signals)
 
     def _frame(self, record: np.ndarray, applied: dict[str, np.ndarray]) -> pd.DataFrame:
         scenario = self.scenario
