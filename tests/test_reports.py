@@ -287,16 +287,16 @@ def _bad_verdict(data: dict) -> dict:
                  "must list one error per step", id="step-size-study"),
 ])
 def test_malformed_results_exit_2_naming_the_file(tmp_path, capsys, corrupt, problem):
-    results_file = tmp_path / RESULTS_FILE
-    if corrupt is None:
-        tmp_path.mkdir(exist_ok=True)
-    else:
-        data = corrupt(write_results_dir(tmp_path, optional_sections=False))
+    """``corrupt`` rewrites a valid results.json; None stands for a directory never validated."""
+    directory = tmp_path / "results"
+    results_file = directory / RESULTS_FILE
+    if corrupt is not None:
+        data = corrupt(write_results_dir(directory, optional_sections=False))
         results_file.write_text(data if isinstance(data, str) else json.dumps(data))
-    assert dipc_report(tmp_path) == 2
+    assert dipc_report(directory) == 2
     error = capsys.readouterr().err
     assert str(results_file) in error and problem in error
-    assert not (tmp_path / "report.html").exists()
+    assert not (directory / "report.html").exists()
 
 
 def test_missing_trajectory_file_is_shown_not_fatal(failing_report):
