@@ -27,10 +27,10 @@ system-deps:
 	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium poppler-utils; \
 	fi
 
-# The report is written whatever the verdict; the exit status is the validation's.
+# The default campaign: audit, both configurations against the truth, every controller; it
+# ends by writing the report (HTML, PDF, JUnit, summary) and prints the paths.
 demo: build
-	status=0; $(BIN)/dipc validate --out $(OUT)/demo || status=$$?; \
-	$(BIN)/dipc report $(OUT)/demo && exit $$status
+	$(BIN)/dipc campaign validation/campaigns/default.toml --out $(OUT)/demo
 
 test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -q
