@@ -6,7 +6,9 @@ processes. Figures:
 
 - scenarios per minute with 1 and 2 workers and their ratio (target :data:`TARGET_SPEED_UP`),
   wall-clock time of the whole :func:`~validation.campaign_runner.run_campaign` call, worker
-  start-up included;
+  start-up included, and the workers' occupancy (time in scenarios over workers x wall time:
+  below 1 is the runner's overhead; a low speed-up at high occupancy means the cores are
+  shared with other load, shown by the load average);
 - the share of a scenario's time spent on start-up (loading the FMUs: extraction and their
   libraries; instantiation and initialisation; freeing them and deleting the extracted files)
   against stepping, for the first scenario of each worker (cold: the controller FMU's
@@ -84,9 +86,11 @@ def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
                 **{f"{phase}_share": sum(t[phase] for t in group) / total if total else None
                    for phase in ("startup", *COSIM_PHASES)}}
 
+    busy = sum(t["total"] for t in timings)
     return {"workers": workers, "scenarios": len(campaign.scenarios), "verdicts": run.verdicts,
-            "wall_seconds": seconds, "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
-            "cold": shares(cold), "warm": shares(warm)}
+            "load_average": os.getloadavg()[0], "wall_seconds": seconds,
+            "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
+            "occupancy": busy / (workers * seconds), "cold": shares(cold), "warm": shares(warm)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,23 +98,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="folder for campaign.json and campaign.txt")
     parser.add_argument("--fmus", type=Path, default=Path("build/fmus"), help="plant FMU folder (dipc build --out)")
     parser.add_argument("--scenarios", type=int, default=SCENARIO_COUNT, help="scenarios in the campaign")
+    parser.add_argument("--repeats", type=int, default=2, help="runs per worker count; the fastest counts")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     plant = find_plant_fmu(args.fmus, "InvertedDoublePendulum").resolve()
     controller = next(p for p in build_controllers(args.fmus, args.fmus) if p.stem == "LqrController").resolve()
     with tempfile.TemporaryDirectory(prefix="dipc-bench-") as folder:
         campaign_path = bench_campaign(Path(folder), plant, controller, args.scenarios)
-        runs = [measure(campaign_path, workers, Path(folder) / f"out-{workers}") for workers in (1, 2)]
+        # Interleaved repeats, the fastest counting: other load on the machine slows a run down,
+        # never speeds it up, so the fastest is the closest to the code's own figure.
+        repeats = [measure(campaign_path, workers, Path(folder) / f"out-{workers}-{repeat}")
+                   for repeat in range(args.repeats) for workers in (1, 2)]
+    runs = [max((r for r in repeats if r["workers"] == workers), key=lambda r: r["scenarios_per_minute"])
+            for workers in (1, 2)]
     speed_up = runs[1]["scenarios_per_minute"] / runs[0]["scenarios_per_minute"]
-    figures = {"stop_time": STOP_TIME, "step_size": STEP_SIZE, "cpu_count": os.cpu_count(),
-               "load_average": os.getloadavg(), "runs": runs, "speed_up": speed_up,
-               "target_speed_up": TARGET_SPEED_UP, "meets_target": speed_up >= TARGET_SPEED_UP}
+    figures = {"stop_time": STOP_TIME, "step_size": STEP_SIZE, "cpu_count": os.cpu_count(), "runs": runs,
+               "all_runs": repeats, "speed_up": speed_up, "target_speed_up": TARGET_SPEED_UP,
+               "meets_target": speed_up >= TARGET_SPEED_UP}
     (args.out / "campaign.json").write_text(json.dumps(figures, indent=1))
     lines = [f"campaign benchmark: {args.scenarios} closed-loop scenarios (LQR, {STOP_TIME:g} s at "
-             f"{STEP_SIZE:g} s), {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}"]
+             f"{STEP_SIZE:g} s), {os.cpu_count()} cores, fastest of {args.repeats}"]
     for run in runs:
         lines.append(f"  {run['workers']} worker(s): {run['scenarios_per_minute']:.1f} scenarios/min "
-                     f"({run['wall_seconds']:.1f} s wall)")
+                     f"({run['wall_seconds']:.1f} s wall; workers busy {100 * run['occupancy']:.0f} % of it; "
+                     f"load average {run['load_average']:.2f})")
         for kind in ("cold", "warm"):
             group = run[kind]
             if group["scenarios"]:

@@ -566,7 +566,8 @@ def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], control
 
 
 def _scenarios_of_group(name: str, checks: tuple[str, ...], plant_choices: list, controller_choices: list,
-                        order_choices: list[str], axes: dict, cases: list[dict], common: dict) -> list[CampaignScenario]:
+                        order_choices: list[str], axes: dict, cases: list[dict],
+                        common: dict) -> list[CampaignScenario]:
     """The cross product plants x controllers x orders x cases x list-valued entries of a checked group."""
     scenarios = []
     for plant, controller, order, case in itertools.product(plant_choices, controller_choices, order_choices,
@@ -649,7 +650,8 @@ def _steps(group: dict, checks: list[str], where: str, problems: _Problems) -> t
     if not isinstance(steps, list):
         problems.add(_join(where, "steps"), f"expected a list of numbers, got {_describe(steps)}")
         return ()
-    checked = [_number(value, _join(_join(where, "steps"), i), problems, positive=True) for i, value in enumerate(steps)]
+    checked = [_number(value, _join(_join(where, "steps"), index), problems, positive=True)
+               for index, value in enumerate(steps)]
     if "step_size_study" in checks and len(steps) < 2:
         problems.add(_join(where, "steps"), "step_size_study needs at least two communication steps")
     return tuple(value for value in checked if value is not None)

@@ -24,6 +24,7 @@ import os
 import shutil
 import signal
 import tempfile
+import threading
 import time
 import traceback
 from collections import Counter, deque
@@ -103,6 +104,8 @@ class ScenarioOutcome:
     eigenvalues: dict = field(default_factory=dict)
     step_size_study: dict | None = None
     timings: dict = field(default_factory=dict)
+    #: Dask worker to restart: the scenario hung there and its thread cannot be stopped otherwise.
+    restart_worker: str | None = None
 
     @property
     def verdict(self) -> Verdict:
@@ -266,9 +269,12 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
     if gains:
         outcome.eigenvalues[scenario.label] = _eigenvalues(scenario, plant, gains)
     tolerance = scenario.tolerances.get("closed_loop", DEFAULT_SETTLING_TOLERANCE)
-    record = (lambda element, expected, measured, verdict, message, rule=tolerance: CheckRecord(
-        name="closed_loop", stage="cosim:closed_loop", element=element, expected=expected, measured=measured,
-        tolerance=rule, verdict=verdict, message=message, scenario=scenario.label))
+
+    def record(element, expected, measured, verdict, message, rule=tolerance) -> CheckRecord:
+        return CheckRecord(name="closed_loop", stage="cosim:closed_loop", element=element, expected=expected,
+                           measured=measured, tolerance=rule, verdict=verdict, message=message,
+                           scenario=scenario.label)
+
     final = frame.iloc[-1]
     # Plant outputs only: a modified input's last row is NaN by design (nothing is applied after it).
     not_finite = [s for s in cosim_scenario.extra_outputs if not np.isfinite(frame[s]).all()]
@@ -312,8 +318,13 @@ def _eigenvalues(scenario: CampaignScenario, plant: Path, gains: dict[str, float
     a_matrix = linearisation.A[np.ix_(order, order)]
     b_force = linearisation.B[order][:, [linearisation.input_names.index("F")]]
     gain = np.array([[gains[name] for name in STATE_NAMES]])
-    pairs = (lambda values: [[float(v.real), float(v.imag)] for v in sorted(values, key=lambda v: (v.real, v.imag))])
-    return {"open_loop": pairs(np.linalg.eigvals(a_matrix)), "closed_loop": pairs(np.linalg.eigvals(a_matrix - b_force @ gain))}
+    return {"open_loop": _pairs(np.linalg.eigvals(a_matrix)),
+            "closed_loop": _pairs(np.linalg.eigvals(a_matrix - b_force @ gain))}
+
+
+def _pairs(values: np.ndarray) -> list[list[float]]:
+    """Complex values as sorted [re, im] pairs (the JSON form of results.json)."""
+    return [[float(v.real), float(v.imag)] for v in sorted(values, key=lambda v: (v.real, v.imag))]
 
 
 def _step_size_study(outcome: ScenarioOutcome, plant: Path, controller: Path) -> None:
@@ -568,12 +579,10 @@ def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_
     The FMUs are written into the worker's own temporary folder (inside its local directory),
     once per worker, and the scenario runs with that folder as the temporary directory, so
     nothing is extracted outside it. A scenario running past ``time_limit`` s is abandoned
-    with ``extra["restart_worker"]`` set: the client then restarts the worker, which ends the
-    stuck thread.
+    with :attr:`ScenarioOutcome.restart_worker` set: the client then restarts the worker,
+    which ends the stuck thread.
     """
-    import threading
-
-    from distributed import get_worker
+    from distributed import get_worker  # distributed loads only for a cluster run
 
     worker = get_worker()
     if worker.address not in _DASK_WORKER_FOLDER:
@@ -597,7 +606,7 @@ def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_
         return result[0]
     outcome = error_outcome(scenario, f"exceeded the time limit of {time_limit:g} s; the worker is restarted",
                             "time_limit")
-    outcome.timings["restart_worker"] = worker.address
+    outcome.restart_worker = worker.address
     return outcome
 
 
@@ -608,7 +617,7 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
     A scenario whose worker dies every time it is tried (Dask retries a task whose worker died,
     then gives up with ``KilledWorker``) is stored as an ERROR record.
     """
-    from distributed import Client, as_completed
+    from distributed import Client, as_completed  # distributed loads only for a cluster run
 
     with Client(address) as client:
         fmus = {f.sha256: f for scenario in scenarios for f in scenario.fmus}
@@ -627,9 +636,8 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
             except Exception as error:  # KilledWorker after crashes, or a serialisation failure
                 outcome = error_outcome(scenario, f"{type(error).__name__}: {error} (the worker died running it)",
                                         "worker")
-            restart = outcome.timings.pop("restart_worker", None)
-            if restart:
-                client.restart_workers([restart])
+            if outcome.restart_worker:
+                client.restart_workers([outcome.restart_worker])
             on_outcome(outcome)
 
 
