@@ -7,8 +7,10 @@ OUT ?= out
 
 .PHONY: demo test bench build clean system-deps
 
-# Debian packages the report tests drive (headless Chromium, pdftoppm/pdftotext).
+# Debian packages: headless Chromium and poppler (pdftoppm, pdftotext) for the report tests,
+# Pango and a font for WeasyPrint's PDF.
 SYSTEM_TOOLS := chromium pdftoppm pdftotext
+SYSTEM_PACKAGES := chromium poppler-utils libpango-1.0-0 libpangoft2-1.0-0 fonts-dejavu-core
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 $(STAMP): requirements.txt pyproject.toml
@@ -23,13 +25,14 @@ build: $(STAMP)
 
 system-deps:
 	@missing=""; for tool in $(SYSTEM_TOOLS); do command -v $$tool >/dev/null || missing=yes; done; \
+	ldconfig -p | grep -q libpangoft2-1.0 || missing=yes; \
 	if [ -n "$$missing" ]; then \
-	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium poppler-utils; \
+	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(SYSTEM_PACKAGES); \
 	fi
 
 # The default campaign: audit, both configurations against the truth, every controller; it
 # ends by writing the report (HTML, PDF, JUnit, summary) and prints the paths.
-demo: build
+demo: build system-deps
 	$(BIN)/dipc campaign validation/campaigns/default.toml --out $(OUT)/demo
 
 test: $(STAMP) system-deps
