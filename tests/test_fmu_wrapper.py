@@ -122,6 +122,24 @@ def test_fmu_state_restores_the_trajectory(plant):
     np.testing.assert_array_equal(plant.get(*STATES), first)
 
 
+def test_serialized_fmu_state_restores_the_trajectory(plant):
+    """Serialise the state at 0.5 s, run on, deserialise into the instance: the same continuation."""
+    fmi3 = plant.fmi_version == 3
+    plant.set(theta1=0.3)
+    plant.initialise()
+    plant.run(0.5, 0.05)
+    state = plant.fmu.getFMUState() if fmi3 else plant.fmu.getFMUstate()
+    serialized = plant.fmu.serializeFMUState(state) if fmi3 else plant.fmu.serializeFMUstate(state)
+    for k in range(10):
+        plant.fmu.doStep(currentCommunicationPoint=0.5 + k * 0.05, communicationStepSize=0.05)
+    first = plant.get(*STATES)
+    restored = plant.fmu.deserializeFMUState(serialized) if fmi3 else plant.fmu.deSerializeFMUstate(serialized)
+    (plant.fmu.setFMUState if fmi3 else plant.fmu.setFMUstate)(restored)
+    for k in range(10):
+        plant.fmu.doStep(currentCommunicationPoint=0.5 + k * 0.05, communicationStepSize=0.05)
+    np.testing.assert_array_equal(plant.get(*STATES), first)
+
+
 def test_error_shrinks_with_the_tolerance_given_at_setup(plant_fmus):
     """Error control: at tolerance 1e-6 and 1e-10 the error against the 1e-12 reference scales down."""
     reference = truth.simulate(truth.PlantParameters(), [0, 0.5, 0, 0, 0, 0], [0.0, 2.0])[-1]

@@ -142,68 +142,36 @@ NO_VARIABLES_OF_TYPE(fmi2SetBoolean, fmi2Boolean, const)
 NO_VARIABLES_OF_TYPE(fmi2SetString, fmi2String, const)
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    Snapshot *snapshot;
     ENTER("fmi2GetFMUstate", ANY_STATE_BUT_FAILED);
-    if (!FMUstate) return fmi2Error;
-    if (*FMUstate) {
-        /* overwrite a state the environment passes back, as the standard allows */
-        *(Snapshot *)*FMUstate = INSTANCE->s;
-        return fmi2OK;
-    }
-    snapshot = snapshot_new(INSTANCE);
-    if (!snapshot) return fmi2Error;
-    *FMUstate = snapshot;
-    return fmi2OK;
+    return (fmi2Status)get_fmu_state(INSTANCE, "fmi2GetFMUstate", FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     ENTER("fmi2SetFMUstate", ANY_STATE_BUT_FAILED);
-    if (!FMUstate) {
-        log_error(INSTANCE, "fmi2SetFMUstate: FMUstate is NULL");
-        return fmi2Error;
-    }
-    snapshot_restore(INSTANCE, FMUstate);
-    return fmi2OK;
+    return (fmi2Status)set_fmu_state(INSTANCE, "fmi2SetFMUstate", FMUstate);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     ENTER("fmi2FreeFMUstate", ANY_STATE);
-    if (FMUstate) {
-        free(*FMUstate);
-        *FMUstate = NULL;
-    }
+    free_fmu_state(FMUstate);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     ENTER("fmi2SerializedFMUstateSize", ANY_STATE_BUT_FAILED);
     (void)FMUstate;
-    *size = snapshot_size();
+    *size = serialized_fmu_state_size();
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
     ENTER("fmi2SerializeFMUstate", ANY_STATE_BUT_FAILED);
-    if (!FMUstate || size != snapshot_size()) {
-        log_error(INSTANCE, "fmi2SerializeFMUstate: size = %zu; expected %zu", size, snapshot_size());
-        return fmi2Error;
-    }
-    memcpy(serializedState, FMUstate, size);
-    return fmi2OK;
+    return (fmi2Status)serialize_fmu_state(INSTANCE, "fmi2SerializeFMUstate", FMUstate, (unsigned char *)serializedState, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size, fmi2FMUstate *FMUstate) {
-    Snapshot *snapshot;
     ENTER("fmi2DeSerializeFMUstate", ANY_STATE_BUT_FAILED);
-    if (size != snapshot_size()) {
-        log_error(INSTANCE, "fmi2DeSerializeFMUstate: size = %zu; expected %zu", size, snapshot_size());
-        return fmi2Error;
-    }
-    snapshot = malloc(size);
-    if (!snapshot) return fmi2Error;
-    memcpy(snapshot, serializedState, size);
-    *FMUstate = snapshot;
-    return fmi2OK;
+    return (fmi2Status)deserialize_fmu_state(INSTANCE, "fmi2DeSerializeFMUstate", (const unsigned char *)serializedState, size, FMUstate);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

@@ -244,68 +244,36 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    Snapshot *snapshot;
     ENTER("fmi3GetFMUState", ANY_STATE_BUT_FAILED);
-    if (!FMUState) return fmi3Error;
-    if (*FMUState) {
-        *(Snapshot *)*FMUState = INSTANCE->s;
-        return fmi3OK;
-    }
-    snapshot = snapshot_new(INSTANCE);
-    if (!snapshot) return fmi3Error;
-    *FMUState = snapshot;
-    return fmi3OK;
+    return (fmi3Status)get_fmu_state(INSTANCE, "fmi3GetFMUState", FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     ENTER("fmi3SetFMUState", ANY_STATE_BUT_FAILED);
-    if (!FMUState) {
-        log_error(INSTANCE, "fmi3SetFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    snapshot_restore(INSTANCE, FMUState);
-    return fmi3OK;
+    return (fmi3Status)set_fmu_state(INSTANCE, "fmi3SetFMUState", FMUState);
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     ENTER("fmi3FreeFMUState", ANY_STATE);
-    if (FMUState) {
-        free(*FMUState);
-        *FMUState = NULL;
-    }
+    free_fmu_state(FMUState);
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
     ENTER("fmi3SerializedFMUStateSize", ANY_STATE_BUT_FAILED);
     (void)FMUState;
-    *size = snapshot_size();
+    *size = serialized_fmu_state_size();
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
     ENTER("fmi3SerializeFMUState", ANY_STATE_BUT_FAILED);
-    if (!FMUState || size != snapshot_size()) {
-        log_error(INSTANCE, "fmi3SerializeFMUState: size = %zu; expected %zu", size, snapshot_size());
-        return fmi3Error;
-    }
-    memcpy(serializedState, FMUState, size);
-    return fmi3OK;
+    return (fmi3Status)serialize_fmu_state(INSTANCE, "fmi3SerializeFMUState", FMUState, (unsigned char *)serializedState, size);
 }
 
-fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
-                                   fmi3FMUState *FMUState) {
-    Snapshot *snapshot;
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState *FMUState) {
     ENTER("fmi3DeserializeFMUState", ANY_STATE_BUT_FAILED);
-    if (size != snapshot_size()) {
-        log_error(INSTANCE, "fmi3DeserializeFMUState: size = %zu; expected %zu", size, snapshot_size());
-        return fmi3Error;
-    }
-    snapshot = malloc(size);
-    if (!snapshot) return fmi3Error;
-    memcpy(snapshot, serializedState, size);
-    *FMUState = snapshot;
-    return fmi3OK;
+    return (fmi3Status)deserialize_fmu_state(INSTANCE, "fmi3DeserializeFMUState", (const unsigned char *)serializedState, size, FMUState);
 }
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,

@@ -414,12 +414,55 @@ Status get_nominals(Instance *instance, const char *function, double nominals[],
 
 /* ---- FMU state ---- */
 
-Snapshot *snapshot_new(const Instance *instance) {
-    Snapshot *snapshot = malloc(sizeof *snapshot);
-    if (snapshot) *snapshot = instance->s;
-    return snapshot;
+Status get_fmu_state(Instance *instance, const char *function, void **state) {
+    if (!state) {
+        log_error(instance, "%s: the FMU state pointer is NULL", function);
+        return STATUS_ERROR;
+    }
+    if (!*state) *state = malloc(sizeof(Snapshot));
+    if (!*state) {
+        log_error(instance, "%s: out of memory", function);
+        return STATUS_ERROR;
+    }
+    *(Snapshot *)*state = instance->s; /* a state passed back in is overwritten, as the standard allows */
+    return STATUS_OK;
 }
 
-void snapshot_restore(Instance *instance, const Snapshot *snapshot) { instance->s = *snapshot; }
+Status set_fmu_state(Instance *instance, const char *function, const void *state) {
+    if (!state) {
+        log_error(instance, "%s: the FMU state is NULL", function);
+        return STATUS_ERROR;
+    }
+    instance->s = *(const Snapshot *)state;
+    return STATUS_OK;
+}
 
-size_t snapshot_size(void) { return sizeof(Snapshot); }
+void free_fmu_state(void **state) {
+    if (!state) return;
+    free(*state);
+    *state = NULL;
+}
+
+size_t serialized_fmu_state_size(void) { return sizeof(Snapshot); }
+
+Status serialize_fmu_state(Instance *instance, const char *function, const void *state, unsigned char bytes[],
+                           size_t size) {
+    if (!state || size != sizeof(Snapshot)) {
+        log_error(instance, "%s: size = %zu; expected %zu", function, size, sizeof(Snapshot));
+        return STATUS_ERROR;
+    }
+    memcpy(bytes, state, size);
+    return STATUS_OK;
+}
+
+Status deserialize_fmu_state(Instance *instance, const char *function, const unsigned char bytes[], size_t size,
+                             void **state) {
+    if (size != sizeof(Snapshot)) {
+        log_error(instance, "%s: size = %zu; expected %zu", function, size, sizeof(Snapshot));
+        return STATUS_ERROR;
+    }
+    *state = NULL;
+    if (get_fmu_state(instance, function, state) != STATUS_OK) return STATUS_ERROR;
+    memcpy(*state, bytes, size);
+    return STATUS_OK;
+}

@@ -81,9 +81,15 @@ Status get_continuous_states(Instance *instance, const char *function, double x[
 Status get_derivatives(Instance *instance, const char *function, double dx[], size_t n);
 Status get_nominals(Instance *instance, const char *function, double nominals[], size_t n);
 
-Snapshot *snapshot_new(const Instance *instance);
-void snapshot_restore(Instance *instance, const Snapshot *snapshot);
-size_t snapshot_size(void);
+/* FMU state copies, shared by fmiXGetFMUstate and friends; *state is a Snapshot. */
+Status get_fmu_state(Instance *instance, const char *function, void **state);
+Status set_fmu_state(Instance *instance, const char *function, const void *state);
+void free_fmu_state(void **state);
+size_t serialized_fmu_state_size(void);
+Status serialize_fmu_state(Instance *instance, const char *function, const void *state, unsigned char bytes[],
+                           size_t size);
+Status deserialize_fmu_state(Instance *instance, const char *function, const unsigned char bytes[], size_t size,
+                             void **state);
 
 /* ---- provided by the generated model.c ---- */
 extern const char *const MODEL_VARIABLE_NAMES[N_VARIABLES];
