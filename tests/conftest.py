@@ -41,12 +41,16 @@ MODEL_DEFECTS = {
 
 @pytest.fixture(scope="session")
 def defective_plant_fmus(tmp_path_factory) -> dict:
-    """{defect: Path} of FMI 2.0 InvertedDoublePendulum FMUs built with one :data:`MODEL_DEFECTS` each."""
+    """{defect: Path} of FMI 2.0 InvertedDoublePendulum FMUs built with one :data:`MODEL_DEFECTS` each.
+
+    Each is built by fmu.build.build_package in its own process, all at once:
+    in the full test session pymoca's flattening has crashed (SIGSEGV) in-process after other
+    tests had loaded many FMU binaries, and a separate process is also faster on two cores.
+    """
     import shutil
+    import subprocess
 
-    from fmu.build import build_package
-
-    built = {}
+    builds = {}
     for defect, (original, replacement) in MODEL_DEFECTS.items():
         root = tmp_path_factory.mktemp(defect)
         shutil.copytree(REPO / "modelica", root / "modelica")
@@ -54,6 +58,14 @@ def defective_plant_fmus(tmp_path_factory) -> dict:
         text = source.read_text()
         assert text.count(original) == 1, f"defect {defect}: {original!r} must occur once in {source.name}"
         source.write_text(text.replace(original, replacement))
-        fmus = build_package(root / "modelica", root / "fmus", ["DIPC.InvertedDoublePendulum"])
-        built[defect] = next(b.path for b in fmus if b.fmi_version == 2)
+        command = [sys.executable, "-c", "import sys; from fmu.build import build_package; "
+                   "build_package(sys.argv[1], sys.argv[2], ['DIPC.InvertedDoublePendulum'])",
+                   str(root / "modelica"), str(root / "fmus")]
+        builds[defect] = (root, subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                                 text=True))
+    built = {}
+    for defect, (root, process) in builds.items():
+        output, _ = process.communicate(timeout=300)
+        assert process.returncode == 0, f"building defect {defect} failed:\n{output}"
+        built[defect] = root / "fmus" / "fmi2" / "InvertedDoublePendulum.fmu"
     return built
