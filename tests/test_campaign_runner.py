@@ -270,10 +270,9 @@ initial = { x = [1.0, -1.0] }
         run_campaign(campaign, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
     local, dask = scenario_records(tmp_path / "local", campaign), scenario_records(tmp_path / "dask", campaign)
     assert local == dask and len(local) == 6
-    for label in local:  # the trajectories too, to the last bit
-        assert load_stored(tmp_path / "local", next(s for s in campaign.scenarios if s.label == label))["files"]
-    for scenario in campaign.scenarios:
+    for scenario in campaign.scenarios:  # the trajectories too, to the last bit
         files = load_stored(tmp_path / "local", scenario)["files"]
+        assert files
         for relative in files.values():
             assert (tmp_path / "local" / relative).read_bytes() == (tmp_path / "dask" / relative).read_bytes()
     assert all(r["verdict"] == Verdict.PASS.value for records in local.values() for r in records)

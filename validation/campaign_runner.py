@@ -18,6 +18,7 @@ temporary folder of each worker, which also holds everything the scenario extrac
 from __future__ import annotations
 
 import ctypes
+import io
 import json
 import multiprocessing
 import os
@@ -36,6 +37,8 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 import pandas as pd
+import pyarrow
+import pyarrow.csv
 from fmpy import read_model_description
 from tqdm import tqdm
 
@@ -84,7 +87,9 @@ class ScenarioOutcome:
         Every verdict; an ERROR record when the scenario failed, crashed or hung.
     frames : dict of str to pandas.DataFrame
         Name -> signals to store: ``"trajectory:<name>"`` (tube columns, for the report) and
-        ``"closed_loop"``.
+        ``"closed_loop"``; emptied by :meth:`encode`.
+    encoded : dict of str to (str, bytes)
+        Name -> (file suffix, content) of the frames, filled by :meth:`encode`.
     eigenvalues : dict
         Label -> ``{"open_loop": [[re, im], ...], "closed_loop": [...]}`` (1/s).
     step_size_study : dict or None
@@ -101,17 +106,43 @@ class ScenarioOutcome:
     scenario: CampaignScenario
     records: list[CheckRecord]
     frames: dict[str, pd.DataFrame] = field(default_factory=dict)
+    encoded: dict[str, tuple[str, bytes]] = field(default_factory=dict)
     eigenvalues: dict = field(default_factory=dict)
     step_size_study: dict | None = None
     timings: dict = field(default_factory=dict)
     #: Dask worker to restart: the scenario hung there and its thread cannot be stopped otherwise.
     restart_worker: str | None = None
 
+    def encode(self, trajectory_format: str) -> "ScenarioOutcome":
+        """Encode the frames into file contents (in the worker: the encoding is the costly part
+        of storing, and the main process, the only writer, then just writes bytes).
+
+        Tubes are CSV, which the report reads; closed-loop runs take ``trajectory_format``.
+        """
+        for name, frame in self.frames.items():
+            file_format = "csv" if name.startswith("trajectory:") else trajectory_format
+            self.encoded[name] = (file_format, encode_frame(frame, file_format))
+        self.frames = {}
+        return self
+
     @property
     def verdict(self) -> Verdict:
         """ERROR if an FMU check or the scenario itself errored, else FAIL if an FMU check failed,
         else PASS; findings about the hand derivation (``fmu_check=False``) do not count."""
         return scenario_verdict(self.records)
+
+
+def encode_frame(frame: pd.DataFrame, file_format: str) -> bytes:
+    """``frame`` as the content of a CSV or Parquet file (no index column).
+
+    CSV goes through Arrow's writer: ten times faster than pandas' for a 10 s run at 1 ms, and
+    it writes every float exactly (shortest round-trip form).
+    """
+    if file_format == "parquet":
+        return frame.to_parquet(index=False)
+    buffer = io.BytesIO()
+    pyarrow.csv.write_csv(pyarrow.Table.from_pandas(frame, preserve_index=False), buffer)
+    return buffer.getvalue()
 
 
 def scenario_verdict(records: list[CheckRecord]) -> Verdict:
@@ -170,7 +201,10 @@ def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Pat
 
 
 def _tagged(records: Iterable[CheckRecord], scenario: CampaignScenario) -> list[CheckRecord]:
-    return [replace(r, extra={**r.extra, "scenario_id": scenario.id, "campaign_scenario": scenario.label})
+    """The records with their campaign scenario; an FMU path names the campaign's file, not a
+    Dask worker's copy of it."""
+    tags = {"scenario_id": scenario.id, "campaign_scenario": scenario.label}
+    return [replace(r, extra={**r.extra, **tags, **({"fmu": str(scenario.plant.path)} if "fmu" in r.extra else {})})
             for r in records]
 
 
@@ -383,11 +417,8 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
     folder = scenario_folder(out_dir, outcome.scenario)
     folder.mkdir(parents=True, exist_ok=True)
     files = {}
-    for name, frame in outcome.frames.items():
-        # Tubes stay CSV: the report reads them; closed-loop runs follow the campaign's format.
-        file_format = "csv" if name.startswith("trajectory:") else trajectory_format
+    for name, (file_format, content) in outcome.encode(trajectory_format).encoded.items():
         path = folder / f"{_file_name(name.replace(':', '__'))}.{file_format}"
-        content = frame.to_csv(index=False) if file_format == "csv" else frame.to_parquet(index=False)
         write_atomically(path, content)
         files[name] = path.relative_to(out_dir).as_posix()
     records_path = folder / RECORDS_FILE
@@ -420,7 +451,7 @@ def load_stored(out_dir: Path, scenario: CampaignScenario) -> dict | None:
 # local worker processes
 
 
-def _worker_main(connection, temporary_folder: str) -> None:
+def _worker_main(connection, temporary_folder: str, trajectory_format: str) -> None:
     """Worker loop: receive a scenario, send its outcome, until told to stop (None).
 
     Everything the scenario extracts goes into the worker's own temporary folder.
@@ -436,7 +467,7 @@ def _worker_main(connection, temporary_folder: str) -> None:
             if scenario is None:
                 return
             try:
-                outcome = execute_scenario(scenario)
+                outcome = execute_scenario(scenario).encode(trajectory_format)
             except Exception as error:  # whatever escapes execute_scenario is still reported
                 outcome = error_outcome(scenario, f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
             connection.send(outcome)
@@ -461,10 +492,11 @@ class _Worker:
     ready (has imported everything), so a slow start is not mistaken for a hang.
     """
 
-    def __init__(self, context, time_limit: float):
+    def __init__(self, context, time_limit: float, trajectory_format: str):
         self.folder = tempfile.mkdtemp(prefix="dipc-campaign-worker-")
         self.connection, child_connection = context.Pipe()
-        self.process = context.Process(target=_worker_main, args=(child_connection, self.folder), daemon=True)
+        self.process = context.Process(target=_worker_main, args=(child_connection, self.folder, trajectory_format),
+                                       daemon=True)
         self.process.start()
         child_connection.close()
         self.time_limit = time_limit
@@ -503,7 +535,7 @@ def _death_message(exit_code: int | None) -> str:
     return f"the worker process exited with code {exit_code}"
 
 
-def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float,
+def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float, trajectory_format: str,
               on_outcome: OutcomeCallback) -> None:
     """Run ``scenarios`` on ``workers`` local processes; hand each outcome to ``on_outcome``.
 
@@ -513,7 +545,7 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
     """
     context = multiprocessing.get_context("spawn")  # no forked copies of locks or FMU state
     pending = deque(scenarios)
-    pool = [_Worker(context, time_limit) for _ in range(min(workers, len(scenarios)))]
+    pool = [_Worker(context, time_limit, trajectory_format) for _ in range(min(workers, len(scenarios)))]
     try:
         while pending or any(w.scenario is not None for w in pool):
             for worker in pool:
@@ -532,7 +564,7 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
                 worker.scenario = None
                 if replace_worker:
                     worker.stop(kill=True)
-                    pool[index] = _Worker(context, time_limit)
+                    pool[index] = _Worker(context, time_limit, trajectory_format)
                 on_outcome(outcome)
     finally:
         for worker in pool:
@@ -566,6 +598,7 @@ def _collect(worker: _Worker) -> tuple[ScenarioOutcome | None, bool]:
 
 #: Per Dask worker process: its temporary folder, where shipped FMUs are written once.
 _DASK_WORKER_FOLDER: dict[str, str] = {}
+_DASK_WORKER_LOCK = threading.Lock()
 
 
 def _fmu_bytes(content: bytes) -> bytes:
@@ -573,7 +606,8 @@ def _fmu_bytes(content: bytes) -> bytes:
     return content
 
 
-def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_limit: float) -> ScenarioOutcome:
+def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_limit: float,
+                  trajectory_format: str) -> ScenarioOutcome:
     """Run ``scenario`` on a Dask worker from the FMUs' bytes; a hang returns an ERROR outcome.
 
     The FMUs are written into the worker's own temporary folder (inside its local directory),
@@ -585,21 +619,22 @@ def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_
     from distributed import get_worker  # distributed loads only for a cluster run
 
     worker = get_worker()
-    if worker.address not in _DASK_WORKER_FOLDER:
-        _DASK_WORKER_FOLDER[worker.address] = tempfile.mkdtemp(prefix="dipc-campaign-", dir=worker.local_directory)
-        tempfile.tempdir = _DASK_WORKER_FOLDER[worker.address]
-    folder = Path(_DASK_WORKER_FOLDER[worker.address])
-    locations = {}
-    for fmu in scenario.fmus:
-        path = folder / fmu.sha256 / fmu.path.name
-        if not path.is_file():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            temporary = path.with_suffix(".tmp")
-            temporary.write_bytes(fmu_bytes[fmu.sha256])
-            os.replace(temporary, path)
-        locations[fmu.sha256] = path
+    with _DASK_WORKER_LOCK:  # a worker may run several scenarios at once, in threads
+        if worker.address not in _DASK_WORKER_FOLDER:
+            _DASK_WORKER_FOLDER[worker.address] = tempfile.mkdtemp(prefix="dipc-campaign-",
+                                                                   dir=worker.local_directory)
+            tempfile.tempdir = _DASK_WORKER_FOLDER[worker.address]
+        folder = Path(_DASK_WORKER_FOLDER[worker.address])
+        locations = {}
+        for fmu in scenario.fmus:
+            path = folder / fmu.sha256 / fmu.path.name
+            if not path.is_file():
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_atomically(path, fmu_bytes[fmu.sha256])
+            locations[fmu.sha256] = path
     result: list[ScenarioOutcome] = []
-    thread = threading.Thread(target=lambda: result.append(execute_scenario(scenario, locations)), daemon=True)
+    thread = threading.Thread(target=lambda: result.append(execute_scenario(scenario, locations).encode(
+        trajectory_format)), daemon=True)
     thread.start()
     thread.join(time_limit)
     if result:
@@ -610,7 +645,7 @@ def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_
     return outcome
 
 
-def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
+def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float, trajectory_format: str,
              on_outcome: OutcomeCallback) -> None:
     """Run ``scenarios`` on the Dask cluster at ``address``; hand each outcome to ``on_outcome``.
 
@@ -627,7 +662,8 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
         shipped = {sha: client.submit(_fmu_bytes, fmu.path.read_bytes(), key=f"dipc-fmu-{sha}", pure=False)
                    for sha, fmu in fmus.items()}
         futures = {client.submit(_dask_execute, scenario, {f.sha256: shipped[f.sha256] for f in scenario.fmus},
-                                 time_limit, key=f"dipc-scenario-{scenario.id}", pure=False): scenario
+                                 time_limit, trajectory_format, key=f"dipc-scenario-{scenario.id}",
+                                 pure=False): scenario
                    for scenario in scenarios}
         for future in as_completed(futures):
             scenario = futures[future]
@@ -703,9 +739,10 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
 
     try:
         if to_run and scheduler:
-            run_dask(to_run, scheduler, campaign.time_limit, stored)
+            run_dask(to_run, scheduler, campaign.time_limit, campaign.trajectory_format, stored)
         elif to_run:
-            run_local(to_run, workers or os.cpu_count() or 1, campaign.time_limit, stored)
+            run_local(to_run, workers or os.cpu_count() or 1, campaign.time_limit, campaign.trajectory_format,
+                      stored)
     finally:
         bar.close()
     results_path, records, verdicts = aggregate(campaign, out_dir, command or [])
