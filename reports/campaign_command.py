@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from validation.campaign import CampaignError, load_campaign
-from validation.campaign_runner import run_campaign
+from validation.campaign_runner import WorkerStartError, run_campaign
 
 from .results import ResultsError
 
@@ -59,7 +59,11 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     command += ["--workers", str(args.workers)] if args.workers else []
     command += ["--scheduler", args.scheduler] if args.scheduler else []
     print(f"campaign {campaign.name}: {len(campaign.scenarios)} scenarios -> {args.out}")
-    run = run_campaign(campaign, args.out, args.workers, args.scheduler, command, progress=not args.no_progress)
+    try:
+        run = run_campaign(campaign, args.out, args.workers, args.scheduler, command, progress=not args.no_progress)
+    except WorkerStartError as error:
+        print(f"dipc campaign: {error}", file=sys.stderr)
+        return 1
     counts = ", ".join(f"{count} {verdict}" for verdict, count in sorted(run.verdicts.items()))
     print(f"ran {run.ran}, resumed {run.resumed} already finished; scenarios: {counts}")
     print(f"wrote {run.results_path}")

@@ -139,6 +139,12 @@ step_input = { time = 1.0, after = { F = 1.0 } }
     ]
 
 
+def test_the_names_repeated_from_the_truth_are_the_truths():
+    from validation import campaign, truth
+
+    assert (campaign.CONFIGURATIONS, campaign.STATE_NAMES) == (truth.CONFIGURATIONS, truth.STATE_NAMES)
+
+
 def test_toml_syntax_errors_name_the_file_and_line(tmp_path):
     path = tmp_path / "broken.toml"
     path.write_text("[campaign]\nname = \n")

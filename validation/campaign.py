@@ -66,8 +66,11 @@ from typing import Any, Callable, Mapping
 from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation, SensorNoise
 from fmu.archive import FmuFileError, check_fmu
 from fmu.files import sha256_of
-from validation.scenarios import Scenario, StepInput
-from validation.truth import CONFIGURATIONS
+
+# validation.truth's names, repeated (a test keeps them equal) rather than imported: truth loads
+# sympy, which a worker running no truth check should not pay for.
+CONFIGURATIONS = ("inverted", "gantry")
+STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")  # m, rad, rad, m/s, rad/s, rad/s
 
 #: Checks of an FMU against the first-principles truth (run by validation.fmu_checks).
 TRUTH_CHECKS = ("trajectory", "linearisation", "eigenvalues", "controllability", "energy", "symmetry")
@@ -614,7 +617,7 @@ def _checked_by_their_stages(scenarios: list[CampaignScenario], where: str,
     return [] if found else scenarios
 
 
-def truth_scenario(scenario: CampaignScenario) -> Scenario:
+def truth_scenario(scenario: CampaignScenario):
     """The :class:`validation.scenarios.Scenario` of the truth checks of ``scenario``.
 
     Raises
@@ -622,6 +625,8 @@ def truth_scenario(scenario: CampaignScenario) -> Scenario:
     ValueError
         Listing what the truth cannot simulate (unknown names, grid, step time).
     """
+    from validation.scenarios import Scenario, StepInput
+
     step = scenario.step_input
     inputs = StepInput(step["before"], step["after"], step["time"]) if step else scenario.inputs
     return Scenario(scenario.label, scenario.configuration, parameters=scenario.parameters,

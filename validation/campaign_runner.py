@@ -45,17 +45,10 @@ from tqdm import tqdm
 from cosim.config import Component, Scenario as CosimScenario, SystemConfig
 from cosim.master import TIME_COLUMN, CoSimulation
 from fmu.files import write_atomically
-from fmu.linearise import linearise
-from validation.audit import audit_derivation
-from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, TRUTH_CHECKS, Campaign, CampaignScenario,
-                                 signal_modifiers, truth_scenario)
-from validation.commands import write_trajectory_csv
-from validation.fmu_checks import TRAJECTORY_SIGNALS, parameter_set_label, run_fmu_checks
-from validation.namemap import load_name_map
+from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, STATE_NAMES, TRUTH_CHECKS, Campaign,
+                                 CampaignScenario, signal_modifiers, truth_scenario)
 from validation.provenance import provenance
 from validation.records import CheckRecord, Verdict, fmu_failures
-from validation.truth import STATE_NAMES
-from validation.tubes import TubeTolerance
 
 SCENARIOS_FOLDER = "scenarios"
 RECORDS_FILE = "records.json"
@@ -68,6 +61,8 @@ WORKER_EXIT_GRACE = 5.0
 #: Phases of a co-simulation timed per scenario (see ScenarioOutcome.timings).
 COSIM_PHASES = ("load", "initialise", "stepping", "release")
 PR_SET_PDEATHSIG = 1  # prctl option, linux/prctl.h
+#: Workers in a row that may die while starting before the campaign gives up.
+MAX_FAILED_STARTS = 3
 #: A worker's first message: it has imported everything and waits for scenarios.
 READY = "ready"
 
@@ -208,12 +203,23 @@ def _tagged(records: Iterable[CheckRecord], scenario: CampaignScenario) -> list[
             for r in records]
 
 
+# Each check family imports its modules on first use, so a worker pays only for what its
+# scenarios run: the audit's and the truth's sympy and scipy take about a second of every
+# worker's start, which a closed-loop campaign does not need.
+
+
 def _audit(outcome: ScenarioOutcome) -> None:
+    from validation.audit import audit_derivation
+
     outcome.records += _tagged(audit_derivation(), outcome.scenario)
 
 
 def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
     """The FMU-against-truth checks of validation.fmu_checks on this scenario's plant."""
+    from validation.fmu_checks import TRAJECTORY_SIGNALS, parameter_set_label, run_fmu_checks
+    from validation.namemap import load_name_map
+    from validation.tubes import TubeTolerance
+
     scenario = outcome.scenario
     checked_scenario = truth_scenario(scenario)
     tolerances = None
@@ -242,6 +248,8 @@ def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
 
 def _tube_frame(result, scenario_name: str) -> pd.DataFrame:
     """The tube columns ``dipc validate`` writes, as a frame (written by write_trajectory_csv)."""
+    from validation.commands import write_trajectory_csv
+
     with tempfile.TemporaryDirectory(prefix="dipc-tube-") as folder:
         path = Path(folder) / "tube.csv"
         write_trajectory_csv(path, result, scenario_name)
@@ -347,6 +355,8 @@ def _feedback_gain(cosimulation: CoSimulation) -> dict[str, float]:
 def _eigenvalues(scenario: CampaignScenario, plant: Path, gains: dict[str, float]) -> dict:
     """Eigenvalues (1/s) of the plant's linearisation at the scenario's parameters, open loop
     and closed by ``F = -K s``, as [re, im] pairs for the report."""
+    from fmu.linearise import linearise
+
     linearisation = linearise(plant, scenario.parameters or None)
     order = [linearisation.state_names.index(name) for name in STATE_NAMES]
     a_matrix = linearisation.A[np.ix_(order, order)]
@@ -529,6 +539,19 @@ class _Worker:
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
+def _worker_context():
+    """Workers forked from a fork server that has imported this module once: a worker (and the
+    replacement of a crashed one) starts at once instead of importing numpy, pandas and fmpy
+    again, and it inherits no threads, locks or FMU state of the campaign process."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([__name__])
+    return context
+
+
+class WorkerStartError(RuntimeError):
+    """Worker processes die before they are ready (a broken installation, not a scenario)."""
+
+
 def _death_message(exit_code: int | None) -> str:
     if exit_code is not None and exit_code < 0:
         return f"the worker process died from signal {signal.Signals(-exit_code).name} (crash in an FMU?)"
@@ -543,9 +566,10 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
     the worker is killed (at ``time_limit`` s for a hang), replaced, and the scenario's outcome
     is an ERROR record.
     """
-    context = multiprocessing.get_context("spawn")  # no forked copies of locks or FMU state
+    context = _worker_context()
     pending = deque(scenarios)
     pool = [_Worker(context, time_limit, trajectory_format) for _ in range(min(workers, len(scenarios)))]
+    failed_starts = 0  # in a row
     try:
         while pending or any(w.scenario is not None for w in pool):
             for worker in pool:
@@ -558,13 +582,23 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
             for index, worker in enumerate(pool):
                 if worker.scenario is None:
                     continue
+                was_ready = worker.ready
                 outcome, replace_worker = _collect(worker)
                 if outcome is None:
                     continue
-                worker.scenario = None
                 if replace_worker:
                     worker.stop(kill=True)
                     pool[index] = _Worker(context, time_limit, trajectory_format)
+                if replace_worker and not was_ready and not worker.ready:
+                    # It died before it could run anything: not the scenario's fault, run it again.
+                    failed_starts += 1
+                    if failed_starts >= MAX_FAILED_STARTS:
+                        raise WorkerStartError(f"{failed_starts} worker processes in a row died while starting "
+                                               f"({_death_message(worker.process.exitcode)})")
+                    pending.appendleft(worker.scenario)
+                    continue
+                failed_starts = 0
+                worker.scenario = None
                 on_outcome(outcome)
     finally:
         for worker in pool:
