@@ -36,6 +36,8 @@ MODEL_DEFECTS = {
     "double_cart_mass": ("m1*axm1 + m2*axm2", "2*m1*axm1 + m2*axm2"),
     # the force never reaches the cart: only forced motions and the force column of B change
     "force_ignored": ("m3*axm3 = F;", "m3*axm3 = 0;"),
+    # a parameter default changed by 5 %: the same equations, another system
+    "heavier_cart_default": ('min = 0) = 1 "Mass of the cart"', 'min = 0) = 1.05 "Mass of the cart"'),
 }
 
 

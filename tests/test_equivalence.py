@@ -1,13 +1,11 @@
 """Model equivalence as a CI gate: the fresh FMU matches the golden record; a changed model does not."""
 import json
-import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fmu.build import build_package
 from reports.cli import main as dipc
 from validation.equivalence import REFERENCE_FILE, compare_sides, load_side
 from validation.fmu_checks import TRAJECTORY_TOLERANCE, reference_signals
@@ -17,18 +15,6 @@ from validation.tubes import compare_to_tube
 
 REPO = Path(__file__).resolve().parents[1]
 GOLDEN = REPO / "validation" / "golden" / "InvertedDoublePendulum"
-
-
-def build_variant(tmp_path: Path, old: str, new: str) -> Path:
-    """The inverted plant FMU (FMI 2) built from a copy of the Modelica source with one edit."""
-    source = tmp_path / "modelica"
-    shutil.copytree(REPO / "modelica", source)
-    model = source / "DIPC" / "CartDoublePendulum.mo"
-    text = model.read_text()
-    assert old in text, f"edit target {old!r} not in the model"
-    model.write_text(text.replace(old, new, 1))
-    built = build_package(source, tmp_path / "fmus", ["DIPC.InvertedDoublePendulum"])
-    return next(b.path for b in built if b.fmi_version == 2)
 
 
 def test_golden_record_agrees_with_the_first_principles_truth():
@@ -65,13 +51,12 @@ def test_other_configuration_is_not_equivalent(plant_fmus):
     assert [r.element for r in records if r.verdict is Verdict.FAIL] == ["configuration"]
 
 
-@pytest.mark.parametrize("old, new, symptom", [
-    ("parameter Real m1(unit = \"kg\", min = 0) = 1 ", "parameter Real m1(unit = \"kg\", min = 0) = 1.05 ",
-     "eigenvalues lambda"),
-    ("- sin(theta1)*omega1^2)", ")", "trajectory theta1"),
-], ids=["cart-mass-default-changed", "centrifugal-term-dropped"])
-def test_perturbed_model_is_not_equivalent(tmp_path, capsys, old, new, symptom):
-    variant = build_variant(tmp_path, old, new)
+@pytest.mark.parametrize("defect, symptom", [
+    ("heavier_cart_default", "eigenvalues lambda"),
+    ("no_centrifugal", "trajectory theta1"),
+])
+def test_perturbed_model_is_not_equivalent(defective_plant_fmus, tmp_path, capsys, defect, symptom):
+    variant = defective_plant_fmus[defect]
     status = dipc(["equiv", str(GOLDEN), str(variant), "--junit", str(tmp_path / "junit.xml")])
     output = capsys.readouterr().out
     assert status == 1
@@ -80,9 +65,9 @@ def test_perturbed_model_is_not_equivalent(tmp_path, capsys, old, new, symptom):
     assert failures
 
 
-def test_dropped_velocity_term_keeps_the_linearisation_invariants(tmp_path):
+def test_dropped_velocity_term_keeps_the_linearisation_invariants(defective_plant_fmus):
     """A centrifugal term vanishes at the equilibrium: only the trajectories can see it."""
-    variant = build_variant(tmp_path, "- sin(theta1)*omega1^2)", ")")
+    variant = defective_plant_fmus["no_centrifugal"]
     records = compare_sides(load_side(GOLDEN), load_side(variant))
     failing_stages = {r.stage for r in records if r.verdict is not Verdict.PASS}
     assert failing_stages == {"equivalence:trajectory"}
