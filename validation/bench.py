@@ -8,7 +8,8 @@ processes. Figures:
   wall-clock time of the whole :func:`~validation.campaign_runner.run_campaign` call, worker
   start-up included, and the workers' occupancy (time in scenarios over workers x wall time:
   below 1 is the runner's overhead; a low speed-up at high occupancy means the cores are
-  shared with other load, shown by the load average);
+  shared with other load, shown by the load average and by the workers' CPU time falling below
+  their wall time), and the rate once the workers run (first scenario start to last end);
 - the share of a scenario's time spent on start-up (loading the FMUs: extraction and their
   libraries; instantiation and initialisation; freeing them and deleting the extracted files)
   against stepping, for the first scenario of each worker (cold: the controller FMU's
@@ -87,10 +88,13 @@ def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
                    for phase in ("startup", *COSIM_PHASES)}}
 
     busy = sum(t["total"] for t in timings)
+    running = max(t["started"] + t["total"] for t in timings) - min(t["started"] for t in timings)
     return {"workers": workers, "scenarios": len(campaign.scenarios), "verdicts": run.verdicts,
             "load_average": os.getloadavg()[0], "wall_seconds": seconds,
             "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
-            "occupancy": busy / (workers * seconds), "cold": shares(cold), "warm": shares(warm)}
+            "running_scenarios_per_minute": 60.0 * len(campaign.scenarios) / running,
+            "occupancy": busy / (workers * seconds), "cpu_share": sum(t["cpu"] for t in timings) / busy,
+            "cold": shares(cold), "warm": shares(warm)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -112,16 +116,18 @@ def main(argv: list[str] | None = None) -> int:
     runs = [max((r for r in repeats if r["workers"] == workers), key=lambda r: r["scenarios_per_minute"])
             for workers in (1, 2)]
     speed_up = runs[1]["scenarios_per_minute"] / runs[0]["scenarios_per_minute"]
+    running_speed_up = runs[1]["running_scenarios_per_minute"] / runs[0]["running_scenarios_per_minute"]
     figures = {"stop_time": STOP_TIME, "step_size": STEP_SIZE, "cpu_count": os.cpu_count(), "runs": runs,
-               "all_runs": repeats, "speed_up": speed_up, "target_speed_up": TARGET_SPEED_UP,
-               "meets_target": speed_up >= TARGET_SPEED_UP}
+               "all_runs": repeats, "speed_up": speed_up, "running_speed_up": running_speed_up,
+               "target_speed_up": TARGET_SPEED_UP, "meets_target": speed_up >= TARGET_SPEED_UP}
     (args.out / "campaign.json").write_text(json.dumps(figures, indent=1))
     lines = [f"campaign benchmark: {args.scenarios} closed-loop scenarios (LQR, {STOP_TIME:g} s at "
              f"{STEP_SIZE:g} s), {os.cpu_count()} cores, fastest of {args.repeats}"]
     for run in runs:
         lines.append(f"  {run['workers']} worker(s): {run['scenarios_per_minute']:.1f} scenarios/min "
-                     f"({run['wall_seconds']:.1f} s wall; workers busy {100 * run['occupancy']:.0f} % of it; "
-                     f"load average {run['load_average']:.2f})")
+                     f"({run['wall_seconds']:.1f} s wall; workers busy {100 * run['occupancy']:.0f} % of it, on "
+                     f"a core {100 * run['cpu_share']:.0f} % of that; load average {run['load_average']:.2f}); "
+                     f"{run['running_scenarios_per_minute']:.1f} scenarios/min once the workers run")
         for kind in ("cold", "warm"):
             group = run[kind]
             if group["scenarios"]:
@@ -129,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
                 lines.append(f"    {kind} ({group['scenarios']}): {group['mean_seconds']:.3f} s/scenario, start-up "
                              f"{100 * group['startup_share']:.1f} % ({phases})")
     lines.append(f"  speed-up 2 vs 1 workers: {speed_up:.2f}x (target >= {TARGET_SPEED_UP}x: "
-                 f"{'met' if speed_up >= TARGET_SPEED_UP else 'NOT met'})")
+                 f"{'met' if speed_up >= TARGET_SPEED_UP else 'NOT met'}); once the workers run: "
+                 f"{running_speed_up:.2f}x")
     text = "\n".join(lines)
     (args.out / "campaign.txt").write_text(text + "\n")
     print(text)

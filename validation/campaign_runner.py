@@ -94,8 +94,9 @@ class ScenarioOutcome:
         FMUs, load their libraries), ``"initialise"`` (instantiate, start values,
         initialisation), ``"stepping"`` (the stepping loops), ``"release"`` (free the instances,
         delete the extracted files) and ``"startup"`` (load + initialise + release: what
-        reusing instances would save); ``"started"`` (s since the epoch) and ``"worker_pid"``:
-        when and in which worker process it ran.
+        reusing instances would save); ``"cpu"``: the worker's CPU time over the scenario (below
+        ``"total"`` when it waited for a core); ``"started"`` (s since the epoch) and
+        ``"worker_pid"``: when and in which worker process it ran.
     """
 
     scenario: CampaignScenario
@@ -169,7 +170,7 @@ def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Pat
     fmu_locations : mapping of str to Path, optional
         FMU content hash -> local file (a Dask worker's copy); by default the campaign's paths.
     """
-    started = time.perf_counter()
+    started, started_cpu = time.perf_counter(), time.process_time()
     started_at = time.time()  # s since the epoch: orders the scenarios of a worker
     locations = dict(fmu_locations or {})
     plant = locations.get(scenario.plant.sha256, scenario.plant.path) if scenario.plant else None
@@ -191,6 +192,7 @@ def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Pat
         except Exception as error:  # one family's failure is a verdict; the other families still run
             outcome.records += error_outcome(scenario, f"{type(error).__name__}: {error}", family).records
     outcome.timings["total"] = time.perf_counter() - started
+    outcome.timings["cpu"] = time.process_time() - started_cpu
     outcome.timings.update(started=started_at, worker_pid=os.getpid())
     return outcome
 
