@@ -2,6 +2,7 @@
 the checks a scenario runs on the suite's plant and controller FMUs."""
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import pytest
@@ -143,6 +144,20 @@ def test_the_names_repeated_from_the_truth_are_the_truths():
     from validation import campaign, truth
 
     assert (campaign.CONFIGURATIONS, campaign.STATE_NAMES) == (truth.CONFIGURATIONS, truth.STATE_NAMES)
+
+
+def test_dipc_campaign_exits_2_and_lists_the_problems_of_an_unusable_file(tmp_path, capsys):
+    from reports.campaign_command import register
+
+    path = tmp_path / "typo.toml"
+    path.write_text("[campain]\nname = 1\n")
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(["campaign", str(path), "--out", str(tmp_path / "out")])
+    assert args.handler(args) == 2
+    error = capsys.readouterr().err
+    assert "typo.toml: campain: unknown key" in error and "typo.toml: scenarios: the campaign has no scenarios" in error
+    assert not (tmp_path / "out").exists()
 
 
 def test_toml_syntax_errors_name_the_file_and_line(tmp_path):

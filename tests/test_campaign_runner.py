@@ -148,13 +148,15 @@ def probe_fmu(tmp_path_factory) -> Path:
     return build_probe_fmu(tmp_path_factory.mktemp("probe"))
 
 
-def write_campaign(folder: Path, fmu: Path, body: str, time_limit: float = 60.0) -> Path:
+def write_campaign(folder: Path, fmu: Path, body: str, time_limit: float = 60.0,
+                   trajectory_format: str = "csv") -> Path:
     """A campaign file on the probe FMU; ``body`` holds its [[scenarios]] groups."""
     path = folder / "probe.toml"
     path.write_text(f"""
 [campaign]
 name = "probe"
 time_limit = {time_limit}
+trajectory_format = "{trajectory_format}"
 
 [plants.probe]
 fmu = "{fmu}"
@@ -276,3 +278,24 @@ initial = { x = [1.0, -1.0] }
         for relative in files.values():
             assert (tmp_path / "local" / relative).read_bytes() == (tmp_path / "dask" / relative).read_bytes()
     assert all(r["verdict"] == Verdict.PASS.value for records in local.values() for r in records)
+
+
+def test_closed_loop_runs_are_stored_as_parquet_when_asked(probe_fmu, tmp_path):
+    import pandas as pd
+
+    campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
+[[scenarios]]
+name = "decay"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 1.0
+step_size = 0.1
+parameters = { k = 2.0 }
+""", trajectory_format="parquet"))
+    run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    stored = load_stored(tmp_path / "out", campaign.scenarios[0])
+    assert stored["files"]["closed_loop"].endswith("closed_loop.parquet")
+    frame = pd.read_parquet(tmp_path / "out" / stored["files"]["closed_loop"])
+    assert frame["plant.x"].iloc[-1] == pytest.approx((1 - 0.1 * 2.0) ** 10, rel=1e-12)  # Euler: (1 - h k)^n
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert "closed_loop_runs" not in results  # the report reads CSV runs only
