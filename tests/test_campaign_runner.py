@@ -299,3 +299,49 @@ parameters = { k = 2.0 }
     assert frame["plant.x"].iloc[-1] == pytest.approx((1 - 0.1 * 2.0) ** 10, rel=1e-12)  # Euler: (1 - h k)^n
     results = json.loads((tmp_path / "out" / "results.json").read_text())
     assert "closed_loop_runs" not in results  # the report reads CSV runs only
+
+
+def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(probe_fmu, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
+[[scenarios]]
+name = "probe"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 1.0
+step_size = 0.01
+parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
+""", time_limit=3.0))
+    # Dask retries a task whose worker died (3 times by default) before it gives up with
+    # KilledWorker: the scenarios that shared a worker with a crash are not blamed for it.
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        run = run_campaign(campaign, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
+    assert run.failed and run.verdicts == {"pass": 2, "error": 4}
+    for label, records in scenario_records(tmp_path / "out", campaign).items():
+        behaviour = label.split("behaviour=")[1].split(",")[0]
+        expected = {"0": "ran to 1 s", "1": "KilledWorker", "2": "exceeded the time limit of 3 s"}[behaviour]
+        assert len(records) == 1 and expected in records[0]["message"], records
+
+
+def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(probe_fmu, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
+[[scenarios]]
+name = "probe"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 1.0
+step_size = 0.01
+parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
+""", time_limit=3.0))
+    # Dask retries a task whose worker died (3 times by default) before it gives up with
+    # KilledWorker: the scenarios that shared a worker with a crash are not blamed for it.
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        run = run_campaign(campaign, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
+    assert run.failed and run.verdicts == {"pass": 2, "error": 4}, scenario_records(tmp_path / "out", campaign)
+    for label, records in scenario_records(tmp_path / "out", campaign).items():
+        behaviour = label.split("behaviour=")[1].split(",")[0]
+        expected = {"0": "ran to 1 s", "1": "KilledWorker", "2": "exceeded the time limit of 3 s"}[behaviour]
+        assert len(records) == 1 and expected in records[0]["message"], records
