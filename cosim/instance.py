@@ -40,6 +40,25 @@ INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32
 StepAction = Callable[[int, float], None]
 
 
+#: Log messages of FMI 2 instances by instance name, filled by the one callback structure below.
+_FMI2_MESSAGES: dict[str, deque] = {}
+
+
+def _log_fmi2_message(environment, instance_name, status, category, message) -> None:
+    messages = _FMI2_MESSAGES.get(instance_name.decode(errors="replace") if instance_name else "")
+    if messages is not None:
+        messages.append(message.decode(errors="replace"))
+
+
+# One callback structure for the life of the process: FMUs keep the pointer they are given
+# (PythonFMU's binaries use it again when the process exits), so it must never be freed.
+_FMI2_CALLBACKS = fmi2CallbackFunctions()
+_FMI2_CALLBACKS.logger = fmi2CallbackLoggerTYPE(_log_fmi2_message)
+_FMI2_CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+_FMI2_CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+addLoggerProxy(byref(_FMI2_CALLBACKS))
+
+
 def double_pointer(array: np.ndarray, offset: int = 0):
     """Return a ``double*`` to ``array[offset]``; ``array`` must outlive the pointer."""
     return ctypes.cast(array.ctypes.data + offset * array.itemsize, POINTER(c_double))
@@ -186,14 +205,8 @@ class FmuInstance:
         instantiation token that does not match the binary, missing resources) says why."""
         messages = self._log_messages
         if self.fmi_major == 2:
-            callbacks = fmi2CallbackFunctions()
-            callbacks.logger = fmi2CallbackLoggerTYPE(
-                lambda environment, name, status, category, message: messages.append(message.decode(errors="replace")))
-            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            addLoggerProxy(byref(callbacks))
-            self._callbacks = callbacks  # the FMU keeps the pointer: it must live as long as the instance
-            instantiate = lambda: self.fmu.instantiate(callbacks=callbacks)  # noqa: E731
+            _FMI2_MESSAGES[self.fmu.instanceName] = messages
+            instantiate = lambda: self.fmu.instantiate(callbacks=_FMI2_CALLBACKS)  # noqa: E731
         else:
             instantiate = lambda: self.fmu.instantiate(  # noqa: E731
                 logMessage=lambda environment, status, category, message: messages.append(
