@@ -61,6 +61,8 @@ WORKER_EXIT_GRACE = 5.0
 #: Phases of a co-simulation timed per scenario (see ScenarioOutcome.timings).
 COSIM_PHASES = ("load", "initialise", "stepping", "release")
 PR_SET_PDEATHSIG = 1  # prctl option, linux/prctl.h
+#: Seconds the client waits for a restarted Dask worker (one that ran a hung scenario).
+DASK_RESTART_TIMEOUT = 30.0
 #: Workers in a row that may die while starting before the campaign gives up.
 MAX_FAILED_STARTS = 3
 #: A worker's first message: it has imported everything and waits for scenarios.
@@ -709,7 +711,9 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
                 outcome = error_outcome(scenario, f"{type(error).__name__}: {error} (the worker died running it)",
                                         "worker")
             if outcome.restart_worker:
-                client.restart_workers([outcome.restart_worker])
+                # A worker that does not come back in time is left to its nanny; the others go on.
+                client.restart_workers([outcome.restart_worker], timeout=DASK_RESTART_TIMEOUT,
+                                       raise_for_error=False)
             on_outcome(outcome)
 
 
