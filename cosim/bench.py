@@ -25,6 +25,8 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
+from fmu.files import write_atomically
+
 from .config import Component, Scenario, SystemConfig
 from .controllers import build_controllers, find_plant_fmu
 from .instance import FmuInstance, double_pointer, value_references
@@ -180,9 +182,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cosim.bench: {error}", file=sys.stderr)
         return 1
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "cosim.json").write_text(json.dumps(figures, indent=2))
+    write_atomically(args.out / "cosim.json", json.dumps(figures, indent=2))
     table = format_table(figures)
-    (args.out / "cosim.txt").write_text(table + "\n")
+    write_atomically(args.out / "cosim.txt", table + "\n")
     print(table)
     return 0
 

@@ -18,6 +18,8 @@ import numpy as np
 import pandas as pd
 
 from .config import Connection, CouplingOrder, DisturbanceKind, Scenario, SystemConfig, split_signal
+from fmu.files import write_atomically
+
 from .errors import CosimConfigError, DivergenceError
 from .instance import FmuInstance, StepAction, value_references
 from .wiring import resolve_connections
@@ -382,11 +384,11 @@ def simulate(system: SystemConfig, scenario: Scenario) -> pd.DataFrame:
 def write_result(frame: pd.DataFrame, path: Path | str) -> Path:
     """Write a result as CSV or Parquet, chosen by the suffix of ``path``; return the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".csv":
-        frame.to_csv(path, index=False)
+        data = frame.to_csv(index=False)
     elif path.suffix in (".parquet", ".pq"):
-        frame.to_parquet(path, index=False)
+        data = frame.to_parquet(index=False)
     else:
         raise CosimConfigError(f"result file {path}: suffix must be .csv or .parquet")
-    return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_atomically(path, data)  # an interrupted run leaves no half-written result

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .build import FMI_HEADERS, build_model, exporter_hash, find_compiler
+from .files import write_atomically
 from .frontend import load_package
 
 MODELICA = Path(__file__).resolve().parent.parent / "modelica"
@@ -105,7 +106,7 @@ def run(out: Path) -> dict:
         "ratio_fmu_to_floor": {label: v["seconds"] / floors[label]["seconds"] for label, v in cs.items()},
         "conditions": {"theta1_rad": THETA1, "stop_s": STOP, "tolerance": TOLERANCE, "best_of": REPEATS},
     }
-    (out / "fmu.json").write_text(json.dumps(figures, indent=2))
+    write_atomically(out / "fmu.json", json.dumps(figures, indent=2))
     lines = ["Plant FMU benchmark (inverted, theta1 = 0.5 rad, 3 s, tolerance 1e-8)"]
     lines += [f"  build {name}: {seconds:.2f} s" for name, seconds in build_times.items()]
     lines.append(f"  right-hand side: {rhs_seconds * 1e9:.0f} ns per evaluation")
@@ -117,7 +118,7 @@ def run(out: Path) -> dict:
                      f"{floor['rhs_calls']} RHS calls, error {floor['max_error']:.1e}")
     lines += [f"  ratio FMU / floor ({label}): {ratio:.2f} (target <= 2)"
               for label, ratio in figures["ratio_fmu_to_floor"].items()]
-    (out / "fmu.txt").write_text("\n".join(lines) + "\n")
+    write_atomically(out / "fmu.txt", "\n".join(lines) + "\n")
     print("\n".join(lines))
     return figures
 

@@ -22,6 +22,7 @@ import fmpy
 import pymoca
 
 from .errors import CompilationError, CompilerNotFoundError
+from .files import write_atomically
 from .frontend import ModelicaPackage, load_package
 from .model_description import ModelHeader, dependency_map, fmi2_model_description, fmi3_model_description
 from .symbolic import explicit_model
@@ -47,7 +48,7 @@ class BuiltFmu:
     rebuilt: bool
 
 
-EXPORTER_MODULES = ("build", "codegen", "errors", "frontend", "model_description", "symbolic", "variables")
+EXPORTER_MODULES = ("build", "codegen", "errors", "files", "frontend", "model_description", "symbolic", "variables")
 
 
 def exporter_hash() -> str:
@@ -125,7 +126,7 @@ def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out
                                                  work_dir / "model_casadi.h"]:
                 archive.write(source, f"sources/{source.name}")
         os.replace(partial_path, fmu_path)  # atomic: an interrupted build leaves no half FMU
-    stamp_path.write_text(json.dumps({"content_hash": content_hash, "model": model_name, "fmi_version": fmi_version}))
+    write_atomically(stamp_path, json.dumps({"content_hash": content_hash, "model": model_name, "fmi_version": fmi_version}))
     return BuiltFmu(model_name, fmi_version, fmu_path, content_hash, rebuilt=True)
 
 

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
 
+from fmu.files import write_atomically
+
 from ..errors import ControllerBuildError
 from .controller_base import LINEARISATION_FILE
 
@@ -137,7 +139,7 @@ def _build_all(plant_fmu_dir, out_dir, force: bool = False, plant_parameters=Non
         if rebuild:
             _build_one(spec, linearisation, fmu_path)
             manifest[spec.model_name] = content_hash
-            manifest_path.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+            write_atomically(manifest_path, json.dumps(manifest, indent=1, sort_keys=True))
         built.append((fmu_path, rebuild))
     return built
 
