@@ -72,9 +72,9 @@ def bench_campaign(folder: Path, plant: Path, controller: Path, count: int) -> P
 def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
     """Run the campaign into an empty ``out_dir`` with ``workers`` workers; return its figures."""
     campaign = load_campaign(campaign_path)
-    started = time.perf_counter()
+    started, started_cpu = time.perf_counter(), time.process_time()
     run = run_campaign(campaign, out_dir, workers=workers, progress=False)
-    seconds = time.perf_counter() - started
+    seconds, runner_cpu = time.perf_counter() - started, time.process_time() - started_cpu
     timings = [load_stored(out_dir, s)["timings"] for s in campaign.scenarios]
     first_of_worker, cold, warm = set(), [], []
     for timing in sorted(timings, key=lambda t: t["started"]):
@@ -94,6 +94,7 @@ def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
             "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
             "running_scenarios_per_minute": 60.0 * len(campaign.scenarios) / running,
             "occupancy": busy / (workers * seconds), "cpu_share": sum(t["cpu"] for t in timings) / busy,
+            "runner_cpu_seconds": runner_cpu,
             "cold": shares(cold), "warm": shares(warm)}
 
 
@@ -127,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"  {run['workers']} worker(s): {run['scenarios_per_minute']:.1f} scenarios/min "
                      f"({run['wall_seconds']:.1f} s wall; workers busy {100 * run['occupancy']:.0f} % of it, on "
                      f"a core {100 * run['cpu_share']:.0f} % of that; load average {run['load_average']:.2f}); "
-                     f"{run['running_scenarios_per_minute']:.1f} scenarios/min once the workers run")
+                     f"{run['running_scenarios_per_minute']:.1f} scenarios/min once the workers run; the "
+                     f"runner's own CPU {run['runner_cpu_seconds']:.2f} s")
         for kind in ("cold", "warm"):
             group = run[kind]
             if group["scenarios"]:
