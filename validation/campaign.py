@@ -42,15 +42,21 @@ Schema (every key optional unless marked)::
     order = "gauss-seidel"            # or "jacobi", or a list of both (closed loop)
     parameters = { m2 = [1.0, 2.0] }  # plant parameters (kg, m, m/s^2); lists multiply
     initial = { theta1 = [0.1, 0.3] } # initial state (m, rad, m/s, rad/s); lists multiply
-    controller_parameters = { x_ref = 1.0 }
+    controller_parameters = { x_ref = 1.0 }   # controller start values (x_ref in m)
     inputs = { T1 = 0.2 }             # constant plant inputs (N, N m); lists multiply
     step_input = { time = 1.0, before = {}, after = { F = 1.5 } }   # truth checks only
     disturbances = [{ target = "plant.F", kind = "impulse", time = 0.5, magnitude = 0.2 }]
+                                      # kind "step" (default; N) or "impulse" (N s)
     saturations = [{ target = "plant.F", lower = -20.0, upper = 20.0 }]
     noise = { seed = 0, standard_deviations = { "plant.theta1" = 1e-3 } }
     steps = [1e-3, 2e-3, 5e-3]        # step_size_study: communication steps, s
     tolerances = { closed_loop = 1e-3 }
     cases = [{ parameters = { m1 = 2.0 }, initial = { theta1 = 0.2 } }]  # explicit list
+                                      # (or [[scenarios.cases]] tables); a case may be named
+
+``controllers``, ``controller_parameters``, ``order``, ``disturbances``, ``saturations`` and
+``noise`` belong to the co-simulation checks (closed_loop, step_size_study), ``step_input`` to
+the truth checks; given to a group without such a check they are reported, not ignored.
 """
 from __future__ import annotations
 
