@@ -125,6 +125,9 @@ class FmuInstance:
         self._prefix = "fmi2" if self.fmi_major == 2 else "fmi3"
         self._solver: CVodeSolver | None = None
         self._instantiated = False
+        # Terminate is legal only after a successful initialisation and before any error
+        # status; called on a failed PythonFMU instance it has crashed the process.
+        self._terminable = False
 
     # ---------------------------------------------------------------------------------------
     # variables
@@ -199,6 +202,7 @@ class FmuInstance:
                 self.fmu.enterContinuousTimeMode()
         if self.interface is Interface.MODEL_EXCHANGE:
             self._solver = self._make_solver(self._start_time, self._relative_tolerance)
+        self._terminable = True
 
     def _instantiate(self) -> None:
         """Instantiate with a logger that keeps the FMU's messages, so that a refusal (a GUID or
@@ -229,6 +233,7 @@ class FmuInstance:
         try:
             yield
         except FMICallException as error:
+            self._terminable = False
             raise FmuCallError(self.path, error.function, error.status, detail=self._last_message()) from None
 
     def _apply_start_values(self, values: Mapping[str, float]) -> None:
@@ -279,6 +284,7 @@ class FmuInstance:
 
     def _check(self, function: str, status: int, time: float | None = None) -> None:
         if status > WARNING_STATUS:
+            self._terminable = False
             raise FmuCallError(self.path, function, status, time, self._last_message())
 
     def getter(self, vrs: np.ndarray, destination: np.ndarray, offset: int) -> StepAction:
@@ -373,10 +379,11 @@ class FmuInstance:
         if self._instantiated:
             self._instantiated = False
             self._solver = None
-            # An instance in the error state may refuse to terminate; it must still be freed,
-            # and the error that stopped the run is the one to report.
-            with suppress(FMICallException):
-                self.fmu.terminate()
+            if self._terminable:
+                self._terminable = False
+                # A refusal to terminate must not hide the result or the error of the run.
+                with suppress(FMICallException):
+                    self.fmu.terminate()
             self.fmu.freeInstance()
 
     def start_value(self, name: str) -> float:
