@@ -3,13 +3,15 @@ the checks a scenario runs on the suite's plant and controller FMUs."""
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from cosim.controllers import build_controllers
 from validation.campaign import CampaignError, load_campaign
-from validation.campaign_runner import execute_scenario
+from validation.campaign_runner import load_stored, run_campaign
 from validation.records import Verdict
 
 DEFAULT_CAMPAIGN = Path(__file__).resolve().parents[1] / "validation" / "campaigns" / "default.toml"
@@ -255,19 +257,26 @@ step_size = 1e-3
 steps = [2e-3, 1e-2]
 initial = { theta1 = 0.1 }
 """))
+    # In a worker process: FMUs (the controller embeds Python) are never loaded into pytest's.
+    out = tmp_path / "out"
+    run = run_campaign(campaign, out, workers=1, progress=False)
+    assert not run.failed
     truth_scenario, loop_scenario = campaign.scenarios
-    truth = execute_scenario(truth_scenario)
-    stages = {r.stage for r in truth.records}
+    truth = load_stored(out, truth_scenario)
+    stages = {r["stage"] for r in truth["records"]}
     assert stages == {"fmu:trajectory", "fmu:energy"}, stages  # only the checks asked for
-    assert all(r.verdict is Verdict.PASS for r in truth.records), [r.message for r in truth.records
-                                                                   if r.verdict is not Verdict.PASS]
-    tube = truth.frames[f"trajectory:{truth_scenario.label}"]
+    assert all(r["verdict"] == Verdict.PASS.value for r in truth["records"])
+    tube = pd.read_csv(out / truth["files"][f"trajectory:{truth_scenario.label}"])
     assert {"time", "theta1", "theta1__reference", "theta1__lower", "theta1__upper"} <= set(tube.columns)
 
-    loop = execute_scenario(loop_scenario)
-    settled = [r for r in loop.records if r.stage == "cosim:closed_loop"]
-    assert [r.element for r in settled] == ["x", "theta1", "theta2", "v", "omega1", "omega2"]
-    assert all(r.verdict is Verdict.PASS for r in loop.records), [r.message for r in loop.records]
-    study = loop.step_size_study
+    loop = load_stored(out, loop_scenario)
+    settled = [r for r in loop["records"] if r["stage"] == "cosim:closed_loop"]
+    assert [r["element"] for r in settled] == ["x", "theta1", "theta2", "v", "omega1", "omega2"]
+    assert all(r["verdict"] == Verdict.PASS.value for r in loop["records"]), [r["message"] for r in loop["records"]]
+    study = loop["step_size_study"]
     assert study["steps"] == [2e-3, 1e-2] and set(study["errors"]) == {"gauss-seidel", "jacobi"}
-    assert 0 < loop.timings["startup"] and 0 < loop.timings["stepping"] < loop.timings["total"]
+    timings = loop["timings"]
+    assert 0 < timings["startup"] and 0 < timings["stepping"] < timings["total"]
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["eigenvalues"]) == {loop_scenario.label}  # open and closed loop, for the report
+    assert max(re for re, _ in results["eigenvalues"][loop_scenario.label]["closed_loop"]) < 0
