@@ -120,6 +120,12 @@ class FmuInstance:
             unzipDirectory=str(opened.unzip_directory),
             modelIdentifier=description.modelIdentifier,
             instanceName=component.name)
+        if (self.model_description.generationTool or "").startswith("PythonFMU"):
+            # A PythonFMU binary runs Python code in this interpreter, but ctypes releases the GIL
+            # around calls into a CDLL: other threads (a progress bar, a worker pool) then run
+            # alongside it, which has crashed the process. A PyDLL handle keeps the GIL held.
+            self.fmu.dll = ctypes.PyDLL(self.fmu.dll._name)
+            self.fmu._loadFunctions()
         #: Raw ctypes FMI functions by name (argtypes set by fmpy), for loops that bypass fmpy.
         self.functions = self.fmu._functions
         self._prefix = "fmi2" if self.fmi_major == 2 else "fmi3"
