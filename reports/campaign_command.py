@@ -22,7 +22,7 @@ from pathlib import Path
 from validation.campaign import CampaignError, load_campaign
 from validation.campaign_runner import WorkerStartError, run_campaign
 
-from .results import ResultsError
+from .commands import register as register_report
 
 EXIT_UNUSABLE_INPUT = 2
 DEFAULT_OUT = Path("out/campaign")
@@ -45,8 +45,6 @@ def register(subparsers) -> None:
 
 def run_campaign_command(args: argparse.Namespace) -> int:
     """Handler of ``dipc campaign``; see the module docstring for the exit status."""
-    from .render import build_report  # matplotlib and WeasyPrint load only when a report is built
-
     if args.workers is not None and args.workers < 1:
         print("dipc campaign: --workers must be at least 1", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT
@@ -67,12 +65,14 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     counts = ", ".join(f"{count} {verdict}" for verdict, count in sorted(run.verdicts.items()))
     print(f"ran {run.ran}, resumed {run.resumed} already finished; scenarios: {counts}")
     print(f"wrote {run.results_path}")
-    try:
-        written = build_report(args.out)
-    except ResultsError as error:
-        print(f"dipc campaign: the report could not be written: {error}", file=sys.stderr)
-        return 1
-    for path in (written.html, written.pdf, written.junit, written.summary):
-        print(f"wrote {path}")
-    print(f"verdict: {written.verdict}")
+    if _report(args.out) != 0:
+        return 1  # the report command said why
     return 1 if run.failed else 0
+
+
+def _report(directory: Path) -> int:
+    """Run ``dipc report DIRECTORY`` (with its own defaults); return its exit status."""
+    parser = argparse.ArgumentParser(prog="dipc")
+    register_report(parser.add_subparsers())
+    report_args = parser.parse_args(["report", str(directory)])
+    return report_args.handler(report_args)
