@@ -2,16 +2,18 @@
 
 Layout of a campaign's results directory::
 
-    DIR/scenarios/<id>/records.json     written last, atomically: the scenario is done
-    DIR/scenarios/<id>/<label>.csv      trajectories (or .parquet), tubes and closed-loop runs
-    DIR/campaign.log                    one line per finished scenario ("done <id> <verdict> <label>")
-    DIR/results.json                    the aggregate read by ``dipc report`` (reports.results)
+    DIR/scenarios/<id>/records.json               written last, atomically: the scenario is done
+    DIR/scenarios/<id>/trajectory__<label>.csv    truth checks: signals with their tubes
+    DIR/scenarios/<id>/closed_loop.csv            co-simulated signals (or .parquet)
+    DIR/campaign.log                              one line per finished scenario ("done <id> ...")
+    DIR/results.json                              the aggregate read by ``dipc report``
 
 A scenario whose ``records.json`` exists is not run again, so a campaign interrupted at any
-point resumes where it stopped. Scenarios run in long-lived worker processes (so imports, the
-truth's compiled model and the controller FMUs' Python start-up are paid once per worker, not
-per scenario). A worker that dies (a segfault or ``abort()`` in an FMU) or runs past the time
-limit is killed and replaced; its scenario is stored as an ERROR record and the others go on.
+point resumes where it stopped. Scenarios run in long-lived worker processes forked from a fork
+server that imported this module once, so a worker starts at once, and the truth's compiled
+model and the controller FMUs' embedded Python are loaded once per worker, not per scenario.
+A worker that dies (a segfault or ``abort()`` in an FMU) or runs past the time limit is killed
+and replaced; its scenario is stored as an ERROR record and the others go on.
 With a Dask scheduler the FMUs are shipped to the workers as bytes and written into a
 temporary folder of each worker, which also holds everything the scenario extracts.
 """
@@ -402,7 +404,7 @@ def _step_size_study(outcome: ScenarioOutcome, plant: Path, controller: Path) ->
     outcome.step_size_study = {"steps": steps, "errors": errors}
     outcome.records += _tagged([CheckRecord(
         name="step_size_study", stage="cosim:step_size_study", element=order,
-        expected=f"error at {steps[0]:g} s < error at {steps[-1]:g} s", measured=order_errors,
+        expected=f"error at h = {steps[0]:g} s < error at h = {steps[-1]:g} s", measured=order_errors,
         tolerance=None, verdict=Verdict.PASS if order_errors[0] < order_errors[-1] else Verdict.FAIL,
         message=f"{order}: max state error {order_errors[-1]:.3g} at h = {steps[-1]:g} s, "
                 f"{order_errors[0]:.3g} at h = {steps[0]:g} s", scenario=scenario.label)
