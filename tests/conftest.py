@@ -71,3 +71,11 @@ def defective_plant_fmus(tmp_path_factory) -> dict:
         assert process.returncode == 0, f"building defect {defect} failed:\n{output}"
         built[defect] = root / "fmus" / "fmi2" / "InvertedDoublePendulum.fmu"
     return built
+
+
+@pytest.fixture(scope="session")
+def faulty_fmu(tmp_path_factory) -> Path:
+    """The misbehaving FMU of :mod:`faulty_fmu` (its fault chosen by parameters)."""
+    from faulty_fmu import build_faulty_fmu
+
+    return build_faulty_fmu(tmp_path_factory.mktemp("faulty-fmu"))

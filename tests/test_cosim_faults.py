@@ -49,3 +49,31 @@ def test_a_singular_plant_reports_the_fmus_own_reason(plant_fmus):
                                                               "m3": 1e-300}),))
     with pytest.raises(FmuCallError, match=r"returned status 3: model evaluation gave NaN or infinity at time 0"):
         simulate(system, Scenario(stop_time=1.0, step_size=0.01))
+
+
+def faulty_system(fmu: Path, behaviour: str, fault_time: float = 0.3) -> SystemConfig:
+    from faulty_fmu import BEHAVIOURS
+
+    return SystemConfig(components=(Component("probe", fmu, start_values={
+        "behaviour": BEHAVIOURS[behaviour], "fault_time": fault_time}),))
+
+
+@pytest.mark.parametrize("behaviour, status", [("discard", 2), ("error", 3)])
+def test_a_failing_do_step_names_the_status_and_the_time(faulty_fmu, behaviour, status):
+    with pytest.raises(FmuCallError, match=rf"FaultyProbe\.fmu: fmi2DoStep returned status {status} at t = 0\.3 s"):
+        simulate(faulty_system(faulty_fmu, behaviour), Scenario(stop_time=1.0, step_size=0.1))
+
+
+def test_silent_divergence_is_reported_with_its_time_and_signal(faulty_fmu):
+    from cosim.errors import DivergenceError
+
+    with pytest.raises(DivergenceError, match=r"diverged at t = 0\.4 s: probe\.x became NaN or infinite") as error:
+        simulate(faulty_system(faulty_fmu, "nan"), Scenario(stop_time=1.0, step_size=0.1, extra_outputs=("probe.x",)))
+    assert error.value.time == pytest.approx(0.4) and error.value.signals == ["probe.x"]
+
+
+def test_the_probe_runs_cleanly_without_a_fault(faulty_fmu):
+    """The same FMU with no fault: explicit Euler gives (1 - k h)^n exactly."""
+    result = simulate(faulty_system(faulty_fmu, "none"), Scenario(stop_time=1.0, step_size=0.1,
+                                                                   extra_outputs=("probe.x",)))
+    assert result["probe.x"].iloc[-1] == pytest.approx(0.9 ** 10, rel=1e-12)
