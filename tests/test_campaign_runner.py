@@ -302,7 +302,7 @@ parameters = { k = 2.0 }
 
 
 def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(probe_fmu, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    dask, distributed = pytest.importorskip("dask"), pytest.importorskip("distributed")
     campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
 [[scenarios]]
 name = "probe"
@@ -312,10 +312,10 @@ stop_time = 1.0
 step_size = 0.01
 parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
 """, time_limit=3.0))
-    # Dask retries a task whose worker died (3 times by default) before it gives up with
-    # KilledWorker: the scenarios that shared a worker with a crash are not blamed for it.
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
+    # A worker is sent only as many tasks as it has threads (saturation 1, see run_dask), so a
+    # crash takes down its own scenario alone; Dask retries it 3 times, then gives up.
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
         run = run_campaign(campaign, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
     assert run.failed and run.verdicts == {"pass": 2, "error": 4}
     for label, records in scenario_records(tmp_path / "out", campaign).items():
@@ -325,7 +325,7 @@ parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
 
 
 def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(probe_fmu, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    dask, distributed = pytest.importorskip("dask"), pytest.importorskip("distributed")
     campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
 [[scenarios]]
 name = "probe"
@@ -335,10 +335,10 @@ stop_time = 1.0
 step_size = 0.01
 parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
 """, time_limit=3.0))
-    # Dask retries a task whose worker died (3 times by default) before it gives up with
-    # KilledWorker: the scenarios that shared a worker with a crash are not blamed for it.
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
+    # A worker is sent only as many tasks as it has threads (saturation 1, see run_dask), so a
+    # crash takes down its own scenario alone; Dask retries it 3 times, then gives up.
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
         run = run_campaign(campaign, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
     assert run.failed and run.verdicts == {"pass": 2, "error": 4}, scenario_records(tmp_path / "out", campaign)
     for label, records in scenario_records(tmp_path / "out", campaign).items():

@@ -690,7 +690,10 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
     """Run ``scenarios`` on the Dask cluster at ``address``; hand each outcome to ``on_outcome``.
 
     A scenario whose worker dies every time it is tried (Dask retries a task whose worker died,
-    then gives up with ``KilledWorker``) is stored as an ERROR record.
+    then gives up with ``KilledWorker``) is stored as an ERROR record. Configure the scheduler
+    with ``distributed.scheduler.worker-saturation: 1.0``: a worker then holds only the tasks it
+    runs, so a crashing FMU takes down no queued scenario with it (each death counts against
+    every task on the worker, and an innocent one blamed four times is given up too).
     """
     from distributed import Client, as_completed  # distributed loads only for a cluster run
 
