@@ -188,8 +188,9 @@ class FmuInstance:
             Passed to the FMU and, for Model Exchange, used by the master's CVode integrator.
         """
         with self._named_failures():
-            self._instantiate()
-            self._instantiated = True
+            if not self._instantiated:
+                self._instantiate()
+                self._instantiated = True
             self._apply_start_values(self.component.start_values)
             if self.fmi_major == 2:
                 self.fmu.setupExperiment(tolerance=relative_tolerance, startTime=start_time, stopTime=stop_time)
@@ -380,16 +381,39 @@ class FmuInstance:
 
     # ---------------------------------------------------------------------------------------
 
+    def finish_run(self) -> None:
+        """Terminate the run (when it initialised and never failed); the instance stays loaded."""
+        self._solver = None
+        if self._terminable:
+            self._terminable = False
+            # A refusal to terminate must not hide the result or the error of the run.
+            with suppress(FMICallException):
+                self.fmu.terminate()
+
+    def reuse(self, component: Component) -> bool:
+        """Make a finished instance ready for another run with ``component``'s start values.
+
+        Resets the FMU (fmi2Reset / fmi3Reset) instead of loading and instantiating it again.
+        ``component`` must differ from the loaded one in its start values only. Returns False
+        when the FMU refuses the reset; the instance must then be closed.
+        """
+        if component.path != self.component.path or component.aliases != self.component.aliases:
+            raise ValueError(f"{self.path.name}: an instance is reused only for the same FMU and aliases")
+        self.finish_run()
+        if self._instantiated:
+            try:
+                self.fmu.reset()
+            except FMICallException:
+                return False
+        self.component = component
+        self._log_messages.clear()
+        return True
+
     def close(self) -> None:
         """Terminate and free the instance (safe to call twice)."""
         if self._instantiated:
+            self.finish_run()
             self._instantiated = False
-            self._solver = None
-            if self._terminable:
-                self._terminable = False
-                # A refusal to terminate must not hide the result or the error of the run.
-                with suppress(FMICallException):
-                    self.fmu.terminate()
             self.fmu.freeInstance()
 
     def start_value(self, name: str) -> float:

@@ -22,6 +22,7 @@ from fmu.files import write_atomically
 
 from .errors import CosimConfigError, DivergenceError
 from .instance import FmuInstance, StepAction, value_references
+from .pool import InstancePool
 from .wiring import resolve_connections
 
 TIME_COLUMN = "time"
@@ -74,17 +75,23 @@ class CoSimulation:
 
     After :meth:`run`, ``loop_seconds`` is the wall-clock time of the stepping loop alone
     (without loading, initialisation and building the frame), for benchmarks.
+
+    With a ``pool`` (:class:`~cosim.pool.InstancePool`), the FMU instances come from it and
+    go back to it at :meth:`close`, reset for the next co-simulation instead of freed.
     """
 
-    def __init__(self, system: SystemConfig, scenario: Scenario):
+    def __init__(self, system: SystemConfig, scenario: Scenario, pool: InstancePool | None = None):
         self.system, self.scenario = system, scenario
-        self._unzip_root = tempfile.TemporaryDirectory(prefix="dipc-cosim-")
+        self._pool = pool
+        self._unzip_root = None if pool else tempfile.TemporaryDirectory(prefix="dipc-cosim-")
         self.instances: dict[str, FmuInstance] = {}
         self.loop_seconds: float | None = None
+        self._completed = False
         try:
             for component in system.components:
-                unzip_directory = Path(self._unzip_root.name) / component.name
-                self.instances[component.name] = FmuInstance(component, unzip_directory)
+                self.instances[component.name] = (
+                    pool.acquire(component) if pool
+                    else FmuInstance(component, Path(self._unzip_root.name) / component.name))
             self.connections: list[Connection] = resolve_connections(system, self.instances)
             self._layout_bus()
             self._plan_inputs()
@@ -309,6 +316,7 @@ class CoSimulation:
             record[step_index + 1] = outputs
         self.loop_seconds = time_module.perf_counter() - loop_start
         self._check_finite(record)
+        self._completed = True
         return self._frame(record, applied)
 
     def _check_finite(self, record: np.ndarray) -> None:
@@ -336,10 +344,14 @@ class CoSimulation:
         return pd.DataFrame(columns)
 
     def close(self) -> None:
-        """Free every FMU instance and delete the extracted files."""
+        """Free every FMU instance and delete the extracted files, or give them back to the pool."""
         for instance in self.instances.values():
-            instance.close()
-        self._unzip_root.cleanup()
+            if self._pool:
+                self._pool.release(instance, healthy=self._completed)
+            else:
+                instance.close()
+        if self._unzip_root:
+            self._unzip_root.cleanup()
 
     def __enter__(self) -> "CoSimulation":
         return self
@@ -375,9 +387,10 @@ def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs) -> Step
     return feed
 
 
-def simulate(system: SystemConfig, scenario: Scenario) -> pd.DataFrame:
-    """Run ``scenario`` on ``system`` and return the recorded signals (see :meth:`CoSimulation.run`)."""
-    with CoSimulation(system, scenario) as cosimulation:
+def simulate(system: SystemConfig, scenario: Scenario, pool: InstancePool | None = None) -> pd.DataFrame:
+    """Run ``scenario`` on ``system`` and return the recorded signals (see :meth:`CoSimulation.run`);
+    with a ``pool``, its loaded instances are reused."""
+    with CoSimulation(system, scenario, pool) as cosimulation:
         return cosimulation.run()
 
 

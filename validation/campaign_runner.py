@@ -46,6 +46,7 @@ from tqdm import tqdm
 
 from cosim.config import Component, Scenario as CosimScenario, SystemConfig
 from cosim.master import TIME_COLUMN, CoSimulation
+from cosim.pool import InstancePool
 from fmu.files import write_atomically
 from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, STATE_NAMES, TRUTH_CHECKS, Campaign,
                                  CampaignScenario, signal_modifiers, truth_scenario)
@@ -279,12 +280,24 @@ def _cosim_scenario(scenario: CampaignScenario, plant: Path, step_size: float, o
                          extra_outputs=tuple(f"plant.{name}" for name in outputs), **signal_modifiers(scenario))
 
 
+#: The loaded FMU instances of this (worker) process, reset and reused from one co-simulation to
+#: the next instead of being loaded and instantiated again; see cosim.pool.
+_INSTANCE_POOL: InstancePool | None = None
+
+
+def _instance_pool() -> InstancePool:
+    global _INSTANCE_POOL
+    if _INSTANCE_POOL is None:
+        _INSTANCE_POOL = InstancePool()
+    return _INSTANCE_POOL
+
+
 def _cosimulate(outcome: ScenarioOutcome, system: SystemConfig, cosim_scenario: CosimScenario,
                 inspect: Callable[[CoSimulation], None] | None = None) -> pd.DataFrame:
     """Run one co-simulation and add its start-up and stepping seconds to the outcome;
     ``inspect`` sees the co-simulation after the run, before its FMUs are freed."""
     times = [time.perf_counter()]
-    with CoSimulation(system, cosim_scenario) as cosimulation:
+    with CoSimulation(system, cosim_scenario, _instance_pool()) as cosimulation:
         times.append(time.perf_counter())
         frame = cosimulation.run()
         times.append(time.perf_counter())
