@@ -36,7 +36,9 @@ from validation.campaign_runner import COSIM_PHASES, load_stored, run_campaign
 
 TARGET_SPEED_UP = 1.8  # 2 workers against 1, in scenarios per minute
 SCENARIO_COUNT = 24
-STOP_TIME, STEP_SIZE = 10.0, 1e-3  # s
+# Scenarios long enough (about 1.5 s of stepping each) that the fixed costs of starting the
+# worker pool do not hide the parallel speed-up of the stepping itself.
+STOP_TIME, STEP_SIZE = 60.0, 1e-3  # s
 
 CAMPAIGN = """
 [campaign]
