@@ -1,6 +1,6 @@
 """Running campaigns: crash and hang isolation, resume after SIGKILL, Dask against the local pool.
 
-The scenarios run a tiny FMI 2.0 Co-Simulation FMU written in C here and built with gcc. It
+The scenarios run the misbehaving C FMU of tests/faulty_fmu.py (fixture faulty_fmu). It
 integrates ``dx/dt = -k x`` (x(0) = 1) with explicit Euler steps and misbehaves on
 request: parameter ``behaviour`` 0 runs normally, 1 calls ``abort()`` in ``fmi2DoStep`` (the
 worker process dies), 2 loops forever in ``fmi2DoStep`` (a hang). Parameter ``step_delay`` (s)
@@ -9,17 +9,12 @@ sleeps in every step, so a test can make a scenario last long enough to interrup
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import signal
 import subprocess
 import sys
 import time
-import zipfile
 from collections import Counter
 from pathlib import Path
 
-import fmpy
 import pytest
 
 from validation.campaign import load_campaign
@@ -27,125 +22,6 @@ from validation.campaign_runner import LOG_FILE, RECORDS_FILE, SCENARIOS_FOLDER,
 from validation.records import Verdict
 
 DIPC = Path(sys.executable).parent / "dipc"
-
-MODEL_IDENTIFIER = "CampaignProbe"
-GUID = "{0d7c4a57-9f1e-4bb0-8a63-7a3c1de0c0de}"
-
-MODEL_DESCRIPTION = f"""<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_IDENTIFIER}" guid="{GUID}" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"/>
-  <ModelVariables>
-    <ScalarVariable name="x" valueReference="0" causality="output" variability="continuous" initial="exact">
-      <Real start="1"/>
-    </ScalarVariable>
-    <ScalarVariable name="k" valueReference="1" causality="parameter" variability="fixed" initial="exact">
-      <Real start="1"/>
-    </ScalarVariable>
-    <ScalarVariable name="behaviour" valueReference="2" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0"/>
-    </ScalarVariable>
-    <ScalarVariable name="step_delay" valueReference="3" causality="parameter" variability="fixed" initial="exact">
-      <Real start="0"/>
-    </ScalarVariable>
-  </ModelVariables>
-  <ModelStructure>
-    <Outputs><Unknown index="1"/></Outputs>
-    <InitialUnknowns><Unknown index="1"/></InitialUnknowns>
-  </ModelStructure>
-</fmiModelDescription>
-"""
-
-SOURCE = r"""
-#include <stdlib.h>
-#include <string.h>
-#include <time.h>
-#include "fmi2Functions.h"
-
-typedef struct { double values[4]; } Probe;  /* x, k, behaviour, step_delay */
-
-static void defaults(Probe *p) { p->values[0] = 1.0; p->values[1] = 1.0; p->values[2] = 0.0; p->values[3] = 0.0; }
-
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) { return fmi2OK; }
-fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
-                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging) {
-    Probe *p = calloc(1, sizeof(Probe));
-    defaults(p);
-    return p;
-}
-void fmi2FreeInstance(fmi2Component c) { free(c); }
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, fmi2Real start,
-                               fmi2Boolean stopDefined, fmi2Real stop) { return fmi2OK; }
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
-fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
-fmi2Status fmi2Reset(fmi2Component c) { defaults((Probe *)c); return fmi2OK; }
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
-    for (size_t i = 0; i < n; i++) { if (vr[i] > 3) return fmi2Error; value[i] = ((Probe *)c)->values[vr[i]]; }
-    return fmi2OK;
-}
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
-    for (size_t i = 0; i < n; i++) { if (vr[i] > 3) return fmi2Error; ((Probe *)c)->values[vr[i]] = value[i]; }
-    return fmi2OK;
-}
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { return fmi2Error; }
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) { return fmi2Error; }
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { return fmi2Error; }
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { return fmi2Error; }
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) { return fmi2Error; }
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { return fmi2Error; }
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { return fmi2Error; }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { return fmi2Error; }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { return fmi2Error; }
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) { return fmi2Error; }
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t size) { return fmi2Error; }
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size, fmi2FMUstate *s) { return fmi2Error; }
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
-                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[],
-                                        fmi2Real dz[]) { return fmi2Error; }
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                       const fmi2Integer order[], const fmi2Real value[]) { return fmi2Error; }
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                        const fmi2Integer order[], fmi2Real value[]) { return fmi2Error; }
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
-    Probe *p = (Probe *)c;
-    if (p->values[2] == 1.0) abort();
-    if (p->values[2] == 2.0) { volatile int spinning = 1; while (spinning) {} }
-    if (p->values[3] > 0) {
-        struct timespec delay = { (time_t)p->values[3], (long)((p->values[3] - (time_t)p->values[3]) * 1e9) };
-        nanosleep(&delay, NULL);
-    }
-    p->values[0] -= h * p->values[1] * p->values[0];
-    return fmi2OK;
-}
-fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v) { return fmi2Error; }
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v) { return fmi2Error; }
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v) { return fmi2Error; }
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) { return fmi2Error; }
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v) { return fmi2Error; }
-"""
-
-
-def build_probe_fmu(folder: Path) -> Path:
-    """Compile the probe FMU into ``folder``; return the ``.fmu`` path."""
-    folder.mkdir(parents=True, exist_ok=True)
-    source, library = folder / "probe.c", folder / f"{MODEL_IDENTIFIER}.so"
-    source.write_text(SOURCE)
-    headers = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([shutil.which("gcc") or "gcc", "-shared", "-fPIC", "-O1", f"-I{headers}", str(source),
-                    "-o", str(library)], check=True, capture_output=True)
-    fmu_path = folder / f"{MODEL_IDENTIFIER}.fmu"
-    with zipfile.ZipFile(fmu_path, "w") as archive:
-        archive.writestr("modelDescription.xml", MODEL_DESCRIPTION)
-        archive.write(library, f"binaries/linux64/{MODEL_IDENTIFIER}.so")
-    return fmu_path
-
-
-@pytest.fixture(scope="module")
-def probe_fmu(tmp_path_factory) -> Path:
-    return build_probe_fmu(tmp_path_factory.mktemp("probe"))
 
 
 def write_campaign(folder: Path, fmu: Path, body: str, time_limit: float = 60.0,
@@ -171,9 +47,9 @@ def scenario_records(out_dir: Path, campaign) -> dict[str, list[dict]]:
     return {s.label: load_stored(out_dir, s)["records"] for s in campaign.scenarios}
 
 
-def test_crashing_and_hanging_scenarios_are_errors_and_the_rest_complete(probe_fmu, tmp_path):
+def test_crashing_and_hanging_scenarios_are_errors_and_the_rest_complete(faulty_fmu, tmp_path):
     # 3 s time limit: a normal scenario takes milliseconds once its worker is up (about 1 s).
-    campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
 [[scenarios]]
 name = "probe"
 checks = ["closed_loop"]
@@ -209,10 +85,10 @@ def session_processes(session: int) -> list[int]:
     return found
 
 
-def test_killed_campaign_resumes_and_runs_every_scenario_exactly_once(probe_fmu, tmp_path):
+def test_killed_campaign_resumes_and_runs_every_scenario_exactly_once(faulty_fmu, tmp_path):
     # 12 scenarios of 0.2 s (20 steps of 10 ms) on 2 workers: about 1.2 s of stepping after the
     # workers start, long enough to kill the command after some but not all have finished.
-    file = write_campaign(tmp_path, probe_fmu, """
+    file = write_campaign(tmp_path, faulty_fmu, """
 [[scenarios]]
 name = "slow"
 checks = ["closed_loop"]
@@ -254,9 +130,9 @@ initial = { x = [1.0, 2.0] }
         assert (out / name).is_file(), name
 
 
-def test_dask_cluster_gives_the_same_records_as_the_local_pool(probe_fmu, tmp_path):
+def test_dask_cluster_gives_the_same_records_as_the_local_pool(faulty_fmu, tmp_path):
     distributed = pytest.importorskip("distributed")
-    campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
 [[scenarios]]
 name = "decay"
 checks = ["closed_loop"]
@@ -280,10 +156,10 @@ initial = { x = [1.0, -1.0] }
     assert all(r["verdict"] == Verdict.PASS.value for records in local.values() for r in records)
 
 
-def test_closed_loop_runs_are_stored_as_parquet_when_asked(probe_fmu, tmp_path):
+def test_closed_loop_runs_are_stored_as_parquet_when_asked(faulty_fmu, tmp_path):
     import pandas as pd
 
-    campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
 [[scenarios]]
 name = "decay"
 checks = ["closed_loop"]
@@ -301,32 +177,9 @@ parameters = { k = 2.0 }
     assert "closed_loop_runs" not in results  # the report reads CSV runs only
 
 
-def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(probe_fmu, tmp_path):
+def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(faulty_fmu, tmp_path):
     dask, distributed = pytest.importorskip("dask"), pytest.importorskip("distributed")
-    campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
-[[scenarios]]
-name = "probe"
-checks = ["closed_loop"]
-plants = ["probe"]
-stop_time = 1.0
-step_size = 0.01
-parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
-""", time_limit=3.0))
-    # A worker is sent only as many tasks as it has threads (saturation 1, see run_dask), so a
-    # crash takes down its own scenario alone; Dask retries it 3 times, then gives up.
-    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
-        run = run_campaign(campaign, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
-    assert run.failed and run.verdicts == {"pass": 2, "error": 4}
-    for label, records in scenario_records(tmp_path / "out", campaign).items():
-        behaviour = label.split("behaviour=")[1].split(",")[0]
-        expected = {"0": "ran to 1 s", "1": "KilledWorker", "2": "exceeded the time limit of 3 s"}[behaviour]
-        assert len(records) == 1 and expected in records[0]["message"], records
-
-
-def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(probe_fmu, tmp_path):
-    dask, distributed = pytest.importorskip("dask"), pytest.importorskip("distributed")
-    campaign = load_campaign(write_campaign(tmp_path, probe_fmu, """
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
 [[scenarios]]
 name = "probe"
 checks = ["closed_loop"]

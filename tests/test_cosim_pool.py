@@ -1,6 +1,5 @@
 """Reusing loaded FMU instances between co-simulations (fmi2Reset / fmi3Reset) changes nothing
 in the results and skips the loading."""
-import numpy as np
 import pandas as pd
 import pytest
 
