@@ -40,6 +40,18 @@ INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32
 StepAction = Callable[[int, float], None]
 
 
+_PYTHONFMU_LOADED = False
+
+
+def pythonfmu_loaded() -> bool:
+    """True once a PythonFMU binary was loaded in this process.
+
+    PythonFMU 0.7's library destructor runs after Python has been finalised and can crash the
+    exiting process; a command that loaded one ends with ``os._exit`` (see reports.cli).
+    """
+    return _PYTHONFMU_LOADED
+
+
 #: Log messages of FMI 2 instances by instance name, filled by the one callback structure below.
 _FMI2_MESSAGES: dict[str, deque] = {}
 
@@ -121,6 +133,8 @@ class FmuInstance:
             modelIdentifier=description.modelIdentifier,
             instanceName=component.name)
         if (self.model_description.generationTool or "").startswith("PythonFMU"):
+            global _PYTHONFMU_LOADED
+            _PYTHONFMU_LOADED = True
             # A PythonFMU binary runs Python code in this interpreter, but ctypes releases the GIL
             # around calls into a CDLL: other threads (a progress bar, a worker pool) then run
             # alongside it, which has crashed the process. A PyDLL handle keeps the GIL held.

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+from cosim.instance import pythonfmu_loaded
 
 STAGE_COMMAND_MODULES = (
     "fmu.commands", "cosim.commands", "validation.commands", "reports.commands", "reports.campaign_command",
@@ -36,10 +39,17 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``dipc`` with ``argv`` and return the exit status."""
     args = build_parser().parse_args(argv)
     try:
-        return int(args.handler(args) or 0)
+        status = int(args.handler(args) or 0)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        status = 130
+    if argv is None and pythonfmu_loaded():
+        # Run as the ``dipc`` program: end without C-level exit handlers, which a loaded PythonFMU
+        # binary turns into a crash at exit (see cosim.instance.pythonfmu_loaded).
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status
 
 
 if __name__ == "__main__":

@@ -79,3 +79,22 @@ def faulty_fmu(tmp_path_factory) -> Path:
     from faulty_fmu import build_faulty_fmu
 
     return build_faulty_fmu(tmp_path_factory.mktemp("faulty-fmu"))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config.dipc_exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Leave without C-level exit handlers once pytest has reported.
+
+    PythonFMU 0.7's library destructor tears down its interpreter thread after Python has been
+    finalised; in a process that loaded a PythonFMU controller it can crash the exit itself
+    (SIGSEGV after every test passed). The outcome is known by now, so the process ends with it.
+    """
+    import os
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(getattr(config, "dipc_exit_status", 0))

@@ -7,6 +7,9 @@ the closed-form step and chirp signals.
 from __future__ import annotations
 
 import math
+import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -156,9 +159,22 @@ def test_gains_are_designed_for_the_plant_parameters_built_for(plant_fmus, tmp_p
 
 
 def test_a_controller_refusing_its_parameters_fails_initialisation_by_name(plant_fmus, controllers):
-    from cosim.errors import FmuCallError
-
-    system = SystemConfig((Component("controller", controllers["OpenLoopController"], start_values={"mode": 7}),
-                           Component("plant", plant_fmus[("gantry", 2)])))
-    with pytest.raises(FmuCallError, match=r"OpenLoopController\.fmu: fmi2ExitInitializationMode returned status"):
-        simulate(system, Scenario(stop_time=0.1))
+    """Run in its own process: PythonFMU 0.7 releases the GIL state twice when the FMU's Python
+    code raises, which corrupts the interpreter that hosts it (later, unrelated crashes)."""
+    script = (
+        "import sys\n"
+        "from pathlib import Path\n"
+        "from cosim.config import Component, Scenario, SystemConfig\n"
+        "from cosim.errors import FmuCallError\n"
+        "from cosim.master import simulate\n"
+        "system = SystemConfig((Component('controller', Path(sys.argv[1]), start_values={'mode': 7}),\n"
+        "                       Component('plant', Path(sys.argv[2]))))\n"
+        "try:\n"
+        "    simulate(system, Scenario(stop_time=0.1))\n"
+        "except FmuCallError as error:\n"
+        "    print(error, flush=True)\n"
+    )
+    completed = subprocess.run([sys.executable, "-c", script, str(controllers["OpenLoopController"]),
+                                str(plant_fmus[("gantry", 2)])], capture_output=True, text=True, timeout=120)
+    assert re.search(r"OpenLoopController\.fmu: fmi2ExitInitializationMode returned status", completed.stdout), (
+        completed.stdout + completed.stderr)
