@@ -72,6 +72,7 @@ from typing import Any, Callable, Mapping
 from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation, SensorNoise
 from fmu.archive import FmuFileError, check_fmu
 from fmu.files import sha256_of
+from validation.file_errors import ProblemsError
 
 # validation.truth's names, repeated (a test keeps them equal) rather than imported: truth loads
 # sympy, which a worker running no truth check should not pay for.
@@ -98,13 +99,11 @@ DEFAULT_SETTLING_TOLERANCE = 1e-3
 ID_LENGTH = 16  # hex digits of the sha256 kept in a scenario id
 
 
-class CampaignError(ValueError):
+class CampaignError(ProblemsError):
     """A campaign file cannot be used; :attr:`problems` lists every problem, each with its location."""
 
     def __init__(self, problems: list[str]):
-        self.problems = list(problems)
-        super().__init__(f"{len(self.problems)} problem(s) in the campaign:\n"
-                         + "\n".join(f"  - {problem}" for problem in self.problems))
+        super().__init__("the campaign", problems)
 
 
 @dataclass(frozen=True)

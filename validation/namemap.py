@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
+from validation.file_errors import ProblemsError
 from validation.truth import INPUT_NAMES, PARAMETER_NAMES, POSITION_NAMES, STATE_NAMES
 
 ENERGY_NAMES = ("kineticEnergy", "potentialEnergy", "totalEnergy")
@@ -36,14 +37,12 @@ VARIABLE_UNITS: dict[str, str] = {
 KNOWN_NAMES = {"variables": tuple(VARIABLE_UNITS), "parameters": PARAMETER_NAMES}
 
 
-class NameMapError(ValueError):
+class NameMapError(ProblemsError):
     """A name map file cannot be used; :attr:`problems` lists every problem found."""
 
     def __init__(self, path: Path | str, problems: list[str]):
         self.path = Path(path)
-        self.problems = list(problems)
-        super().__init__(f"name map {self.path}: {len(self.problems)} problem(s):\n"
-                         + "\n".join(f"  - {problem}" for problem in self.problems))
+        super().__init__(f"name map {self.path}", problems)
 
 
 @dataclass(frozen=True)
