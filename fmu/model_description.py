@@ -66,6 +66,17 @@ def _common_root(version: str, header: ModelHeader, token_attribute: str) -> ET.
     )
 
 
+def _interfaces_units_experiment(root: ET.Element, header: ModelHeader, table: VariableTable,
+                                 capability_flags: tuple[str, ...]) -> None:
+    """ModelExchange and CoSimulation (with ``capability_flags`` true, spelled as the FMI version
+    spells them), UnitDefinitions and DefaultExperiment, in the order both schemas require."""
+    capabilities = {"modelIdentifier": header.model_identifier, **dict.fromkeys(capability_flags, "true")}
+    ET.SubElement(root, "ModelExchange", capabilities)
+    ET.SubElement(root, "CoSimulation", {**capabilities, "canHandleVariableCommunicationStepSize": "true"})
+    _unit_definitions(root, table)
+    _default_experiment(root, header.experiment)
+
+
 def _unit_definitions(root: ET.Element, table: VariableTable) -> None:
     units = ET.SubElement(root, "UnitDefinitions")
     for unit in table.units:
@@ -98,16 +109,8 @@ def fmi2_model_description(header: ModelHeader, table: VariableTable, dependenci
     """modelDescription.xml of an FMI 2.0 FMU with Model Exchange and Co-Simulation."""
     root = _common_root("2.0", header, "guid")
     root.set("numberOfEventIndicators", "0")
-    capabilities = {
-        "modelIdentifier": header.model_identifier,
-        "canGetAndSetFMUstate": "true",
-        "canSerializeFMUstate": "true",
-        "providesDirectionalDerivative": "true",
-    }
-    ET.SubElement(root, "ModelExchange", capabilities)
-    ET.SubElement(root, "CoSimulation", {**capabilities, "canHandleVariableCommunicationStepSize": "true"})
-    _unit_definitions(root, table)
-    _default_experiment(root, header.experiment)
+    _interfaces_units_experiment(root, header, table, ("canGetAndSetFMUstate", "canSerializeFMUstate",
+                                                       "providesDirectionalDerivative"))
     variables = ET.SubElement(root, "ModelVariables")
     listed = [e for e in table.entries if e.kind is not Kind.TIME]
     index_of = {e.value_reference: position + 1 for position, e in enumerate(listed)}
@@ -147,16 +150,8 @@ def fmi2_model_description(header: ModelHeader, table: VariableTable, dependenci
 def fmi3_model_description(header: ModelHeader, table: VariableTable, dependencies: dict[int, list[int]]) -> bytes:
     """modelDescription.xml of an FMI 3.0 FMU with Model Exchange and Co-Simulation."""
     root = _common_root("3.0", header, "instantiationToken")
-    capabilities = {
-        "modelIdentifier": header.model_identifier,
-        "canGetAndSetFMUState": "true",
-        "canSerializeFMUState": "true",
-        "providesDirectionalDerivatives": "true",
-    }
-    ET.SubElement(root, "ModelExchange", capabilities)
-    ET.SubElement(root, "CoSimulation", {**capabilities, "canHandleVariableCommunicationStepSize": "true"})
-    _unit_definitions(root, table)
-    _default_experiment(root, header.experiment)
+    _interfaces_units_experiment(root, header, table, ("canGetAndSetFMUState", "canSerializeFMUState",
+                                                       "providesDirectionalDerivatives"))
     variables = ET.SubElement(root, "ModelVariables")
     for entry in table.entries:
         attributes = _variable_attributes(entry, 3)
