@@ -7,15 +7,18 @@ other tools are treated the same way.
 from __future__ import annotations
 
 import ctypes
+import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
+
+from .archive import open_fmu
 
 
 @dataclass(frozen=True)
@@ -91,37 +94,23 @@ def linearise(fmu_path: str | Path, parameters: dict[str, float] | None = None,
         if name not in by_name:
             raise LinearisationError(f"{fmu_path}: no variable named {name!r}")
 
-    unzipdir = extract(str(fmu_path))
-    model_class = FMU3Model if fmi3 else FMU2Model
-    fmu = model_class(guid=description.guid, unzipDirectory=unzipdir, modelIdentifier=me.modelIdentifier,
-                      instanceName="linearise")
-    try:
-        if fmi3:
-            fmu.instantiate()
-        else:
-            fmu.instantiate()
-            fmu.setupExperiment(startTime=0.0)
-        start_values = {**(parameters or {}), **(state or {}), **(inputs or {})}
-        set_real = fmu.setFloat64 if fmi3 else fmu.setReal
-        get_real = fmu.getFloat64 if fmi3 else fmu.getReal
-        if start_values:
-            set_real([by_name[n].valueReference for n in start_values], list(start_values.values()))
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        unknowns = [v.valueReference for v in derivatives + outputs]
-        knowns = [v.valueReference for v in states + input_variables]
-        if method == "directional":
-            jacobian = np.column_stack([
-                fmu.getDirectionalDerivative(unknowns, knowns, list(np.eye(len(knowns))[j]))
-                for j in range(len(knowns))
-            ]) if knowns else np.zeros((len(unknowns), 0))
-        else:
-            fmu.enterContinuousTimeMode()
-            jacobian = _finite_differences(fmu, set_real, get_real, unknowns, len(states),
-                                           [v.valueReference for v in input_variables], relative_step)
-        fmu.terminate()
-    finally:
-        fmu.freeInstance()
+    start_values = {by_name[name].valueReference: value
+                    for name, value in {**(parameters or {}), **(state or {}), **(inputs or {})}.items()}
+    unknowns = [v.valueReference for v in derivatives + outputs]
+    knowns = [v.valueReference for v in states + input_variables]
+    with tempfile.TemporaryDirectory(prefix="dipc-linearise-") as unzip_directory:
+        fmu = _initialised_model(open_fmu(fmu_path, unzip_directory), me.modelIdentifier, start_values)
+        try:
+            if method == "directional":
+                jacobian = np.column_stack([fmu.getDirectionalDerivative(unknowns, knowns, list(seed))
+                                            for seed in np.eye(len(knowns))]) if knowns else np.zeros((len(unknowns), 0))
+            else:
+                fmu.enterContinuousTimeMode()
+                jacobian = _finite_differences(fmu, unknowns, len(states),
+                                               [v.valueReference for v in input_variables], relative_step)
+            fmu.terminate()
+        finally:
+            fmu.freeInstance()
     n = len(states)
     return Linearisation(
         A=jacobian[:n, :n], B=jacobian[:n, n:], C=jacobian[n:, :n], D=jacobian[n:, n:],
@@ -130,8 +119,33 @@ def linearise(fmu_path: str | Path, parameters: dict[str, float] | None = None,
     )
 
 
-def _finite_differences(fmu, set_real, get_real, unknowns, n_states, input_references, relative_step) -> np.ndarray:
+def _real_accessors(fmu):
+    """(set, get) of real values, as fmpy names them for the FMU's FMI version."""
+    return (fmu.setFloat64, fmu.getFloat64) if isinstance(fmu, FMU3Model) else (fmu.setReal, fmu.getReal)
+
+
+def _initialised_model(opened, model_identifier: str, start_values: dict[int, float]):
+    """A Model Exchange instance of the extracted FMU, start values applied, out of initialisation."""
+    model_class = FMU3Model if opened.fmi_major == 3 else FMU2Model
+    fmu = model_class(guid=opened.model_description.guid, unzipDirectory=str(opened.unzip_directory),
+                      modelIdentifier=model_identifier, instanceName="linearise")
+    fmu.instantiate()
+    try:
+        if opened.fmi_major == 2:
+            fmu.setupExperiment(startTime=0.0)
+        if start_values:
+            _real_accessors(fmu)[0](list(start_values), list(start_values.values()))
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+    except BaseException:
+        fmu.freeInstance()
+        raise
+    return fmu
+
+
+def _finite_differences(fmu, unknowns, n_states, input_references, relative_step) -> np.ndarray:
     """Central differences in continuous-time mode: states through SetContinuousStates, inputs by reference."""
+    set_real, get_real = _real_accessors(fmu)
     state_buffer = (ctypes.c_double * n_states)()
     fmu.getContinuousStates(state_buffer, n_states)
     x0 = np.array(state_buffer, dtype=float)
