@@ -59,17 +59,20 @@ class Side:
     scenarios: tuple[Scenario, ...] | None  # a reference fixes its scenarios; an FMU runs any
     invariants: Invariants
     signals: Callable[[Scenario], tuple[np.ndarray, dict[str, np.ndarray]]]
+    identity: dict  # file, sha256, model_name, fmi_version of the FMU (for a reference: the recorded FMU)
     tube: TubeTolerance | None = None
 
 
 def _fmu_side(path: Path, name_map: NameMap | None) -> Side:
-    check_fmu(path)  # unusable FMU files fail here with the specific reason
+    description = check_fmu(path)  # unusable FMU files fail here with the specific reason
     configuration = detect_configuration(path, name_map)
     lin = linearise(path)
     rename = {fmu_name: suite_name for suite_name, fmu_name in name_map.variables.items()} if name_map else None
     return Side(label=str(path), configuration=configuration, scenarios=None,
                 invariants=invariants(lin, rename=rename),
-                signals=lambda scenario: simulate_scenario(path, scenario, name_map))
+                signals=lambda scenario: simulate_scenario(path, scenario, name_map),
+                identity={"file": path.name, "sha256": sha256_of(path), "model_name": description.modelName,
+                          "fmi_version": description.fmiVersion})
 
 
 def _reference_side(folder: Path) -> Side:
@@ -87,6 +90,7 @@ def _reference_side(folder: Path) -> Side:
         tube = TubeTolerance(**manifest["tube"])
         reference_invariants = Invariants.from_json(manifest["invariants"])
         configuration = manifest["configuration"]
+        identity = dict(manifest["fmu"])
     except (KeyError, TypeError, ValueError) as error:
         raise EquivalenceInputError(f"{manifest_path}: malformed reference: {error!r}") from None
 
@@ -99,7 +103,7 @@ def _reference_side(folder: Path) -> Side:
         return np.asarray(table["time"]), {name: np.asarray(table[name]) for name in table.dtype.names if name != "time"}
 
     return Side(label=str(folder), configuration=configuration, scenarios=scenarios,
-                invariants=reference_invariants, signals=signals, tube=tube)
+                invariants=reference_invariants, signals=signals, identity=identity, tube=tube)
 
 
 def load_side(path: str | Path, name_map: NameMap | None = None) -> Side:
@@ -137,9 +141,7 @@ def compare_sides(first: Side, second: Side, tube: TubeTolerance | None = None,
                                        "the two sides sample the scenario on different time grids",
                                        scenario.name))
             continue
-        for signal in sorted(set(expected) | set(measured)):
-            if signal not in expected:
-                continue  # extra signals of the second side are not part of the record
+        for signal in sorted(expected):  # the second side's extra signals are not part of the record
             comparison = compare_to_tube(signal, times, expected[signal], measured.get(signal), tube,
                                          name="trajectory", stage="equivalence:trajectory", scenario=scenario.name)
             records.append(comparison.record)
@@ -160,11 +162,9 @@ def write_reference(fmu_path: str | Path, out_dir: str | Path, scenarios: Sequen
         table = np.column_stack([times, *(signals[n] for n in names)])
         lines = [",".join(["time", *names])] + [",".join(f"{v:.17g}" for v in row) for row in table]
         write_atomically(out_dir / "trajectories" / f"{scenario.name}.csv", "\n".join(lines) + "\n")
-    description = check_fmu(fmu_path)
     manifest = {
         "format": REFERENCE_FORMAT,
-        "fmu": {"file": fmu_path.name, "sha256": sha256_of(fmu_path), "model_name": description.modelName,
-                "fmi_version": description.fmiVersion},
+        "fmu": side.identity,
         "configuration": side.configuration,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "tool_versions": tool_versions(),
