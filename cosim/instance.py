@@ -229,15 +229,13 @@ class FmuInstance:
         """Instantiate with a logger that keeps the FMU's messages, so that a refusal (a GUID or
         instantiation token that does not match the binary, missing resources) says why."""
         messages = self._log_messages
-        if self.fmi_major == 2:
-            _FMI2_MESSAGES[self.fmu.instanceName] = messages
-            instantiate = lambda: self.fmu.instantiate(callbacks=_FMI2_CALLBACKS)  # noqa: E731
-        else:
-            instantiate = lambda: self.fmu.instantiate(  # noqa: E731
-                logMessage=lambda environment, status, category, message: messages.append(
-                    message.decode(errors="replace")))
         try:
-            instantiate()
+            if self.fmi_major == 2:
+                _FMI2_MESSAGES[self.fmu.instanceName] = messages
+                self.fmu.instantiate(callbacks=_FMI2_CALLBACKS)
+            else:
+                self.fmu.instantiate(logMessage=lambda environment, status, category, message: messages.append(
+                    message.decode(errors="replace")))
         except FMICallException:  # a status, not a refusal: _named_failures names it
             raise
         except Exception:  # fmpy raises a bare Exception when the FMU returns no instance
