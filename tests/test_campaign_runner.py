@@ -42,14 +42,8 @@ fmu = "{fmu}"
     return path
 
 
-def scenario_records(out_dir: Path, campaign) -> dict[str, list[dict]]:
-    """Label -> stored records of every scenario."""
-    return {s.label: load_stored(out_dir, s)["records"] for s in campaign.scenarios}
-
-
-def test_crashing_and_hanging_scenarios_are_errors_and_the_rest_complete(faulty_fmu, tmp_path):
-    # 3 s time limit: a normal scenario takes milliseconds once its worker is up (about 1 s).
-    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
+#: Six scenarios: behaviour 0 (runs), 1 (aborts) and 2 (hangs), each with two decay rates.
+CRASH_AND_HANG_SCENARIOS = """
 [[scenarios]]
 name = "probe"
 checks = ["closed_loop"]
@@ -57,7 +51,17 @@ plants = ["probe"]
 stop_time = 1.0
 step_size = 0.01
 parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
-""", time_limit=3.0))
+"""
+
+
+def scenario_records(out_dir: Path, campaign) -> dict[str, list[dict]]:
+    """Label -> stored records of every scenario."""
+    return {s.label: load_stored(out_dir, s)["records"] for s in campaign.scenarios}
+
+
+def test_crashing_and_hanging_scenarios_are_errors_and_the_rest_complete(faulty_fmu, tmp_path):
+    # 3 s time limit: a normal scenario takes milliseconds once its worker is up (about 1 s).
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS, time_limit=3.0))
     run = run_campaign(campaign, tmp_path / "out", workers=2, progress=False)
     assert run.failed and run.ran == 6
     for label, records in scenario_records(tmp_path / "out", campaign).items():
@@ -179,15 +183,7 @@ parameters = { k = 2.0 }
 
 def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(faulty_fmu, tmp_path):
     dask, distributed = pytest.importorskip("dask"), pytest.importorskip("distributed")
-    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
-[[scenarios]]
-name = "probe"
-checks = ["closed_loop"]
-plants = ["probe"]
-stop_time = 1.0
-step_size = 0.01
-parameters = { behaviour = [0, 1, 2], k = [1.0, 2.0] }
-""", time_limit=3.0))
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS, time_limit=3.0))
     # A worker is sent only as many tasks as it has threads (saturation 1, see run_dask), so a
     # crash takes down its own scenario alone; Dask retries it 3 times, then gives up.
     with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), distributed.LocalCluster(
