@@ -4,8 +4,8 @@ Plant (suite FMU, FMI 2.0 Co-Simulation) and the Python LQR controller FMU, 10 s
 timed per communication step in one process:
 
 - ``master``: :class:`cosim.master.CoSimulation`, stepping loop only;
-- ``floor``: the same FMI calls the master makes, as bare ctypes calls on prepared arrays
-  (no status checks, no recording), the least any master can do;
+- ``floor``: the same FMI calls the master makes, with the same prepared ctypes arguments,
+  written out in one loop (no status checks, no recording): the least any master can do;
 - ``simulate_fmu``: ``fmpy.simulate_fmu`` on the plant alone (no controller);
 - ``naive``: a loop over fmpy's ``FMU2Slave`` methods (``getReal``/``setReal`` with lists).
 
@@ -19,7 +19,7 @@ import json
 import sys
 import tempfile
 import time
-from ctypes import POINTER, c_uint32
+from ctypes import c_double
 from pathlib import Path
 
 import fmpy
@@ -29,7 +29,7 @@ from fmu.files import write_atomically
 
 from .config import Component, Scenario, SystemConfig
 from .controllers import build_controllers, find_plant_fmu
-from .instance import FmuInstance, double_pointer, value_references
+from .instance import FmuInstance, value_references
 from .master import CoSimulation
 
 STOP_TIME, STEP_SIZE = 10.0, 1e-3  # s
@@ -58,32 +58,33 @@ def _initialised(system: SystemConfig, scenario: Scenario, unzip_root: Path) -> 
 
 
 def time_floor(system: SystemConfig, scenario: Scenario) -> float:
-    """Seconds of the master's calls (Gauss–Seidel, controller first) made bare."""
+    """Seconds of the master's calls (Gauss–Seidel, controller first) made bare: the same raw
+    functions and prepared arguments, written out in one loop, with no status checks."""
     with tempfile.TemporaryDirectory() as unzip_root:
         controller, plant = _initialised(system, scenario, Path(unzip_root))
         try:
-            measured = value_references([plant.real_reference(s) for s in STATES])
-            measured_inputs = value_references([controller.real_reference(s) for s in STATES])
-            force, force_input = (value_references([controller.real_reference("F")]),
-                                  value_references([plant.real_reference("F")]))
             bus = np.zeros(1 + len(STATES))  # [F, x, theta1, theta2, v, omega1, omega2]
-            get_c, set_c, step_c = (controller.functions[n] for n in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep"))
-            get_p, set_p, step_p = (plant.functions[n] for n in ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep"))
-            cc, pc = controller.fmu.component, plant.fmu.component
-            vr_m, vr_mi, vr_f, vr_fi = (vrs.ctypes.data_as(POINTER(c_uint32))
-                                        for vrs in (measured, measured_inputs, force, force_input))
-            states_p, force_p = double_pointer(bus, 1), double_pointer(bus, 0)
-            h = scenario.step_size
-            get_p(pc, vr_m, 6, states_p)
+            clock = c_double(scenario.start_time)
+            get_measured = plant.getter(value_references([plant.real_reference(s) for s in STATES]), bus, 1)
+            set_measured = controller.setter(value_references([controller.real_reference(s) for s in STATES]), bus, 1)
+            get_force = controller.getter(value_references([controller.real_reference("F")]), bus, 0)
+            set_force = plant.setter(value_references([plant.real_reference("F")]), bus, 0)
+            step_controller, step_plant = (i.stepper(scenario.step_size, clock) for i in (controller, plant))
+            (set_c, set_c_args), (step_c, step_c_args), (get_c, get_c_args) = (
+                (call.function, call.arguments) for call in (set_measured, step_controller, get_force))
+            (set_p, set_p_args), (step_p, step_p_args), (get_p, get_p_args) = (
+                (call.function, call.arguments) for call in (set_force, step_plant, get_measured))
+            get_p(*get_p_args)
+            start_time, h = scenario.start_time, scenario.step_size
             start = time.perf_counter()
             for k in range(scenario.step_count):
-                t = k * h
-                set_c(cc, vr_mi, 6, states_p)
-                step_c(cc, t, h, 1)
-                get_c(cc, vr_f, 1, force_p)
-                set_p(pc, vr_fi, 1, force_p)
-                step_p(pc, t, h, 1)
-                get_p(pc, vr_m, 6, states_p)
+                clock.value = start_time + k * h
+                set_c(*set_c_args)
+                step_c(*step_c_args)
+                get_c(*get_c_args)
+                set_p(*set_p_args)
+                step_p(*step_p_args)
+                get_p(*get_p_args)
             return time.perf_counter() - start
         finally:
             controller.close()

@@ -11,7 +11,8 @@ import ctypes
 from collections import deque
 from collections.abc import Callable, Mapping
 from contextlib import contextmanager, suppress
-from ctypes import POINTER, byref, c_double, c_uint32
+from ctypes import byref, c_double, c_size_t, c_void_p
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +37,25 @@ REAL_TYPES = ("Real", "Float64")
 INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
                  "UInt64", "Enumeration")
 
-#: A step of the loop: called with the step index and the communication point (s).
-StepAction = Callable[[int, float], None]
+
+
+@dataclass(frozen=True)
+class LoopCall:
+    """One call of the stepping loop: ``function(*arguments)``, returning an FMI status.
+
+    ``function`` is a raw FMI function (:meth:`FmuInstance.raw_function`) or a Python function
+    that makes such calls; its arguments are prepared once, so the loop only calls and compares.
+    """
+
+    function: Callable[..., int]
+    arguments: tuple
+    instance: "FmuInstance"
+    name: str  # the FMI function, for error messages
+    keep_alive: tuple = ()  # arrays the pointer arguments refer into
+
+    def run(self, time: float) -> None:
+        """Make the call once, raising :class:`FmuCallError` on a failing status at ``time`` (s)."""
+        self.instance.fail_on_status(self.name, self.function(*self.arguments), time)
 
 
 _PYTHONFMU_LOADED = False
@@ -71,9 +89,9 @@ _FMI2_CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
 addLoggerProxy(byref(_FMI2_CALLBACKS))
 
 
-def double_pointer(array: np.ndarray, offset: int = 0):
-    """Return a ``double*`` to ``array[offset]``; ``array`` must outlive the pointer."""
-    return ctypes.cast(array.ctypes.data + offset * array.itemsize, POINTER(c_double))
+def address_of(array: np.ndarray, offset: int = 0) -> c_void_p:
+    """Return the address of ``array[offset]`` as a pointer argument; ``array`` must outlive it."""
+    return c_void_p(array.ctypes.data + offset * array.itemsize)
 
 
 def value_references(vrs) -> np.ndarray:
@@ -301,95 +319,89 @@ class FmuInstance:
     # ---------------------------------------------------------------------------------------
     # raw calls of the loop
 
-    def _check(self, function: str, status: int, time: float | None = None) -> None:
+    def fail_on_status(self, function: str, status: int, time: float | None = None) -> None:
+        """Raise :class:`FmuCallError` when ``status`` from ``function`` is Discard or worse."""
         if status > WARNING_STATUS:
             self._terminable = False
             raise FmuCallError(self.path, function, status, time, self._last_message())
 
-    def getter(self, vrs: np.ndarray, destination: np.ndarray, offset: int) -> StepAction:
-        """Action writing the real values of ``vrs`` into ``destination[offset:offset+len(vrs)]``."""
-        name = self._prefix + ("GetReal" if self.fmi_major == 2 else "GetFloat64")
-        return self._transfer(name, vrs, destination, offset)
+    def raw_function(self, name: str):
+        """The FMI function ``name`` without argument types, returning the status as an int.
 
-    def setter(self, vrs: np.ndarray, source: np.ndarray, offset: int) -> StepAction:
-        """Action setting the real variables ``vrs`` from ``source[offset:offset+len(vrs)]``."""
-        name = self._prefix + ("SetReal" if self.fmi_major == 2 else "SetFloat64")
-        return self._transfer(name, vrs, source, offset)
+        ctypes converts every argument of a function with declared argument types on each
+        call, which costs as much as the call; the loop passes ready-made ctypes values instead.
+        """
+        function = self.fmu.dll[name]  # indexing makes a new function object; fmpy's keeps its types
+        function.restype = ctypes.c_int
+        return function
 
-    def _transfer(self, name: str, vrs: np.ndarray, values: np.ndarray, offset: int) -> StepAction:
-        function, component, count = self.functions[name], self.fmu.component, len(vrs)
-        vr_pointer, value_pointer = vrs.ctypes.data_as(POINTER(c_uint32)), double_pointer(values, offset)
-        check = self._check
-        keep_alive = (vrs, values)  # the pointers refer into these arrays
+    def getter(self, vrs: np.ndarray, destination: np.ndarray, offset: int) -> "LoopCall":
+        """Call writing the real values of ``vrs`` into ``destination[offset:offset+len(vrs)]``."""
+        return self._transfer(self._prefix + ("GetReal" if self.fmi_major == 2 else "GetFloat64"),
+                              vrs, destination, offset)
 
-        if self.fmi_major == 2:
-            def transfer(step_index: int, time: float) -> None:
-                status = function(component, vr_pointer, count, value_pointer)
-                if status > WARNING_STATUS:
-                    check(name, status, time)
-        else:
-            def transfer(step_index: int, time: float) -> None:
-                status = function(component, vr_pointer, count, value_pointer, count)
-                if status > WARNING_STATUS:
-                    check(name, status, time)
-        transfer.keep_alive = keep_alive
-        return transfer
+    def setter(self, vrs: np.ndarray, source: np.ndarray, offset: int) -> "LoopCall":
+        """Call setting the real variables ``vrs`` from ``source[offset:offset+len(vrs)]``."""
+        return self._transfer(self._prefix + ("SetReal" if self.fmi_major == 2 else "SetFloat64"),
+                              vrs, source, offset)
 
-    def stepper(self, step_size: float) -> StepAction:
-        """Action advancing the instance from the communication point by ``step_size`` (s)."""
+    def _transfer(self, name: str, vrs: np.ndarray, values: np.ndarray, offset: int) -> "LoopCall":
+        count = c_size_t(len(vrs))
+        arguments = (c_void_p(self.fmu.component), address_of(vrs), count, address_of(values, offset))
+        if self.fmi_major == 3:
+            arguments += (count,)  # nValues: one value per scalar variable
+        return LoopCall(self.raw_function(name), arguments, self, name, keep_alive=(vrs, values))
+
+    def stepper(self, step_size: float, clock: c_double) -> "LoopCall":
+        """Call advancing the instance by ``step_size`` (s) from the communication point the
+        loop writes into ``clock`` (s) before each step."""
         if self.interface is Interface.MODEL_EXCHANGE:
-            return self._model_exchange_stepper(step_size)
-        component, check = self.fmu.component, self._check
+            return self._model_exchange_stepper(step_size, clock)
+        name = self._prefix + "DoStep"
+        do_step, component, step = self.raw_function(name), c_void_p(self.fmu.component), c_double(step_size)
         if self.fmi_major == 2:
-            do_step = self.functions["fmi2DoStep"]
-
-            def step(step_index: int, time: float) -> None:
-                status = do_step(component, time, step_size, fmi2True)
-                if status > WARNING_STATUS:
-                    check("fmi2DoStep", status, time)
-            return step
-        do_step = self.functions["fmi3DoStep"]
+            return LoopCall(do_step, (component, clock, step, ctypes.c_int(fmi2True)), self, name)
         # Instantiated without event mode or early return, so only a termination request
         # needs looking at among the flags fmi3DoStep reports.
         event_needed, terminate, early_return = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
-        last_time = fmi3Float64()
-        flags = (byref(event_needed), byref(terminate), byref(early_return), byref(last_time))
-        no_prior_state = fmi3Boolean(True)
+        arguments = (component, clock, step, fmi3Boolean(True), byref(event_needed), byref(terminate),
+                     byref(early_return), byref(fmi3Float64()))
         path = self.path
 
-        def step(step_index: int, time: float) -> None:
-            status = do_step(component, time, step_size, no_prior_state, *flags)
-            if status > WARNING_STATUS:
-                check("fmi3DoStep", status, time)
+        def step_fmi3() -> int:
+            status = do_step(*arguments)
             if terminate.value:
-                raise FmuCallError(path, "fmi3DoStep", status, time, "the FMU asked to terminate")
-        return step
+                raise FmuCallError(path, name, status, clock.value, "the FMU asked to terminate")
+            return status
+        return LoopCall(step_fmi3, (), self, name)
 
-    def _model_exchange_stepper(self, step_size: float) -> StepAction:
+    def _model_exchange_stepper(self, step_size: float, clock: c_double) -> "LoopCall":
         solver, fmu, component = self._solver, self.fmu, self.fmu.component
         set_time = self.functions[self._prefix + "SetTime"]
         completed_name = self._prefix + "CompletedIntegratorStep"
         completed = self.functions[completed_name]
         enter_event, terminate = (fmi2Boolean(), fmi2Boolean()) if self.fmi_major == 2 else (fmi3Boolean(), fmi3Boolean())
         no_prior_state = fmi2True if self.fmi_major == 2 else fmi3Boolean(True)
-        check, handle_event, path = self._check, self._handle_event, self.path
+        handle_event, path = self._handle_event, self.path
 
-        def step(step_index: int, time: float) -> None:
+        def step() -> int:
             # The inputs jump at every communication point (zero-order hold), so CVode restarts
             # there instead of extrapolating its history across the jump.
+            time = clock.value
             next_time = time + step_size
             solver.reset(time)
             solver.step(time, next_time)
             set_time(component, next_time)  # CVode's last RHS call may have been elsewhere
             status = completed(component, no_prior_state, byref(enter_event), byref(terminate))
-            check(completed_name, status, next_time)
+            self.fail_on_status(completed_name, status, next_time)
             if terminate.value:
                 raise FmuCallError(path, completed_name, status, next_time, "the FMU asked to terminate")
             if enter_event.value:
                 fmu.enterEventMode()
                 handle_event()
                 fmu.enterContinuousTimeMode()
-        return step
+            return status
+        return LoopCall(step, (), self, completed_name)
 
     # ---------------------------------------------------------------------------------------
 

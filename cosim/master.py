@@ -4,13 +4,15 @@ Every value exchanged between FMUs lives in one array, the *signal bus*: each co
 its outputs into its own slice with one get call, and a component whose inputs are a contiguous,
 unmodified run of the bus reads them straight from it with one set call. Only components with a
 modified input (delay, noise, disturbance, saturation) get their own input buffer, gathered and
-modified in a few vectorised operations. The stepping loop is then a fixed list of actions
-(get / prepare / set / step) prepared once, so each step does only the calls it must.
+modified in a few vectorised operations. The stepping loop is then a fixed list of calls
+(get / prepare and set / step), each a raw FMI function with its ctypes arguments prepared
+once, so each step does only the calls it must and converts nothing.
 """
 from __future__ import annotations
 
 import tempfile
-import time as time_module  # ``time`` is the communication point in the loop
+import time
+from ctypes import c_double
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,7 +23,7 @@ from .config import Connection, CouplingOrder, DisturbanceKind, Scenario, System
 from fmu.files import write_atomically
 
 from .errors import CosimConfigError, DivergenceError
-from .instance import FmuInstance, StepAction, value_references
+from .instance import WARNING_STATUS, FmuInstance, LoopCall, value_references
 from .pool import InstancePool
 from .wiring import resolve_connections
 
@@ -217,7 +219,7 @@ class CoSimulation:
     # actions
 
     def _build_transfers(self, bus: np.ndarray, applied: dict[str, np.ndarray]) -> tuple[
-            dict[str, StepAction], dict[str, StepAction], dict[str, StepAction]]:
+            dict[str, LoopCall], dict[str, LoopCall], dict[str, LoopCall]]:
         """Return, by component, the output getters, the input feeders of the loop (prepare and
         set) and those of initialisation (set only); the instances must be instantiated."""
         getters = {name: self.instances[name].getter(vrs, bus, offset)
@@ -238,7 +240,7 @@ class CoSimulation:
                 initial_feeders[plan.component] = _gathering_feeder(plan.bus_indices, bus, buffer, set_inputs)
         return getters, feeders, initial_feeders
 
-    def _step_actions(self, getters, feeders, steppers) -> list[StepAction]:
+    def _step_calls(self, getters, feeders, steppers) -> list[LoopCall]:
         """The calls of one communication step, in order.
 
         Every output is read once per step, as late as possible: right after its component
@@ -246,24 +248,24 @@ class CoSimulation:
         ready for the record and the next step.
         """
         names = [c.name for c in self.system.components]
-        actions: list[StepAction] = []
+        calls: list[LoopCall] = []
         if self.scenario.order is CouplingOrder.JACOBI:
-            actions += [feeders[n] for n in names if n in feeders]
-            actions += [steppers[n] for n in names]
-            actions += [getters[n] for n in names if n in getters]
-            return actions
+            calls += [feeders[n] for n in names if n in feeders]
+            calls += [steppers[n] for n in names]
+            calls += [getters[n] for n in names if n in getters]
+            return calls
         readers = {n: {split_signal(c.target)[0] for c in self.connections if split_signal(c.source)[0] == n}
                    for n in names}
         fetched = set()
         for position, name in enumerate(names):
             if name in feeders:
-                actions.append(feeders[name])
-            actions.append(steppers[name])
+                calls.append(feeders[name])
+            calls.append(steppers[name])
             if name in getters and readers[name] & set(names[position + 1:]):
-                actions.append(getters[name])
+                calls.append(getters[name])
                 fetched.add(name)
-        actions += [getters[n] for n in names if n in getters and n not in fetched]
-        return actions
+        calls += [getters[n] for n in names if n in getters and n not in fetched]
+        return calls
 
     # ---------------------------------------------------------------------------------------
     # running
@@ -293,28 +295,32 @@ class CoSimulation:
         # first output already acts on the plant's initial state.
         for name in self.instances:
             for getter in getters.values():
-                getter(0, start_time)
+                getter.run(start_time)
             if name in initial_feeders:
-                initial_feeders[name](0, start_time)
+                initial_feeders[name].run(start_time)
         for instance in self.instances.values():
             instance.exit_initialisation()
         for getter in getters.values():
-            getter(0, start_time)
+            getter.run(start_time)
         record[0] = outputs
         for plan in self._inputs:
             if len(plan.delayed):
                 plan.previous = bus[plan.bus_indices[plan.delayed]]  # fancy indexing: a copy
 
-        steppers = {name: instance.stepper(step_size) for name, instance in self.instances.items()}
-        actions = self._step_actions(getters, feeders, steppers)
+        clock = c_double(start_time)  # the communication point, read by every step call
+        steppers = {name: instance.stepper(step_size, clock) for name, instance in self.instances.items()}
+        loop_calls = self._step_calls(getters, feeders, steppers)
+        calls = [(call.function, call.arguments) for call in loop_calls]
         self.loop_seconds = 0.0  # marks the instances as used, even if the loop fails
-        loop_start = time_module.perf_counter()
+        loop_start = time.perf_counter()
         for step_index in range(step_count):
-            time = start_time + step_index * step_size  # no accumulated rounding
-            for action in actions:
-                action(step_index, time)
+            clock.value = start_time + step_index * step_size  # no accumulated rounding
+            for function, arguments in calls:
+                if (status := function(*arguments)) > WARNING_STATUS:
+                    failed = next(c for c in loop_calls if c.function is function and c.arguments is arguments)
+                    failed.instance.fail_on_status(failed.name, status, clock.value)
             record[step_index + 1] = outputs
-        self.loop_seconds = time_module.perf_counter() - loop_start
+        self.loop_seconds = time.perf_counter() - loop_start
         self._check_finite(record)
         self._completed = True
         return self._frame(record, applied)
@@ -360,19 +366,26 @@ class CoSimulation:
         self.close()
 
 
-def _gathering_feeder(bus_indices, bus, buffer, set_inputs) -> StepAction:
-    def feed(step_index: int, time: float) -> None:
+def _gathering_feeder(bus_indices, bus, buffer, set_inputs: LoopCall) -> LoopCall:
+    """Gather the inputs from the bus into their buffer and set them."""
+    set_function, set_arguments = set_inputs.function, set_inputs.arguments
+
+    def feed() -> int:
         np.take(bus, bus_indices, out=buffer)
-        set_inputs(step_index, time)
-    return feed
+        return set_function(*set_arguments)
+    return LoopCall(feed, (), set_inputs.instance, set_inputs.name, keep_alive=(set_inputs,))
 
 
-def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs) -> StepAction:
-    """Gather, then delay, add noise and disturbances, saturate, record and set."""
+def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs: LoopCall) -> LoopCall:
+    """Gather, then delay, add noise and disturbances, saturate, record and set; called once
+    per step, it counts the steps itself."""
     bus_indices, delayed, additive, table = plan.bus_indices, plan.delayed, plan.additive, plan.additive_table
     saturated, lower, upper = plan.saturated, plan.lower, plan.upper
+    set_function, set_arguments = set_inputs.function, set_inputs.arguments
+    steps = iter(range(len(record)))
 
-    def feed(step_index: int, time: float) -> None:
+    def feed() -> int:
+        step_index = next(steps)
         np.take(bus, bus_indices, out=buffer)
         if len(delayed):
             current = buffer[delayed]
@@ -383,8 +396,8 @@ def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs) -> Step
         if len(saturated):
             buffer[saturated] = np.clip(buffer[saturated], lower, upper)
         record[step_index] = buffer
-        set_inputs(step_index, time)
-    return feed
+        return set_function(*set_arguments)
+    return LoopCall(feed, (), set_inputs.instance, set_inputs.name, keep_alive=(set_inputs,))
 
 
 def simulate(system: SystemConfig, scenario: Scenario, pool: InstancePool | None = None) -> pd.DataFrame:

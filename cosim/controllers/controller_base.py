@@ -83,6 +83,8 @@ class PendulumController(Fmi2Slave):
         self.register_variable(Real("x_ref", causality=Fmi2Causality.input, description="cart set-point [m]"))
         self.F = 0.0
         self.register_variable(Real("F", causality=Fmi2Causality.output, description="cart force [N]"))
+        # The master exchanges these every communication step: value reference -> attribute.
+        self._exchanged_attributes = {vr: variable.local_name for vr, variable in self.vars.items()}
 
     def register_parameter(self, name: str, value: float, description: str, integer: bool = False) -> None:
         """Register a fixed tuning parameter ``name`` with default ``value``."""
@@ -90,6 +92,27 @@ class PendulumController(Fmi2Slave):
         variable_type = Integer if integer else Real
         self.register_variable(variable_type(name, causality=Fmi2Causality.parameter,
                                              variability=Fmi2Variability.fixed, description=description))
+
+    def set_real(self, vrs, values) -> None:
+        """Set real variables; the per-step inputs by plain attribute writes.
+
+        pythonfmu's generic version type-checks each variable and calls a setter closure,
+        which costs as much as the control law itself; parameters still go through it.
+        """
+        attributes = self._exchanged_attributes
+        try:
+            for vr, value in zip(vrs, values):
+                setattr(self, attributes[vr], value)
+        except KeyError:  # a parameter: pythonfmu checks it (setting again what was set is harmless)
+            super().set_real(vrs, values)
+
+    def get_real(self, vrs) -> list[float]:
+        """Get real variables; the per-step inputs and output by plain attribute reads."""
+        attributes = self._exchanged_attributes
+        try:
+            return [getattr(self, attributes[vr]) for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
 
     def linearisation(self) -> tuple[np.ndarray, np.ndarray]:
         """``A`` and the force column ``b`` of the plant linearisation shipped in the FMU."""
