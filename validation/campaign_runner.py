@@ -23,6 +23,7 @@ import ctypes
 import io
 import json
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import shutil
 import signal
@@ -59,6 +60,8 @@ LOG_FILE = "campaign.log"
 RESULTS_FILE = "results.json"
 #: Reference step of the step-size study, as a fraction of its smallest step.
 REFERENCE_STEP_FRACTION = 0.1
+#: Environment variables that set the thread count of the BLAS libraries numpy may load.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 #: Seconds a worker gets to exit after it was asked to.
 WORKER_EXIT_GRACE = 5.0
 #: Phases of a co-simulation timed per scenario (see ScenarioOutcome.timings).
@@ -564,6 +567,17 @@ def _worker_context():
     again, and it inherits no threads, locks or FMU state of the campaign process."""
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload([__name__])
+    # One BLAS thread per worker: the workers are the parallelism, and OpenBLAS threads that
+    # spin between a scenario's small matrix operations take the cores the other workers need
+    # (measured: 14 % more CPU than wall time per scenario, for nothing). The fork server reads
+    # the variables when it starts and imports numpy; the campaign process keeps its own.
+    unset = [name for name in BLAS_THREAD_VARIABLES if name not in os.environ]
+    os.environ.update(dict.fromkeys(unset, "1"))
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        for name in unset:
+            del os.environ[name]
     return context
 
 
@@ -618,6 +632,8 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
                     continue
                 failed_starts = 0
                 worker.scenario = None
+                if pending and not replace_worker:  # before storing, so the worker does not wait for the disk
+                    worker.assign(pending.popleft())
                 on_outcome(outcome)
     finally:
         for worker in pool:
