@@ -40,7 +40,8 @@ def register(subparsers) -> None:
     source.add_argument("--plant", type=Path, help="plant FMU (component 'plant')")
     source.add_argument("--controller", type=Path, help="controller FMU (component 'controller')")
     source.add_argument("--system", type=Path, help="read the system from an .ssp or .ssd file instead")
-    source.add_argument("--map", type=Path, help="name map TOML (aliases, connections, start values)")
+    source.add_argument("--map", action="append", default=[], metavar="COMPONENT=FILE",
+                        help="name map TOML of a component's FMU, e.g. controller=names.toml (repeatable)")
     source.add_argument("--plant-interface", choices=[i.value for i in Interface],
                         help="drive the plant through co-simulation or model exchange (default: cs if present)")
     parser.add_argument("--set", action="append", default=[], metavar="COMPONENT.VAR=VALUE",
@@ -66,13 +67,15 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run_simulate)
 
 
-def _assignments(entries: list[str], option: str) -> dict[str, str]:
+def _assignments(entries: list[str], option: str, signal: bool = True) -> dict[str, str]:
+    """``NAME=VALUE`` entries of a repeatable option; NAME is ``component.variable`` if ``signal``."""
     parsed = {}
     for entry in entries:
         name, equals, value = entry.partition("=")
-        if not equals:
+        if not equals or not name or not value:
             raise CosimConfigError(f"{option} {entry!r}: expected NAME=VALUE")
-        split_signal(name)
+        if signal:
+            split_signal(name)
         parsed[name] = value
     return parsed
 
@@ -98,22 +101,22 @@ def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemC
             raise CosimConfigError("--plant and --controller are both required (or --system)")
         system = SystemConfig((Component(CONTROLLER, args.controller), Component(PLANT, args.plant)))
         grid = {}
-    name_map = load_name_map(args.map) if args.map else None
+    name_maps = {name: load_name_map(path) for name, path in _assignments(args.map, "--map", signal=False).items()}
     components = []
     for component in system.components:
-        start_values = dict(component.start_values)
-        aliases = dict(component.aliases)
-        if name_map is not None:
-            start_values.update(name_map.start_values.get(component.name, {}))
-            aliases.update(name_map.aliases.get(component.name, {}))
+        start_values, aliases = dict(component.start_values), dict(component.aliases)
+        if component.name in name_maps:
+            start_values.update(name_maps[component.name].start_values)
+            aliases.update(name_maps[component.name].aliases)
         start_values.update({split_signal(k)[1]: v for k, v in settings.items() if split_signal(k)[0] == component.name})
         interface = args.plant_interface if component.name == PLANT and args.plant_interface else component.interface
         components.append(Component(component.name, component.path, interface, start_values, aliases))
-    unknown = {split_signal(k)[0] for k in settings} - {c.name for c in components}
-    if unknown:
-        raise CosimConfigError(f"--set names unknown components {sorted(unknown)}")
-    connections = name_map.connections if name_map and name_map.connections else system.connections
-    return SystemConfig(tuple(components), connections), {k: v for k, v in grid.items() if v is not None}
+    names = {c.name for c in components}
+    for option, named in (("--set", {split_signal(k)[0] for k in settings}), ("--map", set(name_maps))):
+        if named - names:
+            raise CosimConfigError(f"{option} names unknown components {sorted(named - names)}; "
+                                   f"the system has {sorted(names)}")
+    return SystemConfig(tuple(components), system.connections), {k: v for k, v in grid.items() if v is not None}
 
 
 def build_scenario(args: argparse.Namespace, grid: dict) -> Scenario:

@@ -1,4 +1,5 @@
-"""File helpers shared by every stage: atomic writes and content hashes.
+"""File helpers shared by every stage: atomic writes, content hashes, and the error of a file
+the user wrote (campaign, name map) listing every problem at once.
 
 An interrupted command (Ctrl-C, a killed worker) must never leave a half-written result: every
 file the suite writes goes to a temporary file in the same folder first and is renamed over the
@@ -38,3 +39,21 @@ def sha256_of(path: str | Path) -> str:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+class ProblemsError(ValueError):
+    """A file the user wrote cannot be used; :attr:`problems` lists every problem found, each
+    with its location.
+
+    Parameters
+    ----------
+    subject : str
+        What could not be used, e.g. ``"name map maps/om.toml"``.
+    problems : list of str
+        One line per problem.
+    """
+
+    def __init__(self, subject: str, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__(f"{subject}: {len(self.problems)} problem(s):\n"
+                         + "\n".join(f"  - {problem}" for problem in self.problems))

@@ -20,7 +20,8 @@ from fmu.archive import FmuFileError
 from fmu.files import write_atomically
 from validation.equivalence import (DEFAULT_TUBE, EquivalenceInputError, compare_sides, load_side,
                                     readable_diff, write_reference)
-from validation.namemap import NameMapError, load_name_map
+from cosim.name_map import NameMapError
+from validation.namemap import load_plant_name_map
 from validation.records import Verdict
 from validation.tubes import TubeTolerance
 
@@ -54,7 +55,7 @@ def register(subparsers) -> None:
 
 
 def _name_map(path: Path | None):
-    return load_name_map(path) if path is not None else None
+    return load_plant_name_map(path) if path is not None else None
 
 
 def run_equiv(args: argparse.Namespace) -> int:

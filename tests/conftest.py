@@ -24,6 +24,16 @@ def plant_fmus() -> dict:
     return {(configuration_of[b.model_name], b.fmi_version): b.path for b in built}
 
 
+@pytest.fixture(scope="session")
+def controllers(plant_fmus) -> dict:
+    """{model name: Path} of the controller FMUs, built on the test plants' linearisations
+    (rebuilt only when their sources or the linearisations change)."""
+    from cosim.controllers import build_controllers
+
+    plant_dir = plant_fmus[("inverted", 2)].parent.parent
+    return {path.stem: path for path in build_controllers(plant_dir, plant_dir.parent / "test-cosim")}
+
+
 #: Deliberate defects for the FMU checks to find, each a single edit of
 #: modelica/DIPC/CartDoublePendulum.mo: {defect: (original text, replacement)}.
 MODEL_DEFECTS = {

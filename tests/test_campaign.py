@@ -9,7 +9,6 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cosim.controllers import build_controllers
 from validation.campaign import CampaignError, load_campaign
 from validation.campaign_runner import load_stored, run_campaign
 from validation.records import Verdict
@@ -18,14 +17,13 @@ DEFAULT_CAMPAIGN = Path(__file__).resolve().parents[1] / "validation" / "campaig
 
 
 @pytest.fixture(scope="module")
-def fmu_folder(plant_fmus, tmp_path_factory) -> Path:
+def fmu_folder(plant_fmus, controllers, tmp_path_factory) -> Path:
     """A folder laid out like `dipc build` output: fmi2/, fmi3/ and controllers/."""
     plant_dir = plant_fmus[("inverted", 2)].parent.parent
-    controllers = build_controllers(plant_dir, plant_dir.parent / "test-cosim")
     folder = tmp_path_factory.mktemp("fmus")
     for version in ("fmi2", "fmi3"):
         (folder / version).symlink_to(plant_dir / version)
-    (folder / "controllers").symlink_to(controllers[0].parent)
+    (folder / "controllers").symlink_to(controllers["LqrController"].parent)
     return folder
 
 

@@ -25,12 +25,6 @@ STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 
 
 @pytest.fixture(scope="session")
-def controllers(plant_fmus) -> dict:
-    plant_dir = plant_fmus[("inverted", 2)].parent.parent
-    return {path.stem: path for path in build_controllers(plant_dir, plant_dir.parent / "test-cosim")}
-
-
-@pytest.fixture(scope="session")
 def upright(plant_fmus):
     """A (6x6) and the force column b of the upright linearisation, in STATES order."""
     from fmu.linearise import linearise

@@ -17,19 +17,10 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm, solve_continuous_are
 
 from cosim.config import Component, CouplingOrder, Interface, Scenario, SystemConfig
-from cosim.controllers import build_controllers
 from cosim.master import simulate
 
 STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 PLANT_STATES = [f"plant.{s}" for s in STATES]
-
-
-@pytest.fixture(scope="session")
-def controllers(plant_fmus) -> dict:
-    """{model name: Path} of the controller FMUs, built on the test plants' linearisations."""
-    plant_dir = plant_fmus[("inverted", 2)].parent.parent
-    out_dir = plant_dir.parent / "test-cosim"
-    return {path.stem: path for path in build_controllers(plant_dir, out_dir)}
 
 
 @pytest.fixture(scope="session")

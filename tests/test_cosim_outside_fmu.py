@@ -5,6 +5,7 @@ and zipped by hand, so nothing of pythonfmu or of the suite's controller base is
 """
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import zipfile
@@ -142,14 +143,6 @@ def outside_controller_fmu(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def controllers(plant_fmus) -> dict:
-    from cosim.controllers import build_controllers
-
-    plant_dir = plant_fmus[("inverted", 2)].parent.parent
-    return {path.stem: path for path in build_controllers(plant_dir, plant_dir.parent / "test-cosim")}
-
-
-@pytest.fixture(scope="session")
 def lqr_gain(plant_fmus) -> np.ndarray:
     """The LQR gain for the suite controller's default weights, solved here with scipy."""
     from fmu.linearise import linearise
@@ -164,9 +157,9 @@ def lqr_gain(plant_fmus) -> np.ndarray:
 
 
 def _write_map(path: Path, gain: np.ndarray) -> Path:
-    aliases = "\n".join(f'{own} = "{suite}"' for own, suite in zip(INPUT_NAMES, (*SUITE_STATE_NAMES, "x_ref")))
+    names = "\n".join(f'{suite} = "{own}"' for own, suite in zip(INPUT_NAMES, (*SUITE_STATE_NAMES, "x_ref")))
     gains = "\n".join(f"{name} = {float(value)!r}" for name, value in zip(GAIN_NAMES, gain))
-    path.write_text(f'[aliases.controller]\n{aliases}\nforce = "F"\n\n[start_values.controller]\n{gains}\n')
+    path.write_text(f'[variables]\n{names}\nF = "force"\n\n[start_values]\n{gains}\n')
     return path
 
 
@@ -176,8 +169,8 @@ def test_outside_c_controller_swaps_in_through_a_name_map(plant_fmus, controller
     # (SI units) allows for the two controllers summing the six products in different orders.
     name_map = load_name_map(_write_map(tmp_path / "map.toml", lqr_gain))
     plant = Component("plant", plant_fmus[("inverted", 2)], start_values={"theta1": 0.1})
-    outside = Component("controller", outside_controller_fmu, start_values=name_map.start_values["controller"],
-                        aliases=name_map.aliases["controller"])
+    outside = Component("controller", outside_controller_fmu, start_values=name_map.start_values,
+                        aliases=name_map.aliases)
     scenario = Scenario(stop_time=10.0, step_size=1e-3)
     swapped = simulate(SystemConfig((outside, plant)), scenario)
     suite = simulate(SystemConfig((Component("controller", controllers["LqrController"]), plant)), scenario)
@@ -192,7 +185,7 @@ def test_outside_controller_with_dipc_simulate(plant_fmus, outside_controller_fm
 
     out = tmp_path / "outside.parquet"
     status = dipc(["simulate", "--plant", str(plant_fmus[("inverted", 3)]), "--controller", str(outside_controller_fmu),
-                   "--map", str(_write_map(tmp_path / "map.toml", lqr_gain)), "--set", "plant.theta1=0.1",
+                   "--map", f"controller={_write_map(tmp_path / 'map.toml', lqr_gain)}", "--set", "plant.theta1=0.1",
                    "--stop", "10", "--out", str(out)])
     assert status == 0
     import pandas as pd
@@ -217,3 +210,18 @@ def test_a_failing_step_names_the_fmu_function_and_time(plant_fmus, outside_cont
                   Component("plant", plant_fmus[("inverted", 2)], start_values={"theta1": 1.5}))
     with pytest.raises(FmuCallError, match=r"OutsideController\.fmu: fmi2DoStep returned status 3 at t = 0 s"):
         simulate(SystemConfig(components), Scenario(stop_time=0.1, step_size=1e-2))
+
+
+@pytest.mark.parametrize("entry, message", [("ctrl={map}", r"--map names unknown components \['ctrl'\]"),
+                                            ("{map}", "--map .*expected NAME=VALUE")],
+                         ids=["unknown-component", "no-component"])
+def test_dipc_simulate_refuses_a_map_for_no_component(plant_fmus, outside_controller_fmu, lqr_gain, tmp_path,
+                                                       capsys, entry, message):
+    from reports.cli import main as dipc
+
+    map_file = _write_map(tmp_path / "map.toml", lqr_gain)
+    status = dipc(["simulate", "--plant", str(plant_fmus[("inverted", 2)]), "--controller", str(outside_controller_fmu),
+                   "--map", entry.format(map=map_file), "--stop", "0.01", "--out", str(tmp_path / "r.csv")])
+    assert status == 1
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "r.csv").exists()

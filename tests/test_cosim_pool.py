@@ -4,16 +4,13 @@ import pandas as pd
 import pytest
 
 from cosim.config import Component, Scenario, SystemConfig
-from cosim.controllers import build_controllers
 from cosim.master import simulate
 from cosim.pool import InstancePool
 
 
 @pytest.fixture(scope="module")
-def lqr_controller(plant_fmus):
-    plant_dir = plant_fmus[("inverted", 2)].parent.parent
-    built = build_controllers(plant_dir, plant_dir.parent / "test-cosim")
-    return next(path for path in built if path.stem == "LqrController")
+def lqr_controller(controllers):
+    return controllers["LqrController"]
 
 
 def closed_loop(plant, controller, theta1: float) -> SystemConfig:

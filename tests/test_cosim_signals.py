@@ -12,19 +12,12 @@ import pytest
 
 from cosim.config import (Component, Connection, CouplingOrder, Disturbance, DisturbanceKind, Saturation, Scenario,
                           SensorNoise, SystemConfig)
-from cosim.controllers import build_controllers
 from cosim.errors import ConnectionError_, CosimConfigError, UnknownVariableError, VariableKindError
 from cosim.master import simulate, write_result
 from cosim.ssp import read_ssp, write_ssp
 from reports.cli import main as dipc
 
 STEP = 1e-2  # s
-
-
-@pytest.fixture(scope="session")
-def controllers(plant_fmus) -> dict:
-    plant_dir = plant_fmus[("inverted", 2)].parent.parent
-    return {path.stem: path for path in build_controllers(plant_dir, plant_dir.parent / "test-cosim")}
 
 
 @pytest.fixture

@@ -18,7 +18,8 @@ import pytest
 
 from validation.fmu_checks import (FmuSetupError, check_fmu, detect_configuration, parameter_set_label,
                                    run_fmu_checks, simulate_scenario)
-from validation.namemap import NameMap, NameMapError, load_name_map
+from cosim.name_map import NameMap, NameMapError
+from validation.namemap import load_plant_name_map
 from validation.records import Verdict
 from validation.tubes import TubeTolerance
 from validation.scenarios import (LARGE_ANGLES, OTHER_PARAMETERS, SMALL_ANGLES, Scenario, StepInput,
@@ -219,7 +220,7 @@ def test_renamed_fmu_passes_through_a_name_map(plant_fmus, tmp_path):
     map_file = tmp_path / "plant.toml"
     map_file.write_text("[variables]\n" + "".join(f'{k} = "{v}"\n' for k, v in RENAMED.items() if k != "m1")
                         + '[parameters]\nm1 = "cart.m"\n')
-    result = run_fmu_checks(fmu, scenarios=short_scenarios("gantry")[:2], name_map=load_name_map(map_file))
+    result = run_fmu_checks(fmu, scenarios=short_scenarios("gantry")[:2], name_map=load_plant_name_map(map_file))
     assert result.configuration == "gantry"
     assert failing(result.records) == []
 
@@ -248,7 +249,7 @@ def test_renamed_fmu_without_a_name_map_reports_the_missing_names(plant_fmus, tm
 
 
 def test_suite_name_map_passes_the_suite_fmu(plant_fmus):
-    name_map = load_name_map(NAMEMAP_FOLDER / "suite.toml")
+    name_map = load_plant_name_map(NAMEMAP_FOLDER / "suite.toml")
     assert set(name_map.variables) >= {"x", "theta1", "totalEnergy"} and set(name_map.parameters) == {
         "m1", "m2", "m3", "l1", "l2", "g"}
     assert failing(check_fmu(plant_fmus["inverted", 3], scenarios=short_scenarios("inverted")[:1],
@@ -259,7 +260,7 @@ def test_every_example_name_map_loads():
     examples = sorted(NAMEMAP_FOLDER.glob("*.toml"))
     assert len(examples) >= 2
     for path in examples:
-        assert load_name_map(path).variables
+        assert load_plant_name_map(path).variables
 
 
 def test_name_map_errors_are_all_reported_with_file_and_key(tmp_path):
@@ -267,7 +268,7 @@ def test_name_map_errors_are_all_reported_with_file_and_key(tmp_path):
     path.write_text('[variables]\ntheta1 = "phi"\nthetaX = "a"\nm1 = "cart.m"\nomega1 = 3\nomega2 = "phi"\n'
                     '[parameters]\ng = ""\n[extra]\nfoo = 1\n')
     with pytest.raises(NameMapError) as caught:
-        load_name_map(path)
+        load_plant_name_map(path)
     problems = caught.value.problems
     assert len(problems) == 6
     text = str(caught.value)
@@ -277,22 +278,6 @@ def test_name_map_errors_are_all_reported_with_file_and_key(tmp_path):
                      "parameters.g: the FMU name must be a non-empty string",
                      "variables.omega2: FMU name 'phi' is already mapped by variables.theta1"]:
         assert fragment in text
-
-
-def test_name_map_file_that_is_not_toml(tmp_path):
-    path = tmp_path / "broken.toml"
-    path.write_text("[variables\n")
-    with pytest.raises(NameMapError, match="not valid TOML"):
-        load_name_map(path)
-    with pytest.raises(NameMapError, match="cannot read"):
-        load_name_map(tmp_path / "absent.toml")
-
-
-def test_name_map_lookups_are_inverse():
-    name_map = NameMap(variables={"theta1": "pendulum.phi1"}, parameters={"m1": "cart.m"})
-    assert name_map.fmu_name("theta1") == "pendulum.phi1" and name_map.fmu_name("m1") == "cart.m"
-    assert name_map.fmu_name("x") == "x"
-    assert name_map.suite_name("pendulum.phi1") == "theta1" and name_map.suite_name("x") == "x"
 
 
 def test_tolerance_per_signal_replaces_the_default_tube(plant_fmus):

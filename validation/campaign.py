@@ -72,7 +72,7 @@ from typing import Any, Callable, Mapping
 from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation, SensorNoise
 from fmu.archive import FmuFileError, check_fmu
 from fmu.files import sha256_of
-from validation.file_errors import ProblemsError
+from fmu.files import ProblemsError
 
 # validation.truth's names, repeated (a test keeps them equal) rather than imported: truth loads
 # sympy, which a worker running no truth check should not pay for.
@@ -487,7 +487,8 @@ def _fmu_tables(data: Any, where: str, base: Path, known: tuple[str, ...], probl
 
 def _name_map(settings: dict, where: str, file_folder: Path, problems: _Problems) -> None:
     """Resolve and check the plant's name map file in place (its own problems are reported here)."""
-    from validation.namemap import NameMapError, load_name_map
+    from cosim.name_map import NameMapError
+    from validation.namemap import load_plant_name_map
 
     text = _string(settings["name_map"], _join(where, "name_map"), problems)
     if text is None:
@@ -499,7 +500,7 @@ def _name_map(settings: dict, where: str, file_folder: Path, problems: _Problems
         problems.add(_join(where, "name_map"), f"file not found: {resolved}")
         return
     try:
-        load_name_map(resolved)
+        load_plant_name_map(resolved)
     except NameMapError as error:
         for problem in error.problems:
             problems.add(_join(where, "name_map"), problem)

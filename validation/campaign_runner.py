@@ -227,7 +227,7 @@ def _audit(outcome: ScenarioOutcome) -> None:
 def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
     """The FMU-against-truth checks of validation.fmu_checks on this scenario's plant."""
     from validation.fmu_checks import TRAJECTORY_SIGNALS, parameter_set_label, run_fmu_checks
-    from validation.namemap import load_name_map
+    from validation.namemap import load_plant_name_map
     from validation.tubes import TubeTolerance
 
     scenario = outcome.scenario
@@ -236,7 +236,7 @@ def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
     if "trajectory" in scenario.tolerances:
         relative = scenario.tolerances["trajectory"]
         tolerances = {name: TubeTolerance(rel=relative, abs_floor=relative) for name in TRAJECTORY_SIGNALS}
-    name_map = load_name_map(scenario.name_map) if scenario.name_map else None
+    name_map = load_plant_name_map(scenario.name_map) if scenario.name_map else None
     result = run_fmu_checks(plant, [checked_scenario], name_map, scenario.configuration, tolerances)
     own_parameter_set = parameter_set_label(checked_scenario.plant_parameters())
     linear_stages = {"fmu:linearisation", "fmu:eigenvalues", "fmu:controllability"}

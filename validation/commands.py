@@ -30,7 +30,8 @@ import numpy as np
 from fmu.files import write_atomically
 from validation.audit import audit_derivation
 from validation.fmu_checks import FmuCheckResult, run_fmu_checks
-from validation.namemap import NameMapError, load_name_map
+from cosim.name_map import NameMapError
+from validation.namemap import load_plant_name_map
 from validation.provenance import provenance
 from validation.records import CheckRecord, Verdict, fmu_failures
 from validation.truth import CONFIGURATIONS
@@ -110,7 +111,7 @@ def _summary_line(label: str, records: list[CheckRecord]) -> str:
 def run_validate(args: argparse.Namespace) -> int:
     """Run the audit and the FMU checks, write the results, print a summary; see the module docstring."""
     try:
-        name_map = load_name_map(args.name_map) if args.name_map is not None else None
+        name_map = load_plant_name_map(args.name_map) if args.name_map is not None else None
     except NameMapError as error:
         print(f"dipc validate: {error}", file=sys.stderr)
         return 2

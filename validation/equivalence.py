@@ -29,7 +29,7 @@ from fmu.linearise import linearise
 
 from .fmu_checks import TRAJECTORY_SIGNALS, detect_configuration, simulate_scenario
 from .invariants import Invariants, compare_invariants, invariants
-from .namemap import NameMap
+from cosim.name_map import NameMap
 from .provenance import tool_versions
 from .records import CheckRecord, Verdict
 from .scenarios import Scenario, default_scenarios, scenario_from_json, scenario_to_json

@@ -46,7 +46,8 @@ from scipy.optimize import linear_sum_assignment
 
 from fmu.linearise import linearise
 from validation import derivation, truth
-from validation.namemap import ENERGY_NAMES, VARIABLE_UNITS, NameMap
+from cosim.name_map import NameMap
+from validation.namemap import ENERGY_NAMES, VARIABLE_UNITS
 from validation.records import CheckRecord, Verdict
 from validation.scenarios import Scenario, default_scenarios
 from validation.tubes import TubeComparison, TubeTolerance, compare_to_tube
@@ -339,9 +340,9 @@ class _FmuChecker:
         """Run ``scenario``: sample times [s] and the trajectory signals the FMU has (suite names)."""
         self._require([*truth.STATE_NAMES, *truth.PARAMETER_NAMES], f"scenario {scenario.name}")
         p = scenario.plant_parameters()
-        start_values = {self.name_map.fmu_name(name): value for name, value in
-                        [*zip(truth.PARAMETER_NAMES, p.values()),
-                         *zip(truth.STATE_NAMES, scenario.initial_state_vector())]}
+        start_values = {**self.name_map.fmu_start_values(), **{
+            self.name_map.fmu_name(name): value for name, value in
+            [*zip(truth.PARAMETER_NAMES, p.values()), *zip(truth.STATE_NAMES, scenario.initial_state_vector())]}}
         table = scenario.input_table()
         self._require([name for k, name in enumerate(truth.INPUT_NAMES) if any(row[k] != 0 for _, row in table)],
                       f"scenario {scenario.name}")
@@ -436,10 +437,12 @@ class _FmuChecker:
         controllability check needs it).
         """
         self._require([*truth.STATE_NAMES, "F"], "linearisation")
-        values = None if parameters is None else {
-            self.name_map.fmu_name(name): value for name, value in zip(truth.PARAMETER_NAMES, parameters.values())}
+        values = self.name_map.fmu_start_values()
+        if parameters is not None:
+            values.update({self.name_map.fmu_name(name): value
+                           for name, value in zip(truth.PARAMETER_NAMES, parameters.values())})
         try:
-            lin = linearise(self.fmu_path, parameters=values)
+            lin = linearise(self.fmu_path, parameters=values or None)
         except Exception as error:
             raise FmuSetupError(f"cannot linearise: {error}") from None
         state_names = [self.name_map.suite_name(name) for name in lin.state_names]
