@@ -70,23 +70,41 @@ def pythonfmu_loaded() -> bool:
     return _PYTHONFMU_LOADED
 
 
-#: Log messages of FMI 2 instances by instance name, filled by the one callback structure below.
-_FMI2_MESSAGES: dict[str, deque] = {}
+#: Log messages of FMI 2 instances, by the componentEnvironment of their callback structure.
+_FMI2_MESSAGES: dict[int, deque] = {}
+#: Every FMI 2 callback structure handed out: FMUs keep the pointer they are given (PythonFMU's
+#: binaries use it again when the process exits), so none is ever freed. One per instantiation.
+_FMI2_CALLBACK_STRUCTURES: list[fmi2CallbackFunctions] = []
 
 
 def _log_fmi2_message(environment, instance_name, status, category, message) -> None:
-    messages = _FMI2_MESSAGES.get(instance_name.decode(errors="replace") if instance_name else "")
+    messages = _FMI2_MESSAGES.get(environment)
     if messages is not None:
         messages.append(message.decode(errors="replace"))
 
 
-# One callback structure for the life of the process: FMUs keep the pointer they are given
-# (PythonFMU's binaries use it again when the process exits), so it must never be freed.
-_FMI2_CALLBACKS = fmi2CallbackFunctions()
-_FMI2_CALLBACKS.logger = fmi2CallbackLoggerTYPE(_log_fmi2_message)
-_FMI2_CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-_FMI2_CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-addLoggerProxy(byref(_FMI2_CALLBACKS))
+_FMI2_LOGGER = fmi2CallbackLoggerTYPE(_log_fmi2_message)
+_FMI2_ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
+_FMI2_FREE = fmi2CallbackFreeMemoryTYPE(free)
+
+
+def _fmi2_callbacks(messages: deque) -> tuple[fmi2CallbackFunctions, int]:
+    """A callback structure whose logger appends to ``messages``, and its environment key.
+
+    The FMU passes the structure's componentEnvironment back with every message, so messages
+    reach their own instance even when two instances share an instance name (a worker's pool
+    holds "plant" of every plant FMU it ran).
+    """
+    key = len(_FMI2_CALLBACK_STRUCTURES) + 1
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger, callbacks.allocateMemory, callbacks.freeMemory = _FMI2_LOGGER, _FMI2_ALLOCATE, _FMI2_FREE
+    callbacks.componentEnvironment = key
+    # fmpy's native proxy formats the variadic message; it forwards to the logger of the
+    # structure it was last given, so giving it each new structure keeps that logger ours.
+    addLoggerProxy(byref(callbacks))
+    _FMI2_CALLBACK_STRUCTURES.append(callbacks)
+    _FMI2_MESSAGES[key] = messages
+    return callbacks, key
 
 
 def address_of(array: np.ndarray, offset: int = 0) -> c_void_p:
@@ -163,6 +181,7 @@ class FmuInstance:
         self._prefix = "fmi2" if self.fmi_major == 2 else "fmi3"
         self._solver: CVodeSolver | None = None
         self._instantiated = False
+        self._messages_key: int | None = None  # FMI 2: where the logger files this instance's messages
         # Terminate is legal only after a successful initialisation and before any error
         # status; called on a failed PythonFMU instance it has crashed the process.
         self._terminable = False
@@ -249,8 +268,8 @@ class FmuInstance:
         messages = self._log_messages
         try:
             if self.fmi_major == 2:
-                _FMI2_MESSAGES[self.fmu.instanceName] = messages
-                self.fmu.instantiate(callbacks=_FMI2_CALLBACKS)
+                callbacks, self._messages_key = _fmi2_callbacks(messages)
+                self.fmu.instantiate(callbacks=callbacks)
             else:
                 self.fmu.instantiate(logMessage=lambda environment, status, category, message: messages.append(
                     message.decode(errors="replace")))
@@ -439,6 +458,7 @@ class FmuInstance:
             self.finish_run()
             self._instantiated = False
             self.fmu.freeInstance()
+        _FMI2_MESSAGES.pop(self._messages_key, None)  # its structure stays, its messages go nowhere
 
     def start_value(self, name: str) -> float:
         """Value a real variable holds before anything is connected: the configured start value,

@@ -3,6 +3,7 @@ import re
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cosim.config import Component, Scenario, SystemConfig
@@ -77,3 +78,27 @@ def test_the_probe_runs_cleanly_without_a_fault(faulty_fmu):
     result = simulate(faulty_system(faulty_fmu, "none"), Scenario(stop_time=1.0, step_size=0.1,
                                                                    extra_outputs=("probe.x",)))
     assert result["probe.x"].iloc[-1] == pytest.approx(0.9 ** 10, rel=1e-12)
+
+
+def test_two_instances_of_one_name_keep_their_own_messages(plant_fmus, tmp_path):
+    """A worker's pool holds a "plant" of every plant FMU it ran: an error of one must carry its
+    own message, not the other's (FMI 2 messages come back by componentEnvironment)."""
+    from cosim.instance import FmuInstance, value_references
+
+    first, second = (FmuInstance(Component("plant", plant_fmus[configuration, 2]), tmp_path / configuration)
+                     for configuration in ("inverted", "gantry"))
+    try:
+        for instance in (first, second):
+            instance.enter_initialisation(0.0, 1.0, 1e-6)
+            instance.exit_initialisation()
+        # a state is not an input: setting it in step mode is refused, and the FMU says why
+        values = np.zeros(1)
+        refused = first.setter(value_references([first.real_reference("theta1")]), values, 0)
+        with pytest.raises(FmuCallError, match=r"InvertedDoublePendulum\.fmu: fmi2SetReal returned status 3 at "
+                                               r"t = 0\.5 s: fmi2SetReal: variable theta1 .* cannot be set"):
+            refused.run(0.5)
+        second.getter(value_references([second.real_reference("x")]), values, 0).run(0.5)  # succeeds
+        assert second._last_message() == ""
+    finally:
+        first.close()
+        second.close()
