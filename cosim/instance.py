@@ -168,7 +168,8 @@ class FmuInstance:
             unzipDirectory=str(opened.unzip_directory),
             modelIdentifier=description.modelIdentifier,
             instanceName=component.name)
-        if (self.model_description.generationTool or "").startswith("PythonFMU"):
+        self._pythonfmu = (self.model_description.generationTool or "").startswith("PythonFMU")
+        if self._pythonfmu:
             global _PYTHONFMU_LOADED
             _PYTHONFMU_LOADED = True
             # A PythonFMU binary runs Python code in this interpreter, but ctypes releases the GIL
@@ -269,7 +270,9 @@ class FmuInstance:
         try:
             if self.fmi_major == 2:
                 callbacks, self._messages_key = _fmi2_callbacks(messages)
-                self.fmu.instantiate(callbacks=callbacks)
+                # PythonFMU drops every message, errors included, unless logging is on; other
+                # FMUs report errors regardless, and logging on would only add debug chatter.
+                self.fmu.instantiate(callbacks=callbacks, loggingOn=self._pythonfmu)
             else:
                 self.fmu.instantiate(logMessage=lambda environment, status, category, message: messages.append(
                     message.decode(errors="replace")))

@@ -10,6 +10,7 @@ import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -172,3 +173,33 @@ def test_a_controller_refusing_its_parameters_fails_initialisation_by_name(plant
                                 str(plant_fmus[("gantry", 2)])], capture_output=True, text=True, timeout=120)
     assert re.search(r"OpenLoopController\.fmu: fmi2ExitInitializationMode returned status", completed.stdout), (
         completed.stdout + completed.stderr)
+
+
+@pytest.fixture(scope="module")
+def raising_controller(tmp_path_factory) -> Path:
+    """The test controller of tests/data/controllers, built like the suite's (pythonfmu imports
+    the source with its folder on the path: the shared base goes next to it)."""
+    import shutil
+
+    from cosim.controllers import SOURCE_DIRECTORY, ControllerSpec, _build_one
+
+    folder = tmp_path_factory.mktemp("raising")
+    source = shutil.copy(Path(__file__).resolve().parent / "data" / "controllers" / "raising_controller.py", folder)
+    base = shutil.copy(SOURCE_DIRECTORY / "controller_base.py", folder)
+    _build_one(ControllerSpec("RaisingController", (source, base), None), None, folder / "RaisingController.fmu")
+    return folder / "RaisingController.fmu"
+
+
+def test_a_control_law_that_raises_fails_its_step_with_the_reason(plant_fmus, controllers, raising_controller):
+    """In this process: the exception never reaches PythonFMU, so the interpreter stays sound
+    and the next co-simulation runs normally."""
+    from cosim.errors import FmuCallError
+
+    plant = Component("plant", plant_fmus[("inverted", 2)], start_values={"theta1": 0.1})
+    failing = SystemConfig((Component("controller", raising_controller, start_values={"fail_time": 0.05}), plant))
+    with pytest.raises(FmuCallError, match=r"RaisingController\.fmu: fmi2DoStep returned status 2 at t = 0\.05 s: "
+                                           r"RaisingController: the force at t = 0\.05 s failed: ZeroDivisionError"):
+        simulate(failing, Scenario(stop_time=0.1, step_size=1e-2))
+    healthy = simulate(SystemConfig((Component("controller", controllers["LqrController"]), plant)),
+                       Scenario(stop_time=0.1, step_size=1e-2))
+    assert np.isfinite(healthy.to_numpy()).all()

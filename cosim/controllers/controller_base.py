@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
 from scipy.linalg import solve_continuous_are
 from scipy.signal import place_poles
 
@@ -127,7 +128,14 @@ class PendulumController(Fmi2Slave):
         self.F = float(self.force(self.start_time))
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        self.F = float(self.force(current_time))
+        # An exception must not reach PythonFMU 0.7: its error path corrupts the interpreter
+        # hosting the FMU. A failed step is logged and returned as False (status Discard).
+        try:
+            self.F = float(self.force(current_time))
+        except Exception as error:
+            self.log(f"{type(self).__name__}: the force at t = {current_time:.6g} s failed: "
+                     f"{type(error).__name__}: {error}", status=Fmi2Status.error)
+            return False
         return True
 
     def configure(self) -> None:
