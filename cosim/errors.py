@@ -6,6 +6,8 @@ file) and names the FMU file and, where there is one, the variable.
 """
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
 from pathlib import Path
 
 
@@ -23,10 +25,13 @@ class VariableError(CosimConfigError):
 
 
 class UnknownVariableError(VariableError, KeyError):
-    """A name refers to a variable the FMU does not have."""
+    """A name refers to a variable the FMU does not have; ``known`` names the FMU's variables,
+    of which the closest few are suggested."""
 
-    def __init__(self, fmu_path: Path | str, variable: str, component: str):
-        super().__init__(fmu_path, variable, f"does not exist (component {component!r})")
+    def __init__(self, fmu_path: Path | str, variable: str, component: str, known: Iterable[str] = ()):
+        close = difflib.get_close_matches(variable, list(known), n=3)
+        hint = f"; did you mean {', '.join(repr(name) for name in close)}?" if close else ""
+        super().__init__(fmu_path, variable, f"does not exist (component {component!r}){hint}")
 
     def __str__(self) -> str:  # KeyError would otherwise quote the whole message
         return str(self.args[0])

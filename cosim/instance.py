@@ -206,7 +206,8 @@ class FmuInstance:
         try:
             return self.variables[resolved]
         except KeyError:
-            raise UnknownVariableError(self.path, name, self.component.name) from None
+            known = [*self.variables, *self.component.aliases.values()]
+            raise UnknownVariableError(self.path, name, self.component.name, known) from None
 
     def interface_name(self, variable_name: str) -> str:
         """Name under which ``variable_name`` is matched to other components' variables."""

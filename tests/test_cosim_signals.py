@@ -106,7 +106,7 @@ def test_three_fmus_with_explicit_connections(plant_fmus, controllers):
 def test_errors_name_the_fmu_and_the_variable(plant_fmus, controllers, tmp_path):
     plant, controller = plant_fmus[("inverted", 2)], controllers["LqrController"]
     components = (Component("controller", controller), Component("plant", plant))
-    with pytest.raises(UnknownVariableError, match=r"InvertedDoublePendulum\.fmu.*'theta3'"):
+    with pytest.raises(UnknownVariableError, match=r"InvertedDoublePendulum\.fmu.*'theta3'.*did you mean .*'theta1'"):
         simulate(SystemConfig(components, (Connection("plant.theta3", "controller.theta1"),)), Scenario(stop_time=0.1))
     with pytest.raises(VariableKindError, match=r"LqrController\.fmu.*'F' is output, not input"):
         simulate(SystemConfig(components, (Connection("plant.x", "controller.F"),)), Scenario(stop_time=0.1))
