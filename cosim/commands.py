@@ -64,7 +64,7 @@ def register(subparsers) -> None:
     output = parser.add_argument_group("output")
     output.add_argument("--out", type=Path, default=DEFAULT_RESULT, help="result file, .csv or .parquet")
     output.add_argument("--write-ssp", type=Path, metavar="FILE", help="also write the configured system as .ssp")
-    parser.set_defaults(handler=run_simulate)
+    parser.set_defaults(handler=run_simulate, runs_fmus=True)
 
 
 def _assignments(entries: list[str], option: str, signal: bool = True) -> dict[str, str]:

@@ -3,7 +3,8 @@
 The command line is the last stage of the pipeline, so it may see all earlier ones. Each stage
 owns its subcommands in its ``commands.py`` (a ``register(subparsers)`` function); this module
 only assembles them. Every subcommand exits 0 on success and 1 on failure (2 for unusable input,
-where the command documents it).
+where the command documents it). Subcommands that run FMUs (their parsers set ``runs_fmus``)
+run in a child process (:mod:`reports.isolation`).
 """
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import os
 import sys
 
 from cosim.instance import pythonfmu_loaded
+from reports.isolation import run_isolated
 
 STAGE_COMMAND_MODULES = (
     "fmu.commands", "cosim.commands", "validation.commands", "reports.commands", "reports.campaign_command",
@@ -23,6 +25,8 @@ STAGE_COMMAND_MODULES = (
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``dipc`` argument parser with every stage's subcommands."""
     parser = argparse.ArgumentParser(prog="dipc", description=__doc__.splitlines()[0])
+    parser.add_argument("--time-limit", type=float, metavar="S",
+                        help="seconds a command that runs FMUs may take; then it is stopped (exit 1)")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module_name in STAGE_COMMAND_MODULES:
         try:
@@ -37,9 +41,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``dipc`` with ``argv`` and return the exit status."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.time_limit is not None and args.time_limit <= 0:
+        parser.error(f"--time-limit must be positive, got {args.time_limit:g}")
     try:
-        status = int(args.handler(args) or 0)
+        if getattr(args, "runs_fmus", False):
+            # FMU code is native: a crash or a hang in it must not take the command down.
+            status = run_isolated(args.command, args.handler, args, args.time_limit)
+        else:
+            status = int(args.handler(args) or 0)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         status = 130

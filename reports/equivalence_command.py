@@ -45,13 +45,13 @@ def register(subparsers) -> None:
                                                  f"(default {DEFAULT_TUBE.rel:g}, or the reference's)")
     equiv.add_argument("--abs-floor", type=float, help=f"least tube half-height relative to the nominal "
                                                        f"(default {DEFAULT_TUBE.abs_floor:g})")
-    equiv.set_defaults(handler=run_equiv)
+    equiv.set_defaults(handler=run_equiv, runs_fmus=True)
 
     reference = subparsers.add_parser("reference", help="write a reference result set (golden record) of an FMU")
     reference.add_argument("fmu", type=Path, metavar="FMU")
     reference.add_argument("--out", type=Path, required=True, help="folder of the reference result set")
     reference.add_argument("--name-map", type=Path, help="TOML name map for an FMU whose names differ")
-    reference.set_defaults(handler=run_reference)
+    reference.set_defaults(handler=run_reference, runs_fmus=True)
 
 
 def _name_map(path: Path | None):

@@ -132,10 +132,11 @@ def test_missing_default_fmus_are_built_from_the_suites_modelica(quick_defaults,
     import fmu.build
     from fmu.build import BuiltFmu
 
-    calls = []
+    calls = tmp_path / "build-calls.txt"  # a file: the command runs in a child process
 
     def build_package(modelica_folder, out_dir):  # stands in for the 8 s compile of four FMUs
-        calls.append((Path(modelica_folder), Path(out_dir)))
+        with calls.open("a") as log:
+            log.write(f"{modelica_folder}|{out_dir}\n")
         target = Path(out_dir) / "fmi2" / "InvertedDoublePendulum.fmu"
         target.parent.mkdir(parents=True)
         shutil.copy(plant_fmus["inverted", 2], target)
@@ -143,4 +144,4 @@ def test_missing_default_fmus_are_built_from_the_suites_modelica(quick_defaults,
 
     monkeypatch.setattr(fmu.build, "build_package", build_package)
     assert main(["validate", "--out", str(tmp_path / "out")]) == 0
-    assert calls == [(Path(__file__).resolve().parents[1] / "modelica", quick_defaults)]
+    assert calls.read_text().splitlines() == [f"{Path(__file__).resolve().parents[1] / 'modelica'}|{quick_defaults}"]

@@ -55,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="TOML name map: suite names -> the FMUs' names (validation/namemaps/ has examples)")
     parser.add_argument("--configuration", choices=CONFIGURATIONS,
                         help="configuration of the FMUs (default: from the model name or the linearisation)")
-    parser.set_defaults(handler=run_validate)
+    parser.set_defaults(handler=run_validate, runs_fmus=True)
 
 
 def _default_fmus() -> list[Path]:

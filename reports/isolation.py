@@ -1,0 +1,122 @@
+"""Commands that run FMU code run in a child process, so native code cannot take them down.
+
+An FMU is native code: it can crash the process that loads it (a segmentation fault, an
+``abort()``) or hang in a loop no Python signal handler interrupts, so Ctrl-C would not stop it.
+:func:`run_isolated` runs a command's handler in a forked child and waits for it: the child's
+output is forwarded line by line as it comes, and a crash, a hang past the time limit or Ctrl-C
+ends the child, not the command, which then says what happened. The suite writes every file
+atomically, so a killed child leaves no half-written result.
+"""
+from __future__ import annotations
+
+import argparse
+import faulthandler
+import io
+import multiprocessing
+import signal
+import sys
+import time
+import traceback
+from collections.abc import Callable
+
+Handler = Callable[[argparse.Namespace], int | None]
+
+
+class _Forwarder(io.TextIOBase):
+    """The child's ``sys.stdout`` or ``sys.stderr``: each write goes to the parent."""
+
+    def __init__(self, connection, stream: str, isatty: bool):
+        super().__init__()
+        self._connection, self._stream, self._isatty = connection, stream, isatty
+
+    def write(self, text: str) -> int:
+        if text:
+            self._connection.send((self._stream, text))
+        return len(text)
+
+    def isatty(self) -> bool:  # progress bars draw themselves as they would in the parent
+        return self._isatty
+
+
+def _child(connection, handler: Handler, args: argparse.Namespace, isatty: tuple[bool, bool]) -> None:
+    sys.stdout = _Forwarder(connection, "stdout", isatty[0])
+    sys.stderr = _Forwarder(connection, "stderr", isatty[1])
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it ends this process
+    faulthandler.disable()  # a crash is the parent's to report, in one line, not as a stack dump
+    try:
+        status = int(handler(args) or 0)
+    except Exception:  # a bug, not a verdict: the traceback goes to the user
+        traceback.print_exc()
+        status = 1
+    connection.send(("status", status))
+    # multiprocessing ends a forked child with os._exit: no exit handlers run, so a loaded
+    # PythonFMU binary cannot crash the exit (see cosim.instance.pythonfmu_loaded).
+
+
+def run_isolated(command: str, handler: Handler, args: argparse.Namespace, time_limit: float | None = None) -> int:
+    """Run ``handler(args)`` in a child process and return its exit status.
+
+    Parameters
+    ----------
+    command : str
+        The subcommand's name, for messages (``"simulate"``).
+    handler : callable
+        The subcommand's handler; it returns the exit status.
+    args : argparse.Namespace
+        Its parsed arguments.
+    time_limit : float or None
+        Seconds the command may run; past them the child is killed and the status is 1.
+
+    Returns
+    -------
+    int
+        The handler's status; 1 when the child crashed or exceeded the time limit.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On Ctrl-C, after the child has been killed.
+    """
+    context = multiprocessing.get_context("fork")  # the child starts at once, with this process's imports
+    receiver, sender = context.Pipe(duplex=False)
+    process = context.Process(target=_child, args=(sender, handler, args, (sys.stdout.isatty(), sys.stderr.isatty())),
+                              daemon=True)
+    process.start()
+    sender.close()
+    deadline = None if time_limit is None else time.monotonic() + time_limit
+    status = None
+    try:
+        while True:
+            if not receiver.poll(None if deadline is None else max(0.0, deadline - time.monotonic())):
+                _stop(process)
+                print(f"dipc {command}: exceeded the time limit of {time_limit:g} s and was stopped "
+                      "(an FMU that hangs?)", file=sys.stderr)
+                return 1
+            try:
+                stream, payload = receiver.recv()
+            except EOFError:  # the child has ended
+                break
+            if stream == "status":
+                status = payload
+            else:
+                target = sys.stdout if stream == "stdout" else sys.stderr
+                target.write(payload)
+                target.flush()
+    except KeyboardInterrupt:
+        _stop(process)
+        raise
+    finally:
+        receiver.close()
+    process.join()
+    if status is None:
+        code = process.exitcode
+        cause = (f"died from signal {signal.Signals(-code).name} (a crash in an FMU's native code?)" if code < 0
+                 else f"exited with code {code} before reporting")
+        print(f"dipc {command}: the command's process {cause}; no file is half-written", file=sys.stderr)
+        return 1
+    return status
+
+
+def _stop(process) -> None:
+    process.kill()
+    process.join()
