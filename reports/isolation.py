@@ -19,6 +19,8 @@ import time
 import traceback
 from collections.abc import Callable
 
+from validation.campaign_runner import die_with_parent
+
 Handler = Callable[[argparse.Namespace], int | None]
 
 
@@ -42,6 +44,7 @@ def _child(connection, handler: Handler, args: argparse.Namespace, isatty: tuple
     sys.stdout = _Forwarder(connection, "stdout", isatty[0])
     sys.stderr = _Forwarder(connection, "stderr", isatty[1])
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it ends this process
+    die_with_parent()  # even a parent killed by SIGKILL takes a hanging child with it
     faulthandler.disable()  # a crash is the parent's to report, in one line, not as a stack dump
     try:
         status = int(handler(args) or 0)
@@ -79,8 +82,8 @@ def run_isolated(command: str, handler: Handler, args: argparse.Namespace, time_
     """
     context = multiprocessing.get_context("fork")  # the child starts at once, with this process's imports
     receiver, sender = context.Pipe(duplex=False)
-    process = context.Process(target=_child, args=(sender, handler, args, (sys.stdout.isatty(), sys.stderr.isatty())),
-                              daemon=True)
+    # Not a daemon: a command may start processes of its own (daemons may not).
+    process = context.Process(target=_child, args=(sender, handler, args, (sys.stdout.isatty(), sys.stderr.isatty())))
     process.start()
     sender.close()
     deadline = None if time_limit is None else time.monotonic() + time_limit

@@ -491,7 +491,7 @@ def _worker_main(connection, temporary_folder: str, trajectory_format: str) -> N
     tempfile.tempdir = temporary_folder
     # The parent handles Ctrl-C; a worker interrupted mid-scenario would only lose its result.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _die_with_parent()
+    die_with_parent()
     try:
         connection.send(READY)  # imports done: the time limit of a first scenario excludes them
         while True:
@@ -507,7 +507,7 @@ def _worker_main(connection, temporary_folder: str, trajectory_format: str) -> N
         return  # the campaign process is gone (interrupted): nothing to report to
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """Have Linux kill this process when its parent dies, even by SIGKILL: a worker stuck in an
     FMU's endless loop must not outlive an interrupted campaign (no-op elsewhere)."""
     try:
