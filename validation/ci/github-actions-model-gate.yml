@@ -22,11 +22,12 @@ jobs:
         run: make .venv/.installed
       - name: Build the FMUs
         run: .venv/bin/dipc build --out build/fmus
+      # --time-limit: an FMU that hangs fails the step with a message, not the job's timeout
       - name: Validate against the truth (exit 1 when an FMU check fails)
-        run: .venv/bin/dipc validate --fmu build/fmus/fmi2/InvertedDoublePendulum.fmu --out out/validate
+        run: .venv/bin/dipc --time-limit 900 validate --fmu build/fmus/fmi2/InvertedDoublePendulum.fmu --out out/validate
       - name: Gate on equivalence with the golden record (exit 1 when not equivalent, 2 for unusable input)
         run: >
-          .venv/bin/dipc equiv validation/golden/InvertedDoublePendulum
+          .venv/bin/dipc --time-limit 900 equiv validation/golden/InvertedDoublePendulum
           build/fmus/fmi2/InvertedDoublePendulum.fmu --junit out/equiv/junit.xml
       - name: Report
         if: always()
