@@ -38,7 +38,6 @@ INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32
                  "UInt64", "Enumeration")
 
 
-
 @dataclass(frozen=True)
 class LoopCall:
     """One call of the stepping loop: ``function(*arguments)``, returning an FMI status.
