@@ -17,10 +17,10 @@ import sys
 from pathlib import Path
 
 from fmu.archive import FmuFileError
+from cosim.name_map import NameMapError
 from fmu.files import write_atomically
 from validation.equivalence import (DEFAULT_TUBE, EquivalenceInputError, compare_sides, load_side,
                                     readable_diff, write_reference)
-from cosim.name_map import NameMapError
 from validation.namemap import load_plant_name_map
 from validation.records import Verdict
 from validation.tubes import TubeTolerance

@@ -10,6 +10,7 @@ the tests fast; the defects below change the motion by percent within 0.1 s.
 """
 import json
 import re
+import tempfile
 import zipfile
 from collections import Counter
 from pathlib import Path
@@ -195,7 +196,18 @@ def test_unreadable_fmu_is_an_error_record(tmp_path):
     broken.write_bytes(b"not a zip")
     records = check_fmu(broken)
     assert [(r.stage, r.verdict) for r in records] == [("fmu:setup", Verdict.ERROR)]
-    assert str(broken) in records[0].message
+    assert str(broken) in records[0].message and "not a zip archive" in records[0].message
+
+
+def test_an_fmu_escaping_its_folder_is_refused_before_extraction(plant_fmus, tmp_path):
+    from tests.test_fmu_archive import rewrite
+
+    evil = rewrite(plant_fmus["inverted", 2], tmp_path / "evil.fmu", lambda name, data: [(name, data)] + (
+        [("../escaped.txt", b"x")] if name == "modelDescription.xml" else []))
+    records = check_fmu(evil)
+    assert [(r.stage, r.verdict) for r in records] == [("fmu:setup", Verdict.ERROR)]
+    assert "outside the extraction folder" in records[0].message
+    assert not list(Path(tempfile.gettempdir()).glob("escaped.txt"))
 
 
 # -- name maps ----------------------------------------------------------------------------------

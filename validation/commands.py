@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.name_map import NameMapError
 from fmu.files import write_atomically
 from validation.audit import audit_derivation
 from validation.fmu_checks import FmuCheckResult, run_fmu_checks
-from cosim.name_map import NameMapError
 from validation.namemap import load_plant_name_map
 from validation.provenance import provenance
 from validation.records import CheckRecord, Verdict, fmu_failures

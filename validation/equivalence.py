@@ -23,13 +23,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from cosim.name_map import NameMap
 from fmu.archive import check_fmu
 from fmu.files import sha256_of, write_atomically
 from fmu.linearise import linearise
 
 from .fmu_checks import TRAJECTORY_SIGNALS, detect_configuration, simulate_scenario
 from .invariants import Invariants, compare_invariants, invariants
-from cosim.name_map import NameMap
 from .provenance import tool_versions
 from .records import CheckRecord, Verdict
 from .scenarios import Scenario, default_scenarios, scenario_from_json, scenario_to_json

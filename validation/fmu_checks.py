@@ -35,18 +35,20 @@ linearisation checks name the parameter set. Every record's ``extra["fmu"]`` is 
 from __future__ import annotations
 
 import shutil
+import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator, Mapping, Sequence
 
 import numpy as np
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import simulate_fmu
 from scipy.optimize import linear_sum_assignment
 
+from cosim.name_map import NameMap
+from fmu.archive import open_fmu
 from fmu.linearise import linearise
 from validation import derivation, truth
-from cosim.name_map import NameMap
 from validation.namemap import ENERGY_NAMES, VARIABLE_UNITS
 from validation.records import CheckRecord, Verdict
 from validation.scenarios import Scenario, default_scenarios
@@ -228,14 +230,17 @@ def simulate_scenario(fmu_path: str | Path, scenario: Scenario,
 @contextmanager
 def _opened(fmu_path: Path, name_map: NameMap | None,
             tolerances: Mapping[str, TubeTolerance] | None = None) -> Iterator["_FmuChecker"]:
-    """A checker on the FMU, extracted once for all its simulations and removed afterwards."""
+    """A checker on the FMU, extracted once for all its simulations and removed afterwards.
+
+    The FMU is checked before anything is extracted (fmu.archive: zip, entries inside the
+    folder, schema, FMI version, a binary for this platform)."""
+    unzip_dir = tempfile.mkdtemp(prefix="dipc-check-")
     try:
-        description = read_model_description(str(fmu_path))
-        unzip_dir = extract(str(fmu_path))
-    except Exception as error:  # fmpy raises whatever zipfile or the XML parser raised
-        raise FmuSetupError(f"cannot read {fmu_path}: {error}") from None
-    try:
-        yield _FmuChecker(fmu_path, description, unzip_dir, name_map or NameMap(), dict(tolerances or {}))
+        try:
+            opened = open_fmu(fmu_path, unzip_dir)
+        except (OSError, ValueError) as error:  # FmuFileError names the file and the problem
+            raise FmuSetupError(f"cannot read {fmu_path}: {error}") from None
+        yield _FmuChecker(fmu_path, opened.model_description, unzip_dir, name_map or NameMap(), dict(tolerances or {}))
     finally:
         shutil.rmtree(unzip_dir, ignore_errors=True)
 
