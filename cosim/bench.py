@@ -7,7 +7,9 @@ timed per communication step in one process:
 - ``floor``: the same FMI calls the master makes, with the same prepared ctypes arguments,
   written out in one loop (no status checks, no recording): the least any master can do;
 - ``simulate_fmu``: ``fmpy.simulate_fmu`` on the plant alone (no controller);
-- ``naive``: a loop over fmpy's ``FMU2Slave`` methods (``getReal``/``setReal`` with lists).
+- ``naive``: a loop over fmpy's ``FMU2Slave`` methods (``getReal``/``setReal`` with lists);
+
+and, in a separate traced run, the peak memory of a co-simulation against its result's size.
 
 Writes ``DIR/cosim.json`` and ``DIR/cosim.txt``. Each case runs ``--repeats`` times; the
 fastest run counts (the others measure the machine's noise, not the code).
@@ -19,6 +21,7 @@ import json
 import sys
 import tempfile
 import time
+import tracemalloc
 from ctypes import c_double
 from pathlib import Path
 
@@ -47,6 +50,21 @@ def time_master(system: SystemConfig, scenario: Scenario) -> float:
     with CoSimulation(system, scenario) as cosimulation:
         cosimulation.run()
         return cosimulation.loop_seconds
+
+
+def measure_memory(system: SystemConfig, scenario: Scenario) -> dict:
+    """Peak memory the Python heap (numpy arrays included) reaches in one whole co-simulation,
+    loading to frame, against the size of the result it returns (a separate run: tracing slows
+    every allocation, so it is not one of the timed runs)."""
+    tracemalloc.start()
+    try:
+        with CoSimulation(system, scenario) as cosimulation:
+            frame = cosimulation.run()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    result_bytes = int(frame.memory_usage(index=False).sum())
+    return {"peak_bytes": peak, "result_bytes": result_bytes, "peak_over_result": peak / result_bytes}
 
 
 def _initialised(system: SystemConfig, scenario: Scenario, unzip_root: Path) -> tuple[FmuInstance, FmuInstance]:
@@ -137,6 +155,7 @@ def run_benchmark(plant: Path, controller: Path, repeats: int = 7) -> dict:
         for name, case in cases.items():
             seconds[name].append(case())
     per_step = {name: min(runs) / scenario.step_count * 1e6 for name, runs in seconds.items()}
+    memory = measure_memory(system, scenario)
     ratios = {"master_over_floor": per_step["master"] / per_step["floor"],
               "naive_over_master": per_step["naive"] / per_step["master"],
               # The best any master can reach against the naive loop with these FMUs.
@@ -144,7 +163,7 @@ def run_benchmark(plant: Path, controller: Path, repeats: int = 7) -> dict:
     return {
         "stop_time_s": STOP_TIME, "step_size_s": STEP_SIZE, "steps": scenario.step_count, "repeats": repeats,
         "plant": str(plant), "controller": str(controller),
-        "microseconds_per_step": per_step, "ratios": ratios,
+        "microseconds_per_step": per_step, "ratios": ratios, "memory": memory,
         "targets": {"master_over_floor_at_most": TARGET_FLOOR_RATIO,
                     "naive_over_master_at_least": TARGET_NAIVE_SPEED_UP},
         "targets_met": {"floor": ratios["master_over_floor"] <= TARGET_FLOOR_RATIO,
@@ -163,6 +182,10 @@ def format_table(figures: dict) -> str:
                  f"{'met' if met['floor'] else 'NOT met'})")
     lines.append(f"naive / master = {ratios['naive_over_master']:.3f} (target >= {TARGET_NAIVE_SPEED_UP}: "
                  f"{'met' if met['naive'] else 'NOT met'}; bound naive / floor = {ratios['naive_over_floor']:.3f})")
+    memory = figures["memory"]
+    lines.append(f"memory: peak {memory['peak_bytes'] / 2**20:.2f} MiB of Python heap for a result of "
+                 f"{memory['result_bytes'] / 2**20:.2f} MiB ({memory['peak_over_result']:.2f}x: the record array "
+                 "and the frame built from it)")
     return "\n".join(lines)
 
 

@@ -2,7 +2,8 @@
 
 The floor is a plain C RK4 of the hand-written equations of motion, compiled in the same run
 with the same flags, at a step chosen so that its error against the reference integration
-(validation.truth at 1e-12) is no larger than the FMU's. Figures are written to
+(validation.truth at 1e-12) is no larger than the FMU's. The same harness counts the heap
+memory an initialised instance and a saved FMU state hold. Figures are written to
 ``OUT/fmu.json`` and ``OUT/fmu.txt``. Run: ``python -m fmu.bench --out DIR``.
 """
 from __future__ import annotations
@@ -28,6 +29,7 @@ REPEATS = 5
 # The reference (DOP853 at 1e-12) is itself uncertain at about 1e-9 after 3 s of unstable motion,
 # so accuracies below this resolution are not distinguished: the floor is asked for no better.
 ERROR_RESOLUTION = 1e-8
+MEMORY_INSTANCES = 1000  # enough that allocator rounding averages out
 
 
 def _build_times(work: Path) -> dict[str, float]:
@@ -98,12 +100,14 @@ def run(out: Path) -> dict:
                          "seconds_per_step": seconds / round(STOP / step),
                          "max_error": float(np.abs(state - reference).max())}
             floors[label] = _floor_at_accuracy(binary, reference, cs[label]["max_error"])
+        instance_bytes, state_bytes = _run(binary, "memory", MEMORY_INSTANCES, guid)
     figures = {
         "build_seconds_per_fmu": build_times,
         "rhs_seconds_per_evaluation": rhs_seconds,
         "co_simulation": cs,
         "rk4_floor_at_equal_accuracy": floors,
         "ratio_fmu_to_floor": {label: v["seconds"] / floors[label]["seconds"] for label, v in cs.items()},
+        "heap_bytes_per_instance": instance_bytes, "heap_bytes_per_fmu_state": state_bytes,
         "conditions": {"theta1_rad": THETA1, "stop_s": STOP, "tolerance": TOLERANCE, "best_of": REPEATS},
     }
     write_atomically(out / "fmu.json", json.dumps(figures, indent=2))
@@ -118,6 +122,8 @@ def run(out: Path) -> dict:
                      f"{floor['rhs_calls']} RHS calls, error {floor['max_error']:.1e}")
     lines += [f"  ratio FMU / floor ({label}): {ratio:.2f} (target <= 2)"
               for label, ratio in figures["ratio_fmu_to_floor"].items()]
+    lines.append(f"  memory: {instance_bytes:.0f} heap bytes per initialised instance, {state_bytes:.0f} per "
+                 f"FMU state (glibc's bytes in use, over {MEMORY_INSTANCES} instances)")
     write_atomically(out / "fmu.txt", "\n".join(lines) + "\n")
     print("\n".join(lines))
     return figures

@@ -14,7 +14,9 @@ processes. Figures:
   libraries; instantiation and initialisation; freeing them and deleting the extracted files)
   against stepping, for the first scenario of each worker (cold: the controller FMU's
   embedded Python imports numpy/scipy, the plant library is loaded for the first time) and for
-  the later ones (warm: the worker process and its imports are reused).
+  the later ones (warm: the worker process and its imports are reused);
+- the largest peak resident memory of a worker process (numpy, scipy and pandas loaded, a
+  plant and a Python controller FMU instantiated, a 60 s result at 1 ms held).
 
 Writes ``DIR/campaign.json`` and ``DIR/campaign.txt``.
 """
@@ -97,6 +99,7 @@ def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
             "running_scenarios_per_minute": 60.0 * len(campaign.scenarios) / running,
             "occupancy": busy / (workers * seconds), "cpu_share": sum(t["cpu"] for t in timings) / busy,
             "runner_cpu_seconds": runner_cpu,
+            "worker_peak_rss_bytes": max(t["peak_rss_bytes"] for t in timings),
             "cold": shares(cold), "warm": shares(warm)}
 
 
@@ -131,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
                      f"({run['wall_seconds']:.1f} s wall; workers busy {100 * run['occupancy']:.0f} % of it, on "
                      f"a core {100 * run['cpu_share']:.0f} % of that; load average {run['load_average']:.2f}); "
                      f"{run['running_scenarios_per_minute']:.1f} scenarios/min once the workers run; the "
-                     f"runner's own CPU {run['runner_cpu_seconds']:.2f} s")
+                     f"runner's own CPU {run['runner_cpu_seconds']:.2f} s; a worker's peak memory "
+                     f"{run['worker_peak_rss_bytes'] / 2**20:.0f} MiB")
         for kind in ("cold", "warm"):
             group = run[kind]
             if group["scenarios"]:

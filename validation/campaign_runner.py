@@ -25,6 +25,7 @@ import json
 import multiprocessing
 import multiprocessing.forkserver
 import os
+import resource
 import shutil
 import signal
 import tempfile
@@ -201,7 +202,9 @@ def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Pat
             outcome.records += error_outcome(scenario, f"{type(error).__name__}: {error}", family).records
     outcome.timings["total"] = time.perf_counter() - started
     outcome.timings["cpu"] = time.process_time() - started_cpu
-    outcome.timings.update(started=started_at, worker_pid=os.getpid())
+    # The worker's peak resident memory so far (Linux reports kB): what a scenario needs at most.
+    peak_rss_bytes = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    outcome.timings.update(started=started_at, worker_pid=os.getpid(), peak_rss_bytes=peak_rss_bytes)
     return outcome
 
 

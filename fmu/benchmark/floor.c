@@ -2,8 +2,10 @@
  *   floor rhs N                      ns per model_derivatives call (the generated right-hand side)
  *   floor fmu TOL STEP STOP THETA1   fmi2DoStep loop; prints seconds, RHS calls, final state
  *   floor rk4 H STOP THETA1          hand-written equations of motion, fixed-step RK4 (the floor)
+ *   floor memory N GUID              heap bytes per initialised instance and per FMU state, over N
  * Unit masses and lengths, g = 9.8 m/s^2, inverted configuration. */
-#define _POSIX_C_SOURCE 199309L
+#define _GNU_SOURCE /* mallinfo2 */
+#include <malloc.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -118,6 +120,33 @@ int main(int argc, char **argv) {
         print_state(s);
         return 0;
     }
-    fprintf(stderr, "usage: floor rhs N | fmu TOL STEP STOP THETA1 GUID | rk4 H STOP THETA1\n");
+    if (argc >= 4 && !strcmp(argv[1], "memory")) {
+        /* glibc's count of bytes in use, before and after: what the instances really hold */
+        long n = atol(argv[2]);
+        fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+        fmi2Component *instances = calloc((size_t)n, sizeof *instances);
+        fmi2FMUstate *states = calloc((size_t)n, sizeof *states);
+        size_t before = mallinfo2().uordblks, after_instances, after_states;
+        for (long i = 0; i < n; i++) {
+            instances[i] = fmi2Instantiate("bench", fmi2CoSimulation, argv[3], "", &callbacks, fmi2False, fmi2False);
+            if (!instances[i]) return 1;
+            fmi2SetupExperiment(instances[i], fmi2False, 0.0, 0.0, fmi2False, 0.0);
+            fmi2EnterInitializationMode(instances[i]);
+            fmi2ExitInitializationMode(instances[i]);
+        }
+        after_instances = mallinfo2().uordblks;
+        for (long i = 0; i < n; i++)
+            if (fmi2GetFMUstate(instances[i], &states[i]) != fmi2OK) return 1;
+        after_states = mallinfo2().uordblks;
+        printf("%.1f %.1f\n", (double)(after_instances - before) / n, (double)(after_states - after_instances) / n);
+        for (long i = 0; i < n; i++) {
+            fmi2FreeFMUstate(instances[i], &states[i]);
+            fmi2FreeInstance(instances[i]);
+        }
+        free(states);
+        free(instances);
+        return 0;
+    }
+    fprintf(stderr, "usage: floor rhs N | fmu TOL STEP STOP THETA1 GUID | rk4 H STOP THETA1 | memory N GUID\n");
     return 2;
 }
