@@ -45,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.time_limit is not None and args.time_limit <= 0:
         parser.error(f"--time-limit must be positive, got {args.time_limit:g}")
+    if args.time_limit is not None and not getattr(args, "runs_fmus", False):
+        parser.error(f"--time-limit does not apply to {args.command} (a campaign's scenarios take the "
+                     "time_limit of the campaign file)")
     try:
         if getattr(args, "runs_fmus", False):
             # FMU code is native: a crash or a hang in it must not take the command down.

@@ -42,3 +42,9 @@ def test_the_time_limit_must_be_positive(capsys):
     with pytest.raises(SystemExit):
         dipc(["--time-limit", "0", "simulate"])
     assert "--time-limit must be positive" in capsys.readouterr().err
+
+
+def test_the_time_limit_applies_only_to_commands_that_run_fmus(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        dipc(["--time-limit", "5", "report", str(tmp_path)])
+    assert "--time-limit does not apply to report" in capsys.readouterr().err
