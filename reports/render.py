@@ -217,16 +217,15 @@ def build_report(directory: Path | str, l1: float = 1.0, l2: float = 1.0) -> Rep
     report_summary = summary(results.records, names)
     context = _context(results, report_summary, l1, l2)
     template = _environment().get_template(TEMPLATE)
-    html = template.render(context, interactive=True)
-    pdf = weasyprint.HTML(string=template.render(context, interactive=False),
-                          base_url=str(directory)).write_pdf()
+    # The PDF takes most of the time (WeasyPrint): the other files are written before it.
     contents = {
-        HTML_FILE: html.encode("utf-8"),
-        PDF_FILE: pdf,
+        HTML_FILE: template.render(context, interactive=True).encode("utf-8"),
         JUNIT_FILE: junit_xml(results.records).encode("utf-8"),
         SUMMARY_FILE: (json.dumps(report_summary, indent=2) + "\n").encode("utf-8"),
     }
     for name, data in contents.items():
         write_atomically(directory / name, data)
+    write_atomically(directory / PDF_FILE, weasyprint.HTML(string=template.render(context, interactive=False),
+                                                           base_url=str(directory)).write_pdf())
     return ReportFiles(report_summary["verdict"],
                        *(directory / names[kind] for kind in ("html", "pdf", "junit", "summary")))
