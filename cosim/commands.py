@@ -67,13 +67,13 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run_simulate, runs_fmus=True)
 
 
-def _assignments(entries: list[str], option: str, signal: bool = True) -> dict[str, str]:
+def _assignments(entries: list[str], option: str, signal: bool = True, form: str = "NAME=VALUE") -> dict[str, str]:
     """``NAME=VALUE`` entries of a repeatable option; NAME is ``component.variable`` if ``signal``."""
     parsed = {}
     for entry in entries:
         name, equals, value = entry.partition("=")
         if not equals or not name or not value:
-            raise CosimConfigError(f"{option} {entry!r}: expected NAME=VALUE")
+            raise CosimConfigError(f"{option} {entry!r}: expected {form}")
         if signal:
             split_signal(name)
         parsed[name] = value
@@ -101,7 +101,8 @@ def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemC
             raise CosimConfigError("--plant and --controller are both required (or --system)")
         system = SystemConfig((Component(CONTROLLER, args.controller), Component(PLANT, args.plant)))
         grid = {}
-    name_maps = {name: load_name_map(path) for name, path in _assignments(args.map, "--map", signal=False).items()}
+    map_files = _assignments(args.map, "--map", signal=False, form="COMPONENT=FILE, e.g. controller=names.toml")
+    name_maps = {name: load_name_map(path) for name, path in map_files.items()}
     components = []
     for component in system.components:
         start_values, aliases = dict(component.start_values), dict(component.aliases)

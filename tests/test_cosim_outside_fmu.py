@@ -213,7 +213,7 @@ def test_a_failing_step_names_the_fmu_function_and_time(plant_fmus, outside_cont
 
 
 @pytest.mark.parametrize("entry, message", [("ctrl={map}", r"--map names unknown components \['ctrl'\]"),
-                                            ("{map}", "--map .*expected NAME=VALUE")],
+                                            ("{map}", "--map .*expected COMPONENT=FILE, e.g. controller=names.toml")],
                          ids=["unknown-component", "no-component"])
 def test_dipc_simulate_refuses_a_map_for_no_component(plant_fmus, outside_controller_fmu, lqr_gain, tmp_path,
                                                        capsys, entry, message):
