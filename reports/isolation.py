@@ -19,7 +19,7 @@ import time
 import traceback
 from collections.abc import Callable
 
-from validation.campaign_runner import die_with_parent
+from fmu.processes import die_with_parent
 
 Handler = Callable[[argparse.Namespace], int | None]
 

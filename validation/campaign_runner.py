@@ -19,7 +19,6 @@ temporary folder of each worker, which also holds everything the scenario extrac
 """
 from __future__ import annotations
 
-import ctypes
 import io
 import json
 import multiprocessing
@@ -50,6 +49,7 @@ from cosim.config import Component, Scenario as CosimScenario, SystemConfig
 from cosim.master import TIME_COLUMN, CoSimulation
 from cosim.pool import InstancePool
 from fmu.files import write_atomically
+from fmu.processes import die_with_parent
 from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, STATE_NAMES, TRUTH_CHECKS, Campaign,
                                  CampaignScenario, signal_modifiers, truth_scenario)
 from validation.provenance import provenance
@@ -67,7 +67,6 @@ BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THR
 WORKER_EXIT_GRACE = 5.0
 #: Phases of a co-simulation timed per scenario (see ScenarioOutcome.timings).
 COSIM_PHASES = ("load", "initialise", "stepping", "release")
-PR_SET_PDEATHSIG = 1  # prctl option, linux/prctl.h
 #: Seconds the client waits for a restarted Dask worker (one that ran a hung scenario).
 DASK_RESTART_TIMEOUT = 30.0
 #: Workers in a row that may die while starting before the campaign gives up.
@@ -508,16 +507,6 @@ def _worker_main(connection, temporary_folder: str, trajectory_format: str) -> N
             connection.send(outcome)
     except (EOFError, BrokenPipeError, ConnectionResetError):
         return  # the campaign process is gone (interrupted): nothing to report to
-
-
-def die_with_parent() -> None:
-    """Have Linux kill this process when its parent dies, even by SIGKILL: a worker stuck in an
-    FMU's endless loop must not outlive an interrupted campaign (no-op elsewhere)."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass  # no prctl: not Linux
 
 
 class _Worker:

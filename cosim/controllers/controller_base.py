@@ -17,8 +17,6 @@ from pathlib import Path
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
-from scipy.linalg import solve_continuous_are
-from scipy.signal import place_poles
 
 #: Measured states, in the order of the state vector of every gain (SI: m, rad, rad, m/s, rad/s, rad/s).
 STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
@@ -54,6 +52,8 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, state_weights, force_weight: float) -
     force_weight : float
         ``R`` in 1/N².
     """
+    from scipy.linalg import solve_continuous_are  # here: importing scipy costs the dipc command line 0.5 s
+
     q, r = np.diag(np.asarray(state_weights, dtype=float)), np.array([[float(force_weight)]])
     p = solve_continuous_are(a, b, q, r)
     return np.linalg.solve(r, b.T @ p)
@@ -61,6 +61,8 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, state_weights, force_weight: float) -
 
 def pole_placement_gain(a: np.ndarray, b: np.ndarray, poles) -> np.ndarray:
     """Gain ``K`` (1x6) placing the eigenvalues of ``A - bK`` at ``poles`` (1/s)."""
+    from scipy.signal import place_poles  # here: importing scipy.signal costs the dipc command line 0.8 s
+
     return place_poles(a, b, np.asarray(poles, dtype=float)).gain_matrix
 
 
