@@ -14,8 +14,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .config import (Component, CouplingOrder, Disturbance, DisturbanceKind, Interface, Saturation, Scenario,
-                     SensorNoise, SystemConfig, split_signal)
+from .config import (Component, Connection, CouplingOrder, Disturbance, DisturbanceKind, Interface, Saturation,
+                     Scenario, SensorNoise, SystemConfig, split_signal)
 from .errors import CosimConfigError, DivergenceError, FmuCallError
 from .master import simulate, write_result
 from .name_map import load_name_map
@@ -42,6 +42,9 @@ def register(subparsers) -> None:
     source.add_argument("--system", type=Path, help="read the system from an .ssp or .ssd file instead")
     source.add_argument("--map", action="append", default=[], metavar="COMPONENT=FILE",
                         help="name map TOML of a component's FMU, e.g. controller=names.toml (repeatable)")
+    source.add_argument("--connect", action="append", default=[], metavar="SOURCE=TARGET",
+                        help="explicit connection, e.g. plant.x=controller.pos (repeatable; replaces matching "
+                             "by name)")
     source.add_argument("--plant-interface", choices=[i.value for i in Interface],
                         help="drive the plant through co-simulation or model exchange (default: cs if present)")
     parser.add_argument("--set", action="append", default=[], metavar="COMPONENT.VAR=VALUE",
@@ -117,7 +120,12 @@ def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemC
         if named - names:
             raise CosimConfigError(f"{option} names unknown components {sorted(named - names)}; "
                                    f"the system has {sorted(names)}")
-    return SystemConfig(tuple(components), system.connections), {k: v for k, v in grid.items() if v is not None}
+    connections = []  # a list, not a mapping: one output may feed several inputs
+    for entry in args.connect:
+        (source, target), = _assignments([entry], "--connect", form="SOURCE=TARGET, e.g. plant.x=controller.x").items()
+        connections.append(Connection(source, target))
+    connections = tuple(connections) or system.connections
+    return SystemConfig(tuple(components), connections), {k: v for k, v in grid.items() if v is not None}
 
 
 def build_scenario(args: argparse.Namespace, grid: dict) -> Scenario:

@@ -225,3 +225,23 @@ def test_dipc_simulate_refuses_a_map_for_no_component(plant_fmus, outside_contro
     assert status == 1
     assert re.search(message, capsys.readouterr().err)
     assert not (tmp_path / "r.csv").exists()
+
+
+def test_dipc_simulate_with_explicit_connections(plant_fmus, outside_controller_fmu, lqr_gain, tmp_path):
+    """Connections given on the command line replace matching by name: the outside controller's
+    own names, with only its gains from a name map, reach the same upright state."""
+    import pandas as pd
+
+    from reports.cli import main as dipc
+
+    gains = "\n".join(f"{name} = {float(value)!r}" for name, value in zip(GAIN_NAMES, lqr_gain))
+    (tmp_path / "gains.toml").write_text(f"[start_values]\n{gains}\n")
+    own = dict(zip(SUITE_STATE_NAMES, INPUT_NAMES))
+    connect = [f"plant.{suite}=controller.{name}" for suite, name in own.items()] + ["controller.force=plant.F"]
+    out = tmp_path / "connected.csv"
+    status = dipc(["simulate", "--plant", str(plant_fmus[("inverted", 2)]), "--controller", str(outside_controller_fmu),
+                   "--map", f"controller={tmp_path / 'gains.toml'}", *[a for c in connect for a in ("--connect", c)],
+                   "--set", "plant.theta1=0.1", "--stop", "10", "--out", str(out)])
+    assert status == 0
+    final = pd.read_csv(out)[[f"plant.{s}" for s in SUITE_STATE_NAMES]].iloc[-1]
+    assert (final.abs() < 1e-3).all()
