@@ -70,15 +70,20 @@ def register(subparsers) -> None:
     parser.set_defaults(handler=run_simulate, runs_fmus=True)
 
 
-def _assignments(entries: list[str], option: str, signal: bool = True, form: str = "NAME=VALUE") -> dict[str, str]:
-    """``NAME=VALUE`` entries of a repeatable option; NAME is ``component.variable`` if ``signal``."""
+def _pair(entry: str, option: str, form: str = "NAME=VALUE") -> tuple[str, str]:
+    """The two sides of one ``NAME=VALUE`` entry of ``option``, both non-empty."""
+    name, equals, value = entry.partition("=")
+    if not equals or not name or not value:
+        raise CosimConfigError(f"{option} {entry!r}: expected {form}")
+    return name, value
+
+
+def _assignments(entries: list[str], option: str) -> dict[str, str]:
+    """``component.variable=VALUE`` entries of a repeatable option, by signal."""
     parsed = {}
     for entry in entries:
-        name, equals, value = entry.partition("=")
-        if not equals or not name or not value:
-            raise CosimConfigError(f"{option} {entry!r}: expected {form}")
-        if signal:
-            split_signal(name)
+        name, value = _pair(entry, option)
+        split_signal(name)
         parsed[name] = value
     return parsed
 
@@ -104,8 +109,8 @@ def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemC
             raise CosimConfigError("--plant and --controller are both required (or --system)")
         system = SystemConfig((Component(CONTROLLER, args.controller), Component(PLANT, args.plant)))
         grid = {}
-    map_files = _assignments(args.map, "--map", signal=False, form="COMPONENT=FILE, e.g. controller=names.toml")
-    name_maps = {name: load_name_map(path) for name, path in map_files.items()}
+    map_files = dict(_pair(entry, "--map", "COMPONENT=FILE, e.g. controller=names.toml") for entry in args.map)
+    name_maps = {component: load_name_map(path) for component, path in map_files.items()}
     components = []
     for component in system.components:
         start_values, aliases = dict(component.start_values), dict(component.aliases)
@@ -120,11 +125,9 @@ def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemC
         if named - names:
             raise CosimConfigError(f"{option} names unknown components {sorted(named - names)}; "
                                    f"the system has {sorted(names)}")
-    connections = []  # a list, not a mapping: one output may feed several inputs
-    for entry in args.connect:
-        (source, target), = _assignments([entry], "--connect", form="SOURCE=TARGET, e.g. plant.x=controller.x").items()
-        connections.append(Connection(source, target))
-    connections = tuple(connections) or system.connections
+    # a list, not a mapping: one output may feed several inputs
+    connections = tuple(Connection(*_pair(entry, "--connect", "SOURCE=TARGET, e.g. plant.x=controller.x"))
+                        for entry in args.connect) or system.connections
     return SystemConfig(tuple(components), connections), {k: v for k, v in grid.items() if v is not None}
 
 
