@@ -183,7 +183,9 @@ parameters = { k = 2.0 }
 
 def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(faulty_fmu, tmp_path):
     dask, distributed = pytest.importorskip("dask"), pytest.importorskip("distributed")
-    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS, time_limit=3.0))
+    # On Dask the limit counts from the task's start, worker start-up included (on a loaded 2-core
+    # machine that can take seconds), so it is longer than the local pool's.
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS, time_limit=10.0))
     # A worker is sent only as many tasks as it has threads (saturation 1, see run_dask), so a
     # crash takes down its own scenario alone; Dask retries it 3 times, then gives up.
     with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), distributed.LocalCluster(
@@ -192,5 +194,5 @@ def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(faulty_fmu,
     assert run.failed and run.verdicts == {"pass": 2, "error": 4}, scenario_records(tmp_path / "out", campaign)
     for label, records in scenario_records(tmp_path / "out", campaign).items():
         behaviour = label.split("behaviour=")[1].split(",")[0]
-        expected = {"0": "ran to 1 s", "1": "KilledWorker", "2": "exceeded the time limit of 3 s"}[behaviour]
+        expected = {"0": "ran to 1 s", "1": "KilledWorker", "2": "exceeded the time limit of 10 s"}[behaviour]
         assert len(records) == 1 and expected in records[0]["message"], records

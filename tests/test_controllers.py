@@ -7,12 +7,10 @@ the closed-form step and chirp signals.
 from __future__ import annotations
 
 import math
-import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
@@ -153,26 +151,21 @@ def test_gains_are_designed_for_the_plant_parameters_built_for(plant_fmus, tmp_p
     assert (result[[f"plant.{s}" for s in STATES]].iloc[-1].abs() < 1e-3).all()
 
 
-def test_a_controller_refusing_its_parameters_fails_initialisation_by_name(plant_fmus, controllers):
-    """Run in its own process: PythonFMU 0.7 releases the GIL state twice when the FMU's Python
-    code raises, which corrupts the interpreter that hosts it (later, unrelated crashes)."""
-    script = (
-        "import sys\n"
-        "from pathlib import Path\n"
-        "from cosim.config import Component, Scenario, SystemConfig\n"
-        "from cosim.errors import FmuCallError\n"
-        "from cosim.master import simulate\n"
-        "system = SystemConfig((Component('controller', Path(sys.argv[1]), start_values={'mode': 7}),\n"
-        "                       Component('plant', Path(sys.argv[2]))))\n"
-        "try:\n"
-        "    simulate(system, Scenario(stop_time=0.1))\n"
-        "except FmuCallError as error:\n"
-        "    print(error, flush=True)\n"
-    )
-    completed = subprocess.run([sys.executable, "-c", script, str(controllers["OpenLoopController"]),
-                                str(plant_fmus[("gantry", 2)])], capture_output=True, text=True, timeout=120)
-    assert re.search(r"OpenLoopController\.fmu: fmi2ExitInitializationMode returned status", completed.stdout), (
-        completed.stdout + completed.stderr)
+def test_a_controller_refusing_its_parameters_fails_its_first_step_with_the_reason(plant_fmus, controllers):
+    """The refusal is logged leaving initialisation and fails the first step (PythonFMU gives an
+    exception no safe way out of initialisation); the interpreter stays sound for the next run."""
+    from cosim.errors import FmuCallError
+
+    plant = Component("plant", plant_fmus[("gantry", 2)])
+    refusing = SystemConfig((Component("controller", controllers["OpenLoopController"], start_values={"mode": 7}),
+                             plant))
+    with pytest.raises(FmuCallError, match=r"OpenLoopController\.fmu: fmi2DoStep returned status 2 at t = 0 s: "
+                                           r"OpenLoopController: leaving initialisation failed: ValueError: "
+                                           r"OpenLoopController: mode must be 0, 1 or 2, got 7"):
+        simulate(refusing, Scenario(stop_time=0.1))
+    healthy = simulate(SystemConfig((Component("controller", controllers["OpenLoopController"]), plant)),
+                       Scenario(stop_time=0.1))
+    assert (healthy["controller.F"] == 0.0).all()  # mode 0: zero force, exactly
 
 
 @pytest.fixture(scope="module")
@@ -200,6 +193,9 @@ def test_a_control_law_that_raises_fails_its_step_with_the_reason(plant_fmus, co
     with pytest.raises(FmuCallError, match=r"RaisingController\.fmu: fmi2DoStep returned status 2 at t = 0\.05 s: "
                                            r"RaisingController: the force at t = 0\.05 s failed: ZeroDivisionError"):
         simulate(failing, Scenario(stop_time=0.1, step_size=1e-2))
-    healthy = simulate(SystemConfig((Component("controller", controllers["LqrController"]), plant)),
-                       Scenario(stop_time=0.1, step_size=1e-2))
-    assert np.isfinite(healthy.to_numpy()).all()
+    healthy = SystemConfig((Component("controller", controllers["LqrController"]), plant))
+    before = simulate(healthy, Scenario(stop_time=0.1, step_size=1e-2))
+    with pytest.raises(FmuCallError, match=r"RaisingController\.fmu: fmi2DoStep returned status 2 at t = 0\.05 s"):
+        simulate(failing, Scenario(stop_time=0.1, step_size=1e-2))
+    after = simulate(healthy, Scenario(stop_time=0.1, step_size=1e-2))
+    pd.testing.assert_frame_equal(after, before, check_exact=True)

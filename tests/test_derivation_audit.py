@@ -164,7 +164,7 @@ def test_truth_confirms_state_space_row_omega1(unit_plant):
     assert a_matrix[4, 2] == pytest.approx(-g)
 
 
-def test_truth_confirms_velocity_vector_terms(unit_plant):
+def test_truth_confirms_velocity_vector_terms(unit_plant, stages):
     """Hand computation at theta1 = 0, theta2 = pi/2, thetadot1 = 1, all else 0.
 
     The links turn rigidly about joint 1: m2 at (0, 1) and m3 at (1, 1) relative to it have
@@ -177,7 +177,12 @@ def test_truth_confirms_velocity_vector_terms(unit_plant):
     c = truth.velocity_vector([0.0, 0.0, np.pi / 2], [0.0, 1.0, 0.0], unit_plant)
     assert c[0] == pytest.approx(1.0, abs=1e-12)
     assert c[2] == pytest.approx(-1.0, abs=1e-12)
-    printed_c0, printed_c2 = -1.0, 0.0
+    symbols = derivation.SYMBOLS
+    point = {symbols.x: 0, symbols.theta1: 0, symbols.theta2: sp.pi / 2, symbols.xdot: 0,
+             symbols.thetadot1: 1, symbols.thetadot2: 0}
+    printed = _stage(stages, "matrix_form")
+    printed_c0, printed_c2 = (float(printed.element(name).printed.subs(point)) for name in ("C[0]", "C[2]"))
+    assert (printed_c0, printed_c2) == (pytest.approx(-1.0, abs=1e-12), pytest.approx(0.0, abs=1e-12))
     assert printed_c0 != pytest.approx(c[0]) and printed_c2 != pytest.approx(c[2])
 
 

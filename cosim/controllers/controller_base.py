@@ -31,7 +31,7 @@ def load_linearisation(path: Path) -> tuple[np.ndarray, np.ndarray]:
     reordered to :data:`STATE_NAMES`.
 
     The file holds ``A``, ``B``, ``state_names`` and ``input_names`` as written by
-    ``cosim.controllers.write_linearisation``.
+    ``cosim.controllers.linearisation_json``.
     """
     data = json.loads(Path(path).read_text())
     order = [data["state_names"].index(name) for name in STATE_NAMES]
@@ -124,21 +124,28 @@ class PendulumController(Fmi2Slave):
     def setup_experiment(self, start_time: float, stop_time, tolerance) -> None:
         self.start_time = start_time
 
+    # An exception must never reach PythonFMU 0.7: its error path corrupts the interpreter that
+    # hosts the FMU. A failure is logged instead and every step then returns False (Discard).
+
     def exit_initialization_mode(self) -> None:
-        self.configure()
-        # The first output already acts on the initial measurement the master passed in.
-        self.F = float(self.force(self.start_time))
+        self._failure = None
+        try:
+            self.configure()
+            # The first output already acts on the initial measurement the master passed in.
+            self.F = float(self.force(self.start_time))
+        except Exception as error:
+            self._failure = f"leaving initialisation failed: {type(error).__name__}: {error}"
+            self.log(f"{type(self).__name__}: {self._failure}", status=Fmi2Status.error)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        # An exception must not reach PythonFMU 0.7: its error path corrupts the interpreter
-        # hosting the FMU. A failed step is logged and returned as False (status Discard).
-        try:
-            self.F = float(self.force(current_time))
-        except Exception as error:
-            self.log(f"{type(self).__name__}: the force at t = {current_time:.6g} s failed: "
-                     f"{type(error).__name__}: {error}", status=Fmi2Status.error)
-            return False
-        return True
+        if self._failure is None:
+            try:
+                self.F = float(self.force(current_time))
+                return True
+            except Exception as error:
+                self._failure = f"the force at t = {current_time:.6g} s failed: {type(error).__name__}: {error}"
+        self.log(f"{type(self).__name__}: {self._failure}", status=Fmi2Status.error)
+        return False
 
     def configure(self) -> None:
         """Prepare from the final parameter values (called once, leaving initialisation)."""
