@@ -46,8 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.time_limit is not None and args.time_limit <= 0:
         parser.error(f"--time-limit must be positive, got {args.time_limit:g}")
     if args.time_limit is not None and not getattr(args, "runs_fmus", False):
-        parser.error(f"--time-limit does not apply to {args.command} (a campaign's scenarios take the "
-                     "time_limit of the campaign file)")
+        hint = "; a campaign's scenarios take the time_limit of the campaign file" if args.command == "campaign" else ""
+        parser.error(f"--time-limit applies to the commands that run FMUs, not to {args.command}{hint}")
     try:
         if getattr(args, "runs_fmus", False):
             # FMU code is native: a crash or a hang in it must not take the command down.

@@ -105,7 +105,7 @@ def run_isolated(command: str, handler: Handler, args: argparse.Namespace, time_
                 target = sys.stdout if stream == "stdout" else sys.stderr
                 target.write(payload)
                 target.flush()
-    except KeyboardInterrupt:
+    except BaseException:  # Ctrl-C, or this end failing (a closed pipe downstream): the child goes too
         _stop(process)
         raise
     finally:

@@ -1,9 +1,8 @@
 """Build the report of a results directory: ``report.html``, ``report.pdf``, ``junit.xml``,
 ``summary.json``.
 
-Everything is rendered in memory first and only then written, each file atomically (a temporary
-file in the directory, then a rename: :func:`fmu.files.write_atomically`), so a failure while
-rendering leaves the previous report intact and a reader never sees a partial file.
+Each file is rendered in memory and written atomically (a temporary file in the directory, then
+a rename: :func:`fmu.files.write_atomically`), so a reader never sees a partial file.
 ``summary.json`` is written last: once it is new, so are the others.
 
 The HTML and the PDF come from one Jinja2 template: the HTML variant carries the table filters
@@ -217,15 +216,12 @@ def build_report(directory: Path | str, l1: float = 1.0, l2: float = 1.0) -> Rep
     report_summary = summary(results.records, names)
     context = _context(results, report_summary, l1, l2)
     template = _environment().get_template(TEMPLATE)
-    # The PDF takes most of the time (WeasyPrint): the other files are written before it.
-    contents = {
-        HTML_FILE: template.render(context, interactive=True).encode("utf-8"),
-        JUNIT_FILE: junit_xml(results.records).encode("utf-8"),
-        SUMMARY_FILE: (json.dumps(report_summary, indent=2) + "\n").encode("utf-8"),
-    }
-    for name, data in contents.items():
-        write_atomically(directory / name, data)
+    # The PDF takes most of the time (WeasyPrint): HTML and JUnit are there to read before it,
+    # and the summary comes last (see the module docstring).
+    write_atomically(directory / HTML_FILE, template.render(context, interactive=True))
+    write_atomically(directory / JUNIT_FILE, junit_xml(results.records))
     write_atomically(directory / PDF_FILE, weasyprint.HTML(string=template.render(context, interactive=False),
                                                            base_url=str(directory)).write_pdf())
+    write_atomically(directory / SUMMARY_FILE, json.dumps(report_summary, indent=2) + "\n")
     return ReportFiles(report_summary["verdict"],
                        *(directory / names[kind] for kind in ("html", "pdf", "junit", "summary")))

@@ -173,6 +173,8 @@ def load_results(directory: Path | str) -> Results:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as error:
         raise ResultsError(f"{path}: not valid JSON ({error})") from None
+    except OSError as error:  # exists but cannot be read: not a failure to write the report
+        raise ResultsError(f"{path}: cannot read it ({error.strerror})") from None
     _require(isinstance(data, dict), path, "top level must be an object")
     missing = [key for key in REQUIRED_KEYS if key not in data]
     _require(not missing, path, f"missing key(s) {', '.join(map(repr, missing))}")

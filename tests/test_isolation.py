@@ -47,4 +47,4 @@ def test_the_time_limit_must_be_positive(capsys):
 def test_the_time_limit_applies_only_to_commands_that_run_fmus(tmp_path, capsys):
     with pytest.raises(SystemExit):
         dipc(["--time-limit", "5", "report", str(tmp_path)])
-    assert "--time-limit does not apply to report" in capsys.readouterr().err
+    assert "--time-limit applies to the commands that run FMUs, not to report" in capsys.readouterr().err
