@@ -56,3 +56,18 @@ def test_a_missing_output_is_an_error_not_a_pass(plant_linearisation):
     records = compare_invariants(full, partial)
     missing = [r for r in records if r.verdict is Verdict.ERROR]
     assert missing and all("missing from the second" in r.message for r in missing)
+
+
+def test_a_small_error_in_the_input_matrix_fails_the_low_markov_parameters(plant_linearisation):
+    """B[v, F] (the cart's response to the force, 1 / total mass at the equilibrium) 1e-4 too
+    large: eigenvalues unchanged, but CB and every later term move by 1e-4 relative, 100 times
+    the tolerance, while C A^11 B is 1e8 times larger than CB."""
+    lin = plant_linearisation
+    wrong_b = lin.B.copy()
+    wrong_b[lin.state_names.index("v"), lin.input_names.index("F")] *= 1 + 1e-4
+    wrong = Linearisation(A=lin.A, B=wrong_b, C=lin.C, D=lin.D, state_names=lin.state_names,
+                          input_names=lin.input_names, output_names=lin.output_names, method=lin.method)
+    bad = failures(compare_invariants(invariants(lin), invariants(wrong)))
+    assert not [r for r in bad if r.stage == "equivalence:eigenvalues"]
+    markov = [r for r in bad if r.stage == "equivalence:markov"]
+    assert any(r.element == "v/F" and "C A^0 B" in r.message for r in markov), markov

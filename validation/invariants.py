@@ -87,11 +87,17 @@ def compare_invariants(expected: Invariants, measured: Invariants, rtol: float =
 
     Eigenvalues are paired by minimum total distance (not by sorted position, which is fragile
     for conjugate pairs), each within ``rtol`` of max(1, |lambda|). Markov parameters are
-    compared within ``rtol`` of the largest magnitude of each sequence (they grow like |lambda|^k);
+    compared term by term, each within ``rtol`` of max(1, the largest entry of its matrix C A^k B)
+    (they grow like |lambda|^k);
     transfer values within ``rtol`` of max(1, |G|).
     """
     records: list[CheckRecord] = []
     records += _eigenvalue_records(expected.eigenvalues, measured.eigenvalues, rtol, scenario)
+    # Each Markov parameter C A^k B grows like |lambda|^k: term k is scaled by the largest entry
+    # of its own matrix (over every output/input pair), never by the largest term of the sequence,
+    # which would hide an error in D, CB or CAB under C A^11 B.
+    markov_scale = np.maximum(np.max([np.abs(v) for v in expected.markov.values()], axis=0, initial=0.0), 1.0) \
+        if expected.markov else None
     for kind, expected_table, measured_table in (("markov", expected.markov, measured.markov),
                                                  ("transfer", expected.transfer, measured.transfer)):
         for key in sorted(set(expected_table) | set(measured_table)):
@@ -101,11 +107,14 @@ def compare_invariants(expected: Invariants, measured: Invariants, rtol: float =
                                            f"{key} is missing from the {side} linearisation", scenario))
                 continue
             want, got = expected_table[key], measured_table[key]
-            scale = np.maximum(np.abs(want).max(initial=0.0), 1.0) if kind == "markov" else np.maximum(np.abs(want), 1.0)
+            scale = markov_scale if kind == "markov" else np.maximum(np.abs(want), 1.0)
             error = np.abs(got - want) / scale
             worst = int(np.argmax(error))
             passed = bool(np.all(error <= rtol))
-            label = f"k = {worst - 1}" if kind == "markov" else f"w = {TRANSFER_FUNCTION_FREQUENCIES[worst]} rad/s"
+            if kind == "markov":
+                label = "D" if worst == 0 else f"C A^{worst - 1} B"
+            else:
+                label = f"w = {TRANSFER_FUNCTION_FREQUENCIES[worst]} rad/s"
             message = "" if passed else (f"{kind} {key} differs at {label}: {_number(got[worst])} "
                                          f"vs {_number(want[worst])} (relative {error[worst]:.1e} > {rtol:g})")
             records.append(CheckRecord(kind, f"equivalence:{kind}", key, _number(want[worst]), _number(got[worst]),
