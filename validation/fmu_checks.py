@@ -473,13 +473,15 @@ class _FmuChecker:
         records += _matrix_records("B", b_fmu, b_truth, method, label, truth.INPUT_NAMES, absent_inputs)
         truth_eigenvalues = np.linalg.eigvals(a_truth)
         fmu_eigenvalues = np.linalg.eigvals(a_fmu)
-        records += _eigenvalue_records(truth_eigenvalues, fmu_eigenvalues,
-                                       EIGENVALUE_TOLERANCE * float(np.abs(truth_eigenvalues).max()),
-                                       "truth", label)
+        truth_tolerance = EIGENVALUE_TOLERANCE * float(np.abs(truth_eigenvalues).max())
+        records += _eigenvalue_records(truth_eigenvalues, fmu_eigenvalues, truth_tolerance, "truth", label)
         printed = _printed_eigenvalues(parameters)
         if printed is not None:
+            # The printed values' rounding plus the FMU's allowance against the truth: an FMU that
+            # passes against the truth passes against correctly printed values too.
             printed_values, rounding = printed
-            records += _eigenvalue_records(printed_values, fmu_eigenvalues, rounding, "printed", label)
+            records += _eigenvalue_records(printed_values, fmu_eigenvalues, rounding + truth_tolerance, "printed",
+                                           label)
         records.append(_controllability_record(a_fmu, b_fmu, a_truth, b_truth, label))
         return records
 
