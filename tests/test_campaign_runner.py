@@ -178,7 +178,7 @@ parameters = { k = 2.0 }
     frame = pd.read_parquet(tmp_path / "out" / stored["files"]["closed_loop"])
     assert frame["plant.x"].iloc[-1] == pytest.approx((1 - 0.1 * 2.0) ** 10, rel=1e-12)  # Euler: (1 - h k)^n
     results = json.loads((tmp_path / "out" / "results.json").read_text())
-    assert "closed_loop_runs" not in results  # the report reads CSV runs only
+    assert results["closed_loop_runs"] == {campaign.scenarios[0].label: stored["files"]["closed_loop"]}
 
 
 def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(faulty_fmu, tmp_path):

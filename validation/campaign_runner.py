@@ -528,10 +528,16 @@ class _Worker:
         self.scenario: CampaignScenario | None = None
         self.deadline = float("inf")
 
-    def assign(self, scenario: CampaignScenario) -> None:
+    def assign(self, scenario: CampaignScenario) -> bool:
+        """Hand ``scenario`` over; False when the pipe is closed (the process died after its last
+        outcome), and the worker then holds no scenario."""
+        try:
+            self.connection.send(scenario)
+        except OSError:
+            return False
         self.scenario = scenario
         self.deadline = time.monotonic() + self.time_limit if self.ready else float("inf")
-        self.connection.send(scenario)
+        return True
 
     def mark_ready(self) -> None:
         self.ready = True
@@ -597,10 +603,20 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
     failed_starts = 0  # in a row
     try:
         while pending or any(w.scenario is not None for w in pool):
-            for worker in pool:
+            for index, worker in enumerate(pool):
                 if worker.scenario is None and pending:
-                    worker.assign(pending.popleft())
+                    if worker.assign(pending[0]):
+                        pending.popleft()
+                        continue
+                    failed_starts += 1  # a dead idle worker: replaced, its scenario still pending
+                    if failed_starts >= MAX_FAILED_STARTS:
+                        raise WorkerStartError(f"{failed_starts} worker processes in a row died "
+                                               f"({_death_message(worker.process.exitcode)})")
+                    worker.stop(kill=True)
+                    pool[index] = _Worker(context, time_limit, trajectory_format)
             busy = [w for w in pool if w.scenario is not None]
+            if not busy:
+                continue
             timeout = max(0.0, min(w.deadline for w in busy) - time.monotonic())
             wait([w.connection for w in busy] + [w.process.sentinel for w in busy],
                  None if timeout == float("inf") else timeout)
@@ -624,8 +640,9 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
                     continue
                 failed_starts = 0
                 worker.scenario = None
-                if pending and not replace_worker:  # before storing, so the worker does not wait for the disk
-                    worker.assign(pending.popleft())
+                # Before storing, so the worker does not wait for the disk (a refusal: see above).
+                if pending and not replace_worker and worker.assign(pending[0]):
+                    pending.popleft()
                 on_outcome(outcome)
     finally:
         for worker in pool:
@@ -831,7 +848,7 @@ def aggregate(campaign: Campaign, out_dir: Path, command: list[str]) -> tuple[Pa
         for name, relative in stored["files"].items():
             if name.startswith("trajectory:"):
                 trajectories[name.removeprefix("trajectory:")] = relative
-            elif name == "closed_loop" and relative.endswith(".csv"):
+            elif name == "closed_loop":  # CSV or Parquet: the report reads both
                 closed_loop_runs[scenario.label] = relative
         scenario_records = [CheckRecord.from_json(r) for r in stored["records"]]
         records += [replace(r, extra={**r.extra, "trajectory": r.scenario})
