@@ -303,7 +303,10 @@ class FmuInstance:
             if variable.type in REAL_TYPES:
                 fmu.setFloat64(vr, [float(value)]) if fmi3 else fmu.setReal(vr, [float(value)])
             elif variable.type in INTEGER_TYPES:
-                fmu.setInt32(vr, [int(value)]) if fmi3 else fmu.setInteger(vr, [int(value)])
+                # FMI 3 has one setter per integer type (an enumeration is an Int64); FMI 2 one for all
+                setter = (f"set{'Int64' if variable.type == 'Enumeration' else variable.type}" if fmi3
+                          else "setInteger")
+                getattr(fmu, setter)(vr, [int(value)])
             elif variable.type == "Boolean":
                 fmu.setBoolean(vr, [bool(value)])
             else:
@@ -412,16 +415,21 @@ class FmuInstance:
             time = clock.value
             next_time = time + step_size
             solver.reset(time)
-            solver.step(time, next_time)
+            try:
+                solver.step(time, next_time)
+            except RuntimeError as error:  # CVode gave up (error test or convergence failures)
+                self._terminable = False
+                raise FmuCallError(path, "CVode", STATUS_ERROR, time, str(error)) from None
             set_time(component, next_time)  # CVode's last RHS call may have been elsewhere
             status = completed(component, no_prior_state, byref(enter_event), byref(terminate))
             self.fail_on_status(completed_name, status, next_time)
             if terminate.value:
                 raise FmuCallError(path, completed_name, status, next_time, "the FMU asked to terminate")
             if enter_event.value:
-                fmu.enterEventMode()
-                handle_event()
-                fmu.enterContinuousTimeMode()
+                with self._named_failures():
+                    fmu.enterEventMode()
+                    handle_event()
+                    fmu.enterContinuousTimeMode()
             return status
         return LoopCall(step, (), self, completed_name)
 
@@ -443,7 +451,8 @@ class FmuInstance:
         ``component`` must differ from the loaded one in its start values only. Returns False
         when the FMU refuses the reset; the instance must then be closed.
         """
-        if component.path != self.component.path or component.aliases != self.component.aliases:
+        same_file = Path(component.path).resolve() == Path(self.component.path).resolve()  # as the pool keys
+        if not same_file or component.aliases != self.component.aliases:
             raise ValueError(f"{self.path.name}: an instance is reused only for the same FMU and aliases")
         self.finish_run()
         if self._instantiated:
@@ -467,7 +476,8 @@ class FmuInstance:
         """Value a real variable holds before anything is connected: the configured start value,
         else the model description's, else 0."""
         variable = self.variable(name)
-        configured = self.component.start_values.get(variable.name)
-        if configured is not None:
-            return float(configured)
+        # configured by the FMU's name or by an alias (a name map's start values may use either)
+        configured = [value for key, value in self.component.start_values.items() if self.variable(key) is variable]
+        if configured:
+            return float(configured[-1])
         return float(variable.start) if variable.start not in (None, "") else 0.0

@@ -13,7 +13,7 @@ from __future__ import annotations
 import tempfile
 import time
 from ctypes import c_double
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -95,6 +95,7 @@ class CoSimulation:
                     pool.acquire(component) if pool
                     else FmuInstance(component, Path(self._unzip_root.name) / component.name))
             self.connections: list[Connection] = resolve_connections(system, self.instances)
+            self.scenario = self._in_fmu_names(scenario)
             self._layout_bus()
             self._plan_inputs()
         except BaseException:
@@ -127,6 +128,21 @@ class CoSimulation:
                 self._getters[component.name] = (len(self.bus_signals), value_references(vrs))
                 self.bus_signals.extend(own)
         self.bus_index = {signal: i for i, signal in enumerate(self.bus_signals)}
+
+    def _in_fmu_names(self, scenario: Scenario) -> Scenario:
+        """``scenario`` with every signal in its FMU's own variable names: a scenario may name a
+        signal by a component's alias, while connections and the record use the FMU's names."""
+        def fmu_signal(signal: str) -> str:
+            component, variable = split_signal(signal)
+            return f"{component}.{self._instance(component, signal).variable(variable).name}"
+
+        noise = scenario.noise and replace(scenario.noise, standard_deviations={
+            fmu_signal(signal): deviation for signal, deviation in scenario.noise.standard_deviations.items()})
+        return replace(scenario, noise=noise,
+                       disturbances=tuple(replace(d, target=fmu_signal(d.target)) for d in scenario.disturbances),
+                       saturations=tuple(replace(s, target=fmu_signal(s.target)) for s in scenario.saturations),
+                       delayed_inputs=tuple(map(fmu_signal, scenario.delayed_inputs)),
+                       extra_outputs=tuple(map(fmu_signal, scenario.extra_outputs)))
 
     def _instance(self, component: str, signal: str) -> FmuInstance:
         try:
@@ -378,9 +394,19 @@ def _gathering_feeder(bus_indices, bus, buffer, set_inputs: LoopCall) -> LoopCal
 
 def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs: LoopCall) -> LoopCall:
     """Gather, then delay, add noise and disturbances, saturate, record and set; called once
-    per step, it counts the steps itself."""
-    bus_indices, delayed, additive, table = plan.bus_indices, plan.delayed, plan.additive, plan.additive_table
-    saturated, lower, upper = plan.saturated, plan.lower, plan.upper
+    per step, it counts the steps itself. Everything it needs is laid out here, full width, so a
+    step allocates nothing."""
+    bus_indices, delayed = plan.bus_indices, plan.delayed
+    width = len(buffer)
+    additive = None
+    if len(plan.additive):
+        additive = np.zeros((len(record), width))
+        additive[:len(plan.additive_table), plan.additive] = plan.additive_table
+    lower = upper = None
+    if len(plan.saturated):
+        lower, upper = np.full(width, -np.inf), np.full(width, np.inf)
+        lower[plan.saturated], upper[plan.saturated] = plan.lower, plan.upper
+    held = np.empty(len(delayed))
     set_function, set_arguments = set_inputs.function, set_inputs.arguments
     steps = iter(range(len(record)))
 
@@ -388,13 +414,13 @@ def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs: LoopCal
         step_index = next(steps)
         np.take(bus, bus_indices, out=buffer)
         if len(delayed):
-            current = buffer[delayed]
+            np.take(buffer, delayed, out=held)  # this step's values, for the next step
             buffer[delayed] = plan.previous
-            plan.previous = current
-        if len(additive):
-            buffer[additive] += table[step_index]
-        if len(saturated):
-            buffer[saturated] = np.clip(buffer[saturated], lower, upper)
+            plan.previous[:] = held
+        if additive is not None:
+            np.add(buffer, additive[step_index], out=buffer)
+        if lower is not None:
+            np.clip(buffer, lower, upper, out=buffer)
         record[step_index] = buffer
         return set_function(*set_arguments)
     return LoopCall(feed, (), set_inputs.instance, set_inputs.name, keep_alive=(set_inputs,))

@@ -197,3 +197,23 @@ def test_an_ssp_entry_escaping_the_extraction_folder_is_refused(tmp_path):
     with pytest.raises(CosimConfigError, match="outside"):
         read_ssp(package, tmp_path / "extracted")
     assert not (tmp_path / "outside.fmu").exists()
+
+
+def test_scenario_signals_and_start_values_may_use_aliases(plant_fmus, controllers):
+    """A plant whose force input is known by its alias "u": saturation and disturbance on
+    "plant.u", and a start value by alias, act exactly as on "plant.F" (same FMU, same run)."""
+    plant_path, controller = plant_fmus[("inverted", 2)], Component("controller", controllers["LqrController"])
+    by_name = SystemConfig((controller, Component("plant", plant_path, start_values={"theta1": 0.1})))
+    aliases = {"F": "u", "theta1": "angle"}  # FMU name -> interface name, alike on both sides
+    by_alias = SystemConfig((Component("controller", controllers["LqrController"], aliases=aliases),
+                             Component("plant", plant_path, start_values={"angle": 0.1}, aliases=aliases)))
+
+    def scenario(signal: str) -> Scenario:
+        return Scenario(stop_time=1.0, step_size=1e-2, saturations=(Saturation(signal, -2.0, 2.0),),
+                        disturbances=(Disturbance(signal, 0.5, 1.0, DisturbanceKind.STEP),))
+
+    expected = simulate(by_name, scenario("plant.F"))
+    through_aliases = simulate(by_alias, scenario("plant.u"))
+    assert expected["plant.F"].abs().max() == 2.0  # the limit is reached, so it is tested
+    for column in ("plant.F", "plant.x", "plant.theta1", "controller.F"):
+        pd.testing.assert_series_equal(through_aliases[column], expected[column], check_exact=True)
