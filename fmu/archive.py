@@ -41,7 +41,8 @@ class OpenedFmu:
         return int(self.model_description.fmiVersion.split(".")[0])
 
 
-def _platform_folders(fmi_major: int) -> tuple[str, ...]:
+def platform_folders(fmi_major: int) -> tuple[str, ...]:
+    """The ``binaries/`` folder names of this machine, for FMI ``fmi_major``, preferred first."""
     machine = platform.machine().lower()
     bits64 = machine in ("x86_64", "amd64", "aarch64", "arm64")
     if fmi_major == 2:
@@ -102,7 +103,7 @@ def check_fmu(path: str | Path) -> ModelDescription:
         major = int(version.split(".")[0])
         identifiers = {interface.modelIdentifier for interface in (description.coSimulation, description.modelExchange)
                        if interface is not None}
-        folders = _platform_folders(major)
+        folders = platform_folders(major)
         binaries = [f"binaries/{folder}/{identifier}.so" for folder in folders for identifier in identifiers]
         if not any(binary in names for binary in binaries):
             raise FmuFileError(path, f"no binary for this platform: expected one of {binaries}")

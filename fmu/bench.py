@@ -17,6 +17,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+from fmpy import read_model_description
 
 from .build import FMI_HEADERS, build_model, exporter_hash, find_compiler
 from .files import write_atomically
@@ -50,7 +51,7 @@ def _compile_harness(fmu: Path, work: Path) -> Path:
         for member in archive.namelist():
             if member.startswith("sources/"):
                 archive.extract(member, work)
-    c_files = [str(p) for p in sources.glob("*.c") if p.name != "fmi3Functions.c"]
+    c_files = [str(p) for p in sources.glob("*.c")]  # an FMI 2 FMU: fmi2Functions.c, the core, the model
     binary = work / "floor"
     subprocess.run([find_compiler(), "-O2", "-std=c99", f"-I{sources}", f"-I{FMI_HEADERS}", str(HARNESS), *c_files,
                     "-Wl,--wrap=model_derivatives", "-lm", "-o", str(binary)], check=True, capture_output=True)
@@ -90,7 +91,7 @@ def run(out: Path) -> dict:
         work = Path(tmp)
         build_times = _build_times(work)
         fmu = work / "fmus" / "fmi2" / "InvertedDoublePendulum.fmu"
-        guid = zipfile.ZipFile(fmu).read("modelDescription.xml").decode().split('guid="')[1].split('"')[0]
+        guid = read_model_description(str(fmu)).guid
         binary = _compile_harness(fmu, work)
         rhs_seconds = min(_run(binary, "rhs", 2_000_000)[0] for _ in range(REPEATS))
         cs, floors = {}, {}

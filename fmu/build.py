@@ -7,6 +7,7 @@ stored next to the FMU and is also the FMU's instantiation token.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import shutil
@@ -21,7 +22,8 @@ import casadi
 import fmpy
 import pymoca
 
-from .errors import CompilationError, CompilerNotFoundError
+from .errors import CompilationError, CompilerNotFoundError, UnsupportedModelError
+from .archive import platform_folders
 from .files import write_atomically
 from .frontend import ModelicaPackage, load_package
 from .model_description import ModelHeader, dependency_map, fmi2_model_description, fmi3_model_description
@@ -33,7 +35,6 @@ EXPORTER_FOLDER = Path(__file__).resolve().parent
 WRAPPER_FOLDER = EXPORTER_FOLDER / "c"
 FMI_HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
 FMI_VERSIONS = (2, 3)
-PLATFORM_FOLDER = {2: "linux64", 3: "x86_64-linux"}
 GENERATION_TOOL = f"dipc-suite (pymoca {pymoca.__version__}, CasADi {casadi.__version__})"
 
 
@@ -48,7 +49,7 @@ class BuiltFmu:
     rebuilt: bool
 
 
-EXPORTER_MODULES = ("build", "codegen", "errors", "files", "frontend", "model_description", "symbolic", "variables")
+EXPORTER_MODULES = ("archive", "build", "codegen", "errors", "files", "frontend", "model_description", "symbolic", "variables")
 
 
 def exporter_hash() -> str:
@@ -82,6 +83,13 @@ def build_package(modelica_folder: str | Path, out_dir: str | Path, model_names:
     """
     package = load_package(modelica_folder)
     names = model_names or package.model_names()
+    by_identifier: dict[str, list[str]] = {}
+    for name in names:  # the FMU is named by the last part of the model name
+        by_identifier.setdefault(name.split(".")[-1], []).append(name)
+    clashes = {identifier: models for identifier, models in by_identifier.items() if len(models) > 1}
+    if clashes:
+        raise UnsupportedModelError("; ".join(f"models {', '.join(models)} would all be built as {identifier}.fmu"
+                                              for identifier, models in clashes.items()))
     source_and_exporter = hashlib.sha256((package.source_hash() + exporter_hash()).encode()).hexdigest()
     return [
         build_model(package, name, version, Path(out_dir), source_and_exporter, force)
@@ -118,14 +126,14 @@ def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out
         wrapper = [WRAPPER_FOLDER / "fmu_core.c", WRAPPER_FOLDER / f"fmi{fmi_version}Functions.c"]
         binary = work_dir / f"{identifier}.so"
         _compile(compiler, wrapper + generated, [work_dir, WRAPPER_FOLDER, FMI_HEADERS], binary)
-        partial_path = fmu_path.with_suffix(".fmu.partial")
-        with zipfile.ZipFile(partial_path, "w", zipfile.ZIP_DEFLATED) as archive:
+        content = io.BytesIO()
+        with zipfile.ZipFile(content, "w", zipfile.ZIP_DEFLATED) as archive:
             archive.writestr("modelDescription.xml", xml)
-            archive.write(binary, f"binaries/{PLATFORM_FOLDER[fmi_version]}/{identifier}.so")
+            archive.write(binary, f"binaries/{platform_folders(fmi_version)[0]}/{identifier}.so")
             for source in wrapper + generated + [WRAPPER_FOLDER / "fmu_core.h", work_dir / "model_config.h",
                                                  work_dir / "model_casadi.h"]:
                 archive.write(source, f"sources/{source.name}")
-        os.replace(partial_path, fmu_path)  # atomic: an interrupted build leaves no half FMU
+        write_atomically(fmu_path, content.getvalue())  # an interrupted build leaves no half FMU
     write_atomically(stamp_path, json.dumps({"content_hash": content_hash, "model": model_name, "fmi_version": fmi_version}))
     return BuiltFmu(model_name, fmi_version, fmu_path, content_hash, rebuilt=True)
 

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
 
@@ -36,7 +35,10 @@ class Linearisation:
     state_names: list[str]
     input_names: list[str]
     output_names: list[str]
-    method: str  # "directional derivatives" or "finite differences"
+    method: str  # "directional" or "finite-differences", the one used
+
+
+LINEARISATION_METHODS = ("auto", "directional", "finite-differences")
 
 
 class LinearisationError(ValueError):
@@ -78,7 +80,16 @@ def linearise(fmu_path: str | Path, parameters: dict[str, float] | None = None,
         truncation error O(step**2), 1e-6 balances it against round-off (~1e-10 relative).
     """
     fmu_path = Path(fmu_path)
-    description = read_model_description(str(fmu_path))
+    if method not in LINEARISATION_METHODS:
+        raise ValueError(f"linearisation method {method!r}: expected one of {', '.join(LINEARISATION_METHODS)}")
+    with tempfile.TemporaryDirectory(prefix="dipc-linearise-") as unzip_directory:
+        # checked (zip, schema, binary) and extracted once, before anything is read from it
+        return _linearise_opened(open_fmu(fmu_path, unzip_directory), parameters, state, inputs, method,
+                                 relative_step)
+
+
+def _linearise_opened(opened, parameters, state, inputs, method: str, relative_step: float) -> Linearisation:
+    fmu_path, description = opened.path, opened.model_description
     me = description.modelExchange
     if me is None:
         raise LinearisationError(f"{fmu_path}: no Model Exchange interface; linearisation needs one")
@@ -98,19 +109,18 @@ def linearise(fmu_path: str | Path, parameters: dict[str, float] | None = None,
                     for name, value in {**(parameters or {}), **(state or {}), **(inputs or {})}.items()}
     unknowns = [v.valueReference for v in derivatives + outputs]
     knowns = [v.valueReference for v in states + input_variables]
-    with tempfile.TemporaryDirectory(prefix="dipc-linearise-") as unzip_directory:
-        fmu = _initialised_model(open_fmu(fmu_path, unzip_directory), me.modelIdentifier, start_values)
-        try:
-            if method == "directional":
-                jacobian = np.column_stack([fmu.getDirectionalDerivative(unknowns, knowns, list(seed))
-                                            for seed in np.eye(len(knowns))]) if knowns else np.zeros((len(unknowns), 0))
-            else:
-                fmu.enterContinuousTimeMode()
-                jacobian = _finite_differences(fmu, unknowns, len(states),
-                                               [v.valueReference for v in input_variables], relative_step)
-            fmu.terminate()
-        finally:
-            fmu.freeInstance()
+    fmu = _initialised_model(opened, me.modelIdentifier, start_values)
+    try:
+        if method == "directional":
+            jacobian = np.column_stack([fmu.getDirectionalDerivative(unknowns, knowns, list(seed))
+                                        for seed in np.eye(len(knowns))]) if knowns else np.zeros((len(unknowns), 0))
+        else:
+            fmu.enterContinuousTimeMode()
+            jacobian = _finite_differences(fmu, unknowns, len(states),
+                                           [v.valueReference for v in input_variables], relative_step)
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
     n = len(states)
     return Linearisation(
         A=jacobian[:n, :n], B=jacobian[:n, n:], C=jacobian[n:, :n], D=jacobian[n:, n:],

@@ -109,3 +109,23 @@ def test_dipc_build_exits_1_with_the_error(tmp_path, capsys):
     assert dipc(["build", "--modelica", str(tmp_path), "--out", str(tmp_path / "out")]) == 1
     assert "Broken.mo:3: Modelica syntax error" in capsys.readouterr().err
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").rglob("*.fmu"))
+
+
+def test_two_models_that_would_share_an_fmu_file_are_refused(tmp_path):
+    models = ["DIPC.InvertedDoublePendulum", "Other.InvertedDoublePendulum"]
+    with pytest.raises(UnsupportedModelError, match=r"models DIPC\.InvertedDoublePendulum, Other\.Inverted"
+                                                     r"DoublePendulum would all be built as InvertedDoublePendulum\.fmu"):
+        build_package(Path(__file__).resolve().parents[1] / "modelica", tmp_path, models)
+    assert not any(tmp_path.iterdir())
+
+
+def test_linearise_refuses_an_unknown_method_and_a_file_that_is_not_an_fmu(plant_fmus, tmp_path):
+    from fmu.archive import FmuFileError
+    from fmu.linearise import linearise
+
+    with pytest.raises(ValueError, match="method 'fd': expected one of auto, directional, finite-differences"):
+        linearise(plant_fmus["inverted", 2], method="fd")
+    not_an_fmu = tmp_path / "notes.fmu"
+    not_an_fmu.write_text("not a zip")
+    with pytest.raises(FmuFileError, match="not a zip archive"):
+        linearise(not_an_fmu)

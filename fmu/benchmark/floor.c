@@ -78,7 +78,7 @@ int main(int argc, char **argv) {
         printf("%.6g %g\n", (now() - t0) / n, sink);
         return 0;
     }
-    if (argc >= 6 && !strcmp(argv[1], "fmu")) {
+    if (argc >= 7 && !strcmp(argv[1], "fmu")) {
         double tol = atof(argv[2]), step = atof(argv[3]), stop = atof(argv[4]), theta1 = atof(argv[5]);
         fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
         fmi2Component c = fmi2Instantiate("bench", fmi2CoSimulation, argv[6], "", &callbacks, fmi2False, fmi2False);

@@ -447,7 +447,11 @@ size_t serialized_fmu_state_size(void) { return sizeof(Snapshot); }
 
 Status serialize_fmu_state(Instance *instance, const char *function, const void *state, unsigned char bytes[],
                            size_t size) {
-    if (!state || size != sizeof(Snapshot)) {
+    if (!state) {
+        log_error(instance, "%s: FMUstate is NULL; expected a state from GetFMUstate", function);
+        return STATUS_ERROR;
+    }
+    if (size != sizeof(Snapshot)) {
         log_error(instance, "%s: size = %zu; expected %zu", function, size, sizeof(Snapshot));
         return STATUS_ERROR;
     }
