@@ -17,7 +17,7 @@ import numpy as np
 from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
 
-from .archive import open_fmu
+from .archive import OpenedFmu, open_fmu
 
 
 @dataclass(frozen=True)
@@ -80,15 +80,19 @@ def linearise(fmu_path: str | Path, parameters: dict[str, float] | None = None,
         truncation error O(step**2), 1e-6 balances it against round-off (~1e-10 relative).
     """
     fmu_path = Path(fmu_path)
-    if method not in LINEARISATION_METHODS:
-        raise ValueError(f"linearisation method {method!r}: expected one of {', '.join(LINEARISATION_METHODS)}")
     with tempfile.TemporaryDirectory(prefix="dipc-linearise-") as unzip_directory:
         # checked (zip, schema, binary) and extracted once, before anything is read from it
-        return _linearise_opened(open_fmu(fmu_path, unzip_directory), parameters, state, inputs, method,
-                                 relative_step)
+        return linearise_extracted(open_fmu(fmu_path, unzip_directory), parameters, state, inputs, method,
+                                   relative_step)
 
 
-def _linearise_opened(opened, parameters, state, inputs, method: str, relative_step: float) -> Linearisation:
+def linearise_extracted(opened: OpenedFmu, parameters: dict[str, float] | None = None,
+                        state: dict[str, float] | None = None, inputs: dict[str, float] | None = None,
+                        method: str = "auto", relative_step: float = 1e-6) -> Linearisation:
+    """:func:`linearise` on an FMU already checked and extracted (:func:`fmu.archive.open_fmu`),
+    for callers that linearise one FMU several times."""
+    if method not in LINEARISATION_METHODS:
+        raise ValueError(f"linearisation method {method!r}: expected one of {', '.join(LINEARISATION_METHODS)}")
     fmu_path, description = opened.path, opened.model_description
     me = description.modelExchange
     if me is None:

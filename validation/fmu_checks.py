@@ -46,8 +46,8 @@ from fmpy import simulate_fmu
 from scipy.optimize import linear_sum_assignment
 
 from cosim.name_map import NameMap
-from fmu.archive import open_fmu
-from fmu.linearise import linearise
+from fmu.archive import OpenedFmu, open_fmu
+from fmu.linearise import linearise_extracted
 from validation import derivation, truth
 from validation.namemap import ENERGY_NAMES, VARIABLE_UNITS
 from validation.records import CheckRecord, Verdict
@@ -240,7 +240,7 @@ def _opened(fmu_path: Path, name_map: NameMap | None,
             opened = open_fmu(fmu_path, unzip_dir)
         except (OSError, ValueError) as error:  # FmuFileError names the file and the problem
             raise FmuSetupError(f"cannot read {fmu_path}: {error}") from None
-        yield _FmuChecker(fmu_path, opened.model_description, unzip_dir, name_map or NameMap(), dict(tolerances or {}))
+        yield _FmuChecker(opened, name_map or NameMap(), dict(tolerances or {}))
     finally:
         shutil.rmtree(unzip_dir, ignore_errors=True)
 
@@ -286,13 +286,14 @@ def reference_signals(scenario: Scenario, times: np.ndarray) -> dict[str, np.nda
 
 
 class _FmuChecker:
-    """The checks of one FMU, sharing its description, name map and extracted files."""
+    """The checks of one FMU, sharing its description, name map and extracted files (every
+    simulation and linearisation runs from the one extraction)."""
 
-    def __init__(self, fmu_path: Path, description, unzip_dir: str, name_map: NameMap,
-                 tolerances: dict[str, TubeTolerance]):
-        self.fmu_path = fmu_path
-        self.description = description
-        self.unzip_dir = unzip_dir
+    def __init__(self, opened: OpenedFmu, name_map: NameMap, tolerances: dict[str, TubeTolerance]):
+        self.opened = opened
+        self.fmu_path = opened.path
+        self.description = description = opened.model_description
+        self.unzip_dir = str(opened.unzip_directory)
         self.name_map = name_map
         self.tolerances = tolerances
         self.variables = {v.name: v for v in description.modelVariables}
@@ -447,7 +448,7 @@ class _FmuChecker:
             values.update({self.name_map.fmu_name(name): value
                            for name, value in zip(truth.PARAMETER_NAMES, parameters.values())})
         try:
-            lin = linearise(self.fmu_path, parameters=values or None)
+            lin = linearise_extracted(self.opened, parameters=values or None)
         except Exception as error:
             raise FmuSetupError(f"cannot linearise: {error}") from None
         state_names = [self.name_map.suite_name(name) for name in lin.state_names]
