@@ -254,18 +254,8 @@ def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
             continue
         kept.append(record)
     for name in result.trajectories:
-        outcome.frames[f"trajectory:{name}"] = _tube_frame(result, name)
+        outcome.frames[f"trajectory:{name}"] = result.tube_frame(name)
     outcome.records += _tagged(kept, scenario)
-
-
-def _tube_frame(result, scenario_name: str) -> pd.DataFrame:
-    """The tube columns ``dipc validate`` writes, as a frame (written by write_trajectory_csv)."""
-    from validation.commands import write_trajectory_csv
-
-    with tempfile.TemporaryDirectory(prefix="dipc-tube-") as folder:
-        path = Path(folder) / "tube.csv"
-        write_trajectory_csv(path, result, scenario_name)
-        return pd.read_csv(path)
 
 
 def _system(scenario: CampaignScenario, plant: Path, controller: Path | None) -> SystemConfig:

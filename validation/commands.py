@@ -18,14 +18,12 @@ and ``"trajectory"`` (its key in ``trajectories``). Exit status: 1 when an FMU c
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import sys
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 
 from cosim.name_map import NameMapError
 from fmu.files import write_atomically
@@ -88,19 +86,9 @@ def _command_line(args: argparse.Namespace) -> list[str]:
 
 
 def write_trajectory_csv(path: Path, result: FmuCheckResult, scenario: str) -> None:
-    """One scenario's signals with their tubes; a missing signal's own column is empty."""
-    comparisons = result.trajectories[scenario]
-    time = next(iter(comparisons.values())).tube.time
-    header, columns = ["time"], [time]
-    for signal, comparison in comparisons.items():
-        tube = comparison.tube
-        measured = comparison.measured if comparison.measured is not None else np.full(time.shape, np.nan)
-        header += [signal, f"{signal}__reference", f"{signal}__lower", f"{signal}__upper"]
-        columns += [measured, tube.reference, tube.lower, tube.upper]
-    text = io.StringIO()
-    # repr precision (17 significant digits) so that the report re-reads the tested values exactly
-    np.savetxt(text, np.column_stack(columns), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
-    write_atomically(path, text.getvalue())
+    """One scenario's signals with their tubes (:meth:`FmuCheckResult.tube_frame`) as CSV; floats in
+    their shortest exact form, so the report re-reads the tested values exactly."""
+    write_atomically(path, result.tube_frame(scenario).to_csv(index=False))
 
 
 def _summary_line(label: str, records: list[CheckRecord]) -> str:

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Iterator, Mapping, Sequence
 
 import numpy as np
+import pandas as pd
 from fmpy import simulate_fmu
 from scipy.optimize import linear_sum_assignment
 
@@ -119,6 +120,19 @@ class FmuCheckResult:
     interface: str | None
     records: list[CheckRecord]
     trajectories: dict[str, dict[str, TubeComparison]]
+
+    def tube_frame(self, scenario: str) -> pd.DataFrame:
+        """One scenario's signals with their tubes: ``time``, then per signal ``<sig>``,
+        ``<sig>__reference``, ``__lower``, ``__upper``; a missing signal's own column is NaN."""
+        comparisons = self.trajectories[scenario]
+        time = next(iter(comparisons.values())).tube.time
+        columns = {"time": time}
+        for signal, comparison in comparisons.items():
+            tube = comparison.tube
+            columns[signal] = comparison.measured if comparison.measured is not None else np.full(time.shape, np.nan)
+            columns.update({f"{signal}__reference": tube.reference, f"{signal}__lower": tube.lower,
+                            f"{signal}__upper": tube.upper})
+        return pd.DataFrame(columns)
 
 
 def check_fmu(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = None, name_map: NameMap | None = None,
