@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from .config import (Component, Connection, CouplingOrder, Disturbance, DisturbanceKind, Interface, Saturation,
@@ -95,20 +96,20 @@ def _float(text: str, what: str) -> float:
         raise CosimConfigError(f"{what}: {text!r} is not a number") from None
 
 
-def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemConfig, dict]:
-    """The system of the command line and the time grid it declares (from ``--system``)."""
+def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemConfig, Callable[..., Scenario]]:
+    """The system of the command line, and what makes a scenario on the time grid it declares
+    (``--system``: the SSP's, see :meth:`cosim.ssp.SspSystem.scenario`; else the defaults)."""
     settings = {name: _float(value, f"--set {name}") for name, value in _assignments(args.set, "--set").items()}
     if args.system is not None:
         if args.plant or args.controller:
             raise CosimConfigError("give either --system or --plant/--controller, not both")
         ssp_system = read_ssp(args.system, fmu_directory)
-        system, grid = ssp_system.system, {"start_time": ssp_system.start_time, "stop_time": ssp_system.stop_time,
-                                           "step_size": ssp_system.step_size}
+        system, scenario_on_grid = ssp_system.system, ssp_system.scenario
     else:
         if args.plant is None or args.controller is None:
             raise CosimConfigError("--plant and --controller are both required (or --system)")
         system = SystemConfig((Component(CONTROLLER, args.controller), Component(PLANT, args.plant)))
-        grid = {}
+        scenario_on_grid = Scenario
     map_files = dict(_pair(entry, "--map", "COMPONENT=FILE, e.g. controller=names.toml") for entry in args.map)
     name_maps = {component: load_name_map(path) for component, path in map_files.items()}
     components = []
@@ -128,10 +129,10 @@ def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemC
     # a list, not a mapping: one output may feed several inputs
     connections = tuple(Connection(*_pair(entry, "--connect", "SOURCE=TARGET, e.g. plant.x=controller.x"))
                         for entry in args.connect) or system.connections
-    return SystemConfig(tuple(components), connections), {k: v for k, v in grid.items() if v is not None}
+    return SystemConfig(tuple(components), connections), scenario_on_grid
 
 
-def build_scenario(args: argparse.Namespace, grid: dict) -> Scenario:
+def build_scenario(args: argparse.Namespace, scenario_on_grid: Callable[..., Scenario]) -> Scenario:
     """The scenario of the command line on the system's time grid, options overriding it."""
     disturbances = []
     for entry in args.disturbance:
@@ -150,12 +151,8 @@ def build_scenario(args: argparse.Namespace, grid: dict) -> Scenario:
             raise CosimConfigError(f"--saturation {signal}={limits}: expected LOWER:UPPER")
         saturations.append(Saturation(signal, _float(lower, "--saturation"), _float(upper, "--saturation")))
     noise = _assignments(args.noise, "--noise")
-    grid = dict(grid)
-    if args.stop is not None:
-        grid["stop_time"] = args.stop
-    if args.step is not None:
-        grid["step_size"] = args.step
-    return Scenario(
+    grid = {name: value for name, value in (("stop_time", args.stop), ("step_size", args.step)) if value is not None}
+    return scenario_on_grid(
         **grid, order=CouplingOrder(args.order), disturbances=tuple(disturbances), saturations=tuple(saturations),
         noise=SensorNoise({k: _float(v, "--noise") for k, v in noise.items()}, args.seed) if noise else None,
         delayed_inputs=tuple(args.delay), extra_outputs=tuple(args.record))
@@ -165,8 +162,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     """Handler of ``dipc simulate``: 0 when the result was written, 1 otherwise."""
     try:
         with tempfile.TemporaryDirectory(prefix="dipc-simulate-") as fmu_directory:
-            system, grid = build_system(args, Path(fmu_directory))
-            scenario = build_scenario(args, grid)
+            system, scenario_on_grid = build_system(args, Path(fmu_directory))
+            scenario = build_scenario(args, scenario_on_grid)
             if args.write_ssp is not None:
                 print(f"system written to {write_ssp(system, scenario, args.write_ssp)}")
             result = simulate(system, scenario)
