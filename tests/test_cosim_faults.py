@@ -1,6 +1,5 @@
 """Faulty FMUs in a co-simulation: each gives a specific error that names the FMU and the cause."""
 import re
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -10,15 +9,7 @@ from cosim.config import Component, Scenario, SystemConfig
 from cosim.errors import FmuCallError
 from cosim.master import simulate
 from fmu.archive import FmuFileError
-
-
-def with_model_description(source: Path, target: Path, edit) -> Path:
-    """Copy of the FMU ``source`` whose modelDescription.xml is passed through ``edit``."""
-    with zipfile.ZipFile(source) as original, zipfile.ZipFile(target, "w") as copy:
-        for name in original.namelist():
-            data = original.read(name)
-            copy.writestr(name, edit(data) if name == "modelDescription.xml" else data)
-    return target
+from fmu_edits import with_model_description
 
 
 def plant_only(path: Path) -> SystemConfig:
@@ -27,10 +18,10 @@ def plant_only(path: Path) -> SystemConfig:
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
 def test_wrong_guid_names_the_fmu_and_the_expected_token(plant_fmus, tmp_path, version):
-    attribute = rb'guid="' if version == 2 else rb'instantiationToken="'
+    attribute = 'guid="' if version == 2 else 'instantiationToken="'
     wrong = with_model_description(
         plant_fmus["inverted", version], tmp_path / "wrong-token.fmu",
-        lambda xml: re.sub(attribute + rb'\{[^}]*\}"', attribute + b'{11111111-2222-3333-4444-555555555555}"', xml))
+        lambda xml: re.sub(attribute + r'\{[^}]*\}"', attribute + '{11111111-2222-3333-4444-555555555555}"', xml))
     with pytest.raises(FmuCallError, match=r"wrong-token\.fmu: fmi\dInstantiate returned status 3: the FMU refused "
                                            r"to instantiate: .*11111111-2222-3333-4444-555555555555.*expected"):
         simulate(plant_only(wrong), Scenario(stop_time=0.1, step_size=0.01))
@@ -38,7 +29,7 @@ def test_wrong_guid_names_the_fmu_and_the_expected_token(plant_fmus, tmp_path, v
 
 def test_an_unusable_fmu_file_is_refused_before_it_runs(plant_fmus, tmp_path):
     old = with_model_description(plant_fmus["inverted", 2], tmp_path / "old.fmu",
-                                 lambda xml: xml.replace(b'fmiVersion="2.0"', b'fmiVersion="1.0"'))
+                                 lambda xml: xml.replace('fmiVersion="2.0"', 'fmiVersion="1.0"'))
     with pytest.raises(FmuFileError, match=r"old\.fmu: FMI version '1\.0' is not supported"):
         simulate(plant_only(old), Scenario(stop_time=0.1, step_size=0.01))
 

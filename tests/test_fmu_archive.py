@@ -1,19 +1,10 @@
 """Unusable FMU files are refused with a specific error before anything is extracted or run."""
-import zipfile
 from pathlib import Path
 
 import pytest
 
 from fmu.archive import FmuFileError, check_fmu, open_fmu
-
-
-def rewrite(source: Path, target: Path, transform) -> Path:
-    """Copy the FMU ``source`` to ``target``, passing each (name, bytes) through ``transform``."""
-    with zipfile.ZipFile(source) as original, zipfile.ZipFile(target, "w") as copy:
-        for name in original.namelist():
-            for new_name, data in transform(name, original.read(name)):
-                copy.writestr(new_name, data)
-    return target
+from fmu_edits import rewritten_fmu
 
 
 @pytest.fixture
@@ -35,7 +26,7 @@ def test_not_a_zip(tmp_path):
 
 
 def test_zip_slip_is_refused_and_nothing_is_written(good_fmu, tmp_path):
-    evil = rewrite(good_fmu, tmp_path / "evil.fmu",
+    evil = rewritten_fmu(good_fmu, tmp_path / "evil.fmu",
                    lambda name, data: [(name, data)] + ([("../../escaped.txt", b"x")] if name == "modelDescription.xml" else []))
     target = tmp_path / "deep" / "er" / "unzipped"
     with pytest.raises(FmuFileError, match=r"outside the extraction folder: \['\.\./\.\./escaped\.txt'\]"):
@@ -45,35 +36,35 @@ def test_zip_slip_is_refused_and_nothing_is_written(good_fmu, tmp_path):
 
 
 def test_model_description_failing_the_schema(good_fmu, tmp_path):
-    broken = rewrite(good_fmu, tmp_path / "schema.fmu", lambda name, data: [(
+    broken = rewritten_fmu(good_fmu, tmp_path / "schema.fmu", lambda name, data: [(
         name, data.replace(b'causality="parameter"', b'causality="sometimes"', 1) if name == "modelDescription.xml" else data)])
     with pytest.raises(FmuFileError, match=r"schema\.fmu: modelDescription\.xml fails the FMI schema: .*sometimes"):
         check_fmu(broken)
 
 
 def test_missing_model_description(good_fmu, tmp_path):
-    broken = rewrite(good_fmu, tmp_path / "nomd.fmu",
+    broken = rewritten_fmu(good_fmu, tmp_path / "nomd.fmu",
                      lambda name, data: [] if name == "modelDescription.xml" else [(name, data)])
     with pytest.raises(FmuFileError, match="no modelDescription.xml"):
         check_fmu(broken)
 
 
 def test_no_binary_for_this_platform(good_fmu, tmp_path):
-    windows_only = rewrite(good_fmu, tmp_path / "win.fmu", lambda name, data: [(
+    windows_only = rewritten_fmu(good_fmu, tmp_path / "win.fmu", lambda name, data: [(
         name.replace("binaries/linux64/", "binaries/win64/").replace(".so", ".dll"), data)])
     with pytest.raises(FmuFileError, match=r"no binary for this platform: expected one of \['binaries/linux64/"):
         check_fmu(windows_only)
 
 
 def test_unsupported_fmi_version(good_fmu, tmp_path):
-    fmi1 = rewrite(good_fmu, tmp_path / "fmi1.fmu", lambda name, data: [(
+    fmi1 = rewritten_fmu(good_fmu, tmp_path / "fmi1.fmu", lambda name, data: [(
         name, data.replace(b'fmiVersion="2.0"', b'fmiVersion="1.0"') if name == "modelDescription.xml" else data)])
     with pytest.raises(FmuFileError, match=r"fmi1\.fmu: FMI version '1\.0' is not supported \(2\.0 and 3\.0 are\)"):
         check_fmu(fmi1)
 
 
 def test_malformed_xml(good_fmu, tmp_path):
-    broken = rewrite(good_fmu, tmp_path / "xml.fmu", lambda name, data: [(
+    broken = rewritten_fmu(good_fmu, tmp_path / "xml.fmu", lambda name, data: [(
         name, data[: len(data) // 2] if name == "modelDescription.xml" else data)])
     with pytest.raises(FmuFileError, match=r"xml\.fmu: modelDescription\.xml is not well-formed XML: .*line"):
         check_fmu(broken)

@@ -11,12 +11,12 @@ the tests fast; the defects below change the motion by percent within 0.1 s.
 import json
 import re
 import tempfile
-import zipfile
 from collections import Counter
 from pathlib import Path
 
 import pytest
 
+from fmu_edits import RENAMED, renamed_fmu, rewritten_fmu, with_model_description
 from validation.fmu_checks import (FmuSetupError, check_fmu, detect_configuration, parameter_set_label,
                                    run_fmu_checks, simulate_scenario)
 from cosim.name_map import NameMap, NameMapError
@@ -45,17 +45,6 @@ def short_scenarios(configuration: str) -> list[Scenario]:
 
 def failing(records, stage=None):
     return [r for r in records if r.verdict is not Verdict.PASS and (stage is None or r.stage == stage)]
-
-
-def edited_fmu(source: Path, target: Path, edit) -> Path:
-    """Copy an FMU, rewriting its modelDescription.xml with ``edit(text) -> text``."""
-    with zipfile.ZipFile(source) as original, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as copy:
-        for item in original.infolist():
-            data = original.read(item)
-            if item.filename == "modelDescription.xml":
-                data = edit(data.decode()).encode()
-            copy.writestr(item, data)
-    return target
 
 
 # -- the suite's FMUs ---------------------------------------------------------------------------
@@ -136,7 +125,7 @@ def test_model_exchange_only_fmu_without_directional_derivatives_passes(plant_fm
         text = re.sub(r"\s*<CoSimulation [^>]*/>", "", text)
         return re.sub(r'providesDirectionalDerivatives?="true"', lambda m: m.group(0).replace("true", "false"), text)
 
-    fmu = edited_fmu(plant_fmus["inverted", version], tmp_path / "MeOnly.fmu", model_exchange_only)
+    fmu = with_model_description(plant_fmus["inverted", version], tmp_path / "MeOnly.fmu", model_exchange_only)
     result = run_fmu_checks(fmu, scenarios=short_scenarios("inverted")[:2])
     assert result.interface == "ModelExchange"
     assert failing(result.records) == []
@@ -200,9 +189,7 @@ def test_unreadable_fmu_is_an_error_record(tmp_path):
 
 
 def test_an_fmu_escaping_its_folder_is_refused_before_extraction(plant_fmus, tmp_path):
-    from tests.test_fmu_archive import rewrite
-
-    evil = rewrite(plant_fmus["inverted", 2], tmp_path / "evil.fmu", lambda name, data: [(name, data)] + (
+    evil = rewritten_fmu(plant_fmus["inverted", 2], tmp_path / "evil.fmu", lambda name, data: [(name, data)] + (
         [("../escaped.txt", b"x")] if name == "modelDescription.xml" else []))
     records = check_fmu(evil)
     assert [(r.stage, r.verdict) for r in records] == [("fmu:setup", Verdict.ERROR)]
@@ -211,20 +198,6 @@ def test_an_fmu_escaping_its_folder_is_refused_before_extraction(plant_fmus, tmp
 
 
 # -- name maps ----------------------------------------------------------------------------------
-
-RENAMED = {"theta1": "pendulum.phi1", "theta2": "pendulum.phi2", "omega1": "pendulum.w1", "F": "cart.f",
-           "m1": "cart.m", "totalEnergy": "energy.total"}
-
-
-def renamed_fmu(source: Path, target: Path) -> Path:
-    """The FMU with other variable names and a model name that names no configuration."""
-    def rename(text):
-        for suite_name, fmu_name in RENAMED.items():
-            text = text.replace(f'name="{suite_name}"', f'name="{fmu_name}"')
-        return re.sub(r'modelName="[^"]*"', 'modelName="Plant"', text)
-
-    return edited_fmu(source, target, rename)
-
 
 def test_renamed_fmu_passes_through_a_name_map(plant_fmus, tmp_path):
     """Also detects the configuration from the linearisation, as the model name says nothing."""

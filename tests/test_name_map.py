@@ -8,7 +8,7 @@ import pytest
 from cosim.config import Component, Scenario, SystemConfig
 from cosim.master import simulate
 from cosim.name_map import NameMap, NameMapError, load_name_map
-from tests.test_fmu_checks import RENAMED, renamed_fmu
+from fmu_edits import RENAMED, renamed_fmu
 
 
 def _map_file(tmp_path, text: str):
