@@ -19,8 +19,9 @@ from scipy.linalg import solve_continuous_are
 from cosim.config import Component, Scenario, SystemConfig
 from cosim.controllers import build_controllers
 from cosim.master import simulate
+from validation import truth
 
-STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
+STATES = truth.STATE_NAMES  # the suite's state order, SI units
 
 
 @pytest.fixture(scope="session")

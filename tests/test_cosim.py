@@ -18,8 +18,9 @@ from scipy.linalg import expm, solve_continuous_are
 
 from cosim.config import Component, CouplingOrder, Interface, Scenario, SystemConfig
 from cosim.master import simulate
+from validation import truth
 
-STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
+STATES = truth.STATE_NAMES  # the suite's state order, SI units
 PLANT_STATES = [f"plant.{s}" for s in STATES]
 
 

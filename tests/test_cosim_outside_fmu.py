@@ -18,12 +18,13 @@ import pytest
 from cosim.config import Component, Scenario, SystemConfig
 from cosim.master import simulate
 from cosim.name_map import load_name_map
+from validation import truth
 
 FMPY_HEADERS = Path(fmpy.__file__).parent / "c-code"
 MODEL_IDENTIFIER = "OutsideController"
 INPUT_NAMES = ("pos", "ang1", "ang2", "vel", "rate1", "rate2", "pos_ref")
 GAIN_NAMES = ("k_pos", "k_ang1", "k_ang2", "k_vel", "k_rate1", "k_rate2")
-SUITE_STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
+SUITE_STATE_NAMES = truth.STATE_NAMES  # the suite's state order, SI units
 
 C_SOURCE = r"""
 /* Static state feedback force = -sum k_i (s_i - ref_i), FMI 2.0 Co-Simulation.

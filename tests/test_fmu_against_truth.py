@@ -8,7 +8,7 @@ from fmpy.validation import validate_fmu
 from fmu.linearise import linearise
 from validation import truth
 
-STATES = ["x", "theta1", "theta2", "v", "omega1", "omega2"]
+STATES = truth.STATE_NAMES  # the suite's state order, SI units
 OTHER_PARAMETERS = dict(m1=2.0, m2=0.5, m3=0.8, l1=0.7, l2=1.3, g=9.81)
 LARGE_ANGLES = [0.2, 0.8, -0.5, 0.3, 0.0, 1.0]
 INTEGRATOR_TOLERANCE = 1e-10
@@ -65,7 +65,7 @@ def test_forced_trajectory_matches_reference(plant_fmus):
 def test_linearisation_matches_truth(plant_fmus, configuration, version, parameters, method):
     expected_a, expected_b = truth.linearisation(truth.PlantParameters(configuration=configuration, **parameters))
     lin = linearise(plant_fmus[configuration, version], parameters=parameters, method=method)
-    assert lin.state_names == STATES and lin.input_names == ["F", "T1", "T2"]
+    assert lin.state_names == list(STATES) and lin.input_names == ["F", "T1", "T2"]
     # 1e-8 relative to the largest entry: exact Jacobians agree to round-off; central differences
     # with step 1e-6 have truncation ~1e-12 and round-off ~1e-10.
     np.testing.assert_allclose(lin.A, expected_a, rtol=1e-8, atol=1e-8 * np.abs(expected_a).max())

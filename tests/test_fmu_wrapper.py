@@ -12,7 +12,7 @@ from fmpy.fmi3 import FMU3Slave
 
 from validation import truth
 
-STATES = ["x", "theta1", "theta2", "v", "omega1", "omega2"]
+STATES = truth.STATE_NAMES  # the suite's state order, SI units
 
 
 class Plant:
