@@ -25,6 +25,14 @@ def plant_fmus() -> dict:
 
 
 @pytest.fixture(scope="session")
+def upright(plant_fmus):
+    """A (6x6) and the force column b of the upright plant's linearisation, in the suite's state order."""
+    from design import force_model
+
+    return force_model(plant_fmus[("inverted", 2)])
+
+
+@pytest.fixture(scope="session")
 def controllers(plant_fmus) -> dict:
     """{model name: Path} of the controller FMUs, built on the test plants' linearisations
     (rebuilt only when their sources or the linearisations change)."""

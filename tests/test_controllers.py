@@ -16,23 +16,13 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from scipy.linalg import solve_continuous_are
 
+from design import force_model, lqr_gain
 from cosim.config import Component, Scenario, SystemConfig
 from cosim.controllers import build_controllers
 from cosim.master import simulate
 from validation import truth
 
 STATES = truth.STATE_NAMES  # the suite's state order, SI units
-
-
-@pytest.fixture(scope="session")
-def upright(plant_fmus):
-    """A (6x6) and the force column b of the upright linearisation, in STATES order."""
-    from fmu.linearise import linearise
-
-    linearisation = linearise(plant_fmus[("inverted", 2)])
-    order = [linearisation.state_names.index(s) for s in STATES]
-    return (linearisation.A[np.ix_(order, order)],
-            linearisation.B[order][:, [linearisation.input_names.index("F")]])
 
 
 def initialised_values(fmu_path, start_values: dict, names, tmp_path) -> np.ndarray:
@@ -132,18 +122,11 @@ def test_build_controllers_rebuilds_nothing_unchanged(plant_fmus, controllers):
 def test_gains_are_designed_for_the_plant_parameters_built_for(plant_fmus, tmp_path_factory, tmp_path):
     # A heavier cart and lighter tip: the gain must be the Riccati solution of *that* plant's
     # linearisation (1e-8 relative, as above) and hold that plant upright.
-    from fmu.linearise import linearise
-
     parameters = {"m1": 2.0, "m3": 0.5}
     plant = plant_fmus[("inverted", 2)]
     built = {p.stem: p for p in build_controllers(plant.parent.parent, tmp_path_factory.mktemp("heavy_cart"),
                                                   plant_parameters=parameters)}
-    linearisation = linearise(plant, parameters)
-    order = [linearisation.state_names.index(s) for s in STATES]
-    a = linearisation.A[np.ix_(order, order)]
-    b = linearisation.B[order][:, [linearisation.input_names.index("F")]]
-    q, r = np.diag([10.0, 100.0, 100.0, 1.0, 1.0, 1.0]), np.array([[0.1]])
-    expected = np.linalg.solve(r, b.T @ solve_continuous_are(a, b, q, r)).ravel()
+    expected = lqr_gain(*force_model(plant, parameters)).ravel()
     gain = initialised_values(built["LqrController"], {}, GAIN_NAMES, tmp_path)
     np.testing.assert_allclose(gain, expected, rtol=1e-8)
     system = SystemConfig((Component("controller", built["LqrController"]),

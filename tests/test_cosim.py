@@ -14,8 +14,9 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Model
 from scipy.integrate import solve_ivp
-from scipy.linalg import expm, solve_continuous_are
+from scipy.linalg import expm
 
+from design import lqr_gain
 from cosim.config import Component, CouplingOrder, Interface, Scenario, SystemConfig
 from cosim.master import simulate
 from validation import truth
@@ -25,22 +26,11 @@ PLANT_STATES = [f"plant.{s}" for s in STATES]
 
 
 @pytest.fixture(scope="session")
-def design(plant_fmus):
-    """(A, b, K) about upright: linearisation in STATES order, force column, and the LQR gain
-    for the controller's default weights, solved here independently of the controller FMU."""
-    from fmu.linearise import linearise
-
-    linearisation = linearise(plant_fmus[("inverted", 2)])
-    order = [linearisation.state_names.index(s) for s in STATES]
-    a = linearisation.A[np.ix_(order, order)]
-    b = linearisation.B[order][:, [linearisation.input_names.index("F")]]
-    return a, b, lqr_gain_with_fmu_defaults(a, b)
-
-
-def lqr_gain_with_fmu_defaults(a, b) -> np.ndarray:
-    """LQR gain for Q = diag(10, 100, 100, 1, 1, 1), R = 0.1: the documented defaults of LqrController."""
-    q, r = np.diag([10.0, 100.0, 100.0, 1.0, 1.0, 1.0]), np.array([[0.1]])
-    return np.linalg.solve(r, b.T @ solve_continuous_are(a, b, q, r))
+def design(upright):
+    """(A, b, K) about upright: the linearisation in STATES order, its force column, and the LQR
+    gain for the controller's documented default weights, solved here independently of the FMU."""
+    a, b = upright
+    return a, b, lqr_gain(a, b)
 
 
 def closed_loop(plant, controller, plant_start=None, controller_start=None, interface=None) -> SystemConfig:

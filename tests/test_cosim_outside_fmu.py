@@ -144,17 +144,11 @@ def outside_controller_fmu(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def lqr_gain(plant_fmus) -> np.ndarray:
-    """The LQR gain for the suite controller's default weights, solved here with scipy."""
-    from fmu.linearise import linearise
-    from scipy.linalg import solve_continuous_are
+def lqr_gain(upright) -> np.ndarray:
+    """The LQR gain for the suite controller's documented default weights, solved here with scipy."""
+    from design import lqr_gain
 
-    linearisation = linearise(plant_fmus[("inverted", 2)])
-    order = [linearisation.state_names.index(s) for s in SUITE_STATE_NAMES]
-    a = linearisation.A[np.ix_(order, order)]
-    b = linearisation.B[order][:, [linearisation.input_names.index("F")]]
-    q, r = np.diag([10.0, 100.0, 100.0, 1.0, 1.0, 1.0]), np.array([[0.1]])
-    return np.linalg.solve(r, b.T @ solve_continuous_are(a, b, q, r)).ravel()
+    return lqr_gain(*upright).ravel()
 
 
 def _write_map(path: Path, gain: np.ndarray) -> Path:
