@@ -98,6 +98,8 @@ def test_three_fmus_with_explicit_connections(plant_fmus, controllers):
     for order in CouplingOrder:
         result = simulate(SystemConfig(components, tuple(connections)), Scenario(stop_time=6.0, step_size=1e-3,
                                                                                 order=order))
+        # the chirp (0.5 N·m on T1 for 2 s) visibly moves the links (more than 1 mrad) and the
+        # LQR keeps them well inside its linear range (0.2 rad), then brings them back
         assert result["excitation.F"].abs().max() > 0.4
         assert 1e-3 < result["plant.theta1"].abs().max() < 0.2
         assert result[["plant.theta1", "plant.theta2"]].iloc[-1].abs().max() < 1e-3
@@ -128,6 +130,7 @@ def test_result_files_round_trip(gantry_open_loop, tmp_path):
     for suffix in (".csv", ".parquet"):
         path = write_result(result, tmp_path / f"result{suffix}")
         read = pd.read_csv(path) if suffix == ".csv" else pd.read_parquet(path)
+        # Parquet stores the doubles themselves; CSV text is read back to within one rounding
         pd.testing.assert_frame_equal(read, result, check_exact=suffix == ".parquet", rtol=1e-15)
     with pytest.raises(CosimConfigError, match="suffix"):
         write_result(result, tmp_path / "result.xlsx")

@@ -79,6 +79,8 @@ def test_eigenvalues_match_the_derivations_matlab_values(plant_fmus):
     gantry = np.linalg.eigvals(linearise(plant_fmus["gantry", 2]).A)
     expected_inverted = np.sort(np.concatenate([[0, 0], printed, -printed]))
     np.testing.assert_array_equal(np.round(np.sort(inverted.real), 4), expected_inverted)
+    # 1e-12: the zero eigenvalues come out exactly 0 (the x column of A is exactly zero, so no
+    # Jordan-block splitting), and the others are real (imaginary) to rounding
     np.testing.assert_allclose(inverted.imag, 0, atol=1e-12)
     np.testing.assert_allclose(gantry.real, 0, atol=1e-12)
     np.testing.assert_array_equal(np.round(np.sort(gantry.imag), 4), expected_inverted)

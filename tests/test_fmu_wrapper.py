@@ -104,6 +104,7 @@ def test_parameters_and_start_values_are_set_before_initialisation(plant):
     p = truth.PlantParameters(m2=0.5, l1=0.7)
     state = [0.0, 0.4, 0.0, 0.0, 0.0, -1.0]
     np.testing.assert_allclose(plant.get(*STATES), state)
+    # the same closed form evaluated in C and in numpy: a few roundings apart
     assert plant.get("totalEnergy")[0] == pytest.approx(truth.energies(state, p)[2], rel=1e-13)
 
 

@@ -183,6 +183,8 @@ def test_holding_torques_give_static_equilibrium(configuration, odd_parameters, 
     for state in random_states:
         at_rest = np.concatenate([state[:3], np.zeros(3)])
         derivative = truth.state_derivative(0.0, at_rest, _hand_holding_inputs(at_rest, p), p)
+        # the holding torques are accelerations of O(10) in size solved back to zero: a few
+        # hundred roundings of 1e-16 relative, far below 1e-11
         np.testing.assert_allclose(derivative, 0.0, atol=1e-11)
 
 
@@ -224,6 +226,8 @@ def test_symbolic_ode_matches_numeric_state_derivative(odd_parameters, random_st
     for state in random_states[:5]:
         np.testing.assert_allclose(
             np.ravel(ode(*state, *inputs, *odd_parameters.values())),
+            # two evaluations of one expression (lambdified vs solved M qdd = b): they differ by
+            # rounding only, which 1e-10 bounds with room for the solve's conditioning
             truth.state_derivative(0.0, state, inputs, odd_parameters), rtol=1e-10, atol=1e-10)
 
 
