@@ -278,3 +278,18 @@ initial = { theta1 = 0.1 }
     results = json.loads((out / "results.json").read_text())
     assert set(results["eigenvalues"]) == {loop_scenario.label}  # open and closed loop, for the report
     assert max(re for re, _ in results["eigenvalues"][loop_scenario.label]["closed_loop"]) < 0
+
+
+def test_a_scenario_without_the_trajectory_check_stores_no_tube(fmu_folder, tmp_path):
+    campaign = load_campaign(campaign_file(tmp_path, fmu_folder, """
+[[scenarios]]
+name = "lin"
+checks = ["linearisation"]
+plants = ["inverted"]
+"""))
+    run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    stored = load_stored(tmp_path / "out", campaign.scenarios[0])
+    assert not any(name.startswith("trajectory:") for name in stored["files"]), stored["files"]
+    assert {r["stage"] for r in stored["records"]} == {"fmu:linearisation"}
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert results["trajectories"] == {}

@@ -253,8 +253,9 @@ def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
         elif check != "setup" and check not in scenario.checks:
             continue
         kept.append(record)
-    for name in result.trajectories:
-        outcome.frames[f"trajectory:{name}"] = result.tube_frame(name)
+    if "trajectory" in scenario.checks:  # a tube belongs to the report only when its check was asked for
+        for name in result.trajectories:
+            outcome.frames[f"trajectory:{name}"] = result.tube_frame(name)
     outcome.records += _tagged(kept, scenario)
 
 
