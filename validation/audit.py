@@ -301,7 +301,7 @@ def _numeric_record(stage: Stage, element: Element, model: truth.SymbolicModel) 
     agrees = abs(measured - expected) <= tolerance
     if agrees:
         message = f"agrees with the truth to the {element.decimals} printed decimals"
-    elif expected != 0 and np.isclose(measured, -expected, atol=tolerance):
+    elif expected != 0 and abs(measured + expected) <= tolerance:
         message = f"sign flipped: printed {measured:g}, truth {expected:.6g}"
     else:
         message = f"printed {measured:g}, truth {expected:.6g} (difference {measured - expected:+.4g})"
@@ -323,8 +323,8 @@ def _eigenvalue_records(stage: Stage, elements: list[Element]) -> list[CheckReco
     records = []
     for row, column in zip(rows, columns):
         element, expected = elements[row], true_values[column]
-        # The double zero eigenvalue belongs to a Jordan block, so numpy places it only ~1e-8
-        # from zero: far inside the printed resolution.
+        # The double zero eigenvalue comes out exactly 0 here (the x column of A is zero); any
+        # Jordan-block splitting would in any case be far inside the printed resolution.
         tolerance = _rounding_tolerance(element.decimals)
         difference = printed[row] - expected
         agrees = max(abs(difference.real), abs(difference.imag)) <= tolerance
@@ -351,7 +351,7 @@ def _claim_record(stage: Stage, element: Element, model: truth.SymbolicModel) ->
     if element.quantity is Quantity.UNSTABLE_CLAIM:
         a_matrix, _ = truth.linearisation(_numeric_plant(stage))
         largest_real_part = float(np.max(np.linalg.eigvals(a_matrix).real))
-        true_claim = largest_real_part > 0
+        true_claim = truth.has_unstable_mode(a_matrix)
         detail = f"largest real part of eig(A) = {largest_real_part:.4f}"
     else:
         rank = _force_controllability_rank(stage, model)

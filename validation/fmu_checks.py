@@ -11,7 +11,8 @@ returns :class:`~validation.records.CheckRecord` objects (``fmu_check=True``):
     tolerance :data:`INTEGRATOR_TOLERANCE`.
 ``fmu:energy``
     Per unforced scenario: the total energy, evaluated with the truth's formula on the FMU's
-    states, stays within :data:`ENERGY_TOLERANCE` of the energy scale of its initial value.
+    states, departs from its initial value by at most :data:`ENERGY_TOLERANCE` times the run's
+    energy scale (max |kinetic| + max |potential|).
 ``fmu:symmetry``
     Per unforced scenario: from the mirrored initial state the FMU gives the mirrored motion
     (odd signals negated, heights and energies unchanged) within :data:`MIRROR_TOLERANCE`.
@@ -351,8 +352,7 @@ class _FmuChecker:
             return named[0]
         a_matrix = self._linearisation(None)[0]
         # Upright: a real eigenvalue pair +-6.8 1/s; hanging: purely imaginary (oscillation).
-        largest_real_part = float(np.max(np.linalg.eigvals(a_matrix).real))
-        return "inverted" if largest_real_part > 1e-6 * max(1.0, float(np.abs(a_matrix).max())) else "gantry"
+        return "inverted" if truth.has_unstable_mode(a_matrix) else "gantry"
 
     # -- simulation ----------------------------------------------------------------------------
 

@@ -471,6 +471,13 @@ def simulate(p: PlantParameters, initial_state, t_eval, inputs: InputSpec = None
     return solution.y.T
 
 
+def has_unstable_mode(a_matrix: np.ndarray) -> bool:
+    """True when ``A`` has an eigenvalue whose real part is positive beyond rounding (1e-6 of
+    max |A|): the gantry's purely imaginary pairs come out with real parts of about 1e-16."""
+    largest_real_part = float(np.max(np.linalg.eigvals(a_matrix).real))
+    return largest_real_part > 1e-6 * max(1.0, float(np.abs(a_matrix).max()))
+
+
 def linearisation(p: PlantParameters) -> tuple[np.ndarray, np.ndarray]:
     """Linearisation about the zero state (the upright or hanging equilibrium).
 
