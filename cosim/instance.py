@@ -24,6 +24,7 @@ from fmpy.sundials import CVodeSolver
 
 from fmu.archive import open_fmu
 
+from . import native_loop
 from .config import Component, Interface
 from .errors import FmuCallError, UnknownVariableError, UnsupportedFmuError, VariableKindError
 
@@ -44,6 +45,8 @@ class LoopCall:
 
     ``function`` is a raw FMI function (:meth:`FmuInstance.raw_function`) or a Python function
     that makes such calls; its arguments are prepared once, so the loop only calls and compares.
+    ``native`` describes the same call (or calls) for the C loop (:mod:`cosim.native_loop`);
+    empty when it must run in Python (a PythonFMU, a Model Exchange step through CVode).
     """
 
     function: Callable[..., int]
@@ -51,6 +54,7 @@ class LoopCall:
     instance: "FmuInstance"
     name: str  # the FMI function, for error messages
     keep_alive: tuple = ()  # arrays the pointer arguments refer into
+    native: tuple[native_loop.NativeCall, ...] = ()
 
     def run(self, time: float) -> None:
         """Make the call once, raising :class:`FmuCallError` on a failing status at ``time`` (s)."""
@@ -375,7 +379,10 @@ class FmuInstance:
         arguments = (c_void_p(self.fmu.component), address_of(vrs), count, address_of(values, offset))
         if self.fmi_major == 3:
             arguments += (count,)  # nValues: one value per scalar variable
-        return LoopCall(self.raw_function(name), arguments, self, name, keep_alive=(vrs, values))
+        function = self.raw_function(name)
+        native = () if self._pythonfmu else (
+            native_loop.transfer_call(self.fmi_major, function, self.fmu.component, vrs, values, offset),)
+        return LoopCall(function, arguments, self, name, keep_alive=(vrs, values), native=native)
 
     def stepper(self, step_size: float, clock: c_double) -> "LoopCall":
         """Call advancing the instance by ``step_size`` (s) from the communication point the
@@ -384,8 +391,11 @@ class FmuInstance:
             return self._model_exchange_stepper(step_size, clock)
         name = self._prefix + "DoStep"
         do_step, component, step = self.raw_function(name), c_void_p(self.fmu.component), c_double(step_size)
+        # A PythonFMU runs Python code in its doStep: it needs the GIL, which the C loop does not hold.
+        native = () if self._pythonfmu else (
+            native_loop.do_step_call(self.fmi_major, do_step, self.fmu.component, step_size),)
         if self.fmi_major == 2:
-            return LoopCall(do_step, (component, clock, step, ctypes.c_int(fmi2True)), self, name)
+            return LoopCall(do_step, (component, clock, step, ctypes.c_int(fmi2True)), self, name, native=native)
         # Instantiated without event mode or early return, so only a termination request
         # needs looking at among the flags fmi3DoStep reports.
         event_needed, terminate, early_return = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
@@ -398,7 +408,7 @@ class FmuInstance:
             if terminate.value:
                 raise FmuCallError(path, name, status, clock.value, "the FMU asked to terminate")
             return status
-        return LoopCall(step_fmi3, (), self, name)
+        return LoopCall(step_fmi3, (), self, name, native=native)
 
     def _model_exchange_stepper(self, step_size: float, clock: c_double) -> "LoopCall":
         solver, fmu, component = self._solver, self.fmu, self.fmu.component

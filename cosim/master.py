@@ -6,7 +6,9 @@ unmodified run of the bus reads them straight from it with one set call. Only co
 modified input (delay, noise, disturbance, saturation) get their own input buffer, gathered and
 modified in a few vectorised operations. The stepping loop is then a fixed list of calls
 (get / prepare and set / step), each a raw FMI function with its ctypes arguments prepared
-once, so each step does only the calls it must and converts nothing.
+once, so each step does only the calls it must and converts nothing. When every FMU is native
+code, the same list runs in C (:mod:`cosim.native_loop`), entered once per run, with the same
+results to the last bit.
 """
 from __future__ import annotations
 
@@ -22,7 +24,8 @@ import pandas as pd
 from .config import Connection, CouplingOrder, DisturbanceKind, Scenario, SystemConfig, split_signal
 from fmu.files import write_atomically
 
-from .errors import CosimConfigError, DivergenceError
+from . import native_loop
+from .errors import CosimConfigError, DivergenceError, FmuCallError
 from .instance import WARNING_STATUS, FmuInstance, LoopCall, value_references
 from .pool import InstancePool
 from .wiring import resolve_connections
@@ -76,15 +79,23 @@ class CoSimulation:
     ``[t_k, t_k + h)`` (the last row has none, NaN).
 
     After :meth:`run`, ``loop_seconds`` is the wall-clock time of the stepping loop alone
-    (without loading, initialisation and building the frame), for benchmarks.
+    (without loading, initialisation and building the frame), for benchmarks, and
+    ``ran_natively`` says whether it ran in C.
+
+    ``native``: None runs the loop in C when every FMU allows it (Co-Simulation, not a
+    PythonFMU), else in Python; False always in Python; True in C or not at all
+    (:class:`CosimConfigError` naming the components that prevent it).
 
     With a ``pool`` (:class:`~cosim.pool.InstancePool`), the FMU instances come from it and
     go back to it at :meth:`close`, reset for the next co-simulation instead of freed.
     """
 
-    def __init__(self, system: SystemConfig, scenario: Scenario, pool: InstancePool | None = None):
+    def __init__(self, system: SystemConfig, scenario: Scenario, pool: InstancePool | None = None,
+                 native: bool | None = None):
         self.system, self.scenario = system, scenario
         self._pool = pool
+        self._native = native
+        self.ran_natively = False
         self._unzip_root = None if pool else tempfile.TemporaryDirectory(prefix="dipc-cosim-")
         self.instances: dict[str, FmuInstance] = {}
         self.loop_seconds: float | None = None
@@ -252,6 +263,7 @@ class CoSimulation:
                 set_inputs = instance.setter(vrs, buffer, 0)
                 record = np.full((self.scenario.step_count + 1, len(vrs)), np.nan)
                 applied[plan.component] = record
+                plan.previous = np.empty(len(plan.delayed))  # filled once initialised, in place
                 feeders[plan.component] = _modifying_feeder(plan, bus, buffer, record, set_inputs)
                 initial_feeders[plan.component] = _gathering_feeder(plan.bus_indices, bus, buffer, set_inputs)
         return getters, feeders, initial_feeders
@@ -321,25 +333,56 @@ class CoSimulation:
         record[0] = outputs
         for plan in self._inputs:
             if len(plan.delayed):
-                plan.previous = bus[plan.bus_indices[plan.delayed]]  # fancy indexing: a copy
+                plan.previous[:] = bus[plan.bus_indices[plan.delayed]]
 
         clock = c_double(start_time)  # the communication point, read by every step call
         steppers = {name: instance.stepper(step_size, clock) for name, instance in self.instances.items()}
         loop_calls = self._step_calls(getters, feeders, steppers)
-        calls = [(call.function, call.arguments) for call in loop_calls]
+        self.ran_natively = self._runs_natively(loop_calls)
         self.loop_seconds = 0.0  # marks the instances as used, even if the loop fails
         loop_start = time.perf_counter()
-        for step_index in range(step_count):
-            clock.value = start_time + step_index * step_size  # no accumulated rounding
-            for function, arguments in calls:
-                if (status := function(*arguments)) > WARNING_STATUS:
-                    failed = next(c for c in loop_calls if c.function is function and c.arguments is arguments)
-                    failed.instance.fail_on_status(failed.name, status, clock.value)
-            record[step_index + 1] = outputs
+        if self.ran_natively:
+            self._run_native(loop_calls, outputs, record)
+        else:
+            calls = [(call.function, call.arguments) for call in loop_calls]
+            for step_index in range(step_count):
+                clock.value = start_time + step_index * step_size  # no accumulated rounding
+                for function, arguments in calls:
+                    if (status := function(*arguments)) > WARNING_STATUS:
+                        failed = next(c for c in loop_calls if c.function is function and c.arguments is arguments)
+                        failed.instance.fail_on_status(failed.name, status, clock.value)
+                record[step_index + 1] = outputs
         self.loop_seconds = time.perf_counter() - loop_start
         self._check_finite(record)
         self._completed = True
         return self._frame(record, applied)
+
+    def _runs_natively(self, loop_calls: list[LoopCall]) -> bool:
+        """Whether the loop runs in C: as asked, where every call has a native form."""
+        if self._native is False:
+            return False
+        python_only = sorted({call.instance.component.name for call in loop_calls if not call.native})
+        if python_only and self._native:
+            raise CosimConfigError(f"the native loop needs native Co-Simulation FMUs; {', '.join(python_only)} "
+                                   "must run in Python (a PythonFMU or Model Exchange)")
+        if python_only:
+            return False
+        native_loop.library()  # compiled at first use and loaded before the loop is timed
+        return True
+
+    def _run_native(self, loop_calls: list[LoopCall], outputs: np.ndarray, record: np.ndarray) -> None:
+        """The stepping loop in C; a failing call raises as it would in the Python loop."""
+        scenario = self.scenario
+        owners = [call for call in loop_calls for _ in call.native]  # native call index -> its LoopCall
+        failure = native_loop.run([native for call in loop_calls for native in call.native], scenario.step_count,
+                                  scenario.start_time, scenario.step_size, outputs, record)
+        if failure is None:
+            return
+        call_index, step_index, status, terminate = failure
+        failed, time_of_failure = owners[call_index], scenario.start_time + step_index * scenario.step_size
+        if terminate:
+            raise FmuCallError(failed.instance.path, failed.name, status, time_of_failure, "the FMU asked to terminate")
+        failed.instance.fail_on_status(failed.name, status, time_of_failure)
 
     def _check_finite(self, record: np.ndarray) -> None:
         """Raise :class:`DivergenceError` at the first sample with a NaN or infinite output.
@@ -409,6 +452,8 @@ def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs: LoopCal
     held = np.empty(len(delayed))
     set_function, set_arguments = set_inputs.function, set_inputs.arguments
     steps = iter(range(len(record)))
+    native = set_inputs.native and (native_loop.modifier_call(
+        bus, bus_indices, buffer, delayed, plan.previous, additive, lower, upper, record), *set_inputs.native)
 
     def feed() -> int:
         step_index = next(steps)
@@ -423,13 +468,15 @@ def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs: LoopCal
             np.clip(buffer, lower, upper, out=buffer)
         record[step_index] = buffer
         return set_function(*set_arguments)
-    return LoopCall(feed, (), set_inputs.instance, set_inputs.name, keep_alive=(set_inputs,))
+    return LoopCall(feed, (), set_inputs.instance, set_inputs.name, native=native,
+                    keep_alive=(set_inputs, additive, lower, upper, held))
 
 
-def simulate(system: SystemConfig, scenario: Scenario, pool: InstancePool | None = None) -> pd.DataFrame:
+def simulate(system: SystemConfig, scenario: Scenario, pool: InstancePool | None = None,
+             native: bool | None = None) -> pd.DataFrame:
     """Run ``scenario`` on ``system`` and return the recorded signals (see :meth:`CoSimulation.run`);
-    with a ``pool``, its loaded instances are reused."""
-    with CoSimulation(system, scenario, pool) as cosimulation:
+    with a ``pool``, its loaded instances are reused; ``native`` as for :class:`CoSimulation`."""
+    with CoSimulation(system, scenario, pool, native) as cosimulation:
         return cosimulation.run()
 
 
