@@ -28,6 +28,18 @@ static fmi2Status not_supported(fmi2Component c, const char *function) {
     return fmi2Error;
 }
 
+/* A status the FMU does not provide: fmi2Discard, as the standard asks, and the instance unchanged. */
+static fmi2Status status_unavailable(fmi2Component c, const char *function, fmi2StatusKind kind) {
+    log_info(INSTANCE, "%s: status kind %d is not available (doStep never returns fmi2Pending)", function, (int)kind);
+    return fmi2Discard;
+}
+
+#define NOT_NULL(FUNCTION, POINTER)                                                   \
+    if (!(POINTER)) {                                                                 \
+        log_error(INSTANCE, FUNCTION ": " #POINTER " is NULL; expected a pointer");   \
+        return fmi2Error;                                                             \
+    }
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -44,9 +56,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     LogEnvironment *log;
     Instance *instance;
+    Memory memory;
     (void)fmuResourceLocation;
     (void)visible;
     if (!functions || !functions->logger) return NULL;
+    /* the host's allocator for everything the FMU keeps (calloc and free when it gives none) */
+    memory.allocate = functions->allocateMemory;
+    memory.release = functions->freeMemory;
+    if (!memory.allocate || !memory.release) memory.allocate = calloc, memory.release = free;
     if (!instanceName || !*instanceName) {
         functions->logger(functions->componentEnvironment, "?", fmi2Error, "logStatusError",
                           "fmi2Instantiate: instanceName must be a non-empty string");
@@ -58,14 +75,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                           INSTANTIATION_TOKEN);
         return NULL;
     }
-    log = malloc(sizeof *log);
+    log = memory.allocate(1, sizeof *log);
     if (!log) return NULL;
     log->logger = functions->logger;
     log->environment = functions->componentEnvironment;
     instance = instance_new(instanceName, fmuType == fmi2CoSimulation ? INTERFACE_CO_SIMULATION : INTERFACE_MODEL_EXCHANGE,
-                            fmi2_log, log, loggingOn);
+                            fmi2_log, log, loggingOn, &memory);
     if (!instance) {
-        free(log);
+        memory.release(log);
         return NULL;
     }
     log->instance_name = instance->instance_name;
@@ -74,7 +91,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 
 void fmi2FreeInstance(fmi2Component c) {
     if (!c) return;
-    free(INSTANCE->log_environment);
+    INSTANCE->memory.release(INSTANCE->log_environment);
     instance_free(INSTANCE);
 }
 
@@ -82,17 +99,17 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     ENTER("fmi2SetupExperiment", STATE_INSTANTIATED);
     /* stored here, checked by fmi2EnterInitializationMode */
-    if (toleranceDefined) INSTANCE->tolerance = tolerance;
+    if (toleranceDefined) INSTANCE->s.tolerance = tolerance;
     INSTANCE->s.values[VR_TIME] = startTime;
-    INSTANCE->stop_time = stopTime;
-    INSTANCE->stop_time_defined = stopTimeDefined;
+    INSTANCE->s.stop_time = stopTime;
+    INSTANCE->s.stop_time_defined = stopTimeDefined;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     ENTER("fmi2EnterInitializationMode", STATE_INSTANTIATED);
-    return (fmi2Status)enter_initialization(INSTANCE, INSTANCE->tolerance, 1, INSTANCE->s.values[VR_TIME],
-                                            INSTANCE->stop_time, INSTANCE->stop_time_defined);
+    return (fmi2Status)enter_initialization(INSTANCE, INSTANCE->s.tolerance, 1, INSTANCE->s.values[VR_TIME],
+                                            INSTANCE->s.stop_time, INSTANCE->s.stop_time_defined);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
@@ -112,7 +129,8 @@ fmi2Status fmi2Reset(fmi2Component c) {
     return fmi2OK;
 }
 
-#define GETTERS (ANY_STATE_BUT_FAILED)
+/* Getters are allowed in the Error state too, for debugging (FMI 2.0, section 2.1.3). */
+#define GETTERS (ANY_STATE)
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     ENTER("fmi2GetReal", GETTERS);
@@ -153,15 +171,14 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     ENTER("fmi2FreeFMUstate", ANY_STATE);
-    free_fmu_state(FMUstate);
+    free_fmu_state(INSTANCE, FMUstate);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     ENTER("fmi2SerializedFMUstateSize", ANY_STATE_BUT_FAILED);
-    (void)FMUstate;
-    *size = serialized_fmu_state_size();
-    return fmi2OK;
+    NOT_NULL("fmi2SerializedFMUstateSize", FMUstate);
+    return (fmi2Status)serialized_fmu_state_size(INSTANCE, "fmi2SerializedFMUstateSize", size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
@@ -201,6 +218,7 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
     ENTER("fmi2NewDiscreteStates", STATE_EVENT_MODE);
     ME_ONLY("fmi2NewDiscreteStates");
+    NOT_NULL("fmi2NewDiscreteStates", eventInfo);
     eventInfo->newDiscreteStatesNeeded = fmi2False;
     eventInfo->terminateSimulation = fmi2False;
     eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
@@ -221,6 +239,8 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
     ENTER("fmi2CompletedIntegratorStep", STATE_CONTINUOUS_TIME_MODE);
     (void)noSetFMUStatePriorToCurrentPoint;
+    NOT_NULL("fmi2CompletedIntegratorStep", enterEventMode);
+    NOT_NULL("fmi2CompletedIntegratorStep", terminateSimulation);
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
@@ -251,7 +271,8 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], s
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    ENTER("fmi2GetContinuousStates", STATE_INITIALIZATION_MODE | STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE | STATE_TERMINATED);
+    ENTER("fmi2GetContinuousStates", STATE_INITIALIZATION_MODE | STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE |
+                                         STATE_TERMINATED | STATE_FAILED);
     return (fmi2Status)get_continuous_states(INSTANCE, "fmi2GetContinuousStates", x, nx);
 }
 
@@ -293,38 +314,43 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmi2Error;
 }
 
+/* The status functions answer in the Error state too: a master asks them after a failed step. */
+#define STATUS_STATES (STATE_STEP_MODE | STATE_TERMINATED | STATE_FAILED)
+
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    ENTER("fmi2GetStatus", STATE_STEP_MODE | STATE_TERMINATED);
-    (void)s, (void)value;
-    return not_supported(c, "fmi2GetStatus");
+    ENTER("fmi2GetStatus", STATUS_STATES);
+    NOT_NULL("fmi2GetStatus", value);
+    return status_unavailable(c, "fmi2GetStatus", s);
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    ENTER("fmi2GetRealStatus", STATE_STEP_MODE | STATE_TERMINATED);
+    ENTER("fmi2GetRealStatus", STATUS_STATES);
+    NOT_NULL("fmi2GetRealStatus", value);
     if (s == fmi2LastSuccessfulTime) {
         *value = INSTANCE->s.values[VR_TIME];
         return fmi2OK;
     }
-    return not_supported(c, "fmi2GetRealStatus");
+    return status_unavailable(c, "fmi2GetRealStatus", s);
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    ENTER("fmi2GetIntegerStatus", STATE_STEP_MODE | STATE_TERMINATED);
-    (void)s, (void)value;
-    return not_supported(c, "fmi2GetIntegerStatus");
+    ENTER("fmi2GetIntegerStatus", STATUS_STATES);
+    NOT_NULL("fmi2GetIntegerStatus", value);
+    return status_unavailable(c, "fmi2GetIntegerStatus", s);
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    ENTER("fmi2GetBooleanStatus", STATE_STEP_MODE | STATE_TERMINATED);
+    ENTER("fmi2GetBooleanStatus", STATUS_STATES);
+    NOT_NULL("fmi2GetBooleanStatus", value);
     if (s == fmi2Terminated) {
         *value = fmi2False;
         return fmi2OK;
     }
-    return not_supported(c, "fmi2GetBooleanStatus");
+    return status_unavailable(c, "fmi2GetBooleanStatus", s);
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    ENTER("fmi2GetStringStatus", STATE_STEP_MODE | STATE_TERMINATED);
-    (void)s, (void)value;
-    return not_supported(c, "fmi2GetStringStatus");
+    ENTER("fmi2GetStringStatus", STATUS_STATES);
+    NOT_NULL("fmi2GetStringStatus", value);
+    return status_unavailable(c, "fmi2GetStringStatus", s);
 }

@@ -28,6 +28,19 @@ static fmi3Status not_supported(fmi3Instance instance, const char *function) {
     return fmi3Error;
 }
 
+#define NOT_NULL(FUNCTION, POINTER)                                                   \
+    if (!(POINTER)) {                                                                 \
+        log_error(INSTANCE, FUNCTION ": " #POINTER " is NULL; expected a pointer");   \
+        return fmi3Error;                                                             \
+    }
+
+/* Only Model Exchange has Event and Continuous-Time Mode here: Co-Simulation declares no hasEventMode. */
+#define MODEL_EXCHANGE_ONLY(FUNCTION)                                                               \
+    if (INSTANCE->interface_type != INTERFACE_MODEL_EXCHANGE) {                                     \
+        log_error(INSTANCE, FUNCTION ": Illegal call sequence: only for Model Exchange instances"); \
+        return fmi3Error;                                                                           \
+    }
+
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
@@ -60,7 +73,7 @@ static fmi3Instance instantiate(fmi3String instanceName, fmi3String instantiatio
     if (!log) return NULL;
     log->log_message = logMessage;
     log->environment = environment;
-    instance = instance_new(instanceName, type, fmi3_log, log, loggingOn);
+    instance = instance_new(instanceName, type, fmi3_log, log, loggingOn, NULL);
     if (!instance) free(log);
     return instance;
 }
@@ -82,8 +95,15 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate) {
-    (void)resourcePath, (void)visible, (void)eventModeUsed, (void)earlyReturnAllowed;
+    (void)resourcePath, (void)visible, (void)earlyReturnAllowed;
     (void)requiredIntermediateVariables, (void)nRequiredIntermediateVariables, (void)intermediateUpdate;
+    if (eventModeUsed) {
+        if (logMessage)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                       "fmi3InstantiateCoSimulation: eventModeUsed = true, but this FMU's Co-Simulation has no "
+                       "Event Mode (hasEventMode is not declared)");
+        return NULL;
+    }
     return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment, logMessage,
                        INTERFACE_CO_SIMULATION);
 }
@@ -120,7 +140,8 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
-    ENTER("fmi3EnterEventMode", STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE | STATE_STEP_MODE);
+    ENTER("fmi3EnterEventMode", STATE_CONTINUOUS_TIME_MODE);
+    MODEL_EXCHANGE_ONLY("fmi3EnterEventMode");
     INSTANCE->s.state = STATE_EVENT_MODE;
     return fmi3OK;
 }
@@ -146,7 +167,7 @@ static int value_count_matches(fmi3Instance instance, const char *function, size
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Float64 values[], size_t nValues) {
-    ENTER("fmi3GetFloat64", ANY_STATE_BUT_FAILED);
+    ENTER("fmi3GetFloat64", ANY_STATE); /* in the Error state too, for debugging (FMI 3.0, section 2.3.1) */
     if (!value_count_matches(instance, "fmi3GetFloat64", nValueReferences, nValues)) return fmi3Error;
     return (fmi3Status)get_float64(INSTANCE, "fmi3GetFloat64", valueReferences, nValueReferences, values);
 }
@@ -169,7 +190,7 @@ static fmi3Status no_variables_of_type(fmi3Instance instance, const char *functi
 #define NO_VARIABLES_OF_TYPE(FUNCTION, TYPE, CONST)                                                              \
     fmi3Status FUNCTION(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, \
                         CONST TYPE values[], size_t nValues) {                                                  \
-        ENTER(#FUNCTION, ANY_STATE_BUT_FAILED);                                                                 \
+        ENTER(#FUNCTION, ANY_STATE);                                                                            \
         (void)values, (void)nValues;                                                                            \
         return no_variables_of_type(instance, #FUNCTION, valueReferences, nValueReferences);                    \
     }
@@ -255,15 +276,14 @@ fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     ENTER("fmi3FreeFMUState", ANY_STATE);
-    free_fmu_state(FMUState);
+    free_fmu_state(INSTANCE, FMUState);
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
     ENTER("fmi3SerializedFMUStateSize", ANY_STATE_BUT_FAILED);
-    (void)FMUState;
-    *size = serialized_fmu_state_size();
-    return fmi3OK;
+    NOT_NULL("fmi3SerializedFMUStateSize", FMUState);
+    return (fmi3Status)serialized_fmu_state_size(INSTANCE, "fmi3SerializedFMUStateSize", size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
@@ -352,10 +372,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
     ENTER("fmi3EnterContinuousTimeMode", STATE_EVENT_MODE);
-    if (INSTANCE->interface_type != INTERFACE_MODEL_EXCHANGE) {
-        log_error(INSTANCE, "fmi3EnterContinuousTimeMode: Illegal call sequence: only for Model Exchange instances");
-        return fmi3Error;
-    }
+    MODEL_EXCHANGE_ONLY("fmi3EnterContinuousTimeMode");
     INSTANCE->s.state = STATE_CONTINUOUS_TIME_MODE;
     return fmi3OK;
 }
@@ -364,6 +381,8 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetF
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
     ENTER("fmi3CompletedIntegratorStep", STATE_CONTINUOUS_TIME_MODE);
     (void)noSetFMUStatePriorToCurrentPoint;
+    NOT_NULL("fmi3CompletedIntegratorStep", enterEventMode);
+    NOT_NULL("fmi3CompletedIntegratorStep", terminateSimulation);
     *enterEventMode = fmi3False;
     *terminateSimulation = fmi3False;
     return fmi3OK;
@@ -371,6 +390,7 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetF
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
     ENTER("fmi3SetTime", STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE);
+    MODEL_EXCHANGE_ONLY("fmi3SetTime");
     return (fmi3Status)set_time(INSTANCE, time);
 }
 
@@ -396,7 +416,7 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndica
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    ENTER("fmi3GetContinuousStates", ME_EVALUATION_STATES);
+    ENTER("fmi3GetContinuousStates", ME_EVALUATION_STATES | STATE_FAILED);
     return (fmi3Status)get_continuous_states(INSTANCE, "fmi3GetContinuousStates", continuousStates, nContinuousStates);
 }
 
@@ -407,12 +427,14 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
     ENTER("fmi3GetNumberOfEventIndicators", ANY_STATE_BUT_FAILED);
+    NOT_NULL("fmi3GetNumberOfEventIndicators", nEventIndicators);
     *nEventIndicators = 0;
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
     ENTER("fmi3GetNumberOfContinuousStates", ANY_STATE_BUT_FAILED);
+    NOT_NULL("fmi3GetNumberOfContinuousStates", nContinuousStates);
     *nContinuousStates = N_STATES;
     return fmi3OK;
 }
@@ -420,7 +442,13 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 /* ---- Co-Simulation ---- */
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
-    ENTER("fmi3EnterStepMode", STATE_EVENT_MODE | STATE_STEP_MODE);
+    /* Step Mode is entered from Event Mode, which only a Co-Simulation instance with eventModeUsed has
+     * (refused at instantiation); without it, fmi3ExitInitializationMode enters Step Mode itself. */
+    ENTER("fmi3EnterStepMode", STATE_EVENT_MODE);
+    if (INSTANCE->interface_type != INTERFACE_CO_SIMULATION) {
+        log_error(INSTANCE, "fmi3EnterStepMode: Illegal call sequence: only for Co-Simulation instances");
+        return fmi3Error;
+    }
     INSTANCE->s.state = STATE_STEP_MODE;
     return fmi3OK;
 }

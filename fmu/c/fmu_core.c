@@ -3,6 +3,7 @@
 
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -50,12 +51,17 @@ int illegal_call(Instance *instance, const char *function, int allowed) {
     return 1;
 }
 
-Instance *instance_new(const char *name, InterfaceType type, LogMessage log, void *environment, int logging_on) {
-    Instance *instance = calloc(1, sizeof *instance);
+Instance *instance_new(const char *name, InterfaceType type, LogMessage log, void *environment, int logging_on,
+                       const Memory *memory) {
+    Memory allocator = {calloc, free};
+    Instance *instance;
+    if (memory && memory->allocate && memory->release) allocator = *memory;
+    instance = allocator.allocate(1, sizeof *instance);
     if (!instance) return NULL;
-    instance->instance_name = malloc(strlen(name) + 1);
+    instance->memory = allocator;
+    instance->instance_name = allocator.allocate(strlen(name) + 1, 1);
     if (!instance->instance_name) {
-        free(instance);
+        allocator.release(instance);
         return NULL;
     }
     strcpy(instance->instance_name, name);
@@ -68,9 +74,11 @@ Instance *instance_new(const char *name, InterfaceType type, LogMessage log, voi
 }
 
 void instance_free(Instance *instance) {
+    void (*release)(void *);
     if (!instance) return;
-    free(instance->instance_name);
-    free(instance);
+    release = instance->memory.release;
+    release(instance->instance_name);
+    release(instance);
 }
 
 void instance_reset(Instance *instance) {
@@ -78,8 +86,9 @@ void instance_reset(Instance *instance) {
     instance->s.step_size_hint = 0.0;
     instance->s.outputs_valid = 0;
     instance->s.state = STATE_INSTANTIATED;
-    instance->tolerance = DEFAULT_TOLERANCE;
-    instance->stop_time_defined = 0;
+    instance->s.tolerance = DEFAULT_TOLERANCE;
+    instance->s.stop_time = 0.0;
+    instance->s.stop_time_defined = 0;
 }
 
 static Status fail(Instance *instance, Status status) {
@@ -127,8 +136,12 @@ Status get_float64(Instance *instance, const char *function, const unsigned int 
         return fail(instance, STATUS_ERROR);
     }
     if (out_of_range(instance, function, vr, n)) return fail(instance, STATUS_ERROR);
-    /* In Instantiated mode, calculated values are not defined yet: report the start values. */
-    if (instance->s.state != STATE_INSTANTIATED) {
+    if (instance->s.state == STATE_FAILED) {
+        /* FMI allows getters after an error, for debugging: the values at the failure, the
+         * calculated ones evaluated when the model still evaluates (they may be NaN) */
+        if (!instance->s.outputs_valid) (void)model_evaluate(instance->s.values);
+    } else if (instance->s.state != STATE_INSTANTIATED) {
+        /* In Instantiated mode, calculated values are not defined yet: report the start values. */
         status = update_outputs(instance);
         if (status != STATUS_OK) return status;
     }
@@ -174,15 +187,15 @@ Status enter_initialization(Instance *instance, double tolerance, int tolerance_
             log_error(instance, "tolerance = %g; expected a positive number", tolerance);
             return fail(instance, STATUS_ERROR);
         }
-        instance->tolerance = tolerance;
+        instance->s.tolerance = tolerance;
     }
     if (stop_time_defined && stop_time < start_time) {
         log_error(instance, "stopTime = %.17g is before startTime = %.17g", stop_time, start_time);
         return fail(instance, STATUS_ERROR);
     }
     instance->s.values[VR_TIME] = start_time;
-    instance->stop_time = stop_time;
-    instance->stop_time_defined = stop_time_defined;
+    instance->s.stop_time = stop_time;
+    instance->s.stop_time_defined = stop_time_defined;
     instance->s.state = STATE_INITIALIZATION_MODE;
     instance->s.outputs_valid = 0;
     return STATUS_OK;
@@ -195,9 +208,9 @@ Status exit_initialization(Instance *instance) {
     return STATUS_OK;
 }
 
-/* ---- directional derivatives from the exact Jacobian ---- */
+/* ---- directional derivatives from the exact Jacobians ---- */
 
-/* Row of an unknown in the Jacobian, or -1 for a state (whose derivative w.r.t. knowns is the identity). */
+/* Row of an unknown in the Jacobians, or -1 for a state (whose derivative w.r.t. knowns is the identity). */
 static int jacobian_row(unsigned int vr) {
     if (vr >= FIRST_DERIVATIVE && vr < FIRST_DERIVATIVE + N_STATES) return (int)(vr - FIRST_DERIVATIVE);
     if (vr >= FIRST_ALGEBRAIC && vr < FIRST_ALGEBRAIC + N_ALGEBRAICS) return N_STATES + (int)(vr - FIRST_ALGEBRAIC);
@@ -210,28 +223,48 @@ static int jacobian_column(unsigned int vr) {
     return -1;
 }
 
+static int parameter_column(unsigned int vr) {
+    if (vr >= FIRST_PARAMETER && vr < FIRST_PARAMETER + N_PARAMETERS) return (int)(vr - FIRST_PARAMETER);
+    return -1;
+}
+
+/* A request the FMU cannot answer is refused without changing the instance's state: nothing was
+ * computed, and the instance stays usable. Only a failing evaluation puts it into the Error state. */
 Status directional_derivative(Instance *instance, const char *function, const unsigned int unknowns[],
                               size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
                               const double seed[], double sensitivity[]) {
     static const int rows = N_STATES + N_ALGEBRAICS;
-    double jacobian[JACOBIAN_SIZE];
+    double jacobian[JACOBIAN_SIZE], parameter_jacobian[PARAMETER_JACOBIAN_SIZE];
+    int any_parameter = 0, any_state_or_input = 0;
+    if ((n_unknowns > 0 && (!unknowns || !sensitivity)) || (n_knowns > 0 && (!knowns || !seed))) {
+        log_error(instance, "%s: unknowns, knowns, seed and sensitivity must not be NULL (nUnknown = %zu, nKnown = %zu)",
+                  function, n_unknowns, n_knowns);
+        return STATUS_ERROR;
+    }
     if (out_of_range(instance, function, unknowns, n_unknowns) || out_of_range(instance, function, knowns, n_knowns))
-        return fail(instance, STATUS_ERROR);
+        return STATUS_ERROR;
     for (size_t j = 0; j < n_knowns; j++) {
-        if (jacobian_column(knowns[j]) < 0) {
-            log_error(instance, "%s: known %s (vr %u) is not a state or an input", function,
-                      MODEL_VARIABLE_NAMES[knowns[j]], knowns[j]);
-            return fail(instance, STATUS_ERROR);
+        if (jacobian_column(knowns[j]) >= 0) {
+            any_state_or_input = 1;
+        } else if (parameter_column(knowns[j]) >= 0 && instance->s.state == STATE_INITIALIZATION_MODE) {
+            any_parameter = 1;
+        } else {
+            log_error(instance, "%s: known %s (vr %u) is not a state or an input%s", function,
+                      MODEL_VARIABLE_NAMES[knowns[j]], knowns[j],
+                      parameter_column(knowns[j]) >= 0 ? " (parameters are knowns only in Initialization Mode)"
+                                                       : " or a parameter");
+            return STATUS_ERROR;
         }
     }
     for (size_t i = 0; i < n_unknowns; i++) {
         if (jacobian_row(unknowns[i]) < 0 && jacobian_column(unknowns[i]) < 0) {
             log_error(instance, "%s: unknown %s (vr %u) is not a derivative, output or state", function,
                       MODEL_VARIABLE_NAMES[unknowns[i]], unknowns[i]);
-            return fail(instance, STATUS_ERROR);
+            return STATUS_ERROR;
         }
     }
-    if (model_jacobian(instance->s.values, jacobian) != 0) {
+    if ((any_state_or_input && model_jacobian(instance->s.values, jacobian) != 0) ||
+        (any_parameter && model_parameter_jacobian(instance->s.values, parameter_jacobian) != 0)) {
         log_error(instance, "%s: Jacobian evaluation failed at time %.17g", function, instance->s.values[VR_TIME]);
         return fail(instance, STATUS_ERROR);
     }
@@ -239,10 +272,13 @@ Status directional_derivative(Instance *instance, const char *function, const un
         int row = jacobian_row(unknowns[i]);
         double sum = 0.0;
         for (size_t j = 0; j < n_knowns; j++) {
-            if (row >= 0)
-                sum += jacobian[jacobian_column(knowns[j]) * rows + row] * seed[j];
-            else if (unknowns[i] == knowns[j])
-                sum += seed[j];
+            int column = jacobian_column(knowns[j]);
+            if (row < 0) /* a state: d x_i / d x_j is the identity, and states do not depend on parameters */
+                sum += unknowns[i] == knowns[j] ? seed[j] : 0.0;
+            else if (column >= 0)
+                sum += jacobian[column * rows + row] * seed[j];
+            else
+                sum += parameter_jacobian[parameter_column(knowns[j]) * rows + row] * seed[j];
         }
         sensitivity[i] = sum;
     }
@@ -308,13 +344,13 @@ Status do_step(Instance *instance, double current_time, double step_size) {
         log_error(instance, "doStep: currentCommunicationPoint = %.17g; expected the FMU's time %.17g", current_time, time);
         return fail(instance, STATUS_ERROR);
     }
-    if (instance->stop_time_defined && target > instance->stop_time * (1 + 1e-12) + 1e-12) {
-        log_error(instance, "doStep: step to %.17g goes past stopTime = %.17g", target, instance->stop_time);
+    if (instance->s.stop_time_defined && target > instance->s.stop_time * (1 + 1e-12) + 1e-12) {
+        log_error(instance, "doStep: step to %.17g goes past stopTime = %.17g", target, instance->s.stop_time);
         return fail(instance, STATUS_ERROR);
     }
     memcpy(x, values + FIRST_STATE, sizeof(double) * N_STATES);
     if (!rhs(instance, time, x, k[0])) goto diverged;
-    h = instance->s.step_size_hint > 0.0 ? instance->s.step_size_hint : initial_step(x, k[0], instance->tolerance);
+    h = instance->s.step_size_hint > 0.0 ? instance->s.step_size_hint : initial_step(x, k[0], instance->s.tolerance);
 
     while (time < target) {
         int last = 0;
@@ -338,7 +374,7 @@ Status do_step(Instance *instance, double current_time, double step_size) {
             for (int s = 0; s < RK_STAGES; s++) e += RK_E[s] * k[s][i];
             error[i] = step * e;
         }
-        double norm = error_norm(x, x_new, error, instance->tolerance);
+        double norm = error_norm(x, x_new, error, instance->s.tolerance);
         double factor = norm > 0.0 ? 0.9 * pow(norm, -0.2) : 5.0;
         factor = fmin(5.0, fmax(0.2, factor));
         if (norm <= 1.0) {
@@ -378,28 +414,33 @@ Status set_time(Instance *instance, double time) {
     return STATUS_OK;
 }
 
-static int check_count(Instance *instance, const char *function, size_t n) {
+/* The argument errors of the state-vector functions change nothing, so they leave the state as it is. */
+static int check_count(Instance *instance, const char *function, const double *array, size_t n) {
+    if (n > 0 && !array) {
+        log_error(instance, "%s: the array is NULL (nx = %zu)", function, n);
+        return 0;
+    }
     if (n == N_STATES) return 1;
     log_error(instance, "%s: nx = %zu; expected %d", function, n, N_STATES);
     return 0;
 }
 
 Status set_continuous_states(Instance *instance, const char *function, const double x[], size_t n) {
-    if (!check_count(instance, function, n)) return fail(instance, STATUS_ERROR);
+    if (!check_count(instance, function, x, n)) return STATUS_ERROR;
     memcpy(instance->s.values + FIRST_STATE, x, sizeof(double) * N_STATES);
     instance->s.outputs_valid = 0;
     return STATUS_OK;
 }
 
 Status get_continuous_states(Instance *instance, const char *function, double x[], size_t n) {
-    if (!check_count(instance, function, n)) return fail(instance, STATUS_ERROR);
+    if (!check_count(instance, function, x, n)) return STATUS_ERROR;
     memcpy(x, instance->s.values + FIRST_STATE, sizeof(double) * N_STATES);
     return STATUS_OK;
 }
 
 Status get_derivatives(Instance *instance, const char *function, double dx[], size_t n) {
     Status status;
-    if (!check_count(instance, function, n)) return fail(instance, STATUS_ERROR);
+    if (!check_count(instance, function, dx, n)) return STATUS_ERROR;
     status = update_outputs(instance);
     if (status != STATUS_OK) return status;
     memcpy(dx, instance->s.values + FIRST_DERIVATIVE, sizeof(double) * N_STATES);
@@ -407,7 +448,7 @@ Status get_derivatives(Instance *instance, const char *function, double dx[], si
 }
 
 Status get_nominals(Instance *instance, const char *function, double nominals[], size_t n) {
-    if (!check_count(instance, function, n)) return fail(instance, STATUS_ERROR);
+    if (!check_count(instance, function, nominals, n)) return STATUS_ERROR;
     for (size_t i = 0; i < n; i++) nominals[i] = 1.0;
     return STATUS_OK;
 }
@@ -419,7 +460,7 @@ Status get_fmu_state(Instance *instance, const char *function, void **state) {
         log_error(instance, "%s: the FMU state pointer is NULL", function);
         return STATUS_ERROR;
     }
-    if (!*state) *state = malloc(sizeof(Snapshot));
+    if (!*state) *state = instance->memory.allocate(1, sizeof(Snapshot));
     if (!*state) {
         log_error(instance, "%s: out of memory", function);
         return STATUS_ERROR;
@@ -428,45 +469,171 @@ Status get_fmu_state(Instance *instance, const char *function, void **state) {
     return STATUS_OK;
 }
 
+/* 0 when the snapshot can continue in this instance, else logs why (a corrupted or foreign state). */
+static int usable_snapshot(Instance *instance, const char *function, const Snapshot *s) {
+    static const ModelState modes[] = {STATE_INSTANTIATED, STATE_INITIALIZATION_MODE, STATE_EVENT_MODE,
+                                       STATE_CONTINUOUS_TIME_MODE, STATE_STEP_MODE, STATE_TERMINATED};
+    const int co_simulation_only = STATE_STEP_MODE, model_exchange_only = STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE;
+    int known_mode = 0;
+    for (size_t i = 0; i < sizeof modes / sizeof modes[0]; i++) known_mode |= s->state == modes[i];
+    if (!known_mode) {
+        log_error(instance, "%s: the FMU state's mode is %d, which is no state an FMU state can be taken in", function,
+                  (int)s->state);
+        return 0;
+    }
+    if ((s->state & co_simulation_only && instance->interface_type != INTERFACE_CO_SIMULATION) ||
+        (s->state & model_exchange_only && instance->interface_type != INTERFACE_MODEL_EXCHANGE)) {
+        log_error(instance, "%s: the FMU state is in %s, which this %s instance has not", function, state_name(s->state),
+                  instance->interface_type == INTERFACE_CO_SIMULATION ? "Co-Simulation" : "Model Exchange");
+        return 0;
+    }
+    for (int vr = 0; vr < N_VARIABLES; vr++) {
+        if (!isfinite(s->values[vr])) {
+            log_error(instance, "%s: the FMU state's %s (vr %d) is %g; expected a finite number", function,
+                      MODEL_VARIABLE_NAMES[vr], vr, s->values[vr]);
+            return 0;
+        }
+    }
+    if (!(s->tolerance > 0.0) || !isfinite(s->tolerance) || !(s->step_size_hint >= 0.0) ||
+        !isfinite(s->step_size_hint) || !isfinite(s->stop_time) || (s->stop_time_defined & ~1) || (s->outputs_valid & ~1)) {
+        log_error(instance, "%s: the FMU state is damaged (tolerance %g, step-size hint %g, stop time %g)", function,
+                  s->tolerance, s->step_size_hint, s->stop_time);
+        return 0;
+    }
+    return 1;
+}
+
 Status set_fmu_state(Instance *instance, const char *function, const void *state) {
     if (!state) {
         log_error(instance, "%s: the FMU state is NULL", function);
         return STATUS_ERROR;
     }
+    if (!usable_snapshot(instance, function, state)) return STATUS_ERROR;
     instance->s = *(const Snapshot *)state;
     return STATUS_OK;
 }
 
-void free_fmu_state(void **state) {
+void free_fmu_state(Instance *instance, void **state) {
     if (!state) return;
-    free(*state);
+    if (*state) instance->memory.release(*state);
     *state = NULL;
 }
 
-size_t serialized_fmu_state_size(void) { return sizeof(Snapshot); }
+/* The serialised form: a header, then the snapshot's fields one by one in the host's byte order. */
+static const char FORMAT_TOKEN[8] = {'d', 'i', 'p', 'c', 'S', 'T', 'A', 'T'};
+#define FORMAT_VERSION 1u
+#define TOKEN_FIELD 64 /* instantiation token, zero-padded */
+#define HEADER_SIZE (sizeof FORMAT_TOKEN + 2 * sizeof(uint32_t) + sizeof(uint64_t) + TOKEN_FIELD)
+#define SERIALIZED_SIZE (HEADER_SIZE + (N_VARIABLES + 3) * sizeof(double) + 3 * sizeof(int32_t))
+
+typedef struct {
+    unsigned char *bytes;
+    const unsigned char *source;
+    size_t offset;
+} Cursor;
+
+static void put(Cursor *cursor, const void *value, size_t size) {
+    memcpy(cursor->bytes + cursor->offset, value, size);
+    cursor->offset += size;
+}
+
+static void take(Cursor *cursor, void *value, size_t size) {
+    memcpy(value, cursor->source + cursor->offset, size);
+    cursor->offset += size;
+}
+
+Status serialized_fmu_state_size(Instance *instance, const char *function, size_t *size) {
+    if (!size) {
+        log_error(instance, "%s: size is NULL", function);
+        return STATUS_ERROR;
+    }
+    *size = SERIALIZED_SIZE;
+    return STATUS_OK;
+}
 
 Status serialize_fmu_state(Instance *instance, const char *function, const void *state, unsigned char bytes[],
                            size_t size) {
-    if (!state) {
-        log_error(instance, "%s: FMUstate is NULL; expected a state from GetFMUstate", function);
+    const Snapshot *s = state;
+    Cursor cursor = {bytes, NULL, 0};
+    uint32_t version = FORMAT_VERSION, n_variables = N_VARIABLES;
+    uint64_t total = SERIALIZED_SIZE;
+    char token[TOKEN_FIELD] = {0};
+    int32_t flags[3];
+    if (!state || !bytes) {
+        log_error(instance, "%s: %s is NULL", function, state ? "serializedState" : "FMUstate");
         return STATUS_ERROR;
     }
-    if (size != sizeof(Snapshot)) {
-        log_error(instance, "%s: size = %zu; expected %zu", function, size, sizeof(Snapshot));
+    if (size != SERIALIZED_SIZE) {
+        log_error(instance, "%s: size = %zu; expected %zu (from SerializedFMUstateSize)", function, size,
+                  (size_t)SERIALIZED_SIZE);
         return STATUS_ERROR;
     }
-    memcpy(bytes, state, size);
+    strncpy(token, INSTANTIATION_TOKEN, TOKEN_FIELD - 1);
+    flags[0] = s->stop_time_defined, flags[1] = (int32_t)s->state, flags[2] = s->outputs_valid;
+    put(&cursor, FORMAT_TOKEN, sizeof FORMAT_TOKEN);
+    put(&cursor, &version, sizeof version);
+    put(&cursor, &n_variables, sizeof n_variables);
+    put(&cursor, &total, sizeof total);
+    put(&cursor, token, sizeof token);
+    put(&cursor, s->values, sizeof s->values);
+    put(&cursor, &s->step_size_hint, sizeof(double));
+    put(&cursor, &s->tolerance, sizeof(double));
+    put(&cursor, &s->stop_time, sizeof(double));
+    put(&cursor, flags, sizeof flags);
     return STATUS_OK;
 }
 
 Status deserialize_fmu_state(Instance *instance, const char *function, const unsigned char bytes[], size_t size,
                              void **state) {
-    if (size != sizeof(Snapshot)) {
-        log_error(instance, "%s: size = %zu; expected %zu", function, size, sizeof(Snapshot));
+    Cursor cursor = {NULL, bytes, 0};
+    char format[sizeof FORMAT_TOKEN], token[TOKEN_FIELD] = {0};
+    uint32_t version, n_variables;
+    uint64_t total;
+    int32_t flags[3];
+    Snapshot s;
+    if (!bytes || !state) {
+        log_error(instance, "%s: %s is NULL", function, bytes ? "FMUstate" : "serializedState");
         return STATUS_ERROR;
     }
+    if (size < HEADER_SIZE) {
+        log_error(instance, "%s: size = %zu is shorter than the header of a serialised state (%zu bytes)", function,
+                  size, (size_t)HEADER_SIZE);
+        return STATUS_ERROR;
+    }
+    take(&cursor, format, sizeof format);
+    take(&cursor, &version, sizeof version);
+    take(&cursor, &n_variables, sizeof n_variables);
+    take(&cursor, &total, sizeof total);
+    take(&cursor, token, sizeof token);
+    if (memcmp(format, FORMAT_TOKEN, sizeof format) != 0) {
+        log_error(instance, "%s: not a serialised state of a dipc-suite FMU (no format token)", function);
+        return STATUS_ERROR;
+    }
+    if (version != FORMAT_VERSION) {
+        log_error(instance, "%s: serialised state format version %u; this FMU reads version %u", function, version,
+                  FORMAT_VERSION);
+        return STATUS_ERROR;
+    }
+    token[TOKEN_FIELD - 1] = '\0';
+    if (strcmp(token, INSTANTIATION_TOKEN) != 0) {
+        log_error(instance, "%s: the state was serialised by another FMU (instantiation token %s; expected %s)",
+                  function, token, INSTANTIATION_TOKEN);
+        return STATUS_ERROR;
+    }
+    if (n_variables != N_VARIABLES || total != SERIALIZED_SIZE || size != SERIALIZED_SIZE) {
+        log_error(instance, "%s: size = %zu (header: %llu bytes, %u variables); expected %zu bytes, %d variables",
+                  function, size, (unsigned long long)total, n_variables, (size_t)SERIALIZED_SIZE, N_VARIABLES);
+        return STATUS_ERROR;
+    }
+    take(&cursor, s.values, sizeof s.values);
+    take(&cursor, &s.step_size_hint, sizeof(double));
+    take(&cursor, &s.tolerance, sizeof(double));
+    take(&cursor, &s.stop_time, sizeof(double));
+    take(&cursor, flags, sizeof flags);
+    s.stop_time_defined = flags[0], s.state = (ModelState)flags[1], s.outputs_valid = flags[2];
+    if (!usable_snapshot(instance, function, &s)) return STATUS_ERROR;
     *state = NULL;
     if (get_fmu_state(instance, function, state) != STATUS_OK) return STATUS_ERROR;
-    memcpy(*state, bytes, size);
+    *(Snapshot *)*state = s;
     return STATUS_OK;
 }

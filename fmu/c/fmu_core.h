@@ -30,12 +30,22 @@ typedef enum { INTERFACE_MODEL_EXCHANGE, INTERFACE_CO_SIMULATION } InterfaceType
 
 typedef void (*LogMessage)(void *environment, Status status, const char *category, const char *message);
 
+/* The host's allocator (FMI 2 allocateMemory / freeMemory); calloc and free when it gives none. */
+typedef struct {
+    void *(*allocate)(size_t count, size_t size); /* zero-filled, as calloc */
+    void (*release)(void *pointer);
+} Memory;
+
 /* Dormand-Prince 5(4): seven stages, first same as last. */
 #define RK_STAGES 7
 
+/* Everything the continuation of a simulation depends on: what an FMU state holds. */
 typedef struct {
     double values[N_VARIABLES];
     double step_size_hint;     /* last step size the error control proposed, 0 = none yet */
+    double tolerance;          /* relative and absolute, from set-up or DEFAULT_TOLERANCE */
+    double stop_time;
+    int stop_time_defined;
     ModelState state;
     int outputs_valid;         /* derivatives and algebraics agree with time, states, inputs */
 } Snapshot;
@@ -47,13 +57,13 @@ typedef struct {
     LogMessage log;
     void *log_environment;
     int logging_on;
-    double tolerance;          /* relative and absolute, from set-up or DEFAULT_TOLERANCE */
-    double stop_time;
-    int stop_time_defined;
+    Memory memory;
     double stages[RK_STAGES][N_STATES_ALLOC];
 } Instance;
 
-Instance *instance_new(const char *name, InterfaceType type, LogMessage log, void *environment, int logging_on);
+/* memory may be NULL (calloc and free), or have NULL members (each replaced by its standard one). */
+Instance *instance_new(const char *name, InterfaceType type, LogMessage log, void *environment, int logging_on,
+                       const Memory *memory);
 void instance_free(Instance *instance);
 void instance_reset(Instance *instance);
 
@@ -81,11 +91,13 @@ Status get_continuous_states(Instance *instance, const char *function, double x[
 Status get_derivatives(Instance *instance, const char *function, double dx[], size_t n);
 Status get_nominals(Instance *instance, const char *function, double nominals[], size_t n);
 
-/* FMU state copies, shared by fmiXGetFMUstate and friends; *state is a Snapshot. */
+/* FMU state copies, shared by fmiXGetFMUstate and friends; *state is a Snapshot. A serialised
+ * state starts with a header (format token, format version, size, instantiation token): a state
+ * of another build, another format or a damaged one is refused with a message. */
 Status get_fmu_state(Instance *instance, const char *function, void **state);
 Status set_fmu_state(Instance *instance, const char *function, const void *state);
-void free_fmu_state(void **state);
-size_t serialized_fmu_state_size(void);
+void free_fmu_state(Instance *instance, void **state);
+Status serialized_fmu_state_size(Instance *instance, const char *function, size_t *size);
 Status serialize_fmu_state(Instance *instance, const char *function, const void *state, unsigned char bytes[],
                            size_t size);
 Status deserialize_fmu_state(Instance *instance, const char *function, const unsigned char bytes[], size_t size,
@@ -100,5 +112,7 @@ int model_derivatives(double time, const double x[], const double u[], const dou
 int model_evaluate(double values[]);
 /* dense d[xdot; z]/d[x; u], column-major, N_STATES + N_ALGEBRAICS rows */
 int model_jacobian(const double values[], double jacobian[]);
+/* dense d[xdot; z]/dp, column-major, N_STATES + N_ALGEBRAICS rows */
+int model_parameter_jacobian(const double values[], double jacobian[]);
 
 #endif
