@@ -49,7 +49,8 @@ class BuiltFmu:
     rebuilt: bool
 
 
-EXPORTER_MODULES = ("archive", "build", "codegen", "errors", "files", "frontend", "model_description", "symbolic", "variables")
+EXPORTER_MODULES = ("archive", "build", "codegen", "errors", "files", "frontend", "index_reduction",
+                    "model_description", "symbolic", "variables")
 
 
 def exporter_hash() -> str:

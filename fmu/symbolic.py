@@ -22,6 +22,7 @@ from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from .errors import UnsupportedModelError
 from .frontend import ModelicaPackage
+from .index_reduction import reduce_index
 
 
 @dataclass(frozen=True)
@@ -159,6 +160,11 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     )
     equation_texts = [str(e) for e in dae.equations]
     unknown_symbols = dx_symbols + z_symbols
+    reduced = reduce_index(package, model_name, residual, equation_texts, time, states, x_symbols, dx_symbols,
+                           algebraics, z_symbols, u_symbols, parameters)
+    if reduced is not None:  # constraints between declared states: solve the index-1 system instead
+        states, algebraics, x_symbols = reduced.state_variables, reduced.algebraic_variables, reduced.states
+        residual, equation_texts, unknown_symbols = reduced.residual, reduced.equation_texts, reduced.unknowns()
     unknown_names = [str(s) for s in unknown_symbols]
     solution = _solve_sorted(model_name, residual, unknown_symbols, unknown_names, equation_texts)
 
@@ -176,7 +182,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
         u=ca.vertcat(*u_symbols),
         p=ca.vertcat(*p_symbols),
         state_derivatives=ca.vertcat(*solution[:n_states]),
-        algebraic_values=ca.vertcat(*solution[n_states:]),
+        algebraic_values=ca.vertcat(*solution[n_states:n_states + len(algebraics)]),
         equation_texts=equation_texts,
     )
 

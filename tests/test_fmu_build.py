@@ -87,7 +87,8 @@ def test_unbalanced_model_lists_the_unknowns(tmp_path):
 def test_structurally_singular_model_names_equation_and_variable(tmp_path):
     write_model(tmp_path, "model Broken\n  Real x(start = 1);\n  Real y;\nequation\n  der(x) = -x;\n"
                           "  x = 2*time;\nend Broken;\n")
-    with pytest.raises(UnsupportedModelError, match=r"structurally singular: equations #2 .*unmatched unknowns: y"):
+    with pytest.raises(UnsupportedModelError, match=r"structurally singular: equations #1 .*; #2 .* over-determine x "
+                                                    r"\(2 equations for 1 unknowns\); y under-determined \(1 unknowns in no equation\)"):
         build_package(tmp_path, tmp_path / "out")
 
 
