@@ -137,9 +137,10 @@ def fmi2_model_description(header: ModelHeader, table: VariableTable, dependenci
     for entry in listed:
         if entry.causality == "output":
             unknown(outputs, entry, continuous_knowns)
-    derivatives = ET.SubElement(structure, "Derivatives")
-    for entry in table.of_kind(Kind.DERIVATIVE):
-        unknown(derivatives, entry, continuous_knowns)
+    if table.of_kind(Kind.DERIVATIVE):  # the schema allows no empty <Derivatives/> (a model without states)
+        derivatives = ET.SubElement(structure, "Derivatives")
+        for entry in table.of_kind(Kind.DERIVATIVE):
+            unknown(derivatives, entry, continuous_knowns)
     initial = ET.SubElement(structure, "InitialUnknowns")
     for entry in listed:
         if entry.initial == "calculated" and (entry.causality == "output" or entry.kind is Kind.DERIVATIVE):

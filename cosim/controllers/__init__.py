@@ -2,7 +2,8 @@
 
 Each controller is one module here; :mod:`controller_base` holds the shared interface. The
 modules are FMU sources: :func:`build_controllers` packs each with its dependencies and, for
-the state-feedback designs, the plant linearisation it designs its gain on.
+the state-feedback designs, the plant linearisation it designs its gain on. :mod:`.native`
+builds the same state-feedback controllers as native FMUs from Modelica, gains designed in Python.
 """
 from __future__ import annotations
 
@@ -119,7 +120,10 @@ def build_for_dipc_build(out_dir: Path | str, plant_fmus) -> list[Path]:
     """``dipc build`` hook (``fmu.commands.EXTRA_BUILDERS``): build the controller FMUs next to
     the plant FMUs just built in ``out_dir``; return those (re)built, for its report."""
     del plant_fmus  # found again under out_dir, where the plant build put them
-    return [path for path, rebuilt in _build_all(out_dir, out_dir) if rebuilt]
+    from .native import build_native_controllers
+
+    return ([path for path, rebuilt in _build_all(out_dir, out_dir) if rebuilt]
+            + [built.path for built in build_native_controllers(out_dir) if built.rebuilt])
 
 
 def _build_all(plant_fmu_dir, out_dir, force: bool = False, plant_parameters=None) -> list[tuple[Path, bool]]:

@@ -34,9 +34,15 @@ def load_linearisation(path: Path) -> tuple[np.ndarray, np.ndarray]:
     ``cosim.controllers.linearisation_json``.
     """
     data = json.loads(Path(path).read_text())
-    order = [data["state_names"].index(name) for name in STATE_NAMES]
-    a = np.asarray(data["A"], dtype=float)[np.ix_(order, order)]
-    b = np.asarray(data["B"], dtype=float)[order][:, [data["input_names"].index(FORCE_INPUT)]]
+    return force_model(data["A"], data["B"], data["state_names"], data["input_names"])
+
+
+def force_model(a, b, state_names, input_names) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` and the force column ``b`` of a linearisation with states ``state_names`` and
+    inputs ``input_names``, reordered to :data:`STATE_NAMES`."""
+    order = [list(state_names).index(name) for name in STATE_NAMES]
+    a = np.asarray(a, dtype=float)[np.ix_(order, order)]
+    b = np.asarray(b, dtype=float)[order][:, [list(input_names).index(FORCE_INPUT)]]
     return a, b
 
 

@@ -1,0 +1,119 @@
+"""Native controller FMUs: the suite's state-feedback controllers as Modelica blocks.
+
+``modelica/DIPC/Controllers`` holds the control law ``F = -K (s - s_ref)`` with the gains as
+parameters; the suite's compiler (:mod:`fmu.build`) makes native FMUs of it, which the C
+stepping loop (:mod:`cosim.native_loop`) runs without Python. The gains are designed here, in
+Python, with the same designs (:func:`~cosim.controllers.controller_base.lqr_gain`,
+:func:`~cosim.controllers.controller_base.pole_placement_gain`) and default tuning as the
+Python controller FMUs, on the plant FMU's linearisation at each scenario's plant parameters,
+and given to the FMU as start values. The Python controllers stay the Python path.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from .controller_base import STATE_NAMES, force_model, lqr_gain, pole_placement_gain
+from .gantry import GANTRY_FORCE_WEIGHT, GANTRY_STATE_WEIGHTS
+from .lqr import DEFAULT_FORCE_WEIGHT, DEFAULT_STATE_WEIGHTS
+from .pole_placement import DEFAULT_POLES
+
+MODELICA_FOLDER = Path(__file__).resolve().parents[2] / "modelica"
+#: Where, under a build folder, the native controller FMUs go (``fmi2/`` and ``fmi3/`` below).
+NATIVE_SUBFOLDER = Path("controllers") / "native"
+GAIN_NAMES = tuple(f"K_{name}" for name in STATE_NAMES)
+
+
+@dataclass(frozen=True)
+class NativeDesign:
+    """How one native controller's gains are designed.
+
+    ``defaults`` are the design parameters (LQR weights ``q_<state>``, ``r_F``; or poles
+    ``pole1`` ... ``pole6`` in 1/s) with the Python controller's defaults.
+    """
+
+    model_name: str  # Modelica name; the FMU is <last part>.fmu
+    method: str  # "lqr" or "pole_placement"
+    defaults: tuple[tuple[str, float], ...]
+
+    @property
+    def identifier(self) -> str:
+        return self.model_name.rsplit(".", 1)[-1]
+
+
+def _lqr_defaults(state_weights, force_weight) -> tuple[tuple[str, float], ...]:
+    return (*((f"q_{name}", w) for name, w in zip(STATE_NAMES, state_weights)), ("r_F", force_weight))
+
+
+NATIVE_CONTROLLERS = {design.identifier: design for design in (
+    NativeDesign("DIPC.Controllers.LqrController", "lqr", _lqr_defaults(DEFAULT_STATE_WEIGHTS, DEFAULT_FORCE_WEIGHT)),
+    NativeDesign("DIPC.Controllers.PolePlacementController", "pole_placement",
+                 tuple((f"pole{i}", p) for i, p in enumerate(DEFAULT_POLES, start=1))),
+    NativeDesign("DIPC.Controllers.GantryController", "lqr", _lqr_defaults(GANTRY_STATE_WEIGHTS, GANTRY_FORCE_WEIGHT)),
+)}
+
+
+def build_native_controllers(out_dir: Path | str, force: bool = False) -> list:
+    """Compile every native controller into ``out_dir/controllers/native/fmi{2,3}/``.
+
+    Returns :class:`fmu.build.BuiltFmu` records; a build is skipped while the Modelica source
+    and the exporter are unchanged.
+    """
+    from fmu.build import build_package  # the compiler: only when building
+
+    return build_package(MODELICA_FOLDER, Path(out_dir) / NATIVE_SUBFOLDER,
+                         [design.model_name for design in NATIVE_CONTROLLERS.values()], force)
+
+
+def native_design(fmu_path: Path | str) -> NativeDesign | None:
+    """The design of a native controller FMU, found by its model name; None for another FMU."""
+    from fmpy import read_model_description
+
+    model_name = read_model_description(str(fmu_path), validate=False).modelName
+    return next((d for d in NATIVE_CONTROLLERS.values() if d.model_name == model_name), None)
+
+
+def native_start_values(design: NativeDesign, plant_fmu: Path | str, plant_parameters: dict[str, float],
+                        controller_parameters: dict[str, float]) -> dict[str, float]:
+    """Start values for a native controller FMU: its gains ``K_<state>`` designed for the plant
+    at ``plant_parameters`` (SI), then every controller parameter that is not a design
+    parameter (``x_ref``, ...) passed through.
+
+    ``controller_parameters`` may hold design parameters under the Python controllers' names
+    (``q_theta1``, ``r_F``, ``pole3``, ...), which replace the defaults.
+    """
+    design_values = dict(design.defaults)
+    passed_on = {}
+    for name, value in controller_parameters.items():
+        if name in design_values:
+            design_values[name] = float(value)
+        else:
+            passed_on[name] = value
+    gains = designed_gains(design.method, tuple(design_values.items()), str(Path(plant_fmu).resolve()),
+                           tuple(sorted((k, float(v)) for k, v in plant_parameters.items())))
+    return {**dict(zip(GAIN_NAMES, gains)), **passed_on}
+
+
+@lru_cache(maxsize=256)
+def designed_gains(method: str, design_values: tuple, plant_fmu: str, plant_parameters: tuple) -> tuple[float, ...]:
+    """``K`` in :data:`STATE_NAMES` order; cached: a campaign designs once per plant and tuning."""
+    a, b = _force_model(plant_fmu, plant_parameters)
+    values = dict(design_values)
+    if method == "lqr":
+        gain = lqr_gain(a, b, [values[f"q_{name}"] for name in STATE_NAMES], values["r_F"])
+    elif method == "pole_placement":
+        gain = pole_placement_gain(a, b, [values[f"pole{i}"] for i in range(1, len(STATE_NAMES) + 1)])
+    else:
+        raise ValueError(f"unknown design method {method!r}; expected 'lqr' or 'pole_placement'")
+    return tuple(float(k) for k in np.asarray(gain).reshape(len(STATE_NAMES)))
+
+
+@lru_cache(maxsize=64)
+def _force_model(plant_fmu: str, plant_parameters: tuple) -> tuple[np.ndarray, np.ndarray]:
+    from fmu.linearise import linearise  # the build stage: only needed when designing
+
+    linearisation = linearise(plant_fmu, dict(plant_parameters))
+    return force_model(linearisation.A, linearisation.B, linearisation.state_names, linearisation.input_names)

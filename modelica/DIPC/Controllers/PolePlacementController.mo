@@ -1,0 +1,4 @@
+within DIPC.Controllers;
+block PolePlacementController "Pole placement about the upright equilibrium (gains from cosim.controllers.native, design pole_placement)"
+  extends StateFeedback;
+end PolePlacementController;

@@ -1,0 +1,83 @@
+"""Native controller FMUs (modelica/DIPC/Controllers) against the tests' own designs and the
+Python controller FMUs they replace."""
+import numpy as np
+import pytest
+
+from cosim.config import Component, Scenario, SensorNoise, Saturation, SystemConfig
+from cosim.controllers.native import NATIVE_CONTROLLERS, build_native_controllers, native_design, native_start_values
+from cosim.master import CoSimulation, simulate
+from design import force_model, lqr_gain
+
+
+@pytest.fixture(scope="module")
+def native_controllers(plant_fmus) -> dict:
+    """{(identifier, fmi_version): Path} of the native controller FMUs."""
+    out = plant_fmus[("inverted", 2)].parent.parent.parent / "test-native"
+    return {(built.model_name.rsplit(".", 1)[-1], built.fmi_version): built.path
+            for built in build_native_controllers(out)}
+
+
+def test_the_lqr_gains_are_the_riccati_solution_for_the_scenarios_plant(plant_fmus, native_controllers):
+    """At other plant parameters the gain is designed for those parameters, not the defaults."""
+    plant = plant_fmus["inverted", 2]
+    parameters = {"m1": 2.0, "m2": 0.5, "m3": 0.8, "l1": 0.7, "l2": 1.3}
+    design = native_design(native_controllers["LqrController", 2])
+    values = native_start_values(design, plant, parameters, {"x_ref": 0.5})
+    expected = lqr_gain(*force_model(plant, parameters)).ravel()
+    # the same Riccati solution from the same linearisation: equal up to the solver's rounding
+    np.testing.assert_allclose([values[f"K_{s}"] for s in ("x", "theta1", "theta2", "v", "omega1", "omega2")],
+                               expected, rtol=1e-12)
+    assert values["x_ref"] == 0.5
+
+
+def test_pole_placement_puts_the_closed_loop_eigenvalues_at_the_poles(plant_fmus, native_controllers):
+    plant = plant_fmus["inverted", 2]
+    poles = {f"pole{i}": -float(i) for i in range(1, 7)}
+    values = native_start_values(native_design(native_controllers["PolePlacementController", 3]), plant, {}, poles)
+    a, b = force_model(plant)
+    gain = np.array([[values[f"K_{s}"] for s in ("x", "theta1", "theta2", "v", "omega1", "omega2")]])
+    # eigenvalues of a 6x6 matrix with gains ~1e3: a relative 1e-6 leaves room for its conditioning
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(a - b @ gain).real), np.sort(list(poles.values())),
+                               rtol=1e-6)
+
+
+def test_every_native_controller_fmu_is_found_by_its_model_name(native_controllers):
+    for (identifier, _), path in native_controllers.items():
+        assert native_design(path) is NATIVE_CONTROLLERS[identifier]
+
+
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_the_native_lqr_closes_the_loop_as_the_python_lqr_does(plant_fmus, controllers, native_controllers, version):
+    """Same design, same law: the trajectories differ only by the rounding of the control law's
+    arithmetic (another order of operations in the generated C)."""
+    plant = Component("plant", plant_fmus["inverted", 2], start_values={"theta1": 0.1, "theta2": -0.05})
+    scenario = Scenario(stop_time=3.0, step_size=1e-3)
+    start_values = native_start_values(native_design(native_controllers["LqrController", version]),
+                                       plant.path, {}, {"x_ref": 0.2})
+    native_system = SystemConfig((Component("controller", native_controllers["LqrController", version],
+                                            start_values=start_values), plant))
+    python_system = SystemConfig((Component("controller", controllers["LqrController"],
+                                            start_values={"x_ref": 0.2}), plant))
+    with CoSimulation(native_system, scenario) as cosimulation:
+        native = cosimulation.run()
+        assert cosimulation.ran_natively
+    python = simulate(python_system, scenario)
+    # a stable closed loop damps rounding differences (1e-16 relative per step) instead of
+    # growing them; 1e-10 absolute is far below any physical effect and far above that rounding
+    for signal in ("plant.x", "plant.theta1", "plant.theta2", "controller.F"):
+        np.testing.assert_allclose(native[signal], python[signal], rtol=0, atol=1e-10)
+    assert abs(native["plant.x"].iloc[-1] - 0.2) < 0.05 and abs(native["plant.theta1"].iloc[-1]) < 0.01
+
+
+def test_a_native_closed_loop_with_noise_and_saturation_matches_the_python_loop_bit_for_bit(
+        plant_fmus, native_controllers):
+    plant = Component("plant", plant_fmus["inverted", 3], start_values={"theta1": 0.1})
+    controller = native_controllers["LqrController", 2]
+    system = SystemConfig((Component("controller", controller, start_values=native_start_values(
+        native_design(controller), plant.path, {}, {})), plant))
+    scenario = Scenario(stop_time=2.0, step_size=1e-3, noise=SensorNoise({"plant.theta1": 1e-3}, seed=3),
+                        saturations=(Saturation("plant.F", -10.0, 10.0),))
+    frames = [simulate(system, scenario, native=native) for native in (False, True)]
+    a, b = (frame.to_numpy() for frame in frames)
+    assert ((a == b) | (np.isnan(a) & np.isnan(b))).all()
+    assert frames[0]["plant.F"].abs().max() == 10.0  # the saturation acted
