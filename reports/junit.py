@@ -1,21 +1,29 @@
 """JUnit XML of the check records, for CI.
 
-One ``<testcase>`` per record (``classname`` = stage, ``name`` = element, with the scenario in
-brackets when there is one). FMU checks and the hand-derivation audit go to separate
-``<testsuite>`` elements so that a CI job can gate on the FMUs alone; in both, a FAIL is a
-``<failure>`` and an ERROR an ``<error>``.
+One ``<testsuite>`` per FMU, named with its file and FMI version
+(``"fmi2/InvertedDoublePendulum.fmu (FMI 2.0)"``, properties: path, model, SHA-256); its test
+cases are its checks, ``classname`` = ``<FMU>.<stage>``, ``name`` = the element with the
+scenario in brackets, unique within the suite (a repeat gets `` #2``). A FAIL is a
+``<failure>``, an ERROR an ``<error>``: these are the failures the verdict is made of.
+
+The hand derivation's audit is a separate suite whose cases never fail: a finding does not fail
+the verdict, so it must not turn a CI run red. Each case carries the finding as properties
+(verdict, printed, correct, location) and its explanation as ``<system-out>``.
 """
 from __future__ import annotations
 
-import json
 import xml.etree.ElementTree as ET
+from collections import Counter
 
 from validation.records import CheckRecord, Verdict
 
-from .summary import derivation_findings, fmu_check_records
+from .findings import derivation_findings
+from .results import FmuInfo
+from .summary import NO_FMU, derivation_records, records_by_fmu
+from .text import tolerance_text, value_text
 
-FMU_SUITE = "fmu checks"
-AUDIT_SUITE = "hand-derivation audit"
+AUDIT_SUITE = "hand-derivation findings (reported; never fail the verdict)"
+CAMPAIGN_SUITE = "campaign scenarios without an FMU"
 
 
 def testcase_name(record: CheckRecord) -> str:
@@ -23,18 +31,43 @@ def testcase_name(record: CheckRecord) -> str:
     return f"{record.element} [{record.scenario}]" if record.scenario else record.element
 
 
+def _unique_names(records: list[CheckRecord]) -> list[str]:
+    seen: Counter = Counter()
+    names = []
+    for record in records:
+        name = testcase_name(record)
+        seen[name] += 1
+        names.append(name if seen[name] == 1 else f"{name} #{seen[name]}")
+    return names
+
+
 def _detail(record: CheckRecord) -> str:
-    return "\n".join(f"{label}: {json.dumps(value, default=str)}" for label, value in (
-        ("expected", record.expected), ("measured", record.measured),
-        ("tolerance", record.tolerance), ("message", record.message)))
+    return "\n".join(f"{label}: {text}" for label, text in (
+        ("expected", value_text(record.expected)), ("measured", value_text(record.measured)),
+        ("tolerance", tolerance_text(record.tolerance)), ("message", record.message)))
 
 
-def _testsuite(name: str, records: list[CheckRecord]) -> ET.Element:
+def _properties(parent: ET.Element, values: dict) -> None:
+    properties = ET.SubElement(parent, "properties")
+    for name, value in values.items():
+        ET.SubElement(properties, "property", name=name, value=str(value))
+
+
+def _class_prefix(label: str) -> str:
+    # CI tools split a classname at dots into package and class: the FMU's file name keeps
+    # its dot-free stem and folder, so that "fmi2-InvertedDoublePendulum" is one package.
+    return label.removesuffix(".fmu").replace("/", "-").replace(".", "_")
+
+
+def _fmu_suite(name: str, prefix: str, records: list[CheckRecord], properties: dict) -> ET.Element:
     suite = ET.Element("testsuite", name=name, tests=str(len(records)),
                        failures=str(sum(r.verdict is Verdict.FAIL for r in records)),
                        errors=str(sum(r.verdict is Verdict.ERROR for r in records)))
-    for record in records:
-        case = ET.SubElement(suite, "testcase", classname=record.stage, name=testcase_name(record))
+    if properties:
+        _properties(suite, properties)
+    for record, case_name in zip(records, _unique_names(records)):
+        case = ET.SubElement(suite, "testcase", classname=f"{prefix}.{record.stage.replace(':', '.')}",
+                             name=case_name)
         if record.verdict is not Verdict.PASS:
             tag = "failure" if record.verdict is Verdict.FAIL else "error"
             outcome = ET.SubElement(case, tag, message=record.message or record.verdict.value,
@@ -43,21 +76,55 @@ def _testsuite(name: str, records: list[CheckRecord]) -> ET.Element:
     return suite
 
 
-def junit_xml(records: list[CheckRecord]) -> str:
+def _audit_suite(records: list[CheckRecord]) -> ET.Element:
+    findings = {id(f.record): f for f in derivation_findings(records)}
+    suite = ET.Element("testsuite", name=AUDIT_SUITE, tests=str(len(records)), failures="0", errors="0")
+    _properties(suite, {"affects_verdict": "false",
+                        "disagreeing": sum(r.verdict is Verdict.FAIL for r in records),
+                        "not_checkable": sum(r.verdict is Verdict.ERROR for r in records)})
+    for record, case_name in zip(records, _unique_names(records)):
+        case = ET.SubElement(suite, "testcase", classname=f"derivation.{record.stage}", name=case_name)
+        finding = findings.get(id(record))
+        if finding is None:
+            continue
+        _properties(case, {"finding": record.verdict.value, "printed": value_text(record.measured),
+                           "correct": value_text(record.expected),
+                           "location": record.extra.get("location", ""),
+                           **{key: value for key, value in finding.source.items()}})
+        out = ET.SubElement(case, "system-out")
+        out.text = f"{record.message}\nConsequence: {finding.consequence}"
+    return suite
+
+
+def junit_xml(records: list[CheckRecord], fmus: dict[str, FmuInfo]) -> str:
     """Return the JUnit XML document for ``records``.
 
     Parameters
     ----------
     records : list of CheckRecord
+    fmus : dict
+        {path: FmuInfo} of the results' FMUs.
 
     Returns
     -------
     str
-        A ``<testsuites>`` document with the suites ``"fmu checks"`` and
-        ``"hand-derivation audit"``.
+        A ``<testsuites>`` document: one suite per FMU, one for FMU checks that name no FMU
+        (if any), and the hand-derivation findings suite (never failing).
     """
-    suites = [_testsuite(FMU_SUITE, fmu_check_records(records)),
-              _testsuite(AUDIT_SUITE, derivation_findings(records))]
+    suites = []
+    for path, group in records_by_fmu(records, fmus).items():
+        info = fmus.get(path)
+        if path == NO_FMU:
+            suites.append(_fmu_suite(CAMPAIGN_SUITE, "campaign", group, {}))
+        elif info is None:
+            suites.append(_fmu_suite(path, _class_prefix(path.rsplit("/", 1)[-1]), group, {"path": path}))
+        else:
+            suites.append(_fmu_suite(info.title, _class_prefix(info.label), group,
+                                     {"path": path, "model": info.model, "fmi_version": info.fmi_version,
+                                      "sha256": info.sha256}))
+    audit = derivation_records(records)
+    if audit:
+        suites.append(_audit_suite(audit))
     root = ET.Element("testsuites", tests=str(len(records)),
                       failures=str(sum(int(s.get("failures")) for s in suites)),
                       errors=str(sum(int(s.get("errors")) for s in suites)))

@@ -28,7 +28,8 @@ from validation.records import CheckRecord, Verdict, fmu_failures
 from . import figures
 from .junit import junit_xml
 from .results import Results, load_results
-from .summary import derivation_findings, stage_counts, summary, verdict_counts
+from .text import tolerance_text, value_text
+from .summary import derivation_records, stage_counts, summary, verdict_counts
 
 HTML_FILE, PDF_FILE, JUNIT_FILE, SUMMARY_FILE = ("report.html", "report.pdf", "junit.xml",
                                                  "summary.json")
@@ -65,19 +66,9 @@ def _environment() -> jinja2.Environment:
     environment = jinja2.Environment(
         loader=jinja2.PackageLoader("reports", "templates"), autoescape=True,
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
-    environment.filters["value"] = display_value
+    environment.filters["value"] = value_text
+    environment.filters["tolerance"] = tolerance_text
     return environment
-
-
-def display_value(value: Any) -> str:
-    """A record's expected/measured/tolerance as table text (terms verbatim, numbers to 6 digits)."""
-    if value is None:
-        return "—"
-    if isinstance(value, str):
-        return value
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    return json.dumps(value, default=str)
 
 
 def _read_table(path: Path, what: str) -> tuple[pd.DataFrame | None, str]:
@@ -165,11 +156,13 @@ def _context(results: Results, report_summary: dict, l1: float, l2: float) -> di
     closed_loop_runs, filmstrips = _closed_loop_figures(results, l1, l2)
     if not filmstrips:
         filmstrips = _first_trajectory_filmstrip(frames, l1, l2)
-    findings = derivation_findings(results.records)
+    findings = derivation_records(results.records)
     study = results.step_size_study
     return {
         "summary": report_summary,
         "records": [_record_row(r) for r in results.records],
+        "total": len(results.records),
+        "by_verdict": verdict_counts(results.records),
         "stages": list(dict.fromkeys(r.stage for r in results.records)),
         "verdicts": [v.value for v in Verdict],
         "fmu_failures": fmu_failures(results.records),
@@ -213,13 +206,14 @@ def build_report(directory: Path | str, l1: float = 1.0, l2: float = 1.0) -> Rep
     results = load_results(directory)
     directory = results.directory
     names = {"html": HTML_FILE, "pdf": PDF_FILE, "junit": JUNIT_FILE, "summary": SUMMARY_FILE}
-    report_summary = summary(results.records, names)
+    fmus = results.fmus()
+    report_summary = summary(results.records, names, fmus)
     context = _context(results, report_summary, l1, l2)
     template = _environment().get_template(TEMPLATE)
     # The PDF takes most of the time (WeasyPrint): HTML and JUnit are there to read before it,
     # and the summary comes last (see the module docstring).
     write_atomically(directory / HTML_FILE, template.render(context, interactive=True))
-    write_atomically(directory / JUNIT_FILE, junit_xml(results.records))
+    write_atomically(directory / JUNIT_FILE, junit_xml(results.records, fmus))
     write_atomically(directory / PDF_FILE, weasyprint.HTML(string=template.render(context, interactive=False),
                                                            base_url=str(directory)).write_pdf())
     write_atomically(directory / SUMMARY_FILE, json.dumps(report_summary, indent=2) + "\n")

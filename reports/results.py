@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections import Counter
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 from validation.records import CheckRecord, Verdict
@@ -34,6 +35,38 @@ class Eigenvalues:
     label: str
     open_loop: list[complex]
     closed_loop: list[complex]
+
+
+@dataclass(frozen=True)
+class FmuInfo:
+    """One FMU of the results, as the report names it.
+
+    Parameters
+    ----------
+    path : str
+        The path the results give (the key of ``provenance.fmus`` and of records'
+        ``extra["fmu"]``).
+    label : str
+        Unique short name: the file name, with its folder where two FMUs share a file name
+        (``"fmi3/InvertedDoublePendulum.fmu"``).
+    model, fmi_version : str
+        From the model description; ``"unknown"`` when the results do not say.
+    sha256 : str
+    units : dict
+        {variable: unit} from the model description.
+    """
+
+    path: str
+    label: str
+    model: str
+    fmi_version: str
+    sha256: str
+    units: dict = field(default_factory=dict)
+
+    @property
+    def title(self) -> str:
+        """``"fmi2/InvertedDoublePendulum.fmu (FMI 2.0)"``: the file and the FMI version."""
+        return f"{self.label} (FMI {self.fmi_version})"
 
 
 @dataclass(frozen=True)
@@ -79,6 +112,30 @@ class Results:
     def results_file(self) -> Path:
         """Path of ``results.json``."""
         return self.directory / RESULTS_FILE
+
+    def fmus(self) -> dict[str, FmuInfo]:
+        """{path: FmuInfo} of every FMU in the provenance, in its order."""
+        return fmu_infos(self.provenance)
+
+
+def fmu_infos(provenance: dict) -> dict[str, FmuInfo]:
+    """{path: FmuInfo} of the FMUs a results file's provenance lists.
+
+    The model and FMI version come from ``provenance.fmu_descriptions`` (written since the
+    reports name them); older results give ``"unknown"``.
+    """
+    hashes = provenance.get("fmus") or {}
+    descriptions = provenance.get("fmu_descriptions") or {}
+    names = Counter(PurePath(path).name for path in hashes)
+    infos = {}
+    for path, digest in hashes.items():
+        pure = PurePath(path)
+        label = pure.name if names[pure.name] == 1 else f"{pure.parent.name}/{pure.name}"
+        description = descriptions.get(path) or {}
+        infos[path] = FmuInfo(path, label, str(description.get("model", "unknown")),
+                              str(description.get("fmi_version", "unknown")), str(digest),
+                              dict(description.get("units") or {}))
+    return infos
 
 
 def _require(condition: bool, path: Path, problem: str) -> None:

@@ -1,8 +1,8 @@
 """Overall verdict and record counts: what the report, ``summary.json`` and the CLI print.
 
 The overall verdict is about the FMUs only: it is PASS when no FMU check failed or errored.
-Findings about the hand derivation (``fmu_check=False``) are counted separately and never turn
-the verdict to FAIL.
+Findings about the hand derivation (``fmu_check=False``) are counted in a block of their own,
+which says that they do not enter the verdict, and never turn it to FAIL.
 """
 from __future__ import annotations
 
@@ -11,8 +11,15 @@ from typing import Iterable
 
 from validation.records import CheckRecord, Verdict, fmu_failures
 
+from .findings import derivation_findings as findings_of
+from .results import FmuInfo
+
 PASS, FAIL = "PASS", "FAIL"
 VERDICTS = tuple(v.value for v in Verdict)
+#: The group of FMU checks that name no FMU (a campaign scenario that could not start).
+NO_FMU = "no FMU"
+VERDICT_RULE = ("FAIL when any FMU check fails or errors; findings about the hand derivation "
+                "are reported but never change the verdict")
 
 
 def overall_verdict(records: list[CheckRecord]) -> str:
@@ -25,7 +32,7 @@ def fmu_check_records(records: Iterable[CheckRecord]) -> list[CheckRecord]:
     return [r for r in records if r.fmu_check]
 
 
-def derivation_findings(records: Iterable[CheckRecord]) -> list[CheckRecord]:
+def derivation_records(records: Iterable[CheckRecord]) -> list[CheckRecord]:
     """Records about the hand derivation (reported, never failing the FMU)."""
     return [r for r in records if not r.fmu_check]
 
@@ -44,7 +51,16 @@ def stage_counts(records: Iterable[CheckRecord]) -> dict[str, dict[str, int]]:
     return {stage: verdict_counts(group) for stage, group in by_stage.items()}
 
 
-def summary(records: list[CheckRecord], files: dict[str, str]) -> dict:
+def records_by_fmu(records: Iterable[CheckRecord], fmus: dict[str, FmuInfo]) -> dict[str, list[CheckRecord]]:
+    """FMU checks grouped by the FMU they ran on (``extra["fmu"]``): {FMU path or NO_FMU: records},
+    the FMUs in the provenance's order."""
+    grouped: dict[str, list[CheckRecord]] = {path: [] for path in fmus}
+    for record in fmu_check_records(records):
+        grouped.setdefault(str(record.extra.get("fmu") or NO_FMU), []).append(record)
+    return {path: group for path, group in grouped.items() if group}
+
+
+def summary(records: list[CheckRecord], files: dict[str, str], fmus: dict[str, FmuInfo]) -> dict:
     """The content of ``summary.json``.
 
     Parameters
@@ -53,19 +69,35 @@ def summary(records: list[CheckRecord], files: dict[str, str]) -> dict:
     files : dict
         {kind: file name} of the files written (``html``, ``pdf``, ``junit``, ``summary``),
         relative to the results directory so that the summary stays valid when it is moved.
+    fmus : dict
+        {path: FmuInfo} of the results' FMUs.
 
     Returns
     -------
     dict
-        ``verdict``, ``total``, ``by_verdict``, ``by_stage``, ``fmu_checks`` and
-        ``derivation_findings`` (each {verdict: count}), and ``files``.
+        ``verdict`` and ``verdict_rule``; ``fmu_checks``: the block the verdict is computed
+        from (its counts, by stage and by FMU with each FMU's file, model, FMI version,
+        SHA-256 and verdict); ``derivation_findings``: the separate block of the hand
+        derivation's audit (``affects_verdict: false``, counts, and each finding); ``files``.
     """
+    checks = fmu_check_records(records)
+    audit = derivation_records(records)
+    by_fmu = {}
+    for path, group in records_by_fmu(records, fmus).items():
+        info = fmus.get(path)
+        by_fmu[info.title if info else path] = {
+            "path": path, "model": info.model if info else None,
+            "fmi_version": info.fmi_version if info else None, "sha256": info.sha256 if info else None,
+            "verdict": overall_verdict(group), **verdict_counts(group)}
+    counts = verdict_counts(audit)
     return {
         "verdict": overall_verdict(records),
-        "total": len(records),
-        "by_verdict": verdict_counts(records),
-        "by_stage": stage_counts(records),
-        "fmu_checks": verdict_counts(fmu_check_records(records)),
-        "derivation_findings": verdict_counts(derivation_findings(records)),
+        "verdict_rule": VERDICT_RULE,
+        "fmu_checks": {"verdict": overall_verdict(records), "total": len(checks), **verdict_counts(checks),
+                       "by_stage": stage_counts(checks), "by_fmu": by_fmu},
+        "derivation_findings": {
+            "affects_verdict": False, "elements_audited": len(audit), "agreeing": counts["pass"],
+            "disagreeing": counts["fail"], "not_checkable": counts["error"],
+            "findings": [finding.to_json() for finding in findings_of(audit)]},
         "files": files,
     }

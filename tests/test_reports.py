@@ -15,16 +15,19 @@ import re
 import shutil
 import subprocess
 import xml.etree.ElementTree as ET
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from junitparser import JUnitXml
 from PIL import Image
 
 from reports import figures
 from reports import commands
-from reports.render import display_value
+from reports.junit import AUDIT_SUITE
+from reports.text import value_text
 from reports.results import RESULTS_FILE
 from validation.audit import audit_derivation
 from validation.records import CheckRecord, Verdict
@@ -65,13 +68,17 @@ def _trajectory_frame(up: int, leaves_tube: bool) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
+def fmu_path(stem: str) -> str:
+    return f"build/fmus/fmi2/{stem}.fmu"
+
+
 def _trajectory_record(stem: str, scenario: str, signal: str, fails: bool) -> CheckRecord:
     return CheckRecord(
         name="trajectory", stage="fmu:trajectory", element=signal, expected=0.0,
         measured=3 * TUBE_HALF_WIDTH if fails else 0.3 * TUBE_HALF_WIDTH,
         tolerance=TUBE_HALF_WIDTH, verdict=Verdict.FAIL if fails else Verdict.PASS,
         message="leaves the tolerance tube at t = 1.51 s" if fails else "inside the tube",
-        scenario=scenario, extra={"trajectory": f"{stem}/{scenario}"})
+        scenario=scenario, extra={"trajectory": f"{stem}/{scenario}", "fmu": fmu_path(stem)})
 
 
 def _closed_loop_frame(decay: float) -> pd.DataFrame:
@@ -120,17 +127,23 @@ def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
             records += [_trajectory_record(stem, scenario, signal, fails and signal == "theta1")
                         for signal in SIGNALS]
     records.append(CheckRecord("eigenvalues", "fmu:eigenvalues", "lambda[0]", 3.1416, 3.1417,
-                               1e-3, Verdict.PASS, scenario=FMU_STEMS[0]))
+                               1e-3, Verdict.PASS, scenario=FMU_STEMS[0],
+                               extra={"fmu": fmu_path(FMU_STEMS[0])}))
     if failing_fmu:
         records.append(CheckRecord("energy", "fmu:energy", "totalEnergy", 0.0, None, 1e-6,
                                    Verdict.ERROR, "signal totalEnergy missing from the FMU",
-                                   scenario=f"{FMU_STEMS[1]}/free_swing"))
+                                   scenario=f"{FMU_STEMS[1]}/free_swing",
+                                   extra={"fmu": fmu_path(FMU_STEMS[1])}))
     if missing_trajectory:
         trajectories[MISSING_TRAJECTORY] = "trajectories/never_written.csv"
     data = {
         "records": [r.to_json() for r in [*records, *audit_records]],
-        "provenance": {"fmus": {f"build/fmus/fmi2/{stem}.fmu": f"{index:064x}"
+        "provenance": {"fmus": {fmu_path(stem): f"{index:064x}"
                                 for index, stem in enumerate(FMU_STEMS, start=1)},
+                       "fmu_descriptions": {fmu_path(stem): {"model": f"DIPC.{stem}", "fmi_version": "2.0",
+                                                             "units": {"x": "m", "theta1": "rad",
+                                                                       "theta2": "rad"}}
+                                            for stem in FMU_STEMS},
                        "tool_versions": {"python": "3.11.9", "fmpy": "0.3.32"},
                        "git_commit": "0123456789abcdef0123456789abcdef01234567",
                        "date": "2026-12-13T18:00:00+00:00",
@@ -216,22 +229,35 @@ def test_audit_findings_do_not_fail_the_verdict(passing_report, audit_records):
     directory, _ = passing_report
     summary = _summary(directory)
     assert any(r.verdict is Verdict.FAIL for r in audit_records)
-    assert summary["verdict"] == "PASS"
+    assert summary["verdict"] == summary["fmu_checks"]["verdict"] == "PASS"
     assert summary["fmu_checks"]["fail"] == summary["fmu_checks"]["error"] == 0
-    assert summary["derivation_findings"]["fail"] == sum(r.verdict is Verdict.FAIL
-                                                         for r in audit_records)
+    findings = summary["derivation_findings"]
+    assert findings["affects_verdict"] is False
+    assert findings["disagreeing"] == sum(r.verdict is Verdict.FAIL for r in audit_records)
+    assert findings["not_checkable"] == sum(r.verdict is Verdict.ERROR for r in audit_records)
+    assert [(f["stage"], f["element"]) for f in findings["findings"]] == [
+        (r.stage, r.element) for r in audit_records if r.verdict is not Verdict.PASS]
+    # No count of failures outside the FMU block, where it could be read as the verdict's.
+    assert not {"by_verdict", "total"} & summary.keys()
 
 
 def test_summary_counts_equal_the_records(passing_report):
     directory, data = passing_report
     summary = _summary(directory)
-    records = data["records"]
-    assert summary["total"] == len(records) == sum(summary["by_verdict"].values())
+    fmu_records = [r for r in data["records"] if r["fmu_check"]]
+    block = summary["fmu_checks"]
+    assert block["total"] == len(fmu_records) == block["pass"] + block["fail"] + block["error"]
     for verdict in ("pass", "fail", "error"):
-        assert summary["by_verdict"][verdict] == sum(r["verdict"] == verdict for r in records)
-    for stage, counts in summary["by_stage"].items():
-        assert sum(counts.values()) == sum(r["stage"] == stage for r in records)
-    assert sum(sum(c.values()) for c in summary["by_stage"].values()) == len(records)
+        assert block[verdict] == sum(r["verdict"] == verdict for r in fmu_records)
+    for stage, counts in block["by_stage"].items():
+        assert sum(counts.values()) == sum(r["stage"] == stage for r in fmu_records)
+    by_fmu = block["by_fmu"]
+    assert set(by_fmu) == {f"{stem}.fmu (FMI 2.0)" for stem in FMU_STEMS}
+    for title, entry in by_fmu.items():
+        assert entry["pass"] + entry["fail"] + entry["error"] == sum(
+            r["extra"]["fmu"] == entry["path"] for r in fmu_records)
+        assert entry["sha256"] == data["provenance"]["fmus"][entry["path"]]
+    assert summary["derivation_findings"]["elements_audited"] == len(data["records"]) - len(fmu_records)
     assert summary["files"] == dict(zip(("html", "pdf", "junit", "summary"), REPORT_FILES))
 
 
@@ -243,7 +269,7 @@ def test_failing_fmu_check_fails_the_verdict_but_exits_0(failing_report):
         assert f"wrote {directory / name}" in printed
     summary = _summary(directory)
     assert summary["verdict"] == "FAIL"
-    assert summary["fmu_checks"] == {"pass": 12, "fail": 1, "error": 1}
+    assert {k: summary["fmu_checks"][k] for k in ("pass", "fail", "error")} == {"pass": 12, "fail": 1, "error": 1}
     html = (directory / "report.html").read_text()
     assert 'class="verdict verdict-fail"' in html
     assert "leaves the tolerance tube at t = 1.51 s" in html
@@ -319,30 +345,52 @@ def test_unwritable_report_exits_1(tmp_path, capsys):
 # JUnit
 # ---------------------------------------------------------------------------------------------
 
-def test_junit_has_one_testcase_per_record(passing_report, failing_report):
+def _junit_suites(directory: Path) -> dict:
+    """{suite name: junitparser TestSuite}, read as CI test publishers read the file."""
+    return {suite.name: suite for suite in JUnitXml.fromfile(str(directory / "junit.xml"))}
+
+
+def test_junit_one_suite_per_fmu_with_unique_names(passing_report, failing_report):
     for directory, data, *_ in (passing_report, failing_report):
-        root = ET.parse(directory / "junit.xml").getroot()
-        cases = root.findall("./testsuite/testcase")
-        assert len(cases) == len(data["records"]) == int(root.get("tests"))
-        for case, record in zip(cases, sorted(data["records"], key=lambda r: not r["fmu_check"])):
-            assert case.get("classname") == record["stage"]
-            assert case.get("name").startswith(record["element"])
-            if record["scenario"]:
-                assert case.get("name").endswith(f"[{record['scenario']}]")
-            outcome = {"pass": None, "fail": "failure", "error": "error"}[record["verdict"]]
-            assert [child.tag for child in case] == ([outcome] if outcome else [])
+        suites = _junit_suites(directory)
+        fmu_suites = {name: suite for name, suite in suites.items() if "FMI" in name}
+        assert set(fmu_suites) == {f"{stem}.fmu (FMI 2.0)" for stem in FMU_STEMS}
+        cases = [(suite.name, case.classname, case.name) for suite in suites.values() for case in suite]
+        assert len(cases) == len(data["records"])
+        # Identical checks of two FMUs (same scenario, same signal) stay apart: CI tools merge
+        # test cases by class name and name.
+        assert len({(classname, name) for _, classname, name in cases}) == len(cases)
+        for stem in FMU_STEMS:
+            suite = fmu_suites[f"{stem}.fmu (FMI 2.0)"]
+            own = [r for r in data["records"] if r["fmu_check"] and r["extra"]["fmu"] == fmu_path(stem)]
+            assert suite.tests == len(own)
+            assert {p.name: p.value for p in suite.properties()}["path"] == fmu_path(stem)
+            outcomes = Counter(type(case.result[0]).__name__ if case.result else "pass" for case in suite)
+            assert outcomes == Counter({"pass": sum(r["verdict"] == "pass" for r in own),
+                                        "Failure": sum(r["verdict"] == "fail" for r in own),
+                                        "Error": sum(r["verdict"] == "error" for r in own)}) - Counter()
 
 
-def test_junit_separates_the_derivation_audit(passing_report, failing_report, audit_records):
-    suites = {s.get("name"): s for s in ET.parse(passing_report[0] / "junit.xml").getroot()}
-    assert set(suites) == {"fmu checks", "hand-derivation audit"}
-    audit = suites["hand-derivation audit"]
-    assert int(audit.get("tests")) == len(audit_records)
-    assert int(audit.get("failures")) == sum(r.verdict is Verdict.FAIL for r in audit_records)
-    assert int(audit.get("errors")) == sum(r.verdict is Verdict.ERROR for r in audit_records)
-    assert int(suites["fmu checks"].get("failures")) == 0
-    failing = {s.get("name"): s for s in ET.parse(failing_report[0] / "junit.xml").getroot()}
-    assert (failing["fmu checks"].get("failures"), failing["fmu checks"].get("errors")) == ("1", "1")
+def test_junit_findings_never_fail(passing_report, failing_report, audit_records):
+    suites = _junit_suites(passing_report[0])
+    audit = suites[AUDIT_SUITE]
+    assert audit.tests == len(audit_records)
+    assert audit.failures == audit.errors == 0 and all(case.is_passed for case in audit)
+    findings = [r for r in audit_records if r.verdict is not Verdict.PASS]
+    # junitparser reads no properties of a test case: those are read with ElementTree.
+    cases = ET.parse(passing_report[0] / "junit.xml").getroot().findall(
+        f"./testsuite[@name='{AUDIT_SUITE}']/testcase")
+    carried = {case.get("name"): {p.get("name"): p.get("value") for p in case.iter("property")}
+               for case in cases if case.find("system-out") is not None}
+    assert {case.name for case in audit if case.system_out} == set(carried)
+    assert len(carried) == len(findings)
+    for record in findings:
+        properties = carried[record.element]
+        assert properties["finding"] == record.verdict.value
+        assert properties["printed"] == value_text(record.measured)
+    assert sum(s.failures + s.errors for s in suites.values()) == 0  # the run is green
+    failing = {s.name: s for s in _junit_suites(failing_report[0]).values()}
+    assert (failing[f"{FMU_STEMS[0]}.fmu (FMI 2.0)"].failures, failing[f"{FMU_STEMS[1]}.fmu (FMI 2.0)"].errors) == (1, 1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -441,7 +489,7 @@ def test_pdf_renders_with_verdicts_and_audit_table(passing_report, audit_records
     for record in audit_records:
         if record.verdict is not Verdict.PASS:
             assert record.element in text
-            assert re.sub(r"\s+", "", display_value(record.measured)) in squeezed
+            assert re.sub(r"\s+", "", value_text(record.measured)) in squeezed
     # Figures stay vector graphics: the PDF holds no raster image.
     images = subprocess.run(["pdfimages", "-list", str(pdf)], check=True, text=True,
                             capture_output=True, timeout=60).stdout.splitlines()

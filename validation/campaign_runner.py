@@ -159,9 +159,9 @@ def scenario_verdict(records: list[CheckRecord]) -> Verdict:
 
 def error_outcome(scenario: CampaignScenario, message: str, element: str = "scenario") -> ScenarioOutcome:
     """An outcome holding one ERROR record: the scenario could not be evaluated."""
-    return ScenarioOutcome(scenario, [CheckRecord(
+    return ScenarioOutcome(scenario, _tagged([CheckRecord(
         name="campaign", stage="campaign", element=element, expected=None, measured=None, tolerance=None,
-        verdict=Verdict.ERROR, message=message, scenario=scenario.label, extra={"scenario_id": scenario.id})])
+        verdict=Verdict.ERROR, message=message, scenario=scenario.label)], scenario))
 
 
 # -------------------------------------------------------------------------------------------
@@ -208,11 +208,12 @@ def execute_scenario(scenario: CampaignScenario, fmu_locations: Mapping[str, Pat
 
 
 def _tagged(records: Iterable[CheckRecord], scenario: CampaignScenario) -> list[CheckRecord]:
-    """The records with their campaign scenario; an FMU path names the campaign's file, not a
-    Dask worker's copy of it."""
+    """The records with their campaign scenario and plant FMU (the report groups by it); the
+    FMU path names the campaign's file, not a Dask worker's copy of it."""
     tags = {"scenario_id": scenario.id, "campaign_scenario": scenario.label}
-    return [replace(r, extra={**r.extra, **tags, **({"fmu": str(scenario.plant.path)} if "fmu" in r.extra else {})})
-            for r in records]
+    if scenario.plant is not None:
+        tags["fmu"] = str(scenario.plant.path)
+    return [replace(r, extra={**r.extra, **tags}) for r in records]
 
 
 # Each check family imports its modules on first use, so a worker pays only for what its

@@ -34,10 +34,35 @@ def git_commit() -> str | None:
     return completed.stdout.strip()
 
 
+def fmu_description(path: Path) -> dict:
+    """What a report says of an FMU: its model, FMI version and the unit of each variable.
+
+    Returns
+    -------
+    dict
+        ``{"model": str, "fmi_version": str, "units": {variable: unit}}``; for a file whose
+        model description cannot be read, ``{"problem": why}`` (the report names it).
+    """
+    from fmpy import read_model_description  # fmpy loads only for the results that need it
+
+    try:
+        description = read_model_description(str(path))
+    except Exception as error:  # fmpy raises lxml errors and bare Exceptions for unreadable XML
+        return {"problem": f"model description unreadable: {error}"}
+    units = {}
+    for variable in description.modelVariables:
+        unit = variable.unit or (variable.declaredType.unit if variable.declaredType else None)
+        if unit:
+            units[variable.name] = unit
+    return {"model": description.modelName, "fmi_version": description.fmiVersion, "units": units}
+
+
 def provenance(fmus: list[Path], command: list[str], **extra) -> dict:
-    """The provenance block of a results file: FMU hashes, versions, commit, date, command."""
+    """The provenance block of a results file: FMU hashes and descriptions, versions, commit,
+    date, command."""
     return {
         "fmus": {str(path): sha256_of(path) for path in fmus},
+        "fmu_descriptions": {str(path): fmu_description(path) for path in fmus},
         "tool_versions": tool_versions(),
         "git_commit": git_commit(),
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
