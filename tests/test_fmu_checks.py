@@ -12,6 +12,7 @@ import json
 import re
 import tempfile
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,8 @@ from validation.fmu_checks import (FmuSetupError, check_fmu, detect_configuratio
                                    run_fmu_checks, simulate_scenario)
 from cosim.name_map import NameMap, NameMapError
 from validation.namemap import load_plant_name_map
-from validation.records import Verdict
+from validation import derivation
+from validation.records import Verdict, fmu_failures
 from validation.tubes import TubeTolerance
 from validation.scenarios import (LARGE_ANGLES, OTHER_PARAMETERS, SMALL_ANGLES, Scenario, StepInput,
                                   default_scenarios, scenario_from_json, scenario_to_json)
@@ -55,12 +57,14 @@ def test_suite_fmus_pass_every_check(plant_fmus, configuration, version):
     result = run_fmu_checks(plant_fmus[configuration, version], scenarios=short_scenarios(configuration))
     assert result.configuration == configuration and result.interface == "CoSimulation"
     assert failing(result.records) == []
-    stages = Counter(r.stage for r in result.records)
+    stages = Counter(r.stage for r in result.records if r.fmu_check)
     assert set(stages) == ALL_STAGES
     # 15 signals x 3 scenarios; energy and mirror only for the 2 unforced ones; 2 parameter sets of
-    # 36 + 18 entries, 6 eigenvalues vs truth each and 6 vs the printed values (defaults only)
+    # 36 + 18 entries, 6 eigenvalues vs truth each
     assert stages == {"fmu:trajectory": 45, "fmu:energy": 2, "fmu:symmetry": 30, "fmu:linearisation": 108,
-                      "fmu:eigenvalues": 18, "fmu:controllability": 2}
+                      "fmu:eigenvalues": 12, "fmu:controllability": 2}
+    # and 6 derivation findings: the FMU's eigenvalues against those printed (defaults only)
+    assert Counter(r.stage for r in result.records if not r.fmu_check) == {f"matlab_{configuration}": 6}
     assert {r.extra["fmu"] for r in result.records} == {str(plant_fmus[configuration, version])}
     assert {r.tolerance["method"] for r in result.records if r.stage == "fmu:linearisation"} == {"directional"}
     assert set(result.trajectories) == {"large_angles", "forced_step", "other_parameters"}
@@ -70,6 +74,7 @@ def test_printed_eigenvalues_are_checked_for_the_default_parameters_only(plant_f
     records = check_fmu(plant_fmus["gantry", 2], scenarios=short_scenarios("gantry"))
     printed = [r for r in records if r.element.endswith("vs printed")]
     assert len(printed) == 6 and {r.scenario for r in printed} == {"default_parameters"}
+    assert not any(r.fmu_check for r in printed)
     # the derivation prints 0, 0, +-6.8099i, +-3.5250i for the gantry
     assert {r.expected for r in printed} == {"0.000000+0.000000j", "0.000000+6.809900j", "0.000000-6.809900j",
                                              "0.000000+3.525000j", "0.000000-3.525000j"}
@@ -164,7 +169,7 @@ def test_doubled_cart_mass_fails_the_linearisation_entries_it_changes(defective_
     assert set(wrong) == {"A[3][1]", "A[4][1]", "A[5][1]"} | {f"B[{i}][{j}]" for i in (3, 4, 5) for j in range(3)}
     assert wrong["A[3][1]"].message.startswith("A[3][1] = -9.8 expected -19.6")
     assert wrong["B[3][0]"].message.startswith("B[3][0] = 0.5 expected 1")
-    assert any(r.element.endswith("vs printed") for r in failing(records, "fmu:eigenvalues"))
+    assert any(r.element.endswith("vs printed") for r in failing(records, "matlab_inverted"))
     assert failing(records, "fmu:trajectory") and failing(records, "fmu:energy")
 
 
@@ -271,3 +276,28 @@ def test_tolerance_per_signal_replaces_the_default_tube(plant_fmus):
     records = check_fmu(plant_fmus["inverted", 2], scenarios=scenario,
                         tolerances={"theta1": TubeTolerance(rel=0.0, abs_floor=1e-15)})
     assert [r.element for r in failing(records)] == ["theta1"]
+
+
+def test_a_wrongly_printed_eigenvalue_is_a_derivation_finding_not_an_fmu_failure(plant_fmus, monkeypatch):
+    """Mutation: the gantry's printed 6.8099i becomes 6.9099i. The correct FMU's verdict is unchanged;
+    the printed value is reported as a finding about the derivation."""
+    gantry = plant_fmus["gantry", 2]
+    scenarios = short_scenarios("gantry")[:1]
+    original = check_fmu(gantry, scenarios=scenarios)
+    stages = derivation.hand_derivation_stages()
+
+    def mutated(stage):
+        if stage.name != "matlab_gantry":
+            return stage
+        elements = tuple(replace(e, printed=6.9099j) if e.printed == 6.8099j else e for e in stage.elements)
+        assert elements != stage.elements
+        return replace(stage, elements=elements)
+
+    monkeypatch.setattr(derivation, "hand_derivation_stages", lambda: tuple(mutated(s) for s in stages))
+    records = check_fmu(gantry, scenarios=scenarios)
+    assert fmu_failures(records) == fmu_failures(original) == []
+    assert [(r.element, r.verdict) for r in records if r.fmu_check] == [
+        (r.element, r.verdict) for r in original if r.fmu_check]
+    findings = failing(records, "matlab_gantry")
+    assert [r.expected for r in findings] == ["0.000000+6.909900j"] and not findings[0].fmu_check
+    assert "hand derivation (matlab_gantry)" in findings[0].message

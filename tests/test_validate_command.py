@@ -34,14 +34,15 @@ def test_passing_fmu_exits_0_and_results_hold_every_record(validated):
     assert status == 0
     results = json.loads((out / "results.json").read_text())
     records = [CheckRecord.from_json(r) for r in results["records"]]
-    audit = [r for r in records if not r.fmu_check]
-    checks = [r for r in records if r.fmu_check]
+    audit = [r for r in records if r.name == "audit"]
+    from_fmu = [r for r in records if r.name != "audit"]  # FMU checks, and the FMU against printed values
     # every record of the two producers, computed again independently of the command
     assert [(r.stage, r.element, r.verdict) for r in audit] == [(r.stage, r.element, r.verdict)
                                                                  for r in audit_derivation()]
     expected = check_fmu(fmu)
-    assert [(r.stage, r.scenario, r.element) for r in checks] == [(r.stage, r.scenario, r.element) for r in expected]
-    assert all(r.verdict is Verdict.PASS for r in checks)
+    assert [(r.stage, r.scenario, r.element, r.fmu_check) for r in from_fmu] == [
+        (r.stage, r.scenario, r.element, r.fmu_check) for r in expected]
+    assert all(r.verdict is Verdict.PASS for r in from_fmu)
     assert not list(out.glob(".results.json.*"))  # the temporary file was renamed, not left behind
 
 

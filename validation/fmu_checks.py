@@ -22,8 +22,7 @@ returns :class:`~validation.records.CheckRecord` objects (``fmu_check=True``):
     differences) against the truth's, within :data:`LINEARISATION_TOLERANCE` of ``max |A|``
     (``max |B|``).
 ``fmu:eigenvalues``
-    Eigenvalues of the FMU's ``A`` against the truth's and, for the default parameters, against
-    the values the hand derivation prints (4 decimals).
+    Eigenvalues of the FMU's ``A`` against the truth's.
 ``fmu:controllability``
     Rank of ``[b, Ab, ..., A^5 b]`` with ``b`` the force column of ``B``: 6 in both
     configurations.
@@ -32,6 +31,11 @@ returns :class:`~validation.records.CheckRecord` objects (``fmu_check=True``):
 
 Records of the trajectory, energy and symmetry checks name the scenario; those of the
 linearisation checks name the parameter set. Every record's ``extra["fmu"]`` is the FMU's path.
+
+For the parameters the hand derivation prints eigenvalues for (4 decimals), the FMU's
+eigenvalues are also compared with the printed ones. Those records are findings about the
+derivation (``fmu_check=False``, stage: the derivation's stage, e.g. ``matlab_gantry``): a
+wrongly printed value is reported and never fails the FMU, whose verdict rests on the truth alone.
 """
 from __future__ import annotations
 
@@ -490,13 +494,7 @@ class _FmuChecker:
         fmu_eigenvalues = np.linalg.eigvals(a_fmu)
         truth_tolerance = EIGENVALUE_TOLERANCE * float(np.abs(truth_eigenvalues).max())
         records += _eigenvalue_records(truth_eigenvalues, fmu_eigenvalues, truth_tolerance, "truth", label)
-        printed = _printed_eigenvalues(parameters)
-        if printed is not None:
-            # The printed values' rounding plus the FMU's allowance against the truth: an FMU that
-            # passes against the truth passes against correctly printed values too.
-            printed_values, rounding = printed
-            records += _eigenvalue_records(printed_values, fmu_eigenvalues, rounding + truth_tolerance, "printed",
-                                           label)
+        records += _printed_eigenvalue_findings(parameters, fmu_eigenvalues, truth_tolerance, label)
         records.append(_controllability_record(a_fmu, b_fmu, a_truth, b_truth, label))
         return records
 
@@ -530,16 +528,27 @@ def _matrix_records(matrix: str, measured: np.ndarray, expected: np.ndarray, met
     return records
 
 
-def _printed_eigenvalues(parameters: truth.PlantParameters) -> tuple[np.ndarray, float] | None:
-    """The hand derivation's MATLAB eigenvalues for exactly these parameters, if it prints them,
-    with the rounding tolerance of their printed decimals (half a unit of the last digit)."""
+def _printed_eigenvalue_findings(parameters: truth.PlantParameters, fmu_eigenvalues: np.ndarray,
+                                 truth_tolerance: float, label: str) -> list[CheckRecord]:
+    """The FMU's eigenvalues against those the hand derivation prints for exactly these parameters:
+    findings about the derivation (``fmu_check=False``), none when it prints none.
+
+    The tolerance is the printing's rounding (half a unit of the last printed digit) plus the FMU's
+    allowance against the truth: an FMU that passes against the truth agrees with correctly
+    printed values, so a disagreement points at the printed value.
+    """
     for stage in derivation.hand_derivation_stages():
         printed = [e for e in stage.elements if e.quantity is derivation.Quantity.EIGENVALUE]
         stage_parameters = truth.PlantParameters(**stage.fixed_parameters, configuration=stage.configuration)
         if printed and stage_parameters == parameters:
-            decimals = min(e.decimals for e in printed)
-            return np.array([complex(e.printed) for e in printed]), 0.5 * 10.0 ** -decimals
-    return None
+            rounding = 0.5 * 10.0 ** -min(e.decimals for e in printed)
+            records = _eigenvalue_records(np.array([complex(e.printed) for e in printed]), fmu_eigenvalues,
+                                          rounding + truth_tolerance, "printed", label)
+            return [replace(r, stage=stage.name, fmu_check=False,
+                            message=f"hand derivation ({stage.name}): {r.message}",
+                            extra={**r.extra, "location": stage.location, "configuration": stage.configuration})
+                    for r in records]
+    return []
 
 
 def _complex_text(value: complex) -> str:
