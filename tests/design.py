@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import solve_continuous_are
 
 from fmu.linearise import linearise
 from validation import truth
@@ -26,6 +25,18 @@ def force_model(plant_fmu: Path, parameters: dict[str, float] | None = None) -> 
 
 def lqr_gain(a: np.ndarray, b: np.ndarray, state_weights=LQR_DEFAULT_STATE_WEIGHTS,
              force_weight: float = LQR_DEFAULT_FORCE_WEIGHT) -> np.ndarray:
-    """K (1x6) minimising the integral of s'Qs + R F², from scipy's Riccati solver."""
+    """K (1x6) minimising the integral of s'Qs + R F².
+
+    Designed independently of the controllers' scipy ``solve_continuous_are`` (QZ on the extended
+    pencil): P = Y X^-1 from the eigenvectors [X; Y] of the Hamiltonian matrix
+    [[A, -b R^-1 b'], [-Q, -A']] that belong to its eigenvalues in the left half-plane.
+    """
     q, r = np.diag(np.asarray(state_weights, dtype=float)), np.array([[float(force_weight)]])
-    return np.linalg.solve(r, b.T @ solve_continuous_are(a, b, q, r))
+    n = a.shape[0]
+    hamiltonian = np.block([[a, -b @ np.linalg.solve(r, b.T)], [-q, -a.T]])
+    eigenvalues, vectors = np.linalg.eig(hamiltonian)
+    stable = vectors[:, eigenvalues.real < 0]
+    if stable.shape[1] != n:
+        raise ValueError(f"the Hamiltonian has {stable.shape[1]} stable eigenvalues; expected {n}")
+    riccati = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
+    return np.linalg.solve(r, b.T @ (riccati + riccati.T) / 2)

@@ -1,8 +1,9 @@
 """The suite's controller FMUs: gains designed inside the FMU, excitation signals, the build cache.
 
-Truths computed here: the LQR gain from scipy's Riccati solver on the plant linearisation (and
-the Riccati residual of that solution), the eigenvalues of ``A - bK`` for pole placement, and
-the closed-form step and chirp signals.
+Truths computed here: the LQR gain's optimality (the Riccati residual of its closed-loop cost
+from a Lyapunov equation), its closed-loop stability and an independent design
+(tests/design.py), the eigenvalues of ``A - bK`` for pole placement, and the closed-form step
+and chirp signals.
 """
 from __future__ import annotations
 
@@ -14,9 +15,9 @@ import pandas as pd
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
-from scipy.linalg import solve_continuous_are
+from scipy.linalg import solve_continuous_lyapunov
 
-from design import force_model, lqr_gain
+from design import LQR_DEFAULT_FORCE_WEIGHT, LQR_DEFAULT_STATE_WEIGHTS, force_model, lqr_gain
 from cosim.config import Component, Scenario, SystemConfig
 from cosim.controllers import build_controllers
 from cosim.master import simulate
@@ -48,21 +49,28 @@ GAIN_NAMES = [f"K_{s}" for s in STATES]
 
 
 @pytest.mark.parametrize("weights", [{}, {"q_theta1": 400.0, "r_F": 0.5}])
-def test_lqr_gain_is_the_riccati_solution_for_the_weight_parameters(controllers, upright, tmp_path, weights):
-    # Tolerance 1e-8 relative: both sides solve the same well-conditioned Riccati equation in
-    # double precision; the residual check makes the reference itself trustworthy.
+def test_lqr_gain_is_optimal_for_the_weight_parameters(controllers, upright, tmp_path, weights):
+    """Three independent facts about the FMU's gain K, none from the controller's own Riccati call:
+    the closed loop is stable; K is optimal (the cost matrix P_K of the closed loop, from a
+    Lyapunov equation, satisfies the Riccati equation and gives K = R^-1 b' P_K); and K equals
+    the tests' own design from the Hamiltonian's stable subspace (tests/design.py)."""
     a, b = upright
-    defaults = {"q_x": 10.0, "q_theta1": 100.0, "q_theta2": 100.0, "q_v": 1.0, "q_omega1": 1.0, "q_omega2": 1.0,
-                "r_F": 0.1}
+    defaults = dict(zip([f"q_{s}" for s in STATES], LQR_DEFAULT_STATE_WEIGHTS), r_F=LQR_DEFAULT_FORCE_WEIGHT)
     chosen = {**defaults, **weights}
     q, r = np.diag([chosen[f"q_{s}"] for s in STATES]), np.array([[chosen["r_F"]]])
-    p = solve_continuous_are(a, b, q, r)
-    residual = a.T @ p + p @ a - p @ b @ np.linalg.solve(r, b.T @ p) + q
-    assert np.abs(residual).max() < 1e-8 * np.abs(p).max()
-    expected = np.linalg.solve(r, b.T @ p).ravel()
-    gain = initialised_values(controllers["LqrController"], weights, GAIN_NAMES, tmp_path)
-    np.testing.assert_allclose(gain, expected, rtol=1e-8)
-    assert (np.linalg.eigvals(a - b @ gain[None, :]).real < 0).all()
+    gain = initialised_values(controllers["LqrController"], weights, GAIN_NAMES, tmp_path)[None, :]
+
+    closed_loop = a - b @ gain
+    assert np.linalg.eigvals(closed_loop).real.max() < -0.1  # stable, with margin (slowest mode ~ -1 /s)
+    # cost of the closed loop: A_cl' P + P A_cl + Q + K' R K = 0 (unique for a stable A_cl)
+    cost = solve_continuous_lyapunov(closed_loop.T, -(q + gain.T @ r @ gain))
+    residual = a.T @ cost + cost @ a - cost @ b @ np.linalg.solve(r, b.T @ cost) + q
+    # 1e-8 of |P|: both the Lyapunov solve and a gain exact to ~1e-12 leave residuals near round-off
+    # times the conditioning (|A| |P| ~ 1e4 |P| eps); a gain 1e-6 off leaves ~1e-6 |P|
+    assert np.abs(residual).max() < 1e-8 * np.abs(cost).max()
+    np.testing.assert_allclose(gain, np.linalg.solve(r, b.T @ cost), rtol=1e-8)
+    # the Hamiltonian eigenvectors' P is as exact as their conditioning: 1e-7 relative
+    np.testing.assert_allclose(gain.ravel(), lqr_gain(a, b, np.diag(q), r[0, 0]).ravel(), rtol=1e-7)
 
 
 @pytest.mark.parametrize("poles", [(-1.5, -2.0, -2.5, -3.0, -3.5, -4.0), (-1.0, -2.0, -3.0, -4.0, -5.0, -6.0)])
