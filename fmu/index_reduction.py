@@ -9,9 +9,10 @@ turns as many derivatives into algebraic unknowns ("dummies") as equations were 
 that the augmented system is an index-1 DAE that the block sorting of :mod:`fmu.symbolic`
 solves like any other.
 
-Which derivatives become dummies follows the variables' ``stateSelect`` (``never`` and
-``avoid`` first, ``prefer`` last, ``always`` never), then the higher derivative first, then
-numerical pivoting on the Jacobian at the start values. The selection is static: it holds
+Which derivatives become dummies follows the ``stateSelect`` of the variable a dummy would take
+out of the states (``never`` and ``avoid`` first, ``prefer`` last, ``always`` never; second
+and higher derivatives as ``avoid``), then the higher derivative first, then numerical
+pivoting on the Jacobian at the start values. The selection is static: it holds
 while that Jacobian stays regular along the motion (e.g. a pendulum in Cartesian coordinates
 keeps x as state while it swings less than 90° from the bottom).
 """
@@ -103,8 +104,9 @@ def _derivative_name(name: str) -> str:
 class _Unknowns:
     """Every variable of the model at each derivative level, as CasADi symbols."""
 
-    def __init__(self, names: list[str], levels: list[list[ca.SX]]):
-        self.names = names  # base variable names
+    def __init__(self, names: list[str], levels: list[list[ca.SX]], declared_states: int):
+        self.names = names  # base variable names: the declared states first
+        self.declared_states = declared_states
         self.symbols: list[ca.SX] = []
         self.base: list[int] = []
         self.level: list[int] = []
@@ -170,7 +172,7 @@ def reduce_index(package, model_name: str, residual: ca.SX, equation_texts: list
     if n_equations != len(derivatives) + len(algebraics):
         return None  # the balance check of the sorting reports it
     unknowns = _Unknowns([v.name for v in state_variables + algebraic_variables],
-                         [[x, dx] for x, dx in zip(states, derivatives)] + [[z] for z in algebraics])
+                         [[x, dx] for x, dx in zip(states, derivatives)] + [[z] for z in algebraics], len(states))
     equations = [residual[i] for i in range(n_equations)]
     incidence = [_incidence(e, unknowns) for e in equations]
     if len(_maximum_matching(incidence, unknowns.highest)) == n_equations:
@@ -324,34 +326,50 @@ def _describe(rows, texts) -> str:
 
 def _select_dummies(model_name, equations, texts, parent, child, unknowns: _Unknowns,
                     known_values: dict[str, float], state_select: dict[str, int]) -> set[int]:
-    """Mattsson and Söderlind's selection, level by level from the highest differentiated equations.
+    """Mattsson and Söderlind's selection of dummy derivatives.
 
-    At each level the differentiated equations choose as many dummies as they are, among the
-    candidates (first the highest derivatives, then one level below the previous choice);
-    the next level keeps the equations that were themselves derivatives.
+    The differentiated equations form groups G_1 (the highest derivatives of every equation that
+    was differentiated), G_2 (those of them that are themselves derivatives, once integrated),
+    and so on; group k chooses as many dummies as it has equations among the candidates
+    C_k (the highest derivatives, integrated k - 1 times), such that its Jacobian with respect
+    to them is regular, and the choice of group k + 1, differentiated, is part of group k's.
+    The groups choose from the lowest (the constraints on positions, where the choice decides
+    which positions stay states) up, each extending the derivatives of the one below.
     """
     integral_of = {rate: j for j, rate in enumerate(unknowns.derivative) if rate is not None}
+    groups = []
     group = [i for i in range(len(equations)) if parent[i] is not None and child[i] is None]
-    candidates = sorted({j for i in group for j in _incidence(equations[i], unknowns)
-                         if unknowns.highest(j) and unknowns.level[j] > 0})
-    dummies: set[int] = set()
     while group:
-        chosen = _regular_columns(model_name, [equations[i] for i in group], [texts[i] for i in group],
-                                  candidates, unknowns, known_values, state_select)
-        dummies.update(chosen)
+        groups.append(group)
         group = [parent[i] for i in group if parent[parent[i]] is not None]
-        candidates = sorted(integral_of[j] for j in chosen if unknowns.level[integral_of[j]] > 0)
+    candidates = [j for j in range(len(unknowns.symbols)) if unknowns.highest(j) and unknowns.level[j] > 0]
+    candidate_levels = [sorted(candidates)]
+    for _ in groups[1:]:
+        candidates = [integral_of[j] for j in candidates if unknowns.level[integral_of[j]] > 0]
+        candidate_levels.append(sorted(candidates))
+    dummies: set[int] = set()
+    below: list[int] = []
+    for group, candidates in reversed(list(zip(groups, candidate_levels))):
+        required = [unknowns.derivative[j] for j in below]
+        below = _regular_columns(model_name, [equations[i] for i in group], [texts[i] for i in group],
+                                 candidates, required, unknowns, known_values, state_select)
+        dummies.update(below)
     return dummies
 
 
-def _regular_columns(model_name, rows: list[ca.SX], row_texts, candidates: list[int], unknowns: _Unknowns,
-                     known_values: dict[str, float], state_select: dict[str, int]) -> list[int]:
-    """Choose len(rows) candidate columns whose Jacobian is regular at the start values.
+def _regular_columns(model_name, rows: list[ca.SX], row_texts, candidates: list[int], required: list[int],
+                     unknowns: _Unknowns, known_values: dict[str, float], state_select: dict[str, int]) -> list[int]:
+    """Extend ``required`` to len(rows) candidate columns whose Jacobian is regular at the start values.
 
-    Candidates go by stateSelect (never first, always not at all), then the higher derivative;
-    within one class, the column with the largest part orthogonal to those already chosen
-    (Gram-Schmidt pivoting), so the selection stays regular as far from the start as it can.
+    Candidates go by the stateSelect of the variable a dummy would take out of the states
+    (never first, always not at all; a variable the model never differentiates as avoid,
+    unless it says otherwise; a higher derivative, which would make an unnamed state, as avoid),
+    then the higher derivative first; within one class, the column with the largest part
+    orthogonal to those already chosen (Gram-Schmidt pivoting), so that the selection stays
+    regular as far from the start as it can.
     """
+    present = set().union(*(_incidence(row, unknowns) for row in rows))
+    candidates = [j for j in candidates if j in present or j in required]
     columns = ca.vertcat(*[unknowns.symbols[j] for j in candidates])
     jacobian = ca.densify(ca.jacobian(ca.vertcat(*rows), columns))
     free = ca.symvar(jacobian)
@@ -360,26 +378,41 @@ def _regular_columns(model_name, rows: list[ca.SX], row_texts, candidates: list[
 
     def priority(k: int) -> tuple[int, int]:
         j = candidates[k]
-        return state_select.get(unknowns.names[unknowns.base[j]], STATE_SELECT_DEFAULT), -unknowns.level[j]
+        if unknowns.level[j] > 1:
+            return STATE_SELECT_AVOID, -unknowns.level[j]
+        base = unknowns.base[j]
+        default = STATE_SELECT_DEFAULT if base < unknowns.declared_states else STATE_SELECT_AVOID
+        return state_select.get(unknowns.names[base], default), -unknowns.level[j]
 
     chosen: list[int] = []
     basis = np.zeros((len(rows), 0))
     tolerance = 1e-10 * max(np.abs(values).max(initial=0.0), 1.0)
-    for key in sorted({priority(k) for k in range(len(candidates))}):
-        same = [k for k in range(len(candidates)) if priority(k) == key]
-        while same and len(chosen) < len(rows):
-            orthogonal = {k: values[:, k] - basis @ (basis.T @ values[:, k]) for k in same}
-            best = max(same, key=lambda k: np.linalg.norm(orthogonal[k]))
-            norm = np.linalg.norm(orthogonal[best])
-            if norm <= tolerance:
-                break
-            if key[0] == STATE_SELECT_ALWAYS:
-                raise UnsupportedModelError(
-                    f"{model_name}: index reduction must make {unknowns.name(candidates[best])} a dummy "
-                    "derivative, but its variable has stateSelect = always")
-            chosen.append(candidates[best])
-            basis = np.column_stack([basis, orthogonal[best] / norm])
-            same.remove(best)
+
+    def orthogonal_part(k: int) -> np.ndarray:
+        return values[:, k] - basis @ (basis.T @ values[:, k])
+
+    for j in required:
+        part = orthogonal_part(candidates.index(j))
+        if np.linalg.norm(part) <= tolerance:
+            break
+        chosen.append(j)
+        basis = np.column_stack([basis, part / np.linalg.norm(part)])
+    if len(chosen) == len(required):
+        free_columns = [k for k in range(len(candidates)) if candidates[k] not in required]
+        for key in sorted({priority(k) for k in free_columns}):
+            same = [k for k in free_columns if priority(k) == key]
+            while same and len(chosen) < len(rows):
+                best = max(same, key=lambda k: np.linalg.norm(orthogonal_part(k)))
+                part = orthogonal_part(best)
+                if np.linalg.norm(part) <= tolerance:
+                    break
+                if key[0] == STATE_SELECT_ALWAYS:
+                    raise UnsupportedModelError(
+                        f"{model_name}: index reduction must make {unknowns.name(candidates[best])} a dummy "
+                        "derivative, but its variable has stateSelect = always")
+                chosen.append(candidates[best])
+                basis = np.column_stack([basis, part / np.linalg.norm(part)])
+                same.remove(best)
     if len(chosen) < len(rows):
         raise UnsupportedModelError(
             f"{model_name}: no regular choice of dummy derivatives at the start values for the "
