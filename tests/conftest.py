@@ -116,3 +116,13 @@ def pytest_unconfigure(config):
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(getattr(config, "dipc_exit_status", 0))
+
+
+@pytest.fixture(scope="session")
+def native_controllers(plant_fmus) -> dict:
+    """{(identifier, fmi_version): Path} of the native controller FMUs (modelica/DIPC/Controllers)."""
+    from cosim.controllers.native import build_native_controllers
+
+    out = plant_fmus[("inverted", 2)].parent.parent.parent / "test-native"
+    return {(built.model_name.rsplit(".", 1)[-1], built.fmi_version): built.path
+            for built in build_native_controllers(out)}

@@ -4,17 +4,9 @@ import numpy as np
 import pytest
 
 from cosim.config import Component, Scenario, SensorNoise, Saturation, SystemConfig
-from cosim.controllers.native import NATIVE_CONTROLLERS, build_native_controllers, native_design, native_start_values
+from cosim.controllers.native import NATIVE_CONTROLLERS, native_design, native_start_values
 from cosim.master import CoSimulation, simulate
 from design import force_model, lqr_gain
-
-
-@pytest.fixture(scope="module")
-def native_controllers(plant_fmus) -> dict:
-    """{(identifier, fmi_version): Path} of the native controller FMUs."""
-    out = plant_fmus[("inverted", 2)].parent.parent.parent / "test-native"
-    return {(built.model_name.rsplit(".", 1)[-1], built.fmi_version): built.path
-            for built in build_native_controllers(out)}
 
 
 def test_the_lqr_gains_are_the_riccati_solution_for_the_scenarios_plant(plant_fmus, native_controllers):

@@ -8,11 +8,14 @@ builds the same state-feedback controllers as native FMUs from Modelica, gains d
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import shutil
 import subprocess
 import sys
 import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
@@ -150,6 +153,7 @@ def _build_all(plant_fmu_dir, out_dir, force: bool = False, plant_parameters=Non
 
 def _content_hash(spec: ControllerSpec, linearisation: str | None) -> str:
     digest = hashlib.sha256(version("pythonfmu").encode())
+    digest.update(Path(__file__).read_bytes())  # the builder too: it completes what pythonfmu writes
     for module in spec.modules:
         digest.update(module.encode())
         digest.update((SOURCE_DIRECTORY / module).read_bytes())
@@ -173,4 +177,35 @@ def _build_one(spec: ControllerSpec, linearisation: str | None, fmu_path: Path) 
         if completed.returncode != 0 or not produced.is_file():
             raise ControllerBuildError(
                 f"pythonfmu could not build {spec.model_name} from {spec.modules[0]}:\n{completed.stderr[-2000:]}")
+        complete_model_structure(produced)
         shutil.move(str(produced), fmu_path)
+
+
+def complete_model_structure(fmu_path: Path) -> None:
+    """Add the ``<InitialUnknowns>`` pythonfmu 0.7 leaves out of an FMI 2.0 modelDescription.xml.
+
+    FMI 2.0 (section 2.2.8) requires every output and calculated parameter whose ``initial`` is
+    ``approx`` or ``calculated`` (the default for both) among the InitialUnknowns. They are listed
+    without a ``dependencies`` attribute, which the standard reads as "depends on every known":
+    true of a gain designed from all the weights, and of a force computed from every input.
+    """
+    with zipfile.ZipFile(fmu_path) as archive:
+        entries = {name: archive.read(name) for name in archive.namelist()}
+    root = ET.fromstring(entries["modelDescription.xml"])
+    structure = root.find("ModelStructure")
+    if structure is None:
+        structure = ET.SubElement(root, "ModelStructure")
+    if structure.find("InitialUnknowns") is not None:
+        return
+    initial_unknowns = ET.SubElement(structure, "InitialUnknowns")  # last: Outputs, Derivatives come first
+    for index, variable in enumerate(root.find("ModelVariables").iter("ScalarVariable"), start=1):
+        if (variable.get("causality") in ("output", "calculatedParameter")
+                and variable.get("initial", "calculated") in ("approx", "calculated")):
+            ET.SubElement(initial_unknowns, "Unknown", {"index": str(index)})
+    ET.indent(root, space="\t")
+    entries["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    content = io.BytesIO()
+    with zipfile.ZipFile(content, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, data in entries.items():
+            archive.writestr(name, data)
+    write_atomically(fmu_path, content.getvalue())
