@@ -1,18 +1,23 @@
 """Benchmark of the co-simulation master: ``python -m cosim.bench --out DIR``.
 
-Plant (suite FMU, FMI 2.0 Co-Simulation) and the Python LQR controller FMU, 10 s at 1 ms,
-timed per communication step in one process:
+Plant (suite FMU, FMI 2.0 Co-Simulation) and the Python LQR controller FMU, 10 s at 1 ms.
+Every row of the per-step table is the same closed loop, on instances loaded and initialised
+before the timer starts:
 
 - ``master``: :class:`cosim.master.CoSimulation`, stepping loop only;
 - ``floor``: the same FMI calls the master makes, with the same prepared ctypes arguments,
   written out in one loop (no status checks, no recording): the least any master can do;
-- ``simulate_fmu``: ``fmpy.simulate_fmu`` on the plant alone (no controller);
-- ``naive``: a loop over fmpy's ``FMU2Slave`` methods (``getReal``/``setReal`` with lists);
+- ``naive``: a loop over fmpy's ``FMU2Slave`` methods (``getReal``/``setReal`` with lists).
 
-and, in a separate traced run, the peak memory of a co-simulation against its result's size.
+Timed separately, per run: the master's load (extraction and instantiation of both FMUs), and
+``fmpy.simulate_fmu`` of the plant alone as a whole call (extraction, schema validation,
+instantiation, run), which cannot close a loop and so is no row of the table. In a separate
+traced run: the peak memory of a co-simulation against its result's size.
 
-Writes ``DIR/cosim.json`` and ``DIR/cosim.txt``. Each case runs ``--repeats`` times; the
-fastest run counts (the others measure the machine's noise, not the code).
+Writes ``DIR/cosim.json`` and ``DIR/cosim.txt``. Each case runs ``--repeats`` times, the cases
+interleaved so that a burst of load on the machine hits all of them alike; the median and the
+spread (min, max) are reported, and each ratio is taken per repeat, between runs made side by
+side, with its spread.
 """
 from __future__ import annotations
 
@@ -45,11 +50,13 @@ def _system(plant: Path, controller: Path) -> SystemConfig:
     return SystemConfig((Component("controller", controller), Component("plant", plant, start_values={"theta1": 0.1})))
 
 
-def time_master(system: SystemConfig, scenario: Scenario) -> float:
-    """Seconds of the master's stepping loop."""
+def time_master(system: SystemConfig, scenario: Scenario) -> tuple[float, float]:
+    """Seconds of the master's stepping loop, and of its load (extraction and instantiation)."""
+    start = time.perf_counter()
     with CoSimulation(system, scenario) as cosimulation:
+        load_seconds = time.perf_counter() - start
         cosimulation.run()
-        return cosimulation.loop_seconds
+        return cosimulation.loop_seconds, load_seconds
 
 
 def measure_memory(system: SystemConfig, scenario: Scenario) -> dict:
@@ -143,45 +150,69 @@ def time_simulate_fmu(plant: Path, scenario: Scenario) -> float:
     return time.perf_counter() - start
 
 
+def _spread(values: list[float]) -> dict:
+    return {"median": float(np.median(values)), "min": float(min(values)), "max": float(max(values))}
+
+
 def run_benchmark(plant: Path, controller: Path, repeats: int = 7) -> dict:
-    """Time every case ``repeats`` times; return figures in microseconds per communication step."""
+    """Time every case ``repeats`` times, interleaved; return figures in microseconds per
+    communication step (the closed loop) and seconds per call (load, ``simulate_fmu``)."""
     system, scenario = _system(plant, controller), Scenario(stop_time=STOP_TIME, step_size=STEP_SIZE)
-    cases = {"master": lambda: time_master(system, scenario), "floor": lambda: time_floor(system, scenario),
-             "simulate_fmu": lambda: time_simulate_fmu(plant, scenario),
-             "naive": lambda: time_naive(system, scenario)}
-    # Repeats interleave the cases, so a burst of load on the machine hits all of them alike.
-    seconds = {name: [] for name in cases}
+    seconds: dict[str, list[float]] = {"master": [], "floor": [], "naive": [], "master_load": [],
+                                       "simulate_fmu_plant_alone": []}
     for _ in range(repeats):
-        for name, case in cases.items():
-            seconds[name].append(case())
-    per_step = {name: min(runs) / scenario.step_count * 1e6 for name, runs in seconds.items()}
-    memory = measure_memory(system, scenario)
-    ratios = {"master_over_floor": per_step["master"] / per_step["floor"],
-              "naive_over_master": per_step["naive"] / per_step["master"],
+        loop, load = time_master(system, scenario)
+        seconds["master"].append(loop)
+        seconds["master_load"].append(load)
+        seconds["floor"].append(time_floor(system, scenario))
+        seconds["naive"].append(time_naive(system, scenario))
+        seconds["simulate_fmu_plant_alone"].append(time_simulate_fmu(plant, scenario))
+    closed_loop = ("master", "floor", "naive")
+    per_step = {name: _spread([s / scenario.step_count * 1e6 for s in seconds[name]]) for name in closed_loop}
+    per_call = {name: _spread(seconds[name]) for name in ("master_load", "simulate_fmu_plant_alone")}
+
+    def paired(numerator: str, denominator: str) -> dict:
+        return _spread([n / d for n, d in zip(seconds[numerator], seconds[denominator])])
+
+    ratios = {"master_over_floor": paired("master", "floor"), "naive_over_master": paired("naive", "master"),
               # The best any master can reach against the naive loop with these FMUs.
-              "naive_over_floor": per_step["naive"] / per_step["floor"]}
+              "naive_over_floor": paired("naive", "floor")}
+    memory = measure_memory(system, scenario)
     return {
         "stop_time_s": STOP_TIME, "step_size_s": STEP_SIZE, "steps": scenario.step_count, "repeats": repeats,
         "plant": str(plant), "controller": str(controller),
-        "microseconds_per_step": per_step, "ratios": ratios, "memory": memory,
+        "microseconds_per_step": per_step, "seconds_per_call": per_call, "ratios": ratios, "memory": memory,
         "targets": {"master_over_floor_at_most": TARGET_FLOOR_RATIO,
                     "naive_over_master_at_least": TARGET_NAIVE_SPEED_UP},
-        "targets_met": {"floor": ratios["master_over_floor"] <= TARGET_FLOOR_RATIO,
-                        "naive": ratios["naive_over_master"] >= TARGET_NAIVE_SPEED_UP},
+        "targets_met": {"floor": ratios["master_over_floor"]["median"] <= TARGET_FLOOR_RATIO,
+                        "naive": ratios["naive_over_master"]["median"] >= TARGET_NAIVE_SPEED_UP},
     }
+
+
+def _median_and_spread(spread: dict, unit_scale: float = 1.0, digits: int = 2) -> str:
+    return (f"{spread['median'] * unit_scale:.{digits}f} [{spread['min'] * unit_scale:.{digits}f}, "
+            f"{spread['max'] * unit_scale:.{digits}f}]")
 
 
 def format_table(figures: dict) -> str:
     """A short text table of :func:`run_benchmark` figures."""
     lines = [f"cosim benchmark: plant + Python LQR controller, {figures['stop_time_s']:g} s at "
-             f"{figures['step_size_s'] * 1e3:g} ms ({figures['steps']} steps), best of {figures['repeats']}",
-             f"{'case':<14}{'us/step':>10}"]
-    lines += [f"{name:<14}{value:>10.2f}" for name, value in figures["microseconds_per_step"].items()]
+             f"{figures['step_size_s'] * 1e3:g} ms ({figures['steps']} steps), median [min, max] of "
+             f"{figures['repeats']} interleaved repeats",
+             "the closed loop, warm instances (loaded and initialised before the timer):",
+             f"  {'case':<10}{'us/step':>26}"]
+    lines += [f"  {name:<10}{_median_and_spread(value):>26}" for name, value in figures["microseconds_per_step"].items()]
     ratios, met = figures["ratios"], figures["targets_met"]
-    lines.append(f"master / floor = {ratios['master_over_floor']:.3f} (target <= {TARGET_FLOOR_RATIO}: "
-                 f"{'met' if met['floor'] else 'NOT met'})")
-    lines.append(f"naive / master = {ratios['naive_over_master']:.3f} (target >= {TARGET_NAIVE_SPEED_UP}: "
-                 f"{'met' if met['naive'] else 'NOT met'}; bound naive / floor = {ratios['naive_over_floor']:.3f})")
+    lines.append(f"  master / floor = {_median_and_spread(ratios['master_over_floor'], digits=3)} "
+                 f"(target <= {TARGET_FLOOR_RATIO}: {'met' if met['floor'] else 'NOT met'})")
+    lines.append(f"  naive / master = {_median_and_spread(ratios['naive_over_master'], digits=3)} "
+                 f"(target >= {TARGET_NAIVE_SPEED_UP}: {'met' if met['naive'] else 'NOT met'}; "
+                 f"bound naive / floor = {ratios['naive_over_floor']['median']:.3f})")
+    calls = figures["seconds_per_call"]
+    lines.append("timed separately, whole calls:")
+    lines.append(f"  master load (extract and instantiate both FMUs): {_median_and_spread(calls['master_load'], 1e3)} ms")
+    lines.append(f"  fmpy.simulate_fmu, plant alone (no loop; extraction, validation, instantiation, run): "
+                 f"{_median_and_spread(calls['simulate_fmu_plant_alone'], 1e3)} ms")
     memory = figures["memory"]
     lines.append(f"memory: peak {memory['peak_bytes'] / 2**20:.2f} MiB of Python heap for a result of "
                  f"{memory['result_bytes'] / 2**20:.2f} MiB ({memory['peak_over_result']:.2f}x: the record array "

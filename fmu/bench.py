@@ -1,9 +1,14 @@
-"""Benchmark of the plant FMUs: build time, Co-Simulation cost, and the physical floor.
+"""Benchmark of the plant FMUs: build time, Co-Simulation cost against a floor that can fail.
 
-The floor is a plain C RK4 of the hand-written equations of motion, compiled in the same run
-with the same flags, at a step chosen so that its error against the reference integration
-(validation.truth at 1e-12) is no larger than the FMU's. The same harness counts the heap
-memory an initialised instance and a saved FMU state hold. Figures are written to
+The floor is the FMU's own embedded Dormand-Prince (the core's ``do_step``: same tableau, error
+control and tolerance) called directly, without the FMI layer, on the hand-written equations of
+motion instead of the generated code, compiled in the same run with the same flags. The ratio
+FMU / floor is then the cost of the FMI wrapper and of the generated right-hand side, at the
+same accuracy (both integrations take the same steps, so their RHS calls and errors against the
+reference, validation.truth at 1e-12, are reported side by side). The physics floor, the
+hand-written RHS's cost times the calls the integration needs, is a reference line below both.
+FMU and floor runs alternate, and the spread of the repeats is reported. The same harness counts
+the heap memory an initialised instance and a saved FMU state hold. Figures are written to
 ``OUT/fmu.json`` and ``OUT/fmu.txt``. Run: ``python -m fmu.bench --out DIR``.
 """
 from __future__ import annotations
@@ -26,10 +31,9 @@ from .frontend import load_package
 MODELICA = Path(__file__).resolve().parent.parent / "modelica"
 HARNESS = Path(__file__).resolve().parent / "benchmark" / "floor.c"
 THETA1, STOP, TOLERANCE = 0.5, 3.0, 1e-8
-REPEATS = 5
-# The reference (DOP853 at 1e-12) is itself uncertain at about 1e-9 after 3 s of unstable motion,
-# so accuracies below this resolution are not distinguished: the floor is asked for no better.
-ERROR_RESOLUTION = 1e-8
+REPEATS = 7
+#: The FMU may cost at most this many times the floor (the wrapper's and generated code's overhead).
+TARGET_RATIO = 2.0
 MEMORY_INSTANCES = 1000  # enough that allocator rounding averages out
 
 
@@ -63,22 +67,27 @@ def _run(binary: Path, *args) -> list[float]:
     return [float(v) for v in output.split()]
 
 
-def _best_of(binary: Path, *args) -> tuple[float, int, np.ndarray]:
-    runs = [_run(binary, *args) for _ in range(REPEATS)]
-    seconds = min(r[0] for r in runs)
-    return seconds, int(runs[0][1]), np.array(runs[0][2:])
+def _spread(values: list[float]) -> dict:
+    return {"median": float(np.median(values)), "min": float(min(values)), "max": float(max(values))}
 
 
-def _floor_at_accuracy(binary: Path, reference: np.ndarray, target_error: float) -> dict:
-    """The largest RK4 step (0.01 s halved) whose error is no larger than ``target_error``, and its cost."""
-    step = 0.01
-    target_error = max(target_error, ERROR_RESOLUTION)
-    while True:
-        seconds, calls, state = _best_of(binary, "rk4", step, STOP, THETA1)
-        error = float(np.abs(state - reference).max())
-        if error <= target_error or step < 1e-6:
-            return {"step": step, "seconds": seconds, "rhs_calls": calls, "max_error": error}
-        step /= 2
+def _fmu_against_floor(binary: Path, guid: str, step: float, reference: np.ndarray) -> dict:
+    """The fmi2DoStep loop and the floor (the same Dormand-Prince on the hand-written RHS), run
+    alternately REPEATS times: seconds (median and spread), RHS calls and error of each, ratio."""
+    runs = {"fmu": [], "floor": []}
+    for _ in range(REPEATS):  # interleaved: a slow spell of the machine hits both alike
+        runs["fmu"].append(_run(binary, "fmu", TOLERANCE, step, STOP, THETA1, guid))
+        runs["floor"].append(_run(binary, "dp", TOLERANCE, step, STOP, THETA1))
+    figures = {}
+    for name, results in runs.items():
+        figures[name] = {"seconds": _spread([r[0] for r in results]), "rhs_calls": int(results[0][1]),
+                         "max_error": float(np.abs(np.array(results[0][2:]) - reference).max())}
+    ratios = [f[0] / g[0] for f, g in zip(runs["fmu"], runs["floor"])]
+    figures["ratio_fmu_to_floor"] = _spread(ratios)
+    figures["target_ratio"] = TARGET_RATIO
+    figures["target_met"] = figures["ratio_fmu_to_floor"]["median"] <= TARGET_RATIO
+    figures["steps"] = int(round(STOP / step))
+    return figures
 
 
 def run(out: Path) -> dict:
@@ -94,40 +103,49 @@ def run(out: Path) -> dict:
         guid = read_model_description(str(fmu)).guid
         binary = _compile_harness(fmu, work)
         rhs_seconds = min(_run(binary, "rhs", 2_000_000)[0] for _ in range(REPEATS))
-        cs, floors = {}, {}
-        for label, step in (("one doStep over 3 s", STOP), ("doStep every 1 ms", 1e-3)):
-            seconds, calls, state = _best_of(binary, "fmu", TOLERANCE, step, STOP, THETA1, guid)
-            cs[label] = {"seconds": seconds, "rhs_calls": calls, "steps": int(round(STOP / step)),
-                         "seconds_per_step": seconds / round(STOP / step),
-                         "max_error": float(np.abs(state - reference).max())}
-            floors[label] = _floor_at_accuracy(binary, reference, cs[label]["max_error"])
+        hand_rhs_seconds = min(_run(binary, "hand-rhs", 2_000_000)[0] for _ in range(REPEATS))
+        cs = {label: _fmu_against_floor(binary, guid, step, reference)
+              for label, step in (("one doStep over 3 s", STOP), ("doStep every 1 ms", 1e-3))}
+        for figures in cs.values():
+            figures["physics_floor_seconds"] = hand_rhs_seconds * figures["fmu"]["rhs_calls"]
         instance_bytes, state_bytes = _run(binary, "memory", MEMORY_INSTANCES, guid)
     figures = {
         "build_seconds_per_fmu": build_times,
         "rhs_seconds_per_evaluation": rhs_seconds,
+        "hand_written_rhs_seconds_per_evaluation": hand_rhs_seconds,
         "co_simulation": cs,
-        "rk4_floor_at_equal_accuracy": floors,
-        "ratio_fmu_to_floor": {label: v["seconds"] / floors[label]["seconds"] for label, v in cs.items()},
         "heap_bytes_per_instance": instance_bytes, "heap_bytes_per_fmu_state": state_bytes,
-        "conditions": {"theta1_rad": THETA1, "stop_s": STOP, "tolerance": TOLERANCE, "best_of": REPEATS},
+        "conditions": {"theta1_rad": THETA1, "stop_s": STOP, "tolerance": TOLERANCE, "repeats_interleaved": REPEATS},
     }
     write_atomically(out / "fmu.json", json.dumps(figures, indent=2))
     lines = ["Plant FMU benchmark (inverted, theta1 = 0.5 rad, 3 s, tolerance 1e-8)"]
     lines += [f"  build {name}: {seconds:.2f} s" for name, seconds in build_times.items()]
-    lines.append(f"  right-hand side: {rhs_seconds * 1e9:.0f} ns per evaluation")
-    for label, v in cs.items():
-        floor = floors[label]
-        lines.append(f"  CS, {label}: {v['seconds'] * 1e3:.2f} ms, {v['seconds_per_step'] * 1e6:.2f} us/step, "
-                     f"{v['rhs_calls']} RHS calls, error {v['max_error']:.1e}")
-        lines.append(f"    floor at that accuracy, C RK4 h = {floor['step']:g} s: {floor['seconds'] * 1e3:.2f} ms, "
-                     f"{floor['rhs_calls']} RHS calls, error {floor['max_error']:.1e}")
-    lines += [f"  ratio FMU / floor ({label}): {ratio:.2f} (target <= 2)"
-              for label, ratio in figures["ratio_fmu_to_floor"].items()]
+    lines.append(f"  right-hand side: {rhs_seconds * 1e9:.0f} ns per evaluation generated, "
+                 f"{hand_rhs_seconds * 1e9:.0f} ns hand-written")
+    lines += _co_simulation_lines(cs)
     lines.append(f"  memory: {instance_bytes:.0f} heap bytes per initialised instance, {state_bytes:.0f} per "
                  f"FMU state (glibc's bytes in use, over {MEMORY_INSTANCES} instances)")
     write_atomically(out / "fmu.txt", "\n".join(lines) + "\n")
     print("\n".join(lines))
     return figures
+
+
+def _co_simulation_lines(cs: dict) -> list[str]:
+    lines = []
+    for label, v in cs.items():
+        lines.append(f"  CS, {label} ({v['steps']} steps, median of {REPEATS} interleaved runs [min, max]):")
+        for name, title in (("fmu", "FMU (fmi2DoStep, generated RHS)"),
+                            ("floor", "floor (same Dormand-Prince, hand-written RHS)")):
+            seconds = v[name]["seconds"]
+            lines.append(f"    {title}: {seconds['median'] * 1e3:.3f} ms [{seconds['min'] * 1e3:.3f}, "
+                         f"{seconds['max'] * 1e3:.3f}], {seconds['median'] / v['steps'] * 1e6:.2f} us/step, "
+                         f"{v[name]['rhs_calls']} RHS calls, error {v[name]['max_error']:.1e}")
+        lines.append(f"    physics floor (hand-written RHS x {v['fmu']['rhs_calls']} calls): "
+                     f"{v['physics_floor_seconds'] * 1e3:.3f} ms")
+        ratio = v["ratio_fmu_to_floor"]
+        lines.append(f"    ratio FMU / floor: {ratio['median']:.2f} [{ratio['min']:.2f}, {ratio['max']:.2f}] "
+                     f"(target <= {TARGET_RATIO:g}: {'met' if v['target_met'] else 'NOT MET'})")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,9 +1,12 @@
 /* Benchmark harness, linked with an FMU's shipped sources:
- *   floor rhs N                      ns per model_derivatives call (the generated right-hand side)
- *   floor fmu TOL STEP STOP THETA1   fmi2DoStep loop; prints seconds, RHS calls, final state
- *   floor rk4 H STOP THETA1          hand-written equations of motion, fixed-step RK4 (the floor)
- *   floor memory N GUID              heap bytes per initialised instance and per FMU state, over N
- * Unit masses and lengths, g = 9.8 m/s^2, inverted configuration. */
+ *   floor rhs N                           seconds per model_derivatives call (the generated right-hand side)
+ *   floor hand-rhs N                      seconds per call of the hand-written right-hand side
+ *   floor fmu TOL STEP STOP THETA1 GUID   fmi2DoStep loop; prints seconds, RHS calls, final state
+ *   floor dp TOL STEP STOP THETA1         the floor: the FMU's own Dormand-Prince (fmu_core's do_step,
+ *                                         same tableau, error control and tolerance) called directly,
+ *                                         on the hand-written right-hand side; prints as fmu
+ *   floor memory N GUID                   heap bytes per initialised instance and per FMU state, over N
+ * Unit masses and lengths, g = 9.8 m/s^2, inverted configuration, no input. */
 #define _GNU_SOURCE /* mallinfo2 */
 #include <malloc.h>
 #include <stdio.h>
@@ -13,12 +16,19 @@
 #include <time.h>
 
 #include "fmi2Functions.h"
-#include "model_config.h"
+#include "fmu_core.h"
+
+static void dipc_rhs(const double s[6], double ds[6]);
 
 static long rhs_calls = 0;
+static int hand_written_rhs = 0; /* the floor: the integrator calls dipc_rhs instead of the generated code */
 int __real_model_derivatives(double time, const double x[], const double u[], const double p[], double xdot[]);
 int __wrap_model_derivatives(double time, const double x[], const double u[], const double p[], double xdot[]) {
     rhs_calls++;
+    if (hand_written_rhs) {
+        dipc_rhs(x, xdot);
+        return 0;
+    }
     return __real_model_derivatives(time, x, u, p, xdot);
 }
 
@@ -78,6 +88,35 @@ int main(int argc, char **argv) {
         printf("%.6g %g\n", (now() - t0) / n, sink);
         return 0;
     }
+    if (argc >= 3 && !strcmp(argv[1], "hand-rhs")) {
+        long n = atol(argv[2]);
+        double x[6] = {0, 0.5, 0, 0, 0, 0}, dx[6], sink = 0, t0 = now();
+        for (long i = 0; i < n; i++) {
+            x[3] = 1e-9 * i;
+            dipc_rhs(x, dx);
+            sink += dx[4];
+        }
+        printf("%.6g %g\n", (now() - t0) / n, sink);
+        return 0;
+    }
+    if (argc >= 6 && !strcmp(argv[1], "dp")) {
+        double tol = atof(argv[2]), step = atof(argv[3]), stop = atof(argv[4]), t0;
+        long n = (long)llround(stop / step);
+        Instance *instance = instance_new("floor", INTERFACE_CO_SIMULATION, NULL, NULL, 0, NULL);
+        if (!instance) return 1;
+        instance->s.values[FIRST_STATE + 1] = atof(argv[5]);
+        if (enter_initialization(instance, tol, 1, 0.0, 0.0, 0) != STATUS_OK || exit_initialization(instance) != STATUS_OK)
+            return 1;
+        hand_written_rhs = 1;
+        rhs_calls = 0;
+        t0 = now();
+        for (long k = 0; k < n; k++)
+            if (do_step(instance, k * step, step) != STATUS_OK) return 1;
+        printf("%.9g %ld", now() - t0, rhs_calls);
+        print_state(instance->s.values + FIRST_STATE);
+        instance_free(instance);
+        return 0;
+    }
     if (argc >= 7 && !strcmp(argv[1], "fmu")) {
         double tol = atof(argv[2]), step = atof(argv[3]), stop = atof(argv[4]), theta1 = atof(argv[5]);
         fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
@@ -100,24 +139,6 @@ int main(int argc, char **argv) {
         fmi2GetReal(c, vr_states, 6, s);
         print_state(s);
         fmi2FreeInstance(c);
-        return 0;
-    }
-    if (argc >= 5 && !strcmp(argv[1], "rk4")) {
-        double h = atof(argv[2]), stop = atof(argv[3]), s[6] = {0, atof(argv[4]), 0, 0, 0, 0};
-        double k1[6], k2[6], k3[6], k4[6], tmp[6], t0 = now();
-        long n = (long)llround(stop / h);
-        for (long k = 0; k < n; k++) {
-            dipc_rhs(s, k1);
-            for (int i = 0; i < 6; i++) tmp[i] = s[i] + 0.5 * h * k1[i];
-            dipc_rhs(tmp, k2);
-            for (int i = 0; i < 6; i++) tmp[i] = s[i] + 0.5 * h * k2[i];
-            dipc_rhs(tmp, k3);
-            for (int i = 0; i < 6; i++) tmp[i] = s[i] + h * k3[i];
-            dipc_rhs(tmp, k4);
-            for (int i = 0; i < 6; i++) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
-        }
-        printf("%.9g %ld", now() - t0, 4 * n);
-        print_state(s);
         return 0;
     }
     if (argc >= 4 && !strcmp(argv[1], "memory")) {
@@ -147,6 +168,7 @@ int main(int argc, char **argv) {
         free(instances);
         return 0;
     }
-    fprintf(stderr, "usage: floor rhs N | fmu TOL STEP STOP THETA1 GUID | rk4 H STOP THETA1 | memory N GUID\n");
+    fprintf(stderr, "usage: floor rhs N | hand-rhs N | fmu TOL STEP STOP THETA1 GUID | dp TOL STEP STOP THETA1 | "
+                    "memory N GUID\n");
     return 2;
 }
