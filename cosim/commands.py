@@ -1,73 +1,101 @@
 """``dipc simulate``: close the loop around a plant FMU with a controller FMU, one scenario.
 
+Every output of every component is recorded (``--record`` narrows that); after the run the
+command prints a summary (final states, peak input magnitudes, whether the states settled, wall
+time, where the result went) and, with ``--plot``, draws the states and inputs. Exit status: 0
+the result was written; 1 the run failed (an FMU call, a divergence: the trajectory up to the
+failure is written all the same); 2 a system or scenario that cannot be simulated as given.
+
 Examples
 --------
-``dipc simulate --plant build/fmus/fmi2/InvertedDoublePendulum.fmu
---controller build/fmus/controllers/LqrController.fmu --set plant.theta1=0.1 --out out/lqr.csv``
+dipc simulate --plant build/fmus/fmi2/InvertedDoublePendulum.fmu --controller build/fmus/controllers/LqrController.fmu --set plant.theta1=0.1 --plot out/lqr.png
 
-``dipc simulate --system system.ssp --stop 5 --out out/run.parquet``
+dipc simulate --system system.ssp --stop 5 --out out/run.parquet
 """
 from __future__ import annotations
 
 import argparse
 import sys
 import tempfile
+import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
+from fmu import exit_status
+
+# config and errors load nothing heavy; the master (numpy, pandas, fmpy) loads in the handler
 from .config import (Component, Connection, CouplingOrder, Disturbance, DisturbanceKind, Interface, Saturation,
                      Scenario, SensorNoise, SystemConfig, split_signal)
 from .errors import CosimConfigError, DivergenceError, FmuCallError
-from .master import simulate, write_result
-from .name_map import load_name_map
-from .ssp import read_ssp, write_ssp
 
 PLANT, CONTROLLER = "plant", "controller"
 DEFAULT_RESULT = Path("out/simulate/result.csv")
+
+
+def _build_controllers(out_dir: Path, plant_fmus) -> list[Path]:
+    """``dipc build``'s hook for the controller FMUs (pythonfmu loads only when building)."""
+    from .controllers import build_for_dipc_build
+
+    return build_for_dipc_build(out_dir, plant_fmus)
 
 
 def register(subparsers) -> None:
     """Add ``simulate`` to the ``dipc`` subcommands, and the controller FMUs to ``dipc build``
     (through the build stage's hook: ``fmu`` must not import ``cosim``)."""
     from fmu import commands as build_commands
-    from .controllers import build_for_dipc_build
 
-    if build_for_dipc_build not in build_commands.EXTRA_BUILDERS:
-        build_commands.EXTRA_BUILDERS.append(build_for_dipc_build)
+    if _build_controllers not in build_commands.EXTRA_BUILDERS:
+        build_commands.EXTRA_BUILDERS.append(_build_controllers)
     parser = subparsers.add_parser(
         "simulate", help="co-simulate a plant FMU with a controller FMU",
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+        description=__doc__.split("\nExamples")[0].replace("``", "").replace("dipc simulate: close", "Close", 1),
+        epilog="examples:\n" + "\n".join("  " + line for line in __doc__.split("--------\n")[1].split("\n\n")),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     source = parser.add_argument_group("system (either --plant and --controller, or --system)")
     source.add_argument("--plant", type=Path, help="plant FMU (component 'plant')")
     source.add_argument("--controller", type=Path, help="controller FMU (component 'controller')")
     source.add_argument("--system", type=Path, help="read the system from an .ssp or .ssd file instead")
     source.add_argument("--map", action="append", default=[], metavar="COMPONENT=FILE",
-                        help="name map TOML of a component's FMU, e.g. controller=names.toml (repeatable)")
+                        help="name map TOML of a component's FMU, e.g. controller=names.toml (repeatable; "
+                             "default: the FMU's own names)")
     source.add_argument("--connect", action="append", default=[], metavar="SOURCE=TARGET",
-                        help="explicit connection, e.g. plant.x=controller.pos (repeatable; replaces matching "
-                             "by name)")
+                        help="explicit connection, e.g. plant.x=controller.pos (repeatable; default: every input "
+                             "connected to the output of the same name)")
     source.add_argument("--plant-interface", choices=[i.value for i in Interface],
-                        help="drive the plant through co-simulation or model exchange (default: cs if present)")
+                        help="drive the plant through co-simulation (cs) or model exchange (me) "
+                             "(default: cs when the FMU has it, else me)")
     parser.add_argument("--set", action="append", default=[], metavar="COMPONENT.VAR=VALUE",
-                        help="parameter or start value, e.g. plant.theta1=0.1 or controller.x_ref=1 (repeatable)")
+                        help="parameter or start value, e.g. plant.theta1=0.1 or controller.x_ref=1 (repeatable; "
+                             "default: the FMU's start values); outputs the FMU computes, constants, calculated "
+                             "parameters and values outside min/max are refused")
     run = parser.add_argument_group("scenario")
     run.add_argument("--stop", type=float, help="stop time [s] (default: the system's, else 10)")
     run.add_argument("--step", type=float, help="communication step [s] (default: the system's, else 1e-3)")
-    run.add_argument("--order", choices=[o.value for o in CouplingOrder], default=CouplingOrder.GAUSS_SEIDEL.value)
+    run.add_argument("--order", choices=[o.value for o in CouplingOrder], default=None,
+                     help="coupling: gauss-seidel steps the components in turn (controller, then plant, each "
+                          "seeing the other's new outputs), jacobi all at once on the previous outputs "
+                          "(default: the system's, else gauss-seidel)")
     run.add_argument("--disturbance", action="append", default=[], metavar="SIGNAL:KIND:TIME:MAGNITUDE",
-                     help="e.g. plant.F:impulse:1.0:0.5 (N·s) or plant.F:step:2:1 (N) (repeatable)")
+                     help="additive input disturbance, e.g. plant.F:impulse:1.0:0.5 (N·s) or plant.F:step:2:1 (N) "
+                          "(repeatable; default: none)")
     run.add_argument("--noise", action="append", default=[], metavar="SIGNAL=STD",
-                     help="sensor noise standard deviation, e.g. plant.theta1=1e-3 (repeatable)")
-    run.add_argument("--seed", type=int, default=0, help="noise seed")
+                     help="sensor noise standard deviation, e.g. plant.theta1=1e-3 (repeatable; default: none)")
+    run.add_argument("--seed", type=int, default=None, help="noise seed (default: the system's, else 0)")
     run.add_argument("--saturation", action="append", default=[], metavar="SIGNAL=LOWER:UPPER",
-                     help="input limits, e.g. plant.F=-20:20 (repeatable)")
+                     help="input limits, e.g. plant.F=-20:20 (repeatable; default: none)")
     run.add_argument("--delay", action="append", default=[], metavar="SIGNAL",
-                     help="input receiving its value one step late, e.g. plant.F (repeatable)")
+                     help="input receiving its value one step late, e.g. plant.F (repeatable; default: none)")
     run.add_argument("--record", action="append", default=[], metavar="SIGNAL",
-                     help="extra output to record, e.g. plant.totalEnergy (repeatable)")
+                     help="output to record, e.g. plant.totalEnergy (repeatable; default: every output of every "
+                          "component; given, only these and the connected ones)")
     output = parser.add_argument_group("output")
-    output.add_argument("--out", type=Path, default=DEFAULT_RESULT, help="result file, .csv or .parquet")
-    output.add_argument("--write-ssp", type=Path, metavar="FILE", help="also write the configured system as .ssp")
+    output.add_argument("--out", type=Path, default=DEFAULT_RESULT,
+                        help=f"result file, .csv or .parquet (default: {DEFAULT_RESULT})")
+    output.add_argument("--plot", type=Path, metavar="FILE",
+                        help="also plot the states and inputs against time, as .png, .svg or .pdf (default: no plot)")
+    output.add_argument("--write-ssp", type=Path, metavar="FILE",
+                        help="also write the whole configured scenario as .ssp (default: none)")
     parser.set_defaults(handler=run_simulate, runs_fmus=True)
 
 
@@ -99,6 +127,9 @@ def _float(text: str, what: str) -> float:
 def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemConfig, Callable[..., Scenario]]:
     """The system of the command line, and what makes a scenario on the time grid it declares
     (``--system``: the SSP's, see :meth:`cosim.ssp.SspSystem.scenario`; else the defaults)."""
+    from .name_map import load_name_map
+    from .ssp import read_ssp
+
     settings = {name: _float(value, f"--set {name}") for name, value in _assignments(args.set, "--set").items()}
     if args.system is not None:
         if args.plant or args.controller:
@@ -133,7 +164,9 @@ def build_system(args: argparse.Namespace, fmu_directory: Path) -> tuple[SystemC
 
 
 def build_scenario(args: argparse.Namespace, scenario_on_grid: Callable[..., Scenario]) -> Scenario:
-    """The scenario of the command line on the system's time grid, options overriding it."""
+    """The scenario of the command line: the system's (its time grid and, from an SSP file
+    written by ``--write-ssp``, its modifiers), with the options' grid, order and seed
+    replacing the system's and their modifiers added to it."""
     disturbances = []
     for entry in args.disturbance:
         parts = entry.split(":")
@@ -150,26 +183,99 @@ def build_scenario(args: argparse.Namespace, scenario_on_grid: Callable[..., Sce
         if not colon:
             raise CosimConfigError(f"--saturation {signal}={limits}: expected LOWER:UPPER")
         saturations.append(Saturation(signal, _float(lower, "--saturation"), _float(upper, "--saturation")))
-    noise = _assignments(args.noise, "--noise")
+    noise = {k: _float(v, "--noise") for k, v in _assignments(args.noise, "--noise").items()}
     grid = {name: value for name, value in (("stop_time", args.stop), ("step_size", args.step)) if value is not None}
-    return scenario_on_grid(
-        **grid, order=CouplingOrder(args.order), disturbances=tuple(disturbances), saturations=tuple(saturations),
-        noise=SensorNoise({k: _float(v, "--noise") for k, v in noise.items()}, args.seed) if noise else None,
-        delayed_inputs=tuple(args.delay), extra_outputs=tuple(args.record))
+    base = scenario_on_grid(**grid)
+    if noise or args.seed is not None:
+        declared = base.noise or SensorNoise({}, 0)
+        base = replace(base, noise=SensorNoise({**declared.standard_deviations, **noise},
+                                               declared.seed if args.seed is None else args.seed))
+    return replace(base, order=CouplingOrder(args.order) if args.order else base.order,
+                   disturbances=base.disturbances + tuple(disturbances), saturations=base.saturations + tuple(saturations),
+                   delayed_inputs=base.delayed_inputs + tuple(args.delay),
+                   extra_outputs=base.extra_outputs + tuple(args.record))
+
+
+def every_output(system: SystemConfig) -> tuple[str, ...]:
+    """Every real output of every component, as signals: what ``dipc simulate`` records by default."""
+    from fmu.archive import check_fmu
+
+    from .instance import REAL_TYPES
+
+    return tuple(f"{component.name}.{variable.name}" for component in system.components
+                 for variable in check_fmu(component.path).modelVariables
+                 if variable.causality == "output" and variable.type in REAL_TYPES)
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    """Handler of ``dipc simulate``: 0 when the result was written, 1 otherwise."""
-    try:
-        with tempfile.TemporaryDirectory(prefix="dipc-simulate-") as fmu_directory:
+    """Handler of ``dipc simulate``; see the module docstring for the exit status."""
+    from fmu.archive import FmuFileError
+
+    from .master import CoSimulation, write_result
+    from .name_map import NameMapError
+    from .run_summary import PLOT_FORMATS, plot_run, run_signals, summary_lines
+    from .ssp import write_ssp
+    from .system_checks import design_warnings, start_value_problems, unconnected_components
+
+    def refuse(*messages: str) -> int:
+        for message in messages:
+            print(f"dipc simulate: {message}", file=sys.stderr)
+        return exit_status.UNUSABLE_INPUT
+
+    if args.out.suffix not in (".csv", ".parquet", ".pq"):
+        return refuse(f"--out {args.out}: the suffix must be .csv or .parquet")
+    if args.plot is not None and args.plot.suffix.lower() not in PLOT_FORMATS:
+        return refuse(f"--plot {args.plot}: the suffix must be one of {', '.join(PLOT_FORMATS)}")
+    with tempfile.TemporaryDirectory(prefix="dipc-simulate-") as fmu_directory:
+        try:
             system, scenario_on_grid = build_system(args, Path(fmu_directory))
             scenario = build_scenario(args, scenario_on_grid)
-            if args.write_ssp is not None:
-                print(f"system written to {write_ssp(system, scenario, args.write_ssp)}")
-            result = simulate(system, scenario)
-        path = write_result(result, args.out)
-    except (ValueError, FmuCallError, DivergenceError, OSError) as error:  # configuration, FMU file, FMU call, divergence
-        print(f"dipc simulate: {error}", file=sys.stderr)
-        return 1
-    print(f"result written to {path} ({len(result)} rows, {len(result.columns) - 1} signals)")
-    return 0
+            if not scenario.extra_outputs:
+                scenario = replace(scenario, extra_outputs=every_output(system))
+            cosimulation = CoSimulation(system, scenario)
+        except (CosimConfigError, FmuFileError, NameMapError, FileNotFoundError) as error:
+            return refuse(str(error))
+        with cosimulation:
+            problems = start_value_problems(cosimulation) + unconnected_components(cosimulation)
+            if problems:
+                return refuse(*problems)
+            for warning in design_warnings(cosimulation):
+                print(f"dipc simulate: warning: {warning}", file=sys.stderr)
+            try:
+                if args.write_ssp is not None:
+                    print(f"scenario written to {write_ssp(system, scenario, args.write_ssp)}")
+                started = time.perf_counter()
+                result = cosimulation.run()
+                wall_seconds = time.perf_counter() - started
+            except CosimConfigError as error:
+                return refuse(str(error))
+            except (FmuCallError, DivergenceError) as error:
+                print(f"dipc simulate: {error}", file=sys.stderr)
+                _write_partial(cosimulation.partial_result(), args.out, write_result)
+                return exit_status.FAILED
+            signals = run_signals(cosimulation, result)
+        try:
+            path = write_result(result, args.out)
+            plot = plot_run(result, signals, args.plot) if args.plot is not None else None
+        except OSError as error:
+            print(f"dipc simulate: cannot write the result: {error}", file=sys.stderr)
+            return exit_status.FAILED
+    for line in summary_lines(result, signals, wall_seconds, path):
+        print(line)
+    if plot is not None:
+        print(f"plot: {plot}")
+    return exit_status.SUCCESS
+
+
+def _write_partial(partial, out: Path, write_result) -> None:
+    """Write the trajectory up to a failure, and say so (or that there is none)."""
+    if partial is None or len(partial) == 0:
+        print("dipc simulate: the run failed before its first step; no result written", file=sys.stderr)
+        return
+    try:
+        path = write_result(partial, out)
+    except OSError as error:
+        print(f"dipc simulate: cannot write the partial result: {error}", file=sys.stderr)
+        return
+    print(f"dipc simulate: the trajectory up to the failure (t = {partial['time'].iloc[0]:g} .. "
+          f"{partial['time'].iloc[-1]:g} s, {len(partial)} rows) is written to {path}", file=sys.stderr)

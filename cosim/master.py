@@ -100,6 +100,8 @@ class CoSimulation:
         self.instances: dict[str, FmuInstance] = {}
         self.loop_seconds: float | None = None
         self._completed = False
+        self._partial: tuple[np.ndarray, dict, int] | None = None  # (record, applied, rows) of a run
+        self._native_failed_step = 0  # the step a failing native loop stopped in
         try:
             for component in system.components:
                 self.instances[component.name] = (
@@ -340,20 +342,31 @@ class CoSimulation:
         loop_calls = self._step_calls(getters, feeders, steppers)
         self.ran_natively = self._runs_natively(loop_calls)
         self.loop_seconds = 0.0  # marks the instances as used, even if the loop fails
+        self._partial = (record, applied, 1)  # the rows recorded so far, should the run fail
         loop_start = time.perf_counter()
-        if self.ran_natively:
-            self._run_native(loop_calls, outputs, record)
-        else:
-            calls = [(call.function, call.arguments) for call in loop_calls]
-            for step_index in range(step_count):
-                clock.value = start_time + step_index * step_size  # no accumulated rounding
-                for function, arguments in calls:
-                    if (status := function(*arguments)) > WARNING_STATUS:
-                        failed = next(c for c in loop_calls if c.function is function and c.arguments is arguments)
-                        failed.instance.fail_on_status(failed.name, status, clock.value)
-                record[step_index + 1] = outputs
+        step_index = 0
+        try:
+            if self.ran_natively:
+                self._run_native(loop_calls, outputs, record)
+            else:
+                calls = [(call.function, call.arguments) for call in loop_calls]
+                for step_index in range(step_count):
+                    clock.value = start_time + step_index * step_size  # no accumulated rounding
+                    for function, arguments in calls:
+                        if (status := function(*arguments)) > WARNING_STATUS:
+                            failed = next(c for c in loop_calls if c.function is function and c.arguments is arguments)
+                            failed.instance.fail_on_status(failed.name, status, clock.value)
+                    record[step_index + 1] = outputs
+        except BaseException:
+            if self.ran_natively:
+                step_index = self._native_failed_step
+            self._partial = (record, applied, step_index + 1)  # the failing step recorded nothing
+            raise
         self.loop_seconds = time.perf_counter() - loop_start
-        self._check_finite(record)
+        finite_rows = self._finite_rows(record)
+        if finite_rows <= step_count:
+            self._partial = (record, applied, finite_rows)
+            self._raise_divergence(record, finite_rows)
         self._completed = True
         return self._frame(record, applied)
 
@@ -379,23 +392,32 @@ class CoSimulation:
         if failure is None:
             return
         call_index, step_index, status, terminate = failure
+        self._native_failed_step = step_index  # for the partial result
         failed, time_of_failure = owners[call_index], scenario.start_time + step_index * scenario.step_size
         if terminate:
             raise FmuCallError(failed.instance.path, failed.name, status, time_of_failure, "the FMU asked to terminate")
         failed.instance.fail_on_status(failed.name, status, time_of_failure)
 
-    def _check_finite(self, record: np.ndarray) -> None:
-        """Raise :class:`DivergenceError` at the first sample with a NaN or infinite output.
+    @staticmethod
+    def _finite_rows(record: np.ndarray) -> int:
+        """How many leading rows hold only finite values (one vectorised pass after the loop,
+        rather than a check per step: an FMU that keeps stepping with non-finite outputs is
+        caught all the same, with the time)."""
+        finite = np.isfinite(record).all(axis=1)
+        return len(record) if finite.all() else int(np.argmin(finite))
 
-        Checked once after the loop (one vectorised pass) rather than per step: an FMU that
-        keeps stepping with non-finite outputs is caught all the same, with the time.
-        """
-        finite = np.isfinite(record)
-        if finite.all():
-            return
-        first_row = int(np.argmin(finite.all(axis=1)))
-        signals = [self.bus_signals[i] for i in np.flatnonzero(~finite[first_row])]
+    def _raise_divergence(self, record: np.ndarray, first_row: int) -> None:
+        """Raise :class:`DivergenceError` for the first row with a NaN or infinite output."""
+        signals = [self.bus_signals[i] for i in np.flatnonzero(~np.isfinite(record[first_row]))]
         raise DivergenceError(self.scenario.start_time + first_row * self.scenario.step_size, signals)
+
+    def partial_result(self) -> pd.DataFrame | None:
+        """After :meth:`run` failed part-way: the rows recorded up to the failure (a diverged
+        run: up to the last finite row), as :meth:`run` would return them; else None."""
+        if self._completed or self._partial is None:
+            return None
+        record, applied, rows = self._partial
+        return self._frame(record, applied).iloc[:rows]
 
     def _frame(self, record: np.ndarray, applied: dict[str, np.ndarray]) -> pd.DataFrame:
         scenario = self.scenario

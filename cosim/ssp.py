@@ -3,21 +3,28 @@
 The written package is one SystemStructure.ssd plus the FMUs under ``resources/``, with the
 start values as inline parameter sets and the time grid both in the SSD default experiment and
 in OMSimulator's annotation (a weakly coupled system with a fixed-step master), so OMSimulator
-takes it as is. Reading uses fmpy's SSD reader (schema-validated); nested systems and signal
-dictionaries are not supported.
+takes it as is. The rest of the scenario, which SSP has no element for, is written in an
+annotation of the suite's own namespace (:data:`DIPC_NS`, type :data:`DIPC_ANNOTATION`) on the
+system: coupling order, disturbances, sensor noise with its seed, saturations, delayed inputs,
+recorded signals, the integrator tolerance of Model Exchange components and each component's
+interface. Every number is written in its shortest exact form, so reading the package back gives
+the same scenario to the last bit. Other tools ignore the annotation (SSP allows any). Reading
+uses fmpy's SSD reader (schema-validated); nested systems and signal dictionaries are not
+supported.
 """
 from __future__ import annotations
 
 import shutil
 import tempfile
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
 from fmpy.ssp.ssd import System, read_ssd
 
-from .config import Component, Connection, Scenario, SystemConfig, split_signal
+from .config import (Component, Connection, CouplingOrder, Disturbance, DisturbanceKind, Saturation, Scenario,
+                     SensorNoise, SystemConfig, split_signal)
 from .errors import CosimConfigError
 from .instance import REAL_TYPES
 from .master import CoSimulation
@@ -26,10 +33,13 @@ SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+#: The suite's own namespace and annotation type, for the scenario SSP cannot express.
+DIPC_NS = "https://dipc-suite.invalid/ssp/scenario/1"
+DIPC_ANNOTATION = "org.dipc-suite.scenario"
 FMU_MIME_TYPE = "application/x-fmu-sharedlibrary"
 SSD_FILE = "SystemStructure.ssd"
 
-for _prefix, _uri in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("oms", OMS_NS)):
+for _prefix, _uri in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("oms", OMS_NS), ("dipc", DIPC_NS)):
     ET.register_namespace(_prefix, _uri)
 
 
@@ -45,19 +55,21 @@ class SspSystem:
     start_time: float | None
     stop_time: float | None
     step_size: float | None
+    modifiers: dict = field(default_factory=dict)  # Scenario fields from the suite's annotation
 
     def scenario(self, **overrides) -> Scenario:
-        """A :class:`Scenario` on the declared time grid, with ``overrides`` applied."""
+        """A :class:`Scenario` on the declared time grid with the declared modifiers, with
+        ``overrides`` applied."""
         declared = {"start_time": self.start_time, "stop_time": self.stop_time, "step_size": self.step_size}
-        return Scenario(**{**{k: v for k, v in declared.items() if v is not None}, **overrides})
+        return Scenario(**{**{k: v for k, v in declared.items() if v is not None}, **self.modifiers, **overrides})
 
 
 def write_ssp(system: SystemConfig, scenario: Scenario, path: Path | str, name: str = "dipc") -> Path:
-    """Write ``system`` with the time grid of ``scenario`` as an SSP package.
+    """Write ``system`` and the whole of ``scenario`` as an SSP package.
 
-    The connections written are the resolved ones (matched by name when the system has none).
-    Modifiers of the scenario (noise, disturbances, saturation, delay) have no SSP equivalent
-    and are not written.
+    The connections written are the resolved ones (matched by name when the system has none),
+    and every signal is written in its FMU's own name (a name map's aliases are resolved), so
+    :func:`read_ssp` gives a system and scenario that simulate identically.
     """
     path = Path(path)
     with CoSimulation(system, scenario) as cosimulation:  # resolves connections, checks names
@@ -85,7 +97,9 @@ def write_ssp(system: SystemConfig, scenario: Scenario, path: Path | str, name: 
             ET.SubElement(connections_element, _tag(SSD_NS, "Connection"), {
                 "startElement": start_element, "startConnector": start_connector,
                 "endElement": end_element, "endConnector": end_connector})
-        _write_oms_master(ssd_system, scenario)
+        annotations = ET.SubElement(ssd_system, _tag(SSD_NS, "Annotations"))
+        _write_oms_master(annotations, scenario)
+        _write_scenario_annotation(annotations, cosimulation.scenario, system)
         ET.SubElement(root, _tag(SSD_NS, "DefaultExperiment"),
                       {"startTime": repr(scenario.start_time), "stopTime": repr(scenario.stop_time)})
     ET.indent(root)
@@ -111,15 +125,68 @@ def _write_parameter_binding(element: ET.Element, component: Component, instance
             ET.SubElement(parameter, _tag(SSV_NS, "Integer"), {"value": str(int(value))})
 
 
-def _write_oms_master(ssd_system: ET.Element, scenario: Scenario) -> None:
+def _write_oms_master(annotations: ET.Element, scenario: Scenario) -> None:
     """OMSimulator reads the master and its step from this vendor annotation ("oms-ma" is its
     fixed-step master for weakly coupled systems)."""
-    annotation = ET.SubElement(ET.SubElement(ssd_system, _tag(SSD_NS, "Annotations")), _tag(SSC_NS, "Annotation"),
-                               {"type": "org.openmodelica"})
+    annotation = ET.SubElement(annotations, _tag(SSC_NS, "Annotation"), {"type": "org.openmodelica"})
     information = ET.SubElement(ET.SubElement(annotation, _tag(OMS_NS, "Annotations")),
                                 _tag(OMS_NS, "SimulationInformation"))
     ET.SubElement(information, _tag(OMS_NS, "FixedStepMaster"),
                   {"description": "oms-ma", "stepSize": repr(scenario.step_size)})
+
+
+def _write_scenario_annotation(annotations: ET.Element, scenario: Scenario, system: SystemConfig) -> None:
+    """The scenario beyond the time grid, in the suite's namespace (see the module docstring)."""
+    annotation = ET.SubElement(annotations, _tag(SSC_NS, "Annotation"), {"type": DIPC_ANNOTATION})
+    root = ET.SubElement(annotation, _tag(DIPC_NS, "Scenario"), {
+        "order": scenario.order.value, "relativeTolerance": repr(scenario.relative_tolerance)})
+    for component in system.components:
+        if component.interface is not None:
+            ET.SubElement(root, _tag(DIPC_NS, "Interface"), {"component": component.name,
+                                                             "type": component.interface.value})
+    for disturbance in scenario.disturbances:
+        ET.SubElement(root, _tag(DIPC_NS, "Disturbance"), {
+            "target": disturbance.target, "kind": disturbance.kind.value, "time": repr(disturbance.time),
+            "magnitude": repr(disturbance.magnitude)})
+    if scenario.noise is not None:
+        noise = ET.SubElement(root, _tag(DIPC_NS, "Noise"), {"seed": str(scenario.noise.seed)})
+        for signal, deviation in scenario.noise.standard_deviations.items():
+            ET.SubElement(noise, _tag(DIPC_NS, "Signal"), {"name": signal, "standardDeviation": repr(deviation)})
+    for saturation in scenario.saturations:
+        ET.SubElement(root, _tag(DIPC_NS, "Saturation"), {
+            "target": saturation.target, "lower": repr(saturation.lower), "upper": repr(saturation.upper)})
+    for signal in scenario.delayed_inputs:
+        ET.SubElement(root, _tag(DIPC_NS, "Delay"), {"target": signal})
+    for signal in scenario.extra_outputs:
+        ET.SubElement(root, _tag(DIPC_NS, "Record"), {"signal": signal})
+
+
+def _read_scenario_annotation(root: ET.Element, where: str) -> tuple[dict, dict[str, str]]:
+    """The Scenario fields and the component interfaces of the suite's annotation (empty when
+    the file has none, as one written by another tool)."""
+    scenario = root.find(f".//{_tag(DIPC_NS, 'Scenario')}")
+    if scenario is None:
+        return {}, {}
+    try:
+        noise = scenario.find(_tag(DIPC_NS, "Noise"))
+        fields = {
+            "order": CouplingOrder(scenario.get("order", CouplingOrder.GAUSS_SEIDEL.value)),
+            "relative_tolerance": float(scenario.get("relativeTolerance", Scenario.relative_tolerance)),
+            "disturbances": tuple(Disturbance(e.get("target"), float(e.get("time")), float(e.get("magnitude")),
+                                              DisturbanceKind(e.get("kind")))
+                                  for e in scenario.iter(_tag(DIPC_NS, "Disturbance"))),
+            "noise": None if noise is None else SensorNoise(
+                {e.get("name"): float(e.get("standardDeviation")) for e in noise.iter(_tag(DIPC_NS, "Signal"))},
+                int(noise.get("seed"))),
+            "saturations": tuple(Saturation(e.get("target"), float(e.get("lower")), float(e.get("upper")))
+                                 for e in scenario.iter(_tag(DIPC_NS, "Saturation"))),
+            "delayed_inputs": tuple(e.get("target") for e in scenario.iter(_tag(DIPC_NS, "Delay"))),
+            "extra_outputs": tuple(e.get("signal") for e in scenario.iter(_tag(DIPC_NS, "Record"))),
+        }
+        interfaces = {e.get("component"): e.get("type") for e in scenario.iter(_tag(DIPC_NS, "Interface"))}
+    except (TypeError, ValueError) as error:  # a missing attribute (None), a malformed number or name
+        raise CosimConfigError(f"{where}: the {DIPC_ANNOTATION} annotation is malformed: {error}") from None
+    return fields, interfaces
 
 
 def read_ssp(path: Path | str, fmu_directory: Path | str) -> SspSystem:
@@ -185,8 +252,11 @@ def read_ssp(path: Path | str, fmu_directory: Path | str) -> SspSystem:
     else:
         with zipfile.ZipFile(path) as archive:
             ssd_text = archive.read(SSD_FILE)
-    start_time, stop_time, step_size = _read_time_grid(ET.fromstring(ssd_text))
-    return SspSystem(SystemConfig(tuple(components), tuple(connections)), start_time, stop_time, step_size)
+    root = ET.fromstring(ssd_text)
+    start_time, stop_time, step_size = _read_time_grid(root)
+    modifiers, interfaces = _read_scenario_annotation(root, path.name)
+    components = [replace(c, interface=interfaces[c.name]) if c.name in interfaces else c for c in components]
+    return SspSystem(SystemConfig(tuple(components), tuple(connections)), start_time, stop_time, step_size, modifiers)
 
 
 def _read_time_grid(root: ET.Element) -> tuple[float | None, float | None, float | None]:

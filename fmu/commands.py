@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .build import build_package
+from . import exit_status
 from .errors import CompilationError, CompilerNotFoundError, ModelicaSyntaxError, ModelNotFoundError, UnsupportedModelError
 
 DEFAULT_MODELICA_FOLDER = Path(__file__).resolve().parent.parent / "modelica"
@@ -27,13 +27,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_build(args: argparse.Namespace) -> int:
-    """Build the FMUs; print one line per FMU; exit 1 with a specific message on failure."""
+    """Build the FMUs; print one line per FMU; exit 2 for an unusable model, 1 when the C
+    compiler is missing or fails, each with a specific message."""
+    from .build import build_package  # pymoca and CasADi load only for this command
+
     try:
         built = build_package(args.modelica, args.out, args.model, args.force)
-    except (ModelicaSyntaxError, ModelNotFoundError, UnsupportedModelError, CompilerNotFoundError,
-            CompilationError, FileNotFoundError) as error:
+    except (ModelicaSyntaxError, ModelNotFoundError, UnsupportedModelError, FileNotFoundError) as error:
         print(f"dipc build: {error}", file=sys.stderr)
-        return 1
+        return exit_status.UNUSABLE_INPUT
+    except (CompilerNotFoundError, CompilationError) as error:
+        print(f"dipc build: {error}", file=sys.stderr)
+        return exit_status.FAILED
     for fmu in built:
         print(f"{'built  ' if fmu.rebuilt else 'current'} {fmu.path}")
     for builder in EXTRA_BUILDERS:

@@ -2,9 +2,14 @@
 
 The command line is the last stage of the pipeline, so it may see all earlier ones. Each stage
 owns its subcommands in its ``commands.py`` (a ``register(subparsers)`` function); this module
-only assembles them. Every subcommand exits 0 on success and 1 on failure (2 for unusable input,
-where the command documents it). Subcommands that run FMUs (their parsers set ``runs_fmus``)
-run in a child process (:mod:`reports.isolation`).
+only assembles them. A command module loads only argparse-level modules when imported; its
+handler imports what the command uses, so ``dipc --help`` and each command start fast.
+
+Every subcommand keeps one exit-status contract (:mod:`fmu.exit_status`, tabled in README.md):
+0 success, 1 a check or the run failed, 2 unusable input or usage, 130 interrupted. No traceback
+reaches the user: an internal error prints one line and the path of a log holding the traceback
+(:func:`reports.isolation.report_internal_error`). Subcommands that run FMUs (their parsers set
+``runs_fmus``) run in a child process (:mod:`reports.isolation`).
 """
 from __future__ import annotations
 
@@ -13,8 +18,8 @@ import importlib
 import os
 import sys
 
-from cosim.instance import pythonfmu_loaded
-from reports.isolation import run_isolated
+from fmu import exit_status
+from reports.isolation import report_internal_error, run_isolated
 
 STAGE_COMMAND_MODULES = (
     "fmu.commands", "cosim.commands", "validation.commands", "reports.commands", "reports.campaign_command",
@@ -24,7 +29,10 @@ STAGE_COMMAND_MODULES = (
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the ``dipc`` argument parser with every stage's subcommands."""
-    parser = argparse.ArgumentParser(prog="dipc", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="dipc", description="dipc-suite: Modelica -> FMU -> co-simulation -> "
+                                     "validation -> report, for a cart carrying a double pendulum.",
+                                     epilog="exit status: 0 success, 1 a check or the run failed, "
+                                            "2 unusable input or usage, 130 interrupted")
     parser.add_argument("--time-limit", type=float, metavar="S",
                         help="seconds a command that runs FMUs may take; then it is stopped (exit 1)")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -56,14 +64,21 @@ def main(argv: list[str] | None = None) -> int:
             status = int(args.handler(args) or 0)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        status = 130
-    if argv is None and pythonfmu_loaded():
+        status = exit_status.INTERRUPTED
+    except Exception:  # a bug of the suite, not a verdict: one line here, the traceback in a log
+        status = report_internal_error(args.command)
+    if argv is None and _pythonfmu_loaded():
         # Run as the ``dipc`` program: end without C-level exit handlers, which a loaded PythonFMU
         # binary turns into a crash at exit (see cosim.instance.pythonfmu_loaded).
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)
     return status
+
+
+def _pythonfmu_loaded() -> bool:
+    instance_module = sys.modules.get("cosim.instance")  # not imported: only a command that ran FMUs has it
+    return instance_module is not None and instance_module.pythonfmu_loaded()
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""``dipc report``: the report of a results directory written by ``dipc validate``.
+"""``dipc report``: the report of a results directory written by ``dipc validate`` or ``dipc campaign``.
 
 Writes report.html (self-contained), report.pdf, junit.xml and summary.json into the directory.
 Exits 0 whenever the report is written, whatever the verdict (the report is the product; CI gates
@@ -15,19 +15,24 @@ import argparse
 import sys
 from pathlib import Path
 
+from fmu import exit_status
+
 from .results import ResultsError
 
-EXIT_FAILURE = 1
-EXIT_UNUSABLE_INPUT = 2
+EXIT_FAILURE = exit_status.FAILED
+EXIT_UNUSABLE_INPUT = exit_status.UNUSABLE_INPUT
 
 
 def register(subparsers) -> None:
     """Add ``report`` to the ``dipc`` subcommands."""
     parser = subparsers.add_parser(
         "report", help="write the HTML/PDF report, junit.xml and summary.json of a results directory",
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+        description="Write report.html (self-contained), report.pdf, junit.xml and summary.json into DIR, "
+                    "from DIR/results.json as `dipc validate` or `dipc campaign` writes it. Exit status: 0 "
+                    "when the report is written, whatever the verdict (CI gates on junit.xml or summary.json), "
+                    "1 when it cannot be written, 2 when results.json is missing or malformed.")
     parser.add_argument("directory", type=Path, metavar="DIR",
-                        help="results directory holding results.json (written by `dipc validate`)")
+                        help="results directory holding results.json (written by `dipc validate` or `dipc campaign`)")
     parser.add_argument("--l1", type=float, default=1.0, help="first link length for the filmstrip [m]")
     parser.add_argument("--l2", type=float, default=1.0, help="second link length for the filmstrip [m]")
     parser.set_defaults(handler=run_report)

@@ -13,13 +13,21 @@ import argparse
 import faulthandler
 import io
 import multiprocessing
+import os
 import signal
 import sys
+import tempfile
 import time
 import traceback
 from collections.abc import Callable
+from datetime import datetime, timezone
+from pathlib import Path
 
+from fmu import exit_status
 from fmu.processes import die_with_parent
+
+#: Where internal-error logs go: ``$DIPC_LOG_DIR``, else ``dipc-logs`` in the temporary folder.
+LOG_DIRECTORY_VARIABLE = "DIPC_LOG_DIR"
 
 Handler = Callable[[argparse.Namespace], int | None]
 
@@ -48,12 +56,41 @@ def _child(connection, handler: Handler, args: argparse.Namespace, isatty: tuple
     faulthandler.disable()  # a crash is the parent's to report, in one line, not as a stack dump
     try:
         status = int(handler(args) or 0)
-    except Exception:  # a bug, not a verdict: the traceback goes to the user
-        traceback.print_exc()
-        status = 1
+    except Exception:  # a bug, not a verdict: one line for the user, the traceback in a log
+        status = report_internal_error(args.command)
     connection.send(("status", status))
     # multiprocessing ends a forked child with os._exit: no exit handlers run, so a loaded
     # PythonFMU binary cannot crash the exit (see cosim.instance.pythonfmu_loaded).
+
+
+def report_internal_error(command: str) -> int:
+    """Report the exception being handled as an internal error of ``dipc COMMAND``.
+
+    Writes the traceback to a log file and prints one line naming the error and the log.
+
+    Parameters
+    ----------
+    command : str
+        The subcommand's name (``"simulate"``), for the message and the log's name.
+
+    Returns
+    -------
+    int
+        :data:`fmu.exit_status.FAILED`: the run failed, and the message says it is the suite's fault.
+    """
+    error = sys.exc_info()[1]
+    directory = Path(os.environ.get(LOG_DIRECTORY_VARIABLE) or Path(tempfile.gettempdir()) / "dipc-logs")
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    log = directory / f"dipc-{command}-{stamp}-{os.getpid()}.log"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        log.write_text(f"dipc {command}: {' '.join(sys.argv)}\n{traceback.format_exc()}")
+        where = f"the traceback is in {log}"
+    except OSError as log_error:
+        where = f"no log could be written ({log_error})"
+    summary = f"{type(error).__name__}: {error}".splitlines()[0] if error is not None else "unknown error"
+    print(f"dipc {command}: internal error ({summary}); {where}; please report it", file=sys.stderr)
+    return exit_status.FAILED
 
 
 def run_isolated(command: str, handler: Handler, args: argparse.Namespace, time_limit: float | None = None) -> int:
@@ -94,7 +131,7 @@ def run_isolated(command: str, handler: Handler, args: argparse.Namespace, time_
                 _stop(process)
                 print(f"dipc {command}: exceeded the time limit of {time_limit:g} s and was stopped "
                       "(an FMU that hangs?)", file=sys.stderr)
-                return 1
+                return exit_status.FAILED
             try:
                 stream, payload = receiver.recv()
             except EOFError:  # the child has ended
@@ -116,7 +153,7 @@ def run_isolated(command: str, handler: Handler, args: argparse.Namespace, time_
         cause = (f"died from signal {signal.Signals(-code).name} (a crash in an FMU's native code?)" if code < 0
                  else f"exited with code {code} before reporting")
         print(f"dipc {command}: the command's process {cause}; no file is half-written", file=sys.stderr)
-        return 1
+        return exit_status.FAILED
     return status
 
 

@@ -217,7 +217,7 @@ def test_dipc_simulate_refuses_a_map_for_no_component(plant_fmus, outside_contro
     map_file = _write_map(tmp_path / "map.toml", lqr_gain)
     status = dipc(["simulate", "--plant", str(plant_fmus[("inverted", 2)]), "--controller", str(outside_controller_fmu),
                    "--map", entry.format(map=map_file), "--stop", "0.01", "--out", str(tmp_path / "r.csv")])
-    assert status == 1
+    assert status == 2  # unusable input
     assert re.search(message, capsys.readouterr().err)
     assert not (tmp_path / "r.csv").exists()
 

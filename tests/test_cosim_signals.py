@@ -166,15 +166,11 @@ def test_dipc_simulate(plant_fmus, controllers, tmp_path, capsys):
     result = pd.read_csv(out)
     assert len(result) == 101 and result["plant.theta1"].iloc[0] == 0.1
     assert dipc(["simulate", "--system", str(tmp_path / "s.ssp"), "--out", str(tmp_path / "again.csv")]) == 0
-    # The SSP holds the system and the time grid, not the scenario's saturation: the run from it
-    # is the system simulated on that grid, to the last bit (CSV writes floats exactly).
-    ssp_system = read_ssp(tmp_path / "s.ssp", tmp_path / "ssp-fmus")
-    expected = simulate(ssp_system.system, ssp_system.scenario())
-    again = pd.read_csv(tmp_path / "again.csv")
-    assert len(again) == 101 and again["plant.theta1"].iloc[0] == 0.1
-    pd.testing.assert_frame_equal(again, expected, check_exact=True, check_dtype=False)
+    # The SSP holds the whole scenario (grid, order, saturation, recorded signals): the run from
+    # it is the same run, to the last bit (CSV writes floats exactly).
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "again.csv"), result, check_exact=True)
     assert dipc(["simulate", "--plant", str(tmp_path / "none.fmu"), "--controller", str(controllers["LqrController"]),
-                 "--out", str(tmp_path / "x.csv")]) == 1
+                 "--out", str(tmp_path / "x.csv")]) == 2
     assert "none.fmu" in capsys.readouterr().err
 
 
@@ -184,7 +180,7 @@ def test_a_file_that_is_not_an_fmu_is_refused_by_name(plant_fmus, tmp_path, caps
     with pytest.raises(ValueError, match=r"notes\.fmu: not a zip archive"):
         simulate(SystemConfig((Component("plant", not_an_fmu),)), Scenario(stop_time=0.1))
     assert dipc(["simulate", "--plant", str(plant_fmus[("inverted", 2)]), "--controller", str(not_an_fmu),
-                 "--out", str(tmp_path / "x.csv")]) == 1
+                 "--out", str(tmp_path / "x.csv")]) == 2
     assert "notes.fmu" in capsys.readouterr().err
 
 

@@ -52,8 +52,8 @@ def test_other_configuration_is_not_equivalent(plant_fmus):
 
 
 @pytest.mark.parametrize("defect, symptom", [
-    ("heavier_cart_default", "eigenvalues lambda"),
-    ("no_centrifugal", "trajectory theta1"),
+    ("heavier_cart_default", "  eigenvalues: "),
+    ("no_centrifugal", "max |B - A| "),
 ])
 def test_perturbed_model_is_not_equivalent(defective_plant_fmus, tmp_path, capsys, defect, symptom):
     variant = defective_plant_fmus[defect]
@@ -61,6 +61,16 @@ def test_perturbed_model_is_not_equivalent(defective_plant_fmus, tmp_path, capsy
     output = capsys.readouterr().out
     assert status == 1
     assert "NOT EQUIVALENT" in output and symptom in output
+    assert "configuration configuration" not in output
+    # trajectories lead, largest deviation against its tube first; then one line per invariant kind
+    lines = output.splitlines()
+    ratios = [float(line.split(" = ")[1].split(" x ")[0]) for line in lines if "x the tube half-height" in line]
+    assert ratios == sorted(ratios, reverse=True)
+    if ratios:
+        assert lines.index("trajectories (largest deviation against its tube first):") < lines.index("linearisation:")
+    invariant_lines = lines[lines.index("linearisation:") + 1:-1]
+    assert [line.split(":")[0].strip() for line in invariant_lines] == [
+        "eigenvalues", "Markov parameters", "transfer-function values"]
     failures = ET.parse(tmp_path / "junit.xml").getroot().findall(".//failure")
     assert failures
 

@@ -105,9 +105,9 @@ def test_missing_compiler_is_reported(tmp_path, monkeypatch):
         build_package(DATA / "Oscillator", tmp_path / "out")
 
 
-def test_dipc_build_exits_1_with_the_error(tmp_path, capsys):
+def test_dipc_build_exits_2_for_an_unusable_model_with_the_error(tmp_path, capsys):
     write_model(tmp_path, "model Broken\n  Real x\nend Broken;\n")
-    assert dipc(["build", "--modelica", str(tmp_path), "--out", str(tmp_path / "out")]) == 1
+    assert dipc(["build", "--modelica", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     assert "Broken.mo:3: Modelica syntax error" in capsys.readouterr().err
     assert not (tmp_path / "out").exists() or not list((tmp_path / "out").rglob("*.fmu"))
 

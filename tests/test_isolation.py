@@ -33,7 +33,7 @@ def test_a_hanging_fmu_is_stopped_at_the_time_limit(faulty_fmu, controllers, tmp
 
 def test_the_childs_output_and_status_reach_the_command(faulty_fmu, controllers, tmp_path, capsys):
     assert dipc(_simulate(faulty_fmu, controllers, tmp_path, "none")) == 0
-    assert f"result written to {tmp_path / 'result.csv'} (11 rows" in capsys.readouterr().out
+    assert f"result: {tmp_path / 'result.csv'} (11 rows" in capsys.readouterr().out
     assert dipc(_simulate(faulty_fmu, controllers, tmp_path, "error")) == 1
     assert "dipc simulate: FaultyProbe.fmu: fmi2DoStep returned status 3 at t = 0.05 s" in capsys.readouterr().err
 

@@ -113,7 +113,7 @@ def quick_defaults(monkeypatch, tmp_path):
 
     folder = tmp_path / "fmus"
     monkeypatch.setattr(commands, "DEFAULT_FMU_FOLDER", folder)
-    monkeypatch.setattr(commands, "audit_derivation", lambda: [])
+    monkeypatch.setattr("validation.audit.audit_derivation", lambda: [])
     monkeypatch.setattr(fmu_checks, "default_scenarios", lambda: [
         Scenario("short", c, initial_state=LARGE_ANGLES, stop_time=0.2) for c in ("inverted", "gantry")])
     return folder
@@ -129,20 +129,48 @@ def test_default_fmus_are_the_fmi2_and_fmi3_folders(quick_defaults, plant_fmus, 
     assert len(results["provenance"]["fmus"]) == 2
 
 
-def test_missing_default_fmus_are_built_from_the_suites_modelica(quick_defaults, plant_fmus, tmp_path, monkeypatch):
+def test_without_built_fmus_nothing_is_built_and_the_user_is_told_to_build(quick_defaults, tmp_path, monkeypatch,
+                                                                          capsys):
     import fmu.build
-    from fmu.build import BuiltFmu
 
-    calls = tmp_path / "build-calls.txt"  # a file: the command runs in a child process
-
-    def build_package(modelica_folder, out_dir):  # stands in for the 8 s compile of four FMUs
-        with calls.open("a") as log:
-            log.write(f"{modelica_folder}|{out_dir}\n")
-        target = Path(out_dir) / "fmi2" / "InvertedDoublePendulum.fmu"
-        target.parent.mkdir(parents=True)
-        shutil.copy(plant_fmus["inverted", 2], target)
-        return [BuiltFmu("DIPC.InvertedDoublePendulum", 2, target, "", True)]
+    def build_package(*args, **kwargs):
+        raise AssertionError("dipc validate must not build FMUs")
 
     monkeypatch.setattr(fmu.build, "build_package", build_package)
+    assert main(["validate", "--out", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err
+    assert f"no FMUs in {quick_defaults}/fmi2 or fmi3; run `dipc build` first" in error
+    assert not quick_defaults.exists()
+
+
+def test_default_fmus_come_from_the_repositorys_build_folder_and_are_named(quick_defaults, plant_fmus, tmp_path,
+                                                                         monkeypatch, capsys):
+    from validation import commands
+
+    (quick_defaults / "fmi2").mkdir(parents=True)
+    shutil.copy(plant_fmus["gantry", 2], quick_defaults / "fmi2")
+    monkeypatch.chdir(tmp_path)  # another working directory: the repository's folder is still used
+    assert commands.DEFAULT_FMU_FOLDER.is_absolute()
     assert main(["validate", "--out", str(tmp_path / "out")]) == 0
-    assert calls.read_text().splitlines() == [f"{Path(__file__).resolve().parents[1] / 'modelica'}|{quick_defaults}"]
+    assert f"checking the FMUs of {quick_defaults}: fmi2/GantryDoublePendulum.fmu" in capsys.readouterr().out
+    assert not (tmp_path / "build").exists()
+
+
+def test_an_unreadable_fmu_exits_2_with_the_reason(tmp_path, capsys):
+    fake = tmp_path / "fake.fmu"
+    fake.write_text("not an FMU")
+    assert main(["validate", "--fmu", str(fake), "--out", str(tmp_path / "out")]) == 2
+    assert "fake.fmu: not a zip archive" in capsys.readouterr().err
+
+
+def test_an_fmu_without_the_plants_variables_exits_2_and_says_which(quick_defaults, faulty_fmu, tmp_path, capsys):
+    assert main(["validate", "--fmu", str(faulty_fmu), "--out", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err
+    assert f"dipc validate: {faulty_fmu}:" in error and "theta1" in error
+
+
+def test_a_plant_checked_as_the_other_configuration_gets_a_hint(quick_defaults, plant_fmus, tmp_path, capsys):
+    gantry = plant_fmus["gantry", 2]
+    assert main(["validate", "--fmu", str(gantry), "--configuration", "inverted", "--out", str(tmp_path)]) == 1
+    assert (f"hint: {gantry.name} was checked as inverted, but its linearisation has purely oscillating modes, "
+            "as the gantry configuration has; try --configuration gantry") in capsys.readouterr().out

@@ -13,7 +13,11 @@ Output layout (read by the report generator; keep it stable)::
 ``<fmu-label>`` is the FMU's file stem, prefixed with its folder name (``fmi2-``, ``fmi3-``) when
 two checked FMUs share a stem. Each trajectory record's ``extra`` holds ``"fmu"`` (the path)
 and ``"trajectory"`` (its key in ``trajectories``). Exit status: 1 when an FMU check fails
-(audit findings about the hand derivation do not count), 2 for unusable input, else 0.
+(audit findings about the hand derivation do not count), 2 for unusable input (a missing or
+unreadable FMU or name map, an FMU without the plant's variables, no FMUs built yet), else 0.
+
+Nothing is built implicitly: without ``--fmu`` the FMUs of the repository's build folder are
+checked (the command says which), and when there are none it says to run ``dipc build``.
 """
 from __future__ import annotations
 
@@ -23,19 +27,21 @@ import sys
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-
+# Only what --help needs loads here; the checks (sympy, CasADi, fmpy) load in the handler.
 from cosim.name_map import NameMapError
+from fmu import exit_status
 from fmu.files import write_atomically
-from validation.audit import audit_derivation
-from validation.fmu_checks import FmuCheckResult, run_fmu_checks
-from validation.namemap import load_plant_name_map
-from validation.provenance import provenance
+from validation.conventions import CONFIGURATIONS
 from validation.records import CheckRecord, Verdict, fmu_failures
-from validation.truth import CONFIGURATIONS
+
+if TYPE_CHECKING:
+    from validation.fmu_checks import FmuCheckResult
 
 REPOSITORY = Path(__file__).resolve().parents[1]
-DEFAULT_FMU_FOLDER = Path("build/fmus")
+#: The repository's build folder, where ``dipc build`` puts the FMUs (not the working directory's).
+DEFAULT_FMU_FOLDER = REPOSITORY / "build" / "fmus"
 DEFAULT_OUT = Path("out/validate")
 FAILURES_SHOWN = 5
 
@@ -46,7 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("validate", help=summary, description=summary[0].upper() + summary[1:] + ".")
     parser.add_argument("--fmu", type=Path, action="append", default=[], metavar="PATH",
                         help=f"FMU to check (repeatable; default: {DEFAULT_FMU_FOLDER}/fmi2/*.fmu and fmi3/*.fmu, "
-                             "built if missing)")
+                             "as built by `dipc build`)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
                         help=f"output folder for results.json and trajectories/ (default: {DEFAULT_OUT})")
     parser.add_argument("--name-map", type=Path, metavar="FILE",
@@ -57,13 +63,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _default_fmus() -> list[Path]:
-    """The suite's plant FMUs, built from the suite's Modelica package when none exist yet."""
-    found = sorted(DEFAULT_FMU_FOLDER.glob("fmi[23]/*.fmu"))
-    if found:
-        return found
-    from fmu.build import build_package  # only needed (and its compiler checks only run) here
+    """The plant FMUs of the repository's build folder (empty when nothing is built)."""
+    return sorted(DEFAULT_FMU_FOLDER.glob("fmi[23]/*.fmu"))
 
-    return [built.path for built in build_package(REPOSITORY / "modelica", DEFAULT_FMU_FOLDER)]
+
+def _other_configuration_hint(fmu_path: Path, configuration: str | None) -> str | None:
+    """A hint when the FMU's linearisation looks like the other configuration than the one it
+    was checked as (an unstable upright plant, or an oscillating hanging one); else None."""
+    from fmu.linearise import LinearisationError, linearise
+    from validation.truth import has_unstable_mode
+
+    try:
+        looks_like = "inverted" if has_unstable_mode(linearise(fmu_path).A) else "gantry"
+    except (LinearisationError, ValueError, RuntimeError):  # no Model Exchange, a failing call
+        return None
+    if configuration is None or looks_like == configuration:
+        return None
+    behaviour = "an unstable equilibrium" if looks_like == "inverted" else "purely oscillating modes"
+    return (f"  hint: {fmu_path.name} was checked as {configuration}, but its linearisation has {behaviour}, "
+            f"as the {looks_like} configuration has; try --configuration {looks_like}")
 
 
 def fmu_labels(paths: list[Path]) -> dict[Path, str]:
@@ -98,17 +116,37 @@ def _summary_line(label: str, records: list[CheckRecord]) -> str:
 
 def run_validate(args: argparse.Namespace) -> int:
     """Run the audit and the FMU checks, write the results, print a summary; see the module docstring."""
+    from fmu.archive import FmuFileError, check_fmu
+    from validation.audit import audit_derivation
+    from validation.fmu_checks import run_fmu_checks
+    from validation.namemap import load_plant_name_map
+    from validation.provenance import provenance
+
     try:
         name_map = load_plant_name_map(args.name_map) if args.name_map is not None else None
     except NameMapError as error:
         print(f"dipc validate: {error}", file=sys.stderr)
-        return 2
+        return exit_status.UNUSABLE_INPUT
     missing = [str(path) for path in args.fmu if not path.is_file()]
     if missing:
         print(f"dipc validate: no such FMU: {', '.join(missing)}", file=sys.stderr)
-        return 2
-    fmus = list(args.fmu) or _default_fmus()
+        return exit_status.UNUSABLE_INPUT
+    fmus = list(args.fmu)
+    if not fmus:
+        fmus = _default_fmus()
+        if not fmus:
+            print(f"dipc validate: no FMUs in {DEFAULT_FMU_FOLDER}/fmi2 or fmi3; run `dipc build` first, "
+                  "or name FMUs with --fmu", file=sys.stderr)
+            return exit_status.UNUSABLE_INPUT
+        print(f"checking the FMUs of {DEFAULT_FMU_FOLDER}: {', '.join(str(p.relative_to(DEFAULT_FMU_FOLDER)) for p in fmus)}")
+    for path in fmus:
+        try:
+            check_fmu(path)
+        except FmuFileError as error:
+            print(f"dipc validate: {error}", file=sys.stderr)
+            return exit_status.UNUSABLE_INPUT
     labels = fmu_labels(fmus)
+    unusable = []
     trajectory_folder = args.out / "trajectories"
     trajectory_folder.mkdir(parents=True, exist_ok=True)
 
@@ -127,6 +165,10 @@ def run_validate(args: argparse.Namespace) -> int:
                        if record.stage == "fmu:trajectory" and f"{label}/{record.scenario}" in trajectories
                        else record for record in result.records]
         records += fmu_records
+        if result.configuration is None or result.interface is None:  # not even set up: the record says why
+            unusable.append(fmu_path)
+            print(f"dipc validate: {fmu_path}: {fmu_records[0].message}", file=sys.stderr)
+            continue
         print(_summary_line(f"{fmu_path} ({result.configuration}, {result.interface})", fmu_records))
         failures = fmu_failures(fmu_records)
         if failures:
@@ -135,6 +177,9 @@ def run_validate(args: argparse.Namespace) -> int:
         for record in failures[:FAILURES_SHOWN]:
             print(f"  {record.verdict.value.upper()} {record.stage} {record.scenario} {record.element}: "
                   f"{record.message}")
+        hint = _other_configuration_hint(fmu_path, result.configuration) if failures else None
+        if hint:
+            print(hint)
 
     results_path = args.out / "results.json"
     # atomic (temporary file in DIR, then a rename): a reader never sees half a results file
@@ -145,4 +190,6 @@ def run_validate(args: argparse.Namespace) -> int:
     }, indent=1))
     failures = fmu_failures(records)
     print(f"{'FAILED' if failures else 'passed'}: {len(failures)} failing FMU check(s); results in {results_path}")
-    return 1 if failures else 0
+    if unusable:
+        return exit_status.UNUSABLE_INPUT
+    return exit_status.FAILED if failures else exit_status.SUCCESS

@@ -28,6 +28,7 @@ from fmu.archive import check_fmu
 from fmu.files import sha256_of, write_atomically
 from fmu.linearise import linearise
 
+from .conventions import EQUIVALENCE_INVARIANT_RTOL, EQUIVALENCE_TUBE_ABS_FLOOR, EQUIVALENCE_TUBE_REL
 from .fmu_checks import TRAJECTORY_SIGNALS, detect_configuration, simulate_scenario
 from .invariants import Invariants, compare_invariants, invariants
 from .provenance import tool_versions
@@ -37,13 +38,9 @@ from .tubes import TubeTolerance, compare_to_tube
 
 REFERENCE_FORMAT = "dipc-reference/1"
 REFERENCE_FILE = "reference.json"
-#: Default tube of an equivalence check: two FMUs of one system, integrated at tolerance 1e-10
-#: by different integrators (embedded DOPRI5, CVode), agree to about 1e-5 of a signal's range
-#: over 3 s (see validation.fmu_checks); 1e-4 leaves a margin of 10. A changed term or parameter
-#: moves signals by percent.
-DEFAULT_TUBE = TubeTolerance(rel=1e-4, abs_floor=1e-4)
-#: Linearisation invariants: exact and finite-difference Jacobians agree to ~1e-10 relative.
-DEFAULT_INVARIANT_RTOL = 1e-6
+#: Default tube of an equivalence check; the reason for its size is in validation.conventions.
+DEFAULT_TUBE = TubeTolerance(rel=EQUIVALENCE_TUBE_REL, abs_floor=EQUIVALENCE_TUBE_ABS_FLOOR)
+DEFAULT_INVARIANT_RTOL = EQUIVALENCE_INVARIANT_RTOL
 
 
 class EquivalenceInputError(ValueError):
@@ -176,16 +173,3 @@ def write_reference(fmu_path: str | Path, out_dir: str | Path, scenarios: Sequen
     write_atomically(manifest_path, json.dumps(manifest, indent=1) + "\n")
     return manifest_path
 
-
-def readable_diff(records: list[CheckRecord], limit: int = 40) -> str:
-    """What differs and by how much, one line per differing element (at most ``limit``)."""
-    differing = [r for r in records if r.verdict is not Verdict.PASS]
-    if not differing:
-        return f"EQUIVALENT: all {len(records)} checks agree"
-    lines = [f"NOT EQUIVALENT: {len(differing)} of {len(records)} checks differ"]
-    for record in differing[:limit]:
-        where = f" [{record.scenario}]" if record.scenario else ""
-        lines.append(f"  {record.stage.split(':')[-1]} {record.element}{where}: {record.message or record.verdict.value}")
-    if len(differing) > limit:
-        lines.append(f"  ... and {len(differing) - limit} more (see the JUnit file)")
-    return "\n".join(lines)

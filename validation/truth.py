@@ -35,7 +35,7 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-CONFIGURATIONS = ("inverted", "gantry")
+from .conventions import CONFIGURATIONS  # noqa: F401 (re-exported: the suite reads it here)
 #: Sign of the vertical coordinate of the links for each configuration.
 UP_SIGN = {"inverted": 1, "gantry": -1}
 STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")

@@ -1,0 +1,143 @@
+"""What ``dipc simulate`` tells about a finished run: a short summary and an optional plot.
+
+The summary names the final states, the peak magnitude of each input the loop drives, whether
+the states settled, the wall time and where the result went. States are the FMU's continuous
+states (its ModelStructure derivatives) that were recorded; units come from the model
+descriptions.
+"""
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .config import split_signal
+from .master import TIME_COLUMN, CoSimulation
+from .system_checks import unit_of
+
+#: Settling rule: over the last SETTLING_FRACTION of the run, every state stays within
+#: SETTLING_BAND of its range over the run (at least SETTLING_FLOOR in its unit) of its final
+#: value: the usual 2 % settling band.
+SETTLING_FRACTION = 0.1
+SETTLING_BAND = 0.02
+SETTLING_FLOOR = 1e-6
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+
+
+@dataclass(frozen=True)
+class RunSignals:
+    """The recorded states and driven inputs of a run, by column, with their units."""
+
+    states: list[str]
+    inputs: list[str]
+    units: dict[str, str]
+    labels: dict[str, str]  # column -> how to name it: an input fed unmodified by an output is shown as both
+
+
+def run_signals(cosimulation: CoSimulation, frame: pd.DataFrame) -> RunSignals:
+    """The columns of ``frame`` that are states of a component, and the inputs the loop drives
+    into the components with states (the plant's force, not the controller's measurements): as
+    applied when a modifier changes them, else the output feeding them."""
+    states, units, dynamic = [], {}, set()
+    for component in cosimulation.system.components:
+        instance = cosimulation.instances[component.name]
+        for derivative in instance.model_description.derivatives:
+            state = derivative.variable.derivative
+            column = f"{component.name}.{state.name}" if state is not None else None
+            dynamic.add(component.name)
+            if column in frame.columns:
+                states.append(column)
+                units[column] = unit_of(state)
+    driven = [split_signal(c.target) for c in cosimulation.connections]
+    driven += [split_signal(c) for c in frame.columns if c != TIME_COLUMN and c not in units]  # modified inputs
+    inputs, labels = [], {}
+    for component, name in driven:
+        if dynamic and component not in dynamic:
+            continue
+        variable = cosimulation.instances[component].variable(name)
+        if variable.causality != "input":
+            continue
+        target = f"{component}.{name}"
+        source = next((c.source for c in cosimulation.connections if c.target == target), None)
+        column = target if target in frame.columns else source
+        if column in frame.columns and column not in inputs:
+            inputs.append(column)
+            units.setdefault(column, unit_of(variable))
+            labels[column] = target if column == target else f"{target} (= {column})"
+    return RunSignals(states, inputs, units, labels)
+
+
+def settled(frame: pd.DataFrame, states: list[str]) -> tuple[bool, list[str]]:
+    """Whether every state settled (see :data:`SETTLING_BAND`), and those that did not."""
+    tail = frame.iloc[-max(2, int(round(len(frame) * SETTLING_FRACTION))):]
+    moving = []
+    for column in states:
+        values = frame[column].to_numpy()
+        band = max(SETTLING_BAND * float(np.ptp(values)), SETTLING_FLOOR)
+        if np.abs(tail[column].to_numpy() - values[-1]).max() > band:
+            moving.append(column)
+    return not moving, moving
+
+
+def summary_lines(frame: pd.DataFrame, signals: RunSignals, wall_seconds: float, result_path: Path) -> list[str]:
+    """The lines ``dipc simulate`` prints after a run."""
+    def value(column: str, number: float) -> str:
+        unit = signals.units.get(column, "")
+        return f"{column} = {number:.4g}{' ' + unit if unit else ''}"
+
+    times = frame[TIME_COLUMN].to_numpy()
+    lines = [f"simulated t = {times[0]:g} .. {times[-1]:g} s ({len(frame) - 1} steps) in {wall_seconds:.2f} s wall time"]
+    if signals.states:
+        lines.append("final state: " + ", ".join(value(c, frame[c].iloc[-1]) for c in signals.states))
+    for column in signals.inputs:
+        magnitudes = frame[column].abs().to_numpy()
+        if np.isfinite(magnitudes).any():
+            peak = int(np.nanargmax(magnitudes))
+            unit = signals.units.get(column, "")
+            lines.append(f"peak |{signals.labels.get(column, column)}| = {magnitudes[peak]:.4g}{' ' + unit if unit else ''} "
+                         f"at t = {times[peak]:.4g} s")
+    if signals.states:
+        is_settled, moving = settled(frame, signals.states)
+        rule = (f"every state within {SETTLING_BAND:.0%} of its range of its final value over the last "
+                f"{SETTLING_FRACTION:.0%} of the run")
+        lines.append(f"settled: yes ({rule})" if is_settled else f"settled: no, still moving: {', '.join(moving)} "
+                     f"(rule: {rule})")
+    lines.append(f"result: {result_path} ({len(frame)} rows, {len(frame.columns) - 1} signals)")
+    return lines
+
+
+def plot_run(frame: pd.DataFrame, signals: RunSignals, path: Path) -> Path:
+    """Plot the states (one axis each) and the driven inputs (one axis) against time into
+    ``path`` (.png, .svg or .pdf, by its suffix); return the path."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, never a window
+    import matplotlib.pyplot as plt
+
+    from fmu.files import write_atomically
+
+    panels = [[column] for column in signals.states] + ([signals.inputs] if signals.inputs else [])
+    if not panels:
+        panels = [[c for c in frame.columns if c != TIME_COLUMN]]
+    figure, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(8, 1.6 * len(panels) + 1), squeeze=False)
+    for axis, columns in zip(axes[:, 0], panels):
+        for column in columns:
+            unit = signals.units.get(column, "")
+            name = signals.labels.get(column, column)
+            axis.plot(frame[TIME_COLUMN], frame[column], label=f"{name} [{unit}]" if unit else name, linewidth=1)
+        if len(columns) == 1:
+            axis.set_ylabel(axis.get_lines()[0].get_label())
+        else:
+            axis.set_ylabel("inputs")
+            axis.legend(loc="upper right", fontsize="small")
+        axis.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    figure.tight_layout()
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format=path.suffix[1:])
+    plt.close(figure)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_atomically(path, buffer.getvalue())

@@ -1,0 +1,140 @@
+"""Checks of a configured co-simulation before it runs, for ``dipc simulate``.
+
+Each returns messages rather than raising, so the command lists every problem at once: start
+values the FMU cannot take (:func:`start_value_problems`), components left unconnected
+(:func:`unconnected_components`), and controllers designed for another plant
+(:func:`design_warnings`).
+"""
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import zipfile
+from pathlib import Path
+
+from .config import split_signal
+from .master import CoSimulation
+
+#: Resource of the suite's state-feedback controller FMUs naming the plant their gain is designed on.
+DESIGN_RESOURCE = "resources/linearisation.json"
+
+
+def _bound(variable, name: str) -> float | None:
+    """The variable's min or max (its declared type's when it has none), or None."""
+    for source in (variable, getattr(variable, "declaredType", None)):
+        value = getattr(source, name, None) if source is not None else None
+        if value not in (None, ""):
+            return float(value)
+    return None
+
+
+def unit_of(variable) -> str:
+    """The variable's unit (its declared type's when it has none), or ``""``."""
+    for source in (variable, getattr(variable, "declaredType", None)):
+        unit = getattr(source, "unit", None) if source is not None else None
+        if unit:
+            return str(unit)
+    return ""
+
+
+def settable_problem(variable, value: float) -> str | None:
+    """Why ``variable`` cannot be given ``value`` before initialisation, or None.
+
+    Following the FMI rules for what may be set in Instantiated mode: parameters and inputs, and
+    variables with an exact or approximate start value (states); not constants, calculated
+    parameters (final, computed from others), computed outputs and locals, or a value outside
+    the declared ``[min, max]``.
+    """
+    kind = f"{variable.causality} ({variable.variability}" + (f", initial {variable.initial})" if variable.initial
+                                                               else ")")
+    if variable.variability == "constant":
+        return f"is a constant, {kind}; it cannot be set"
+    if variable.causality == "calculatedParameter":
+        return f"is a calculated (final) parameter, {kind}: the FMU computes it from other parameters"
+    if variable.causality == "independent":
+        return "is the independent variable (time)"
+    if variable.causality in ("output", "local") and variable.initial in (None, "calculated"):
+        return f"is {'an output' if variable.causality == 'output' else 'a local variable'} the FMU computes, {kind}"
+    lower, upper = _bound(variable, "min"), _bound(variable, "max")
+    if (lower is not None and value < lower) or (upper is not None and value > upper) or math.isnan(value):
+        unit = unit_of(variable)
+        interval = f"[{'-inf' if lower is None else f'{lower:g}'}, {'inf' if upper is None else f'{upper:g}'}]"
+        return f"= {value:g} is outside its range {interval}{' ' + unit if unit else ''} ({variable.causality})"
+    return None
+
+
+def start_value_problems(cosimulation: CoSimulation) -> list[str]:
+    """Every start value of the system its FMU cannot take, one message each."""
+    problems = []
+    for component in cosimulation.system.components:
+        instance = cosimulation.instances[component.name]
+        for name, value in component.start_values.items():
+            problem = settable_problem(instance.variable(name), float(value))
+            if problem:
+                problems.append(f"{component.name}.{name} {problem}")
+    return problems
+
+
+def unconnected_components(cosimulation: CoSimulation) -> list[str]:
+    """Components of a system of several whose inputs are all left unconnected (their names
+    match no output), one message each with the closest output names of the others."""
+    components = cosimulation.system.components
+    if len(components) < 2:
+        return []
+    connected = {split_signal(c.target)[0] for c in cosimulation.connections}
+    problems = []
+    for component in components:
+        instance = cosimulation.instances[component.name]
+        inputs = instance.names_with_causality("input")
+        if not inputs or component.name in connected:
+            continue
+        outputs = [f"{other.name}.{name}" for other in components if other is not component
+                   for name in cosimulation.instances[other.name].names_with_causality("output")]
+        hints = []
+        for name in inputs:
+            close = difflib.get_close_matches(name, [split_signal(o)[1] for o in outputs], n=3, cutoff=0.4)
+            hints.append(f"{name} (closest outputs: {', '.join(close)})" if close else name)
+        problems.append(f"no input of {component.name} ({instance.path.name}) is connected: {'; '.join(hints)}; "
+                        "rename them with a name map (--map) or connect them (--connect SOURCE=TARGET)")
+    return problems
+
+
+def design_warnings(cosimulation: CoSimulation) -> list[str]:
+    """Controllers whose gain was designed for another plant model, or other plant parameters,
+    than the plant they are connected to."""
+    warnings = []
+    feeds = {}
+    for connection in cosimulation.connections:
+        feeds.setdefault(split_signal(connection.source)[0], set()).add(split_signal(connection.target)[0])
+    for component in cosimulation.system.components:
+        design = _design(component.path)
+        if design is None:
+            continue
+        for plant_name in sorted(feeds.get(component.name, ())):
+            plant = cosimulation.instances[plant_name]
+            designed_for = Path(design.get("plant", "")).stem
+            model = plant.model_description.modelName
+            if designed_for and designed_for != model.split(".")[-1]:  # "DIPC.GantryDoublePendulum"
+                warnings.append(f"{component.name}'s gain was designed for the plant model {designed_for}, but it "
+                                f"controls {model} ({plant.path.name}); expect a poor or unstable loop")
+            changed = [f"{name} = {value:g} (the plant: {plant.start_value(name):g})"
+                       for name, value in (design.get("parameters") or {}).items()
+                       if name in plant.variables and not math.isclose(plant.start_value(name), value)]
+            changed += [f"{name} = {plant.start_value(name):g} (designed at the default)" for name in
+                        plant.component.start_values if name not in (design.get("parameters") or {})
+                        and plant.variable(name).causality == "parameter"
+                        and not math.isclose(plant.start_value(name), float(plant.variable(name).start or 0.0))]
+            if changed:
+                warnings.append(f"{component.name}'s gain was designed for other plant parameters: "
+                                f"{', '.join(changed)}")
+    return warnings
+
+
+def _design(path: Path) -> dict | None:
+    """The plant a suite controller FMU was designed on (its packed linearisation), or None."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return json.loads(archive.read(DESIGN_RESOURCE))
+    except (KeyError, OSError, ValueError, zipfile.BadZipFile):  # not a suite controller
+        return None
