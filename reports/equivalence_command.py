@@ -164,7 +164,7 @@ def run_equiv(args: argparse.Namespace) -> int:
         print(f"dipc equiv: unusable input: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT
     args.junit.parent.mkdir(parents=True, exist_ok=True)
-    write_atomically(args.junit, junit_xml(records))
+    write_atomically(args.junit, junit_xml(records, {}))  # the records name no FMU: one suite
     print(equivalence_report(records))
     print(f"JUnit XML: {args.junit}")
     return EXIT_EQUIVALENT if all(r.verdict is Verdict.PASS for r in records) else EXIT_DIFFERENT
