@@ -22,14 +22,15 @@ import casadi
 import fmpy
 import pymoca
 
-from .errors import CompilationError, CompilerNotFoundError, UnsupportedModelError
+from .errors import (CompilationError, CompilerNotFoundError, MissingLibraryError, ModelNotFoundError,
+                     UnsupportedModelError)
 from .archive import platform_folders
 from .files import write_atomically
-from .frontend import ModelicaPackage, load_package
+from .frontend import ModelicaPackage, explain_failure, load_package
 from .model_description import ModelHeader, dependency_map, fmi2_model_description, fmi3_model_description
 from .symbolic import explicit_model
 from .codegen import write_model_sources
-from .variables import variable_table
+from .variables import variable_table, write_variable_attributes
 
 EXPORTER_FOLDER = Path(__file__).resolve().parent
 WRAPPER_FOLDER = EXPORTER_FOLDER / "c"
@@ -76,14 +77,50 @@ def find_compiler() -> str:
     )
 
 
-def build_package(modelica_folder: str | Path, out_dir: str | Path, model_names: list[str] | None = None,
-                  force: bool = False) -> list[BuiltFmu]:
-    """Build every non-partial model of ``modelica_folder`` (or ``model_names``) as FMI 2.0 and 3.0 FMUs.
+@dataclass(frozen=True)
+class ModelFailure:
+    """A model that did not build, and why (an error of this stage, with its message)."""
+
+    model_name: str
+    error: Exception
+
+
+@dataclass(frozen=True)
+class BuildReport:
+    """What :func:`build_models` built and which models failed."""
+
+    built: list[BuiltFmu]
+    failures: list[ModelFailure]
+
+
+def select_models(package: ModelicaPackage, model_names: list[str] | None = None) -> list[str]:
+    """The models to build: ``model_names`` (a short name is accepted when it is unique), else
+    the models with an ``experiment`` annotation, else every non-partial model."""
+    if model_names:
+        return list(dict.fromkeys(package.resolve_model_name(name) for name in model_names))
+    return package.models_with_experiment() or package.model_names()
+
+
+def build_models(modelica_folder: str | Path, out_dir: str | Path, model_names: list[str] | None = None,
+                 force: bool = False, libraries: tuple | list = ()) -> BuildReport:
+    """Build the selected models of ``modelica_folder`` (:func:`select_models`) as FMI 2.0 and
+    3.0 FMUs; a model that fails is reported and the others are still built.
 
     FMUs are written to ``out_dir/fmi2/<Identifier>.fmu`` and ``out_dir/fmi3/<Identifier>.fmu``.
+
+    Parameters
+    ----------
+    libraries : list of folders
+        Packages the models use (like MODELICAPATH): each a package folder or a folder of packages.
+
+    Raises
+    ------
+    ModelicaSyntaxError, ModelNotFoundError, UnsupportedModelError, FileNotFoundError
+        For errors that concern every model: a file that does not parse, an unknown or ambiguous
+        model name, two models that would share an FMU file, a missing folder.
     """
-    package = load_package(modelica_folder)
-    names = model_names or package.model_names()
+    package = load_package(modelica_folder, libraries)
+    names = select_models(package, model_names)
     by_identifier: dict[str, list[str]] = {}
     for name in names:  # the FMU is named by the last part of the model name
         by_identifier.setdefault(name.split(".")[-1], []).append(name)
@@ -92,11 +129,24 @@ def build_package(modelica_folder: str | Path, out_dir: str | Path, model_names:
         raise UnsupportedModelError("; ".join(f"models {', '.join(models)} would all be built as {identifier}.fmu"
                                               for identifier, models in clashes.items()))
     source_and_exporter = hashlib.sha256((package.source_hash() + exporter_hash()).encode()).hexdigest()
-    return [
-        build_model(package, name, version, Path(out_dir), source_and_exporter, force)
-        for name in names
-        for version in FMI_VERSIONS
-    ]
+    built, failures = [], []
+    for name in names:
+        try:
+            built += [build_model(package, name, version, Path(out_dir), source_and_exporter, force)
+                      for version in FMI_VERSIONS]
+        except (UnsupportedModelError, MissingLibraryError, ModelNotFoundError, CompilationError,
+                CompilerNotFoundError) as error:
+            failures.append(ModelFailure(name, error))
+    return BuildReport(built, failures)
+
+
+def build_package(modelica_folder: str | Path, out_dir: str | Path, model_names: list[str] | None = None,
+                  force: bool = False, libraries: tuple | list = ()) -> list[BuiltFmu]:
+    """:func:`build_models`, raising the first model's error instead of reporting it."""
+    report = build_models(modelica_folder, out_dir, model_names, force, libraries)
+    if report.failures:
+        raise report.failures[0].error
+    return report.built
 
 
 def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out_dir: Path,
@@ -111,7 +161,11 @@ def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out
             return BuiltFmu(model_name, fmi_version, fmu_path, content_hash, rebuilt=False)
 
     compiler = find_compiler()
-    model = explicit_model(package, model_name)
+    try:
+        package.check_types(model_name)
+        model = explicit_model(package, model_name)
+    except Exception as error:  # pymoca and CasADi raise bare errors: say what they mean, no traceback
+        raise explain_failure(package, model_name, error) from error
     table = variable_table(model)
     experiment = package.experiment(model_name)
     token = "{" + str(uuid.UUID(content_hash[:32])) + "}"
@@ -124,6 +178,7 @@ def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out
     with tempfile.TemporaryDirectory(prefix=f"dipc-{identifier}-") as work:
         work_dir = Path(work)
         generated = write_model_sources(model, table, identifier, token, experiment.tolerance, work_dir)
+        generated.append(write_variable_attributes(table, work_dir))
         wrapper = [WRAPPER_FOLDER / "fmu_core.c", WRAPPER_FOLDER / f"fmi{fmi_version}Functions.c"]
         binary = work_dir / f"{identifier}.so"
         _compile(compiler, wrapper + generated, [work_dir, WRAPPER_FOLDER, FMI_HEADERS], binary)

@@ -27,3 +27,7 @@ class CompilerNotFoundError(RuntimeError):
 
 class CompilationError(RuntimeError):
     """The C compiler rejected the generated code; carries the compiler's output."""
+
+
+class MissingLibraryError(LookupError):
+    """The model uses a package that no given folder or library defines."""

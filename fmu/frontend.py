@@ -1,23 +1,41 @@
-"""Modelica front end: parse a package folder with pymoca and describe its models.
+"""Modelica front end: parse a package folder and its libraries with pymoca and describe its models.
 
 pymoca does the parsing, flattening and CasADi translation; this module adds what the FMU needs
-around it: file-and-line syntax errors, the list of buildable (non-partial) models, declaration
-descriptions and units, and the ``experiment`` annotation.
+around it: file-and-line syntax errors, libraries (``--library``, like MODELICAPATH), the list
+of buildable (non-partial) models, declaration descriptions and units, ``final`` modifications,
+and the ``experiment`` annotation.
+
+Four pymoca 0.12 defects are worked around here, each with a test in
+``tests/test_modelica_packaging.py``:
+
+- merging a ``within P;`` file before ``P/package.mo`` keeps only P's classes (its constants,
+  imports and annotations are lost): files are parsed package.mo first, folder by folder;
+- a constant of another package used in an equation (``Lib.g``, or ``g`` through ``import``)
+  is left unresolved (a bare ``KeyError`` later): :func:`_resolve_package_constants`;
+- ``final`` in a modification (``extends Base(final up = -1)``) is not recorded:
+  :func:`_record_final_modifications`;
+- a variable of a derived type (``output SI.Length h "Height"``) loses ``input``/``output``
+  and its description: :func:`_keep_declarations_of_typed_variables`.
 """
 from __future__ import annotations
 
 import hashlib
 import re
-from dataclasses import dataclass
+import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pymoca.ast
 import pymoca.parser
 import pymoca.tree
+from pymoca.tree import LookupOptions, RecursionGuard
+from pymoca.tree import _flattening
 
-from .errors import ModelicaSyntaxError, ModelNotFoundError
+from .errors import MissingLibraryError, ModelicaSyntaxError, ModelNotFoundError
 
 _LINE_IN_MESSAGE = re.compile(r"\(input, line (\d+)\)")
+# Classes every pymoca tree starts with (Real, Integer, StateSelect, ...): no package defines them.
+_BUILTIN_CLASSES = frozenset(pymoca.ast.Tree().classes)
 
 
 @dataclass(frozen=True)
@@ -32,22 +50,33 @@ class Experiment:
 
 @dataclass(frozen=True)
 class ModelicaPackage:
-    """A parsed folder of Modelica files."""
+    """A parsed folder of Modelica files, with the libraries it may use.
+
+    ``files`` are the package's own files, ``library_files`` those of the libraries (both in
+    the source hash); ``own_classes`` the top-level classes the package's files define: only
+    their models are built.
+    """
 
     folder: Path
     files: tuple[Path, ...]
     tree: pymoca.ast.Tree
+    library_files: tuple[Path, ...] = ()
+    own_classes: tuple[str, ...] = ()
+    flat_cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def source_hash(self) -> str:
-        """SHA-256 over every file's relative name and content."""
+        """SHA-256 over every file's name and content, the libraries' included."""
         digest = hashlib.sha256()
         for path in self.files:
             digest.update(str(path.relative_to(self.folder)).encode())
             digest.update(path.read_bytes())
+        for path in self.library_files:
+            digest.update(str(path).encode())
+            digest.update(path.read_bytes())
         return digest.hexdigest()
 
     def model_names(self) -> list[str]:
-        """Fully qualified names of the non-partial models, in package order."""
+        """Fully qualified names of the package's non-partial models, in package order."""
         names: list[str] = []
 
         def visit(prefix: str, node) -> None:
@@ -57,8 +86,86 @@ class ModelicaPackage:
                     names.append(qualified)
                 visit(qualified + ".", cls)
 
-        visit("", self.tree)
+        for top in self.own_classes:
+            cls = self.tree.classes[top]
+            if cls.type == "model" and not cls.partial:
+                names.append(top)
+            visit(top + ".", cls)
         return names
+
+    def models_with_experiment(self) -> list[str]:
+        """The non-partial models that carry an ``experiment`` annotation."""
+        return [name for name in self.model_names()
+                if _annotation_entry(self.model_class(name).annotation, "experiment") is not None]
+
+    def resolve_model_name(self, name: str) -> str:
+        """The fully qualified model for ``name``: itself, or the one model whose name ends in
+        ``.name`` (a short name).
+
+        Raises
+        ------
+        ModelNotFoundError
+            When no model, or more than one, has that name; the message lists the candidates.
+        """
+        models = self.model_names()
+        if name in models:
+            return name
+        matches = [model for model in models if model.endswith("." + name)]
+        if len(matches) == 1:
+            return matches[0]
+        if matches:
+            raise ModelNotFoundError(f"model name {name!r} is ambiguous: {', '.join(matches)}; give the full name")
+        raise ModelNotFoundError(f"model {name!r} not found in {self.folder}; available: {', '.join(models)}")
+
+    def missing_libraries(self, qualified_name: str) -> dict[str, str]:
+        """Top-level packages that the model's package names (by ``import`` or a qualified
+        type or base class) but that no loaded file defines: {package: first reference}."""
+        missing: dict[str, str] = {}
+        top = self.tree.classes[qualified_name.split(".")[0]]
+
+        def known_roots(cls) -> set[str]:
+            roots = set(self.tree.classes)
+            while cls is not None:
+                roots |= set(getattr(cls, "classes", {})) | set(getattr(cls, "imports", {}))
+                cls = cls.parent
+            return roots
+
+        def visit(cls) -> None:
+            references = [str(clause.components[0]) if isinstance(clause, pymoca.ast.ImportClause) else str(clause)
+                          for clause in cls.imports.values()]
+            references += [str(extends.component) for extends in cls.extends if extends.component is not None]
+            references += [str(symbol.type) for symbol in cls.symbols.values()
+                           if isinstance(symbol.type, pymoca.ast.ComponentRef) and symbol.type.child]
+            roots = known_roots(cls)
+            for reference in references:
+                root = reference.split(".")[0]
+                if root not in roots:
+                    missing.setdefault(root, reference)
+            for inner in cls.classes.values():
+                visit(inner)
+
+        visit(top)
+        return missing
+
+    def final_names(self, qualified_name: str) -> set[str]:
+        """Flat names of the model's ``final`` variables: declared so, or made so by a
+        modification (``extends Base(final up = -1)``, ``Part part(final k = 2)``) in the model
+        or its base classes."""
+        finals = {name for name, symbol in self._flat_symbols(qualified_name).items() if symbol.final}
+
+        def visit(cls, prefix: str, depth: int) -> None:
+            if depth > 20:  # a cyclic extends is pymoca's error to report, not a reason to hang
+                return
+            for extends in cls.extends:
+                _add_final_arguments(extends.class_modification, prefix, finals)
+                base = _lookup_class(cls, str(extends.component))
+                if base is not None:
+                    visit(base, prefix, depth + 1)
+            for name, symbol in cls.symbols.items():
+                _add_final_arguments(symbol.class_modification, f"{prefix}{name}.", finals)
+
+        visit(self.model_class(qualified_name), "", 0)
+        return finals
 
     def model_class(self, qualified_name: str):
         """Return the (unflattened) class node of ``qualified_name``."""
@@ -72,11 +179,39 @@ class ModelicaPackage:
             node = node.classes[part]
         return node
 
+    def _flat_class(self, qualified_name: str):
+        """The flattened model (flattened once per model)."""
+        if qualified_name not in self.flat_cache:
+            flat = pymoca.tree.flatten(self.tree, pymoca.ast.ComponentRef.from_string(qualified_name))
+            self.flat_cache[qualified_name] = flat.classes[qualified_name]
+        return self.flat_cache[qualified_name]
+
+    def _flat_symbols(self, qualified_name: str) -> dict:
+        """The flattened model's symbols by flat name."""
+        return self._flat_class(qualified_name).symbols
+
+    def check_types(self, qualified_name: str) -> None:
+        """Refuse a Boolean in arithmetic, a number where a Boolean belongs, and an equation
+        between a Boolean and a number (pymoca does not check types).
+
+        Raises
+        ------
+        UnsupportedModelError
+            ``file:line: model: type mismatch: ...``, at the first use of the offending name.
+        """
+        from .errors import UnsupportedModelError
+
+        flat = self._flat_class(qualified_name)
+        try:
+            for equation in _equations(flat.equations + flat.initial_equations):
+                _equation_types(equation, flat.symbols)
+        except _TypeMismatch as mismatch:
+            where = _where(self, qualified_name, mismatch.name, in_equations=True)
+            raise UnsupportedModelError(f"{where}{qualified_name}: type mismatch: {mismatch}") from None
+
     def descriptions(self, qualified_name: str) -> dict[str, str]:
         """Description strings of every declaration of the flattened model, by variable name."""
-        flat = pymoca.tree.flatten(self.tree, pymoca.ast.ComponentRef.from_string(qualified_name))
-        flat_class = next(iter(flat.classes.values()))
-        return {name: symbol.comment or "" for name, symbol in flat_class.symbols.items()}
+        return {name: symbol.comment or "" for name, symbol in self._flat_symbols(qualified_name).items()}
 
     def experiment(self, qualified_name: str) -> Experiment:
         """The model's ``experiment`` annotation, defaults where absent."""
@@ -93,37 +228,108 @@ class ModelicaPackage:
         return self.model_class(qualified_name).comment or ""
 
 
-def _annotation_values(annotation, entry: str) -> dict[str, object]:
-    """Scalar modifications of ``entry`` in a class annotation, e.g. experiment(StopTime=3)."""
+def _annotation_entry(annotation, entry: str):
+    """The element modification ``entry`` of a class annotation, or None."""
     if annotation is None:
-        return {}
+        return None
     for argument in annotation.arguments:
         element = argument.value
-        if getattr(element, "component", None) is None or element.component.name != entry:
+        component = getattr(element, "component", None)
+        if component is not None and component.name == entry:
+            return element
+    return None
+
+
+def _annotation_values(annotation, entry: str) -> dict[str, object]:
+    """Scalar modifications of ``entry`` in a class annotation, e.g. experiment(StopTime=3);
+    vendor entries (``__OpenModelica_...``) and anything not a literal are ignored."""
+    element = _annotation_entry(annotation, entry)
+    if element is None:
+        return {}
+    values = {}
+    for modification in element.modifications:
+        for inner in getattr(modification, "arguments", []):
+            component = getattr(inner.value, "component", None)
+            modifications = getattr(inner.value, "modifications", None)
+            if component is None or not modifications or not hasattr(modifications[0], "value"):
+                continue
+            values[component.name] = modifications[0].value
+    return values
+
+
+def _lookup_class(scope, dotted_name: str):
+    """The class ``dotted_name`` as seen from ``scope`` (pymoca's name lookup), or None."""
+    try:
+        found = pymoca.tree.find_name(scope, dotted_name)
+    except Exception:  # pymoca raises bare errors for names it cannot resolve
+        return None
+    return found if isinstance(found, pymoca.ast.Class) else None
+
+
+def _add_final_arguments(modification, prefix: str, finals: set[str]) -> None:
+    """Add the flat names that ``modification``'s ``final`` arguments bind, nested ones included."""
+    if modification is None:
+        return
+    for argument in modification.arguments:
+        element = argument.value
+        if not isinstance(element, pymoca.ast.ElementModification):
             continue
-        values = {}
-        for modification in element.modifications:
-            for inner in getattr(modification, "arguments", []):
-                name = inner.value.component.name
-                values[name] = inner.value.modifications[0].value
-        return values
-    return {}
+        name = prefix + str(element.component)
+        if getattr(argument, "final", False):
+            finals.add(name)
+        for inner in element.modifications:
+            if isinstance(inner, pymoca.ast.ClassModification):
+                _add_final_arguments(inner, name + ".", finals)
 
 
-def load_package(folder: str | Path) -> ModelicaPackage:
-    """Parse every ``.mo`` file below ``folder``.
+def load_package(folder: str | Path, libraries: tuple[str | Path, ...] | list = ()) -> ModelicaPackage:
+    """Parse every ``.mo`` file below ``folder`` and below each library folder.
+
+    A library folder is either one package (it holds ``package.mo``) or, like a MODELICAPATH
+    entry, a folder of packages; either way its files are parsed like the package's own.
 
     Raises
     ------
     ModelicaSyntaxError
         Naming the file and line of the first syntax error in any file.
     FileNotFoundError
-        When ``folder`` holds no Modelica file.
+        When ``folder`` or a library holds no Modelica file.
     """
     folder = Path(folder).resolve()
-    files = tuple(sorted(folder.rglob("*.mo")))
+    files = _modelica_files(folder)
+    library_files = tuple(path for library in libraries for path in _modelica_files(Path(library).resolve()))
+    own = _merged_tree(files)
+    own_classes = tuple(name for name in own.classes if name not in _BUILTIN_CLASSES)
+    tree = _merged_tree(library_files) if library_files else None
+    if tree is None:
+        tree = own
+    else:
+        clashes = set(own_classes) & set(tree.classes)
+        if clashes:
+            raise ModelNotFoundError(f"{folder} and a library both define {', '.join(sorted(clashes))}; "
+                                     "give each package once")
+        tree.extend(own)
+    return ModelicaPackage(folder=folder, files=files, tree=tree, library_files=library_files,
+                           own_classes=own_classes)
+
+
+def _modelica_files(folder: Path) -> tuple[Path, ...]:
+    """The ``.mo`` files below ``folder``, each folder's package.mo before its other files and
+    subfolders: pymoca merges a later package.mo's classes only, so it must come first."""
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no such folder")
+
+    def order(path: Path):
+        parts = path.relative_to(folder).parts
+        return [(1, part) for part in parts[:-1]] + [(0, "") if parts[-1] == "package.mo" else (1, parts[-1])]
+
+    files = tuple(sorted(folder.rglob("*.mo"), key=order))
     if not files:
         raise FileNotFoundError(f"{folder}: no Modelica (.mo) files found")
+    return files
+
+
+def _merged_tree(files: tuple[Path, ...]) -> pymoca.ast.Tree:
     tree = None
     for path in files:
         parsed = _parse_file(path)
@@ -131,15 +337,286 @@ def load_package(folder: str | Path) -> ModelicaPackage:
             tree = parsed
         else:
             tree.extend(parsed)
-    return ModelicaPackage(folder=folder, files=files, tree=tree)
+    return tree
 
 
 def _parse_file(path: Path) -> pymoca.ast.Tree:
     text = path.read_text(encoding="utf-8")
     try:
-        return pymoca.parser.parse(text)
+        # uncached: pymoca's parse cache would return trees parsed without this module's patches
+        return pymoca.parser.parse(text, bypass_cache=True)
     except pymoca.parser.ModelicaSyntaxError as error:
         message = str(error)
         match = _LINE_IN_MESSAGE.search(message)
         reason = _LINE_IN_MESSAGE.sub("", message).strip()
         raise ModelicaSyntaxError(str(path), int(match.group(1)) if match else None, reason) from None
+
+
+def _record_final_modifications() -> None:
+    """Patch pymoca's parser to keep ``final`` on modification arguments (it drops it)."""
+    listener = pymoca.parser.ASTListener
+    original = listener.exitArgument
+    if getattr(original, "dipc_patched", False):
+        return
+
+    def exit_argument(self, ctx) -> None:
+        original(self, ctx)
+        production = ctx.element_modification_or_replaceable()
+        self.ast[ctx].final = production is not None and production.FINAL() is not None
+
+    exit_argument.dipc_patched = True
+    listener.exitArgument = exit_argument
+
+
+# The class whose equations pymoca is resolving: the scope a package constant is looked up in.
+_EQUATION_SCOPES: list = []
+
+
+def _resolve_package_constants() -> None:
+    """Patch pymoca's equation flattening to resolve constants of other packages.
+
+    pymoca resolves an equation's names against the flat model only, so ``Lib.g`` (or ``g``
+    imported from ``Lib``) stays unresolved. Where it gives up on a name, this looks the name
+    up from the class the equation was written in and, if it is a constant, adds it to the
+    flat model (as pymoca already does for constants used in modifications).
+    """
+    resolver = _flattening._EquationRefResolver
+    original_enter = resolver.enterComponentRef
+    if getattr(original_enter, "dipc_patched", False):
+        return
+    original_collect = _flattening._collect_and_resolve_equations
+
+    def collect(instance, flat_class, prefix):
+        _EQUATION_SCOPES.append(instance)
+        try:
+            return original_collect(instance, flat_class, prefix)
+        finally:
+            _EQUATION_SCOPES.pop()
+
+    def enter_component_ref(self, tree) -> None:
+        original_enter(self, tree)
+        if self.depth != self.cutoff_depth or not _EQUATION_SCOPES:
+            return  # resolved by pymoca, or inside a name it gave up on
+        flat_name = _package_constant(tree, _EQUATION_SCOPES[-1], self.flat_class)
+        if flat_name is not None:
+            tree.name, tree.child = flat_name, []
+            self.cutoff_depth = sys.maxsize
+
+    enter_component_ref.dipc_patched = True
+    resolver.enterComponentRef = enter_component_ref
+    _flattening._collect_and_resolve_equations = collect
+
+
+def _package_constant(reference, scope, flat_class) -> str | None:
+    """Flat name of the constant ``reference`` names from ``scope``, added to ``flat_class``;
+    None when it names no constant (time, a function, a loop index, an undeclared name)."""
+    parts = [reference.name]
+    child = reference
+    while child.child:
+        child = child.child[0]
+        parts.append(child.name)
+    before = set(flat_class.symbols)
+    try:
+        element = _flattening._resolve_name(".".join(parts), scope, flat_class, guard=RecursionGuard(),
+                                            opts=LookupOptions(instantiate_in_place=False))
+    except Exception:  # pymoca raises bare errors for names it cannot resolve
+        element = None
+    if element is not None and "constant" in getattr(element, "prefixes", ()) and element.name in flat_class.symbols:
+        value = _flattening._get_constant_value(element)  # found by lookup, its binding is still a modification
+        if value is not None:
+            element.value = value
+        return element.name
+    for added in set(flat_class.symbols) - before:  # a lookup that found no constant adds nothing
+        del flat_class.symbols[added]
+    return None
+
+
+def _keep_declarations_of_typed_variables() -> None:
+    """Patch pymoca's flattening to keep ``input``/``output`` and the description string of a
+    top-level variable whose type is a derived type (``output SI.Length h "Height"``): pymoca
+    strips both from the variable it makes of the type's Real."""
+    original = _flattening._flatten_instance
+    if getattr(original, "dipc_patched", False):
+        return
+
+    def flatten_instance(instance, flat_class, *, guard=None, opts=None, prefix=""):
+        original(instance, flat_class, guard=guard, opts=opts, prefix=prefix)
+        for name, symbol in list(instance.symbols.items()):
+            flat_name = f"{prefix}.{name}" if prefix else name
+            variable = flat_class.symbols.get(flat_name)
+            if variable is None or variable is symbol or name in pymoca.tree.InstanceTree.BUILTIN_TYPES:
+                continue
+            if not prefix:  # a nested component's causality is not the model's (MLS 9.1.1)
+                variable.prefixes += [p for p in ("input", "output") if p in symbol.prefixes
+                                      and p not in variable.prefixes]
+            if not variable.comment and symbol.comment:
+                variable.comment = symbol.comment
+
+    flatten_instance.dipc_patched = True
+    _flattening._flatten_instance = flatten_instance
+
+
+_record_final_modifications()
+_resolve_package_constants()
+_keep_declarations_of_typed_variables()
+
+
+_CLASS_KEYWORDS = r"(?:model|block|class|connector|record|package|function|type)"
+_NOT_FOUND = re.compile(r"Type (\S+) of symbol (\S+) not found")
+_UNRESOLVED = re.compile(r"Unable to resolve (\S+) in scope")
+# CasADi's Python operators, as pymoca calls them: "GenericExpressionCommon.sin() takes 1 positional argument but 2 were given"
+_ARGUMENT_COUNT = re.compile(r"(?:\w+\.)?(\w+)\(\) takes (\d+) positional arguments? but (\d+) (?:was|were) given")
+
+
+def explain_failure(package: ModelicaPackage, model_name: str, error: Exception) -> Exception:
+    """The error of this stage that says what a pymoca or CasADi failure on ``model_name`` means,
+    with the file and line where the source shows it (pymoca keeps no positions)."""
+    from .errors import UnsupportedModelError  # one module of errors; local to keep the import list short
+
+    if isinstance(error, (MissingLibraryError, ModelNotFoundError)) or (
+            isinstance(error, UnsupportedModelError) and error.__cause__ is None):
+        return error
+    cause = error.__cause__ or error
+    missing = package.missing_libraries(model_name)
+    if missing:
+        root, reference = next(iter(missing.items()))
+        where = _where(package, model_name, reference.split(".")[-1] if "." not in reference else reference)
+        return MissingLibraryError(
+            f"{where}{model_name} uses {reference}, but no library named {root} was given; "
+            f"pass the folder that holds package {root} with --library DIR")
+    text = str(cause)
+    if isinstance(cause, KeyError) and cause.args and isinstance(cause.args[0], str):
+        name = cause.args[0]
+        return UnsupportedModelError(f"{_where(package, model_name, name)}{model_name}: undeclared name {name!r}")
+    match = _NOT_FOUND.search(text)
+    if match:
+        type_name, symbol = match.groups()
+        return UnsupportedModelError(f"{_where(package, model_name, symbol.split('.')[-1])}{model_name}: "
+                                     f"type {type_name} of {symbol} not found")
+    match = _UNRESOLVED.search(text)
+    if match:
+        name = match.group(1)
+        return UnsupportedModelError(f"{_where(package, model_name, name)}{model_name}: undeclared name {name!r}")
+    argument_count = _ARGUMENT_COUNT.search(text)
+    if argument_count:  # a built-in function called with the wrong number of arguments
+        name, expected, given = argument_count.groups()
+        return UnsupportedModelError(f"{_where(package, model_name, name)}{model_name}: wrong number of arguments "
+                                     f"in a call of {name}: takes {expected}, {given} given")
+    detail = text if text and text != "None" else type(cause).__name__
+    return UnsupportedModelError(f"{model_name}: the model could not be translated: {detail.strip()}")
+
+
+def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: bool = False) -> str:
+    """``file:line: `` of the first use of ``name`` in the model or its base classes (in an
+    equation or algorithm section if ``in_equations``), else ``""``."""
+    token = re.compile(r"(?<![\w.])" + re.escape(name) + r"(?![\w])")
+    classes, seen = [model_name.split(".")[-1]], set()
+    model = package.model_class(model_name)
+    pending = [model]
+    while pending:  # the model, then its base classes, by name (where their text is searched)
+        cls = pending.pop()
+        for extends in cls.extends:
+            base = _lookup_class(cls, str(extends.component))
+            if base is not None and base.name not in seen:
+                seen.add(base.name)
+                classes.append(base.name)
+                pending.append(base)
+    for class_name in classes:
+        header = re.compile(rf"^\s*(?:\w+\s+)*{_CLASS_KEYWORDS}\s+{re.escape(class_name)}\b")
+        for path in package.files + package.library_files:
+            lines = path.read_text(encoding="utf-8").splitlines()
+            inside, in_section = False, not in_equations
+            for number, line in enumerate(lines, start=1):
+                code = re.sub(r'"[^"]*"', '""', line).split("//")[0]
+                if not inside:
+                    inside = bool(header.match(code))
+                    continue
+                if re.match(rf"^\s*end\s+{re.escape(class_name)}\s*;", code):
+                    break
+                in_section = in_section or bool(re.match(r"^\s*(initial\s+)?(equation|algorithm)\b", code))
+                if in_section and token.search(code):
+                    return f"{path}:{number}: "
+    return ""
+
+
+class _TypeMismatch(Exception):
+    """A type error found in a flat equation; ``name`` is where to point in the source."""
+
+    def __init__(self, name: str, message: str):
+        super().__init__(message)
+        self.name = name
+
+
+_ARITHMETIC = {"+", "-", "*", "/", "^", ".+", ".-", ".*", "./", ".^"}
+_LOGICAL = {"and", "or", "not"}
+_RELATIONAL = {"<", ">", "<=", ">=", "==", "<>"}
+_SIMPLE_TYPES = {"Real", "Integer", "Boolean"}
+
+
+def _equations(equations):
+    """Every equation, those inside for- and if-equations included."""
+    for equation in equations:
+        if isinstance(equation, pymoca.ast.Equation):
+            yield equation
+        yield from _equations(getattr(equation, "equations", None) or [])
+        for block in getattr(equation, "blocks", None) or []:
+            yield from _equations(block)
+
+
+def _equation_types(equation, symbols) -> None:
+    left, right = _type_of(equation.left, symbols), _type_of(equation.right, symbols)
+    if {left, right} in ({"Boolean", "Real"}, {"Boolean", "Integer"}):
+        boolean_side = equation.left if left == "Boolean" else equation.right
+        raise _TypeMismatch(_first_name(boolean_side) or _first_name(equation.left) or "",
+                            f"equation between a {left} and a {right} expression")
+
+
+def _first_name(node) -> str | None:
+    if isinstance(node, pymoca.ast.ComponentRef):
+        return node.name
+    for operand in getattr(node, "operands", []) or []:
+        found = _first_name(operand)
+        if found:
+            return found
+    return None
+
+
+def _type_of(node, symbols) -> str | None:
+    """Real, Integer or Boolean when known from the literals and declarations, else None."""
+    if isinstance(node, pymoca.ast.Primary):
+        value = node.value
+        return {bool: "Boolean", int: "Integer", float: "Real"}.get(type(value))
+    if isinstance(node, pymoca.ast.ComponentRef):
+        if node.name == "time":
+            return "Real"
+        symbol = symbols.get(node.name)
+        type_name = getattr(getattr(symbol, "type", None), "name", None)
+        return type_name if type_name in _SIMPLE_TYPES else None
+    if isinstance(node, pymoca.ast.IfExpression):
+        for condition in node.conditions:
+            if _type_of(condition, symbols) in ("Real", "Integer"):
+                raise _TypeMismatch(_first_name(condition) or "if", "the condition of an if-expression is a number")
+        types = [_type_of(expression, symbols) for expression in node.expressions]
+        return next((t for t in types if t), None)
+    if isinstance(node, pymoca.ast.Expression):
+        operator = str(node.operator)
+        types = [_type_of(operand, symbols) for operand in node.operands]
+        if operator in _ARITHMETIC:
+            for operand, type_name in zip(node.operands, types):
+                if type_name == "Boolean":
+                    name = _first_name(operand) or str(getattr(operand, "value", operand))
+                    raise _TypeMismatch(name, f"Boolean {name} in an arithmetic expression ({operator})")
+            if "Real" in types:
+                return "Real"
+            return "Integer" if types and all(t == "Integer" for t in types) else None
+        if operator in _LOGICAL:
+            for operand, type_name in zip(node.operands, types):
+                if type_name in ("Real", "Integer"):
+                    name = _first_name(operand) or str(getattr(operand, "value", operand))
+                    raise _TypeMismatch(name, f"{type_name} {name} where {operator} needs a Boolean")
+            return "Boolean"
+        if operator in _RELATIONAL:
+            return "Boolean"
+        if operator == "der":
+            return "Real"
+    return None

@@ -34,6 +34,13 @@ class Variable:
     unit: str = ""
     description: str = ""
     fixed: bool = False
+    type_name: str = "Real"  # Real, Integer or Boolean
+    minimum: float | None = None
+    maximum: float | None = None
+    nominal: float | None = None
+    quantity: str = ""
+    display_unit: str = ""
+    final: bool = False  # final parameter: fixed at build time, not settable
 
 
 @dataclass
@@ -118,6 +125,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     except Exception as error:  # pymoca raises bare Exceptions for semantic errors
         raise UnsupportedModelError(f"{model_name}: pymoca could not flatten the model: {error}") from error
     descriptions = package.descriptions(model_name)
+    finals = package.final_names(model_name)
     if dae.delay_states:
         raise UnsupportedModelError(f"{model_name}: delay() is not supported")
 
@@ -132,6 +140,13 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
                     unit=getattr(variable, "unit", None) or "",  # absent when undeclared
                     description=descriptions.get(name, ""),
                     fixed=bool(variable.fixed),
+                    type_name=_TYPE_NAMES.get(variable.python_type, "Real"),
+                    minimum=_finite_or_none(variable.min),
+                    maximum=_finite_or_none(variable.max),
+                    nominal=_finite_or_none(variable.nominal) or None,  # pymoca's 0 means none given
+                    quantity=getattr(variable, "quantity", None) or "",
+                    display_unit=getattr(variable, "displayUnit", None) or "",
+                    final=name in finals,
                 )
             )
         return result
@@ -185,6 +200,18 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
         algebraic_values=ca.vertcat(*solution[n_states:n_states + len(algebraics)]),
         equation_texts=equation_texts,
     )
+
+
+_TYPE_NAMES = {float: "Real", int: "Integer", bool: "Boolean"}
+
+
+def _finite_or_none(value) -> float | None:
+    """A min/max/nominal attribute as a number; None when absent, infinite or not a literal."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError, RuntimeError):
+        return None
+    return number if np.isfinite(number) else None
 
 
 def _as_float(value, name: str) -> float:

@@ -1,16 +1,19 @@
 """The one variable table of an FMU: value references, C layout and XML all come from here.
 
-The generic C wrapper keeps every variable in one array indexed by value reference. The table
-orders the variables in contiguous groups — time, parameters, states, derivatives, inputs,
-algebraics — so the generated code passes slices of that array straight to the CasADi
-functions, and the wrapper checks access rights by the group a value reference falls in.
+The generic C wrapper keeps every variable in one array indexed by value reference (Integer
+and Boolean values too, as doubles). The table orders the variables in contiguous groups —
+time, parameters, states, derivatives, inputs, algebraics — so the generated code passes
+slices of that array straight to the CasADi functions, and the wrapper checks access rights by
+the group a value reference falls in and, per variable, its type, range and finality
+(``model_variables.c``, :func:`write_variable_attributes`).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from pathlib import Path
 
-from .symbolic import ExplicitModel
+from .symbolic import ExplicitModel, Variable
 
 
 class Kind(str, Enum):
@@ -36,25 +39,36 @@ class TableEntry:
     description: str
     is_output: bool
     derivative_of: int | None = None  # value reference of the state, for derivatives
+    type_name: str = "Real"  # Real, Integer or Boolean
+    minimum: float | None = None
+    maximum: float | None = None
+    nominal: float | None = None
+    quantity: str = ""
+    display_unit: str = ""
+    final: bool = False  # a final parameter: calculatedParameter, never settable
 
     @property
     def causality(self) -> str:
         if self.kind is Kind.TIME:
             return "independent"
         if self.kind is Kind.PARAMETER:
-            return "parameter"
+            return "calculatedParameter" if self.final else "parameter"
         if self.kind is Kind.INPUT:
             return "input"
         return "output" if self.is_output else "local"
 
     @property
     def variability(self) -> str:
-        return "fixed" if self.kind is Kind.PARAMETER else "continuous"
+        if self.kind is Kind.PARAMETER:
+            return "fixed"
+        return "continuous" if self.type_name == "Real" else "discrete"
 
     @property
     def initial(self) -> str | None:
         """FMI ``initial`` attribute; None where the standard forbids it."""
-        if self.kind in (Kind.PARAMETER, Kind.STATE):
+        if self.kind is Kind.PARAMETER:
+            return "calculated" if self.final else "exact"
+        if self.kind is Kind.STATE:
             return "exact"
         if self.kind in (Kind.DERIVATIVE, Kind.ALGEBRAIC):
             return "calculated"
@@ -62,7 +76,11 @@ class TableEntry:
 
     @property
     def has_start(self) -> bool:
-        return self.kind in (Kind.PARAMETER, Kind.STATE, Kind.INPUT)
+        return self.kind in (Kind.STATE, Kind.INPUT) or (self.kind is Kind.PARAMETER and not self.final)
+
+    @property
+    def is_calculated_parameter(self) -> bool:
+        return self.kind is Kind.PARAMETER and self.final
 
     @property
     def c_identifier(self) -> str:
@@ -100,24 +118,46 @@ def variable_table(model: ExplicitModel) -> VariableTable:
     """Lay out ``model``'s variables: time, parameters, states, derivatives, inputs, algebraics."""
     rows: list[TableEntry] = []
 
-    def add(name, kind, start, unit, description, is_output, derivative_of=None):
-        rows.append(TableEntry(len(rows), name, kind, start, unit, description, is_output, derivative_of))
+    def add(kind: Kind, variable: Variable, is_output: bool) -> None:
+        rows.append(TableEntry(len(rows), variable.name, kind, variable.start, variable.unit, variable.description,
+                               is_output, None, variable.type_name, variable.minimum, variable.maximum,
+                               variable.nominal, variable.quantity, variable.display_unit, variable.final))
 
-    add("time", Kind.TIME, 0.0, "s", "Simulation time", False)
+    rows.append(TableEntry(0, "time", Kind.TIME, 0.0, "s", "Simulation time", False, quantity="Time"))
     for v in model.parameters:
-        add(v.name, Kind.PARAMETER, v.start, v.unit, v.description, False)
+        add(Kind.PARAMETER, v, False)
     state_refs = {}
     for v in model.states:
         state_refs[v.name] = len(rows)
-        add(v.name, Kind.STATE, v.start, v.unit, v.description, v.name in model.outputs)
+        add(Kind.STATE, v, v.name in model.outputs)
     for v in model.states:
-        add(f"der({v.name})", Kind.DERIVATIVE, 0.0, _derivative_unit(v.unit), f"Time derivative of {v.name}",
-            False, state_refs[v.name])
+        rows.append(TableEntry(len(rows), f"der({v.name})", Kind.DERIVATIVE, 0.0, _derivative_unit(v.unit),
+                               f"Time derivative of {v.name}", False, state_refs[v.name]))
     for v in model.inputs:
-        add(v.name, Kind.INPUT, v.start, v.unit, v.description, False)
+        add(Kind.INPUT, v, False)
     for v in model.algebraics:
-        add(v.name, Kind.ALGEBRAIC, v.start, v.unit, v.description, v.name in model.outputs)
+        add(Kind.ALGEBRAIC, v, v.name in model.outputs)
     return VariableTable(tuple(rows))
+
+
+_C_TYPES = {"Real": "VARIABLE_REAL", "Integer": "VARIABLE_INTEGER", "Boolean": "VARIABLE_BOOLEAN"}
+
+
+def _c_number(value: float | None, default: str) -> str:
+    return default if value is None else repr(float(value))
+
+
+def write_variable_attributes(table: VariableTable, folder: Path) -> Path:
+    """Write ``model_variables.c``: each variable's type, range, nominal and finality, by value
+    reference, for the wrapper's checks (``MODEL_VARIABLE_ATTRIBUTES`` in fmu_core.h)."""
+    rows = [f"    {{{_C_TYPES[e.type_name]}, {_c_number(e.minimum, '-INFINITY')}, {_c_number(e.maximum, 'INFINITY')}, "
+            f"{_c_number(e.nominal, '1.0')}, {int(e.final)}}}, /* {e.name} */" for e in table.entries]
+    path = folder / "model_variables.c"
+    path.write_text("/* Generated by dipc-suite from the variable table; do not edit. */\n"
+                    "#include <math.h>\n#include \"fmu_core.h\"\n\n"
+                    "const VariableAttributes MODEL_VARIABLE_ATTRIBUTES[N_VARIABLES] = {\n"
+                    + "\n".join(rows) + "\n};\n")
+    return path
 
 
 def _derivative_unit(unit: str) -> str:

@@ -120,25 +120,32 @@ def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: boo
 
 
 def build_for_dipc_build(out_dir: Path | str, plant_fmus) -> list[Path]:
-    """``dipc build`` hook (``fmu.commands.EXTRA_BUILDERS``): build the controller FMUs next to
-    the plant FMUs just built in ``out_dir``; return those (re)built, for its report."""
-    del plant_fmus  # found again under out_dir, where the plant build put them
+    """``dipc build`` hook (``fmu.commands.EXTRA_BUILDERS``): build, next to the plant FMUs just
+    built in ``out_dir``, the Python and native controllers of the DIPC plants among them (none
+    for a build of other models); return those (re)built, for its report."""
     from .native import build_native_controllers
 
-    return ([path for path, rebuilt in _build_all(out_dir, out_dir) if rebuilt]
+    built_plants = {fmu.model_name.split(".")[-1] for fmu in plant_fmus}
+    specs = [spec for spec in CONTROLLERS if spec.plant in built_plants]
+    if not specs:
+        return []
+    specs += [spec for spec in CONTROLLERS if spec.plant is None]  # plant-independent: with any DIPC plant
+    return ([path for path, rebuilt in _build_all(out_dir, out_dir, specs=specs) if rebuilt]
             + [built.path for built in build_native_controllers(out_dir) if built.rebuilt])
 
 
-def _build_all(plant_fmu_dir, out_dir, force: bool = False, plant_parameters=None) -> list[tuple[Path, bool]]:
-    """(FMU path, whether it was rebuilt now) for every controller; see :func:`build_controllers`."""
+def _build_all(plant_fmu_dir, out_dir, force: bool = False, plant_parameters=None,
+               specs: list[ControllerSpec] | tuple = CONTROLLERS) -> list[tuple[Path, bool]]:
+    """(FMU path, whether it was rebuilt now) for each of ``specs``; see :func:`build_controllers`."""
     destination = Path(out_dir) / "controllers"
+    # the plants are linearised before the folder is made: a missing plant leaves no empty folder
+    linearisations = {plant: linearisation_json(find_plant_fmu(plant_fmu_dir, plant), plant_parameters)
+                      for plant in sorted({spec.plant for spec in specs if spec.plant})}
     destination.mkdir(parents=True, exist_ok=True)
     manifest_path = destination / MANIFEST_FILE
     manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
-    linearisations = {plant: linearisation_json(find_plant_fmu(plant_fmu_dir, plant), plant_parameters)
-                      for plant in sorted({spec.plant for spec in CONTROLLERS if spec.plant})}
     built = []
-    for spec in CONTROLLERS:
+    for spec in specs:
         linearisation = linearisations.get(spec.plant)
         fmu_path = destination / f"{spec.model_name}.fmu"
         content_hash = _content_hash(spec, linearisation)

@@ -142,7 +142,31 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return (fmi2Status)set_float64(INSTANCE, "fmi2SetReal", vr, nvr, value);
 }
 
-/* The model has only Real variables: any other type's value reference is wrong. */
+/* Integer and Boolean values are stored as doubles: converted one by one, checked by the core. */
+#define DISCRETE_ACCESSORS(GET, SET, TYPE, VARIABLE_TYPE)                                                    \
+    fmi2Status GET(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, TYPE value[]) {              \
+        ENTER(#GET, GETTERS);                                                                                \
+        for (size_t i = 0; i < nvr; i++) {                                                                   \
+            double stored;                                                                                   \
+            fmi2Status status = (fmi2Status)get_values(INSTANCE, #GET, VARIABLE_TYPE, &vr[i], 1, &stored);  \
+            if (status != fmi2OK) return status;                                                             \
+            value[i] = (TYPE)stored;                                                                         \
+        }                                                                                                    \
+        return fmi2OK;                                                                                       \
+    }                                                                                                        \
+    fmi2Status SET(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const TYPE value[]) {        \
+        ENTER(#SET, ANY_STATE_BUT_FAILED & ~STATE_TERMINATED);                                              \
+        for (size_t i = 0; i < nvr; i++) {                                                                   \
+            double stored = VARIABLE_TYPE == VARIABLE_BOOLEAN ? (value[i] != 0) : (double)value[i];          \
+            fmi2Status status = (fmi2Status)set_values(INSTANCE, #SET, VARIABLE_TYPE, &vr[i], 1, &stored);  \
+            if (status != fmi2OK) return status;                                                             \
+        }                                                                                                    \
+        return fmi2OK;                                                                                       \
+    }
+DISCRETE_ACCESSORS(fmi2GetInteger, fmi2SetInteger, fmi2Integer, VARIABLE_INTEGER)
+DISCRETE_ACCESSORS(fmi2GetBoolean, fmi2SetBoolean, fmi2Boolean, VARIABLE_BOOLEAN)
+
+/* The model has no String variables: any value reference is wrong. */
 #define NO_VARIABLES_OF_TYPE(FUNCTION, TYPE, CONST)                                                        \
     fmi2Status FUNCTION(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, CONST TYPE value[]) { \
         ENTER(#FUNCTION, GETTERS);                                                                         \
@@ -152,11 +176,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         log_error(INSTANCE, #FUNCTION ": vr[0] = %u; this FMU has no variables of type " #TYPE, vr[0]);   \
         return fmi2Error;                                                                                  \
     }
-NO_VARIABLES_OF_TYPE(fmi2GetInteger, fmi2Integer, )
-NO_VARIABLES_OF_TYPE(fmi2GetBoolean, fmi2Boolean, )
 NO_VARIABLES_OF_TYPE(fmi2GetString, fmi2String, )
-NO_VARIABLES_OF_TYPE(fmi2SetInteger, fmi2Integer, const)
-NO_VARIABLES_OF_TYPE(fmi2SetBoolean, fmi2Boolean, const)
 NO_VARIABLES_OF_TYPE(fmi2SetString, fmi2String, const)
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {

@@ -179,14 +179,45 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     return (fmi3Status)set_float64(INSTANCE, "fmi3SetFloat64", valueReferences, nValueReferences, values);
 }
 
+/* Int32 and Boolean values are stored as doubles: converted one by one, checked by the core. */
+#define DISCRETE_ACCESSORS(GET, SET, TYPE, VARIABLE_TYPE)                                                          \
+    fmi3Status GET(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,    \
+                   TYPE values[], size_t nValues) {                                                               \
+        ENTER(#GET, ANY_STATE_BUT_FAILED);                                                                        \
+        if (!value_count_matches(instance, #GET, nValueReferences, nValues)) return fmi3Error;                    \
+        for (size_t i = 0; i < nValueReferences; i++) {                                                           \
+            double stored;                                                                                        \
+            fmi3Status status =                                                                                   \
+                (fmi3Status)get_values(INSTANCE, #GET, VARIABLE_TYPE, &valueReferences[i], 1, &stored);           \
+            if (status != fmi3OK) return status;                                                                  \
+            values[i] = (TYPE)stored;                                                                             \
+        }                                                                                                         \
+        return fmi3OK;                                                                                            \
+    }                                                                                                             \
+    fmi3Status SET(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,    \
+                   const TYPE values[], size_t nValues) {                                                         \
+        ENTER(#SET, ANY_STATE_BUT_FAILED & ~STATE_TERMINATED);                                                    \
+        if (!value_count_matches(instance, #SET, nValueReferences, nValues)) return fmi3Error;                    \
+        for (size_t i = 0; i < nValueReferences; i++) {                                                           \
+            double stored = VARIABLE_TYPE == VARIABLE_BOOLEAN ? (values[i] != 0) : (double)values[i];             \
+            fmi3Status status =                                                                                   \
+                (fmi3Status)set_values(INSTANCE, #SET, VARIABLE_TYPE, &valueReferences[i], 1, &stored);           \
+            if (status != fmi3OK) return status;                                                                  \
+        }                                                                                                         \
+        return fmi3OK;                                                                                            \
+    }
+DISCRETE_ACCESSORS(fmi3GetInt32, fmi3SetInt32, fmi3Int32, VARIABLE_INTEGER)
+DISCRETE_ACCESSORS(fmi3GetBoolean, fmi3SetBoolean, fmi3Boolean, VARIABLE_BOOLEAN)
+
 static fmi3Status no_variables_of_type(fmi3Instance instance, const char *function, const fmi3ValueReference vr[],
                                        size_t n) {
     if (n == 0) return fmi3OK;
-    log_error(INSTANCE, "%s: valueReferences[0] = %u; this FMU has only Float64 variables", function, vr[0]);
+    log_error(INSTANCE, "%s: valueReferences[0] = %u; this FMU has only Float64, Int32 and Boolean variables",
+              function, vr[0]);
     return fmi3Error;
 }
 
-/* The model has only Float64 variables: any other type's value reference is wrong. */
+/* The model has only Float64, Int32 and Boolean variables: any other type's value reference is wrong. */
 #define NO_VARIABLES_OF_TYPE(FUNCTION, TYPE, CONST)                                                              \
     fmi3Status FUNCTION(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, \
                         CONST TYPE values[], size_t nValues) {                                                  \
@@ -199,22 +230,18 @@ NO_VARIABLES_OF_TYPE(fmi3GetInt8, fmi3Int8, )
 NO_VARIABLES_OF_TYPE(fmi3GetUInt8, fmi3UInt8, )
 NO_VARIABLES_OF_TYPE(fmi3GetInt16, fmi3Int16, )
 NO_VARIABLES_OF_TYPE(fmi3GetUInt16, fmi3UInt16, )
-NO_VARIABLES_OF_TYPE(fmi3GetInt32, fmi3Int32, )
 NO_VARIABLES_OF_TYPE(fmi3GetUInt32, fmi3UInt32, )
 NO_VARIABLES_OF_TYPE(fmi3GetInt64, fmi3Int64, )
 NO_VARIABLES_OF_TYPE(fmi3GetUInt64, fmi3UInt64, )
-NO_VARIABLES_OF_TYPE(fmi3GetBoolean, fmi3Boolean, )
 NO_VARIABLES_OF_TYPE(fmi3GetString, fmi3String, )
 NO_VARIABLES_OF_TYPE(fmi3SetFloat32, fmi3Float32, const)
 NO_VARIABLES_OF_TYPE(fmi3SetInt8, fmi3Int8, const)
 NO_VARIABLES_OF_TYPE(fmi3SetUInt8, fmi3UInt8, const)
 NO_VARIABLES_OF_TYPE(fmi3SetInt16, fmi3Int16, const)
 NO_VARIABLES_OF_TYPE(fmi3SetUInt16, fmi3UInt16, const)
-NO_VARIABLES_OF_TYPE(fmi3SetInt32, fmi3Int32, const)
 NO_VARIABLES_OF_TYPE(fmi3SetUInt32, fmi3UInt32, const)
 NO_VARIABLES_OF_TYPE(fmi3SetInt64, fmi3Int64, const)
 NO_VARIABLES_OF_TYPE(fmi3SetUInt64, fmi3UInt64, const)
-NO_VARIABLES_OF_TYPE(fmi3SetBoolean, fmi3Boolean, const)
 NO_VARIABLES_OF_TYPE(fmi3SetString, fmi3String, const)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,

@@ -129,13 +129,35 @@ static int out_of_range(Instance *instance, const char *function, const unsigned
     return 0;
 }
 
+static const char *type_name(VariableType type) {
+    return type == VARIABLE_INTEGER ? "Integer" : type == VARIABLE_BOOLEAN ? "Boolean" : "Real";
+}
+
+/* Returns 1 and logs when a value reference is not a variable of the accessor's type. */
+static int wrong_type(Instance *instance, const char *function, VariableType type, const unsigned int vr[], size_t n) {
+    for (size_t i = 0; i < n; i++) {
+        if (MODEL_VARIABLE_ATTRIBUTES[vr[i]].type != type) {
+            log_error(instance, "%s: variable %s (vr %u) is of type %s, not %s", function, MODEL_VARIABLE_NAMES[vr[i]],
+                      vr[i], type_name(MODEL_VARIABLE_ATTRIBUTES[vr[i]].type), type_name(type));
+            return 1;
+        }
+    }
+    return 0;
+}
+
 Status get_float64(Instance *instance, const char *function, const unsigned int vr[], size_t n, double value[]) {
+    return get_values(instance, function, VARIABLE_REAL, vr, n, value);
+}
+
+Status get_values(Instance *instance, const char *function, VariableType type, const unsigned int vr[], size_t n,
+                  double value[]) {
     Status status;
     if (n > 0 && (!vr || !value)) {
         log_error(instance, "%s: vr and value must not be NULL when nvr = %zu", function, n);
         return fail(instance, STATUS_ERROR);
     }
-    if (out_of_range(instance, function, vr, n)) return fail(instance, STATUS_ERROR);
+    if (out_of_range(instance, function, vr, n) || wrong_type(instance, function, type, vr, n))
+        return fail(instance, STATUS_ERROR);
     if (instance->s.state == STATE_FAILED) {
         /* FMI allows getters after an error, for debugging: the values at the failure, the
          * calculated ones evaluated when the model still evaluates (they may be NaN) */
@@ -151,6 +173,7 @@ Status get_float64(Instance *instance, const char *function, const unsigned int 
 
 static int settable(const Instance *instance, unsigned int vr) {
     const int before_simulation = STATE_INSTANTIATED | STATE_INITIALIZATION_MODE;
+    if (MODEL_VARIABLE_ATTRIBUTES[vr].final) return 0;
     if (vr >= FIRST_PARAMETER && vr < FIRST_PARAMETER + N_PARAMETERS) return instance->s.state & before_simulation;
     if (vr >= FIRST_STATE && vr < FIRST_STATE + N_STATES) return instance->s.state & before_simulation;
     if (vr >= FIRST_INPUT && vr < FIRST_INPUT + N_INPUTS) return instance->s.state & ANY_STATE_BUT_FAILED & ~STATE_TERMINATED;
@@ -158,12 +181,24 @@ static int settable(const Instance *instance, unsigned int vr) {
 }
 
 Status set_float64(Instance *instance, const char *function, const unsigned int vr[], size_t n, const double value[]) {
+    return set_values(instance, function, VARIABLE_REAL, vr, n, value);
+}
+
+Status set_values(Instance *instance, const char *function, VariableType type, const unsigned int vr[], size_t n,
+                  const double value[]) {
     if (n > 0 && (!vr || !value)) {
         log_error(instance, "%s: vr and value must not be NULL when nvr = %zu", function, n);
         return fail(instance, STATUS_ERROR);
     }
-    if (out_of_range(instance, function, vr, n)) return fail(instance, STATUS_ERROR);
+    if (out_of_range(instance, function, vr, n) || wrong_type(instance, function, type, vr, n))
+        return fail(instance, STATUS_ERROR);
     for (size_t i = 0; i < n; i++) {
+        const VariableAttributes *attributes = &MODEL_VARIABLE_ATTRIBUTES[vr[i]];
+        if (attributes->final) {
+            log_error(instance, "%s: variable %s (vr %u) is a final parameter; it cannot be set", function,
+                      MODEL_VARIABLE_NAMES[vr[i]], vr[i]);
+            return fail(instance, STATUS_ERROR);
+        }
         if (!settable(instance, vr[i])) {
             log_error(instance, "%s: variable %s (vr %u) cannot be set in state %s", function,
                       MODEL_VARIABLE_NAMES[vr[i]], vr[i], state_name(instance->s.state));
@@ -172,6 +207,11 @@ Status set_float64(Instance *instance, const char *function, const unsigned int 
         if (!isfinite(value[i])) {
             log_error(instance, "%s: value[%zu] for %s (vr %u) is %g; expected a finite number", function, i,
                       MODEL_VARIABLE_NAMES[vr[i]], vr[i], value[i]);
+            return fail(instance, STATUS_ERROR);
+        }
+        if (value[i] < attributes->min || value[i] > attributes->max) {
+            log_error(instance, "%s: %s = %.17g is outside its range [%.17g, %.17g]", function,
+                      MODEL_VARIABLE_NAMES[vr[i]], value[i], attributes->min, attributes->max);
             return fail(instance, STATUS_ERROR);
         }
     }
@@ -449,7 +489,7 @@ Status get_derivatives(Instance *instance, const char *function, double dx[], si
 
 Status get_nominals(Instance *instance, const char *function, double nominals[], size_t n) {
     if (!check_count(instance, function, nominals, n)) return STATUS_ERROR;
-    for (size_t i = 0; i < n; i++) nominals[i] = 1.0;
+    for (size_t i = 0; i < n; i++) nominals[i] = MODEL_VARIABLE_ATTRIBUTES[FIRST_STATE + i].nominal;
     return STATUS_OK;
 }
 

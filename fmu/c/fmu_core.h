@@ -73,8 +73,16 @@ void log_info(Instance *instance, const char *format, ...);
 /* Returns 1 and logs "Illegal call sequence" when the instance's state is not in allowed. */
 int illegal_call(Instance *instance, const char *function, int allowed);
 
+/* Every value is stored as a double; the type says which FMI accessor may read or write it. */
+typedef enum { VARIABLE_REAL, VARIABLE_INTEGER, VARIABLE_BOOLEAN } VariableType;
+
 Status get_float64(Instance *instance, const char *function, const unsigned int vr[], size_t n, double value[]);
 Status set_float64(Instance *instance, const char *function, const unsigned int vr[], size_t n, const double value[]);
+/* get/set of variables of one type; a value outside the variable's [min, max] is refused */
+Status get_values(Instance *instance, const char *function, VariableType type, const unsigned int vr[], size_t n,
+                  double value[]);
+Status set_values(Instance *instance, const char *function, VariableType type, const unsigned int vr[], size_t n,
+                  const double value[]);
 Status enter_initialization(Instance *instance, double tolerance, int tolerance_defined, double start_time,
                             double stop_time, int stop_time_defined);
 Status exit_initialization(Instance *instance);
@@ -106,6 +114,14 @@ Status deserialize_fmu_state(Instance *instance, const char *function, const uns
 /* ---- provided by the generated model.c ---- */
 extern const char *const MODEL_VARIABLE_NAMES[N_VARIABLES];
 extern const double MODEL_START_VALUES[N_VARIABLES];
+/* ---- provided by the generated model_variables.c ---- */
+typedef struct {
+    VariableType type;
+    double min, max;  /* -INFINITY, INFINITY when unbounded */
+    double nominal;
+    int final;        /* a final parameter: never settable */
+} VariableAttributes;
+extern const VariableAttributes MODEL_VARIABLE_ATTRIBUTES[N_VARIABLES];
 /* xdot = f(t, x, u, p) */
 int model_derivatives(double time, const double x[], const double u[], const double p[], double xdot[]);
 /* xdot and the algebraic variables, written into values at their value references */
