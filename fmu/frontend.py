@@ -75,22 +75,18 @@ class ModelicaPackage:
             digest.update(path.read_bytes())
         return digest.hexdigest()
 
-    def model_names(self) -> list[str]:
-        """Fully qualified names of the package's non-partial models, in package order."""
+    def model_names(self, kinds: tuple[str, ...] = ("model",)) -> list[str]:
+        """Fully qualified names of the package's non-partial classes of ``kinds``, in package order."""
         names: list[str] = []
 
-        def visit(prefix: str, node) -> None:
-            for name, cls in node.classes.items():
-                qualified = f"{prefix}{name}"
-                if cls.type == "model" and not cls.partial:
-                    names.append(qualified)
-                visit(qualified + ".", cls)
+        def visit(qualified: str, cls) -> None:
+            if cls.type in kinds and not cls.partial:
+                names.append(qualified)
+            for name, inner in cls.classes.items():
+                visit(f"{qualified}.{name}", inner)
 
         for top in self.own_classes:
-            cls = self.tree.classes[top]
-            if cls.type == "model" and not cls.partial:
-                names.append(top)
-            visit(top + ".", cls)
+            visit(top, self.tree.classes[top])
         return names
 
     def models_with_experiment(self) -> list[str]:
@@ -99,15 +95,15 @@ class ModelicaPackage:
                 if _annotation_entry(self.model_class(name).annotation, "experiment") is not None]
 
     def resolve_model_name(self, name: str) -> str:
-        """The fully qualified model for ``name``: itself, or the one model whose name ends in
-        ``.name`` (a short name).
+        """The fully qualified model (or block) for ``name``: itself, or the one whose name ends
+        in ``.name`` (a short name).
 
         Raises
         ------
         ModelNotFoundError
             When no model, or more than one, has that name; the message lists the candidates.
         """
-        models = self.model_names()
+        models = self.model_names(("model", "block"))
         if name in models:
             return name
         matches = [model for model in models if model.endswith("." + name)]

@@ -113,11 +113,12 @@ def test_dipc_build_exits_2_for_an_unusable_model_with_the_error(tmp_path, capsy
 
 
 def test_two_models_that_would_share_an_fmu_file_are_refused(tmp_path):
-    models = ["DIPC.InvertedDoublePendulum", "Other.InvertedDoublePendulum"]
-    with pytest.raises(UnsupportedModelError, match=r"models DIPC\.InvertedDoublePendulum, Other\.Inverted"
-                                                     r"DoublePendulum would all be built as InvertedDoublePendulum\.fmu"):
-        build_package(Path(__file__).resolve().parents[1] / "modelica", tmp_path, models)
-    assert not any(tmp_path.iterdir())
+    model = "    model Pendulum\n      Real x(start = 1, fixed = true);\n    equation\n      der(x) = -x;\n    end Pendulum;\n"
+    write_model(tmp_path / "src", f"package P\n  package A\n{model}  end A;\n  package B\n{model}  end B;\nend P;\n")
+    with pytest.raises(UnsupportedModelError, match=r"models P\.A\.Pendulum, P\.B\.Pendulum would all be built as "
+                                                     r"Pendulum\.fmu"):
+        build_package(tmp_path / "src", tmp_path / "out", ["P.A.Pendulum", "P.B.Pendulum"])
+    assert not (tmp_path / "out").exists()
 
 
 def test_linearise_refuses_an_unknown_method_and_a_file_that_is_not_an_fmu(plant_fmus, tmp_path):

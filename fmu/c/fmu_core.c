@@ -297,8 +297,9 @@ Status directional_derivative(Instance *instance, const char *function, const un
         }
     }
     for (size_t i = 0; i < n_unknowns; i++) {
-        if (jacobian_row(unknowns[i]) < 0 && jacobian_column(unknowns[i]) < 0) {
-            log_error(instance, "%s: unknown %s (vr %u) is not a derivative, output or state", function,
+        if (jacobian_row(unknowns[i]) < 0 && jacobian_column(unknowns[i]) < 0 &&
+            !MODEL_VARIABLE_ATTRIBUTES[unknowns[i]].final) {
+            log_error(instance, "%s: unknown %s (vr %u) is not a derivative, output, state or final parameter", function,
                       MODEL_VARIABLE_NAMES[unknowns[i]], unknowns[i]);
             return STATUS_ERROR;
         }
@@ -311,7 +312,8 @@ Status directional_derivative(Instance *instance, const char *function, const un
     for (size_t i = 0; i < n_unknowns; i++) {
         int row = jacobian_row(unknowns[i]);
         double sum = 0.0;
-        for (size_t j = 0; j < n_knowns; j++) {
+        /* a final parameter (a calculatedParameter of the InitialUnknowns) is fixed at build time */
+        for (size_t j = 0; j < n_knowns && !MODEL_VARIABLE_ATTRIBUTES[unknowns[i]].final; j++) {
             int column = jacobian_column(knowns[j]);
             if (row < 0) /* a state: d x_i / d x_j is the identity, and states do not depend on parameters */
                 sum += unknowns[i] == knowns[j] ? seed[j] : 0.0;
