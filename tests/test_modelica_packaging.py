@@ -221,15 +221,21 @@ def test_no_empty_outputs_or_derivatives_elements(packaging_fmus, version):
         assert no_states.find("ContinuousStateDerivative") is None and no_states.find("Output") is not None
 
 
-def test_models_without_outputs_or_states_run_in_dipc_simulate(packaging_fmus, tmp_path):
-    out = tmp_path / "run.csv"
-    # NoStates.y = 2 u with u = 1 drives NoOutputs.y (matched by name): x' = 2 - x
-    status = dipc(["simulate", "--plant", str(packaging_fmus[("NoOutputs", 2)]), "--controller",
-                   str(packaging_fmus[("NoStates", 3)]), "--stop", "1", "--step", "0.01", "--out", str(out)])
-    assert status == 0
+@pytest.mark.parametrize("plant, target", [("NoOutputs", "y"), ("NoStates", "u")])
+def test_models_without_outputs_or_states_run_in_dipc_simulate(packaging_fmus, tmp_path, plant, target):
     import pandas as pd
 
-    np.testing.assert_array_equal(pd.read_csv(out)["controller.y"], 2.0)
+    out = tmp_path / "run.csv"
+    # Switched (x = exp(-2 t), no inputs) drives the plant's input
+    status = dipc(["simulate", "--plant", str(packaging_fmus[(plant, 2)]), "--controller",
+                   str(packaging_fmus[("Switched", 3)]), "--connect", f"controller.x=plant.{target}",
+                   "--stop", "1", "--step", "0.01", "--out", str(out)])
+    assert status == 0
+    run = pd.read_csv(out)
+    assert run["time"].iloc[-1] == pytest.approx(1.0)
+    if plant == "NoStates":  # y = 2 u, u the controller's x of the same or the previous step (coupling)
+        assert run["plant.y"].iloc[0] == 2.0
+        assert np.all(np.diff(run["plant.y"]) < 0)
 
 
 def test_a_package_constant_is_lost_no_more_when_package_mo_sorts_last():
