@@ -137,6 +137,8 @@ def build_models(modelica_folder: str | Path, out_dir: str | Path, model_names: 
         except (UnsupportedModelError, MissingLibraryError, ModelNotFoundError, CompilationError,
                 CompilerNotFoundError) as error:
             failures.append(ModelFailure(name, error))
+        except Exception as error:  # CasADi or pymoca past the translation: reported as this model's failure
+            failures.append(ModelFailure(name, explain_failure(package, name, error)))
     return BuildReport(built, failures)
 
 

@@ -346,6 +346,10 @@ def _parse_file(path: Path) -> pymoca.ast.Tree:
         match = _LINE_IN_MESSAGE.search(message)
         reason = _LINE_IN_MESSAGE.sub("", message).strip()
         raise ModelicaSyntaxError(str(path), int(match.group(1)) if match else None, reason) from None
+    except Exception as error:  # pymoca refuses some valid syntax with bare errors (NotImplementedError)
+        match = re.search(r"\bline (\d+)", str(error))
+        raise ModelicaSyntaxError(str(path), int(match.group(1)) if match else None,
+                                  f"not supported by pymoca: {error}") from None
 
 
 def _record_final_modifications() -> None:

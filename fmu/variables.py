@@ -109,10 +109,6 @@ class VariableTable:
                 return entry
         raise KeyError(name)
 
-    @property
-    def units(self) -> list[str]:
-        return sorted({e.unit for e in self.entries if e.unit})
-
 
 def variable_table(model: ExplicitModel) -> VariableTable:
     """Lay out ``model``'s variables: time, parameters, states, derivatives, inputs, algebraics."""

@@ -135,6 +135,8 @@ def test_integer_and_boolean_parameters_are_typed(packaging_fmus, version):
     integer, boolean = ("Integer", "Boolean") if version == 2 else ("Int32", "Boolean")
     assert (by_name["n"].type, by_name["n"].start, by_name["n"].min, by_name["n"].max) == (integer, "2", "1", "4")
     assert (by_name["enabled"].type, by_name["enabled"].start) == (boolean, "true")
+    boost = by_name["boost"]
+    assert (boost.type, boost.causality, boost.variability, boost.max) == (integer, "input", "discrete", "2")
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
@@ -143,8 +145,8 @@ def test_integer_and_boolean_parameters_are_set_through_their_own_calls(packagin
     fmu = str(packaging_fmus[("Switched", version)])
     # fmpy sets an Integer through fmi2SetInteger / fmi3SetInt32 and a Boolean through SetBoolean
     result = simulate_fmu(fmu, fmi_type=interface, stop_time=1.0, output_interval=0.05, relative_tolerance=1e-10,
-                          start_values={"n": 3})
-    np.testing.assert_allclose(result["x"], np.exp(-3 * result["time"]), rtol=1e-7)  # tolerance: as for Decay
+                          start_values={"n": 3, "boost": 1})
+    np.testing.assert_allclose(result["x"], np.exp(-4 * result["time"]), rtol=1e-7)  # tolerance: as for Decay
     frozen = simulate_fmu(fmu, fmi_type=interface, stop_time=1.0, start_values={"enabled": False})
     np.testing.assert_array_equal(frozen["x"], 1.0)
 
@@ -188,6 +190,7 @@ def test_final_parameters_and_constants_are_not_settable(packaging_fmus, version
     by_name = variables(fmu)
     assert by_name["fixedByDeclaration"].causality == "calculatedParameter"
     assert by_name["fixedByModification"].causality == "calculatedParameter"  # extends Base(final ... = 3)
+    assert by_name["offset.k"].causality == "calculatedParameter"  # Offset offset(final k = 6)
     assert by_name["p"].causality == "parameter"
     assert "c" not in by_name  # a constant is folded in, never exported as settable
     slave, vr = instantiated(fmu, tmp_path)
@@ -196,7 +199,7 @@ def test_final_parameters_and_constants_are_not_settable(packaging_fmus, version
             slave.setFloat64([vr["fixedByModification"]], [1.0])
     assert "fixedByModification (vr 2) is a final parameter; it cannot be set" in capfd.readouterr().out
     result = simulate_fmu(str(fmu), stop_time=0.1)
-    np.testing.assert_array_equal(result["y"], 0.5 + 2 + 3 + 4)  # p + the two finals + c, exact in binary
+    np.testing.assert_array_equal(result["y"], 0.5 + 2 + 3 + 4 + 6)  # p + the finals + c, exact in binary
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
