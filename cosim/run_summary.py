@@ -115,6 +115,7 @@ def plot_run(frame: pd.DataFrame, signals: RunSignals, path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")  # files only, never a window
+    matplotlib.rcParams["svg.fonttype"] = "none"  # SVG labels stay text: searchable, selectable
     import matplotlib.pyplot as plt
 
     from fmu.files import write_atomically

@@ -93,11 +93,20 @@ def unconnected_components(cosimulation: CoSimulation) -> list[str]:
                    for name in cosimulation.instances[other.name].names_with_causality("output")]
         hints = []
         for name in inputs:
-            close = difflib.get_close_matches(name, [split_signal(o)[1] for o in outputs], n=3, cutoff=0.4)
-            hints.append(f"{name} (closest outputs: {', '.join(close)})" if close else name)
+            hints.append(f"{name} (closest outputs: {', '.join(close)})" if (close := closest_names(name, outputs))
+                         else f"{name} (no output resembles it)")
         problems.append(f"no input of {component.name} ({instance.path.name}) is connected: {'; '.join(hints)}; "
                         "rename them with a name map (--map) or connect them (--connect SOURCE=TARGET)")
     return problems
+
+
+def closest_names(name: str, signals: list[str], count: int = 3) -> list[str]:
+    """The signals whose variable name is closest to ``name``: similar spellings (difflib), and
+    names that begin like it ("F" and "force"), ignoring case."""
+    variables = {split_signal(s)[1].lower(): s for s in signals}
+    similar = difflib.get_close_matches(name.lower(), list(variables), n=count, cutoff=0.5)
+    similar += [v for v in variables if v not in similar and (v.startswith(name.lower()) or name.lower().startswith(v))]
+    return [variables[v] for v in similar[:count]]
 
 
 def design_warnings(cosimulation: CoSimulation) -> list[str]:
