@@ -34,9 +34,16 @@ DEFAULT_RESULT = Path("out/simulate/result.csv")
 
 
 def _build_controllers(out_dir: Path, plant_fmus) -> list[Path]:
-    """``dipc build``'s hook for the controller FMUs (pythonfmu loads only when building)."""
-    from .controllers import build_for_dipc_build
+    """``dipc build``'s hook for the controller FMUs (pythonfmu loads only when building); none
+    when ``out_dir`` lacks the suite's plants they are designed on (another Modelica package)."""
+    from .controllers import CONTROLLERS, build_for_dipc_build, find_plant_fmu
 
+    try:
+        for plant in sorted({spec.plant for spec in CONTROLLERS if spec.plant}):
+            find_plant_fmu(out_dir, plant)
+    except FileNotFoundError as error:
+        print(f"dipc build: the suite's controller FMUs are not built: {error}", file=sys.stderr)
+        return []
     return build_for_dipc_build(out_dir, plant_fmus)
 
 
@@ -236,7 +243,10 @@ def run_simulate(args: argparse.Namespace) -> int:
         except (CosimConfigError, FmuFileError, NameMapError, FileNotFoundError) as error:
             return refuse(str(error))
         with cosimulation:
-            problems = start_value_problems(cosimulation) + unconnected_components(cosimulation)
+            try:
+                problems = start_value_problems(cosimulation) + unconnected_components(cosimulation)
+            except CosimConfigError as error:  # a start value for a variable the FMU lacks
+                problems = [str(error)]
             if problems:
                 return refuse(*problems)
             for warning in design_warnings(cosimulation):

@@ -163,8 +163,12 @@ def run_equiv(args: argparse.Namespace) -> int:
     except _unusable_input_errors() as error:
         print(f"dipc equiv: unusable input: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT
-    args.junit.parent.mkdir(parents=True, exist_ok=True)
-    write_atomically(args.junit, junit_xml(records, {}))  # the records name no FMU: one suite
+    try:
+        args.junit.parent.mkdir(parents=True, exist_ok=True)
+        write_atomically(args.junit, junit_xml(records, {}))  # the records name no FMU: one suite
+    except OSError as error:
+        print(f"dipc equiv: cannot write the JUnit file {args.junit}: {error}", file=sys.stderr)
+        return exit_status.FAILED
     print(equivalence_report(records))
     print(f"JUnit XML: {args.junit}")
     return EXIT_EQUIVALENT if all(r.verdict is Verdict.PASS for r in records) else EXIT_DIFFERENT
@@ -179,5 +183,8 @@ def run_reference(args: argparse.Namespace) -> int:
     except _unusable_input_errors() as error:
         print(f"dipc reference: unusable input: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT
+    except OSError as error:  # the folder cannot be made or written
+        print(f"dipc reference: cannot write the reference result set into {args.out}: {error}", file=sys.stderr)
+        return exit_status.FAILED
     print(f"reference result set written: {manifest}")
     return exit_status.SUCCESS
