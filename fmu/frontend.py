@@ -187,8 +187,8 @@ class ModelicaPackage:
         return self._flat_class(qualified_name).symbols
 
     def check_types(self, qualified_name: str) -> None:
-        """Refuse a Boolean in arithmetic, a number where a Boolean belongs, and an equation
-        between a Boolean and a number (pymoca does not check types).
+        """Refuse a dotted name that names nothing, a Boolean in arithmetic, a number where a
+        Boolean belongs, and an equation between a Boolean and a number (pymoca checks none).
 
         Raises
         ------
@@ -198,8 +198,17 @@ class ModelicaPackage:
         from .errors import UnsupportedModelError
 
         flat = self._flat_class(qualified_name)
+        equations = list(_equations(flat.equations + flat.initial_equations))
+        for reference in _unresolved_references(equations):  # pymoca would read x.z as x
+            where = _where(self, qualified_name, reference, in_equations=True)
+            root = reference.split(".")[0]
+            is_variable = any(name == root or name.startswith(root + ".") for name in flat.symbols)
+            if root not in self.tree.classes and not is_variable:
+                raise MissingLibraryError(f"{where}{qualified_name}: undeclared name {reference!r}: no variable "
+                                          f"{root}, and no library named {root} was given (--library DIR)")
+            raise UnsupportedModelError(f"{where}{qualified_name}: undeclared name {reference!r}")
         try:
-            for equation in _equations(flat.equations + flat.initial_equations):
+            for equation in equations:
                 _equation_types(equation, flat.symbols)
         except _TypeMismatch as mismatch:
             where = _where(self, qualified_name, mismatch.name, in_equations=True)
@@ -464,7 +473,8 @@ _keep_declarations_of_typed_variables()
 _CLASS_KEYWORDS = r"(?:model|block|class|connector|record|package|function|type)"
 _NOT_FOUND = re.compile(r"Type (\S+) of symbol (\S+) not found")
 _UNRESOLVED = re.compile(r"Unable to resolve (\S+) in scope")
-# CasADi's Python operators, as pymoca calls them: "GenericExpressionCommon.sin() takes 1 positional argument but 2 were given"
+# CasADi's Python operators, as pymoca calls them:
+# "GenericExpressionCommon.sin() takes 1 positional argument but 2 were given"
 _ARGUMENT_COUNT = re.compile(r"(?:\w+\.)?(\w+)\(\) takes (\d+) positional arguments? but (\d+) (?:was|were) given")
 
 
@@ -561,6 +571,24 @@ def _equations(equations):
         yield from _equations(getattr(equation, "equations", None) or [])
         for block in getattr(equation, "blocks", None) or []:
             yield from _equations(block)
+
+
+def _unresolved_references(equations):
+    """Dotted names left in the flat equations: pymoca resolves every name it knows to one flat
+    name, so a ``ComponentRef`` that still has a child names nothing."""
+    def visit(node):
+        if isinstance(node, pymoca.ast.ComponentRef):
+            if node.child:
+                yield str(node)
+            return
+        for attribute in ("left", "right", "operands", "conditions", "expressions", "values"):
+            value = getattr(node, attribute, None)
+            for item in value if isinstance(value, list) else [value]:
+                if isinstance(item, pymoca.ast.Node):
+                    yield from visit(item)
+
+    for equation in equations:
+        yield from visit(equation)
 
 
 def _equation_types(equation, symbols) -> None:

@@ -9,10 +9,12 @@ the group a value reference falls in and, per variable, its type, range and fina
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 
+from .errors import UnsupportedModelError
 from .symbolic import ExplicitModel, Variable
 
 
@@ -115,6 +117,11 @@ def variable_table(model: ExplicitModel) -> VariableTable:
     rows: list[TableEntry] = []
 
     def add(kind: Kind, variable: Variable, is_output: bool) -> None:
+        low = -math.inf if variable.minimum is None else variable.minimum
+        high = math.inf if variable.maximum is None else variable.maximum
+        if not low <= variable.start <= high:  # the FMU would refuse its own start value
+            raise UnsupportedModelError(f"{model.name}: {variable.name} = {variable.start:g} is outside its range "
+                                        f"[{low:g}, {high:g}]")
         rows.append(TableEntry(len(rows), variable.name, kind, variable.start, variable.unit, variable.description,
                                is_output, None, variable.type_name, variable.minimum, variable.maximum,
                                variable.nominal, variable.quantity, variable.display_unit, variable.final))

@@ -331,8 +331,18 @@ def test_vendor_annotations_are_ignored():
     ("model E\n  Real x(start = 1, fixed = true);\n  parameter Boolean on = true;\nequation\n"
      "  der(x) = -x + on;\nend E;\n",
      r"E\.mo:5: E: type mismatch: Boolean on in an arithmetic expression \(\+\)"),
+    ("model E\n  Real x(start = 1, fixed = true);\n  Real y;\nequation\n  der(x) = -x;\n  y = x.z;\nend E;\n",
+     r"E\.mo:6: E: undeclared name 'x\.z'$"),  # pymoca alone reads x.z as x
+    ("model E\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -Modelica.Constants.pi*x;\nend E;\n",
+     r"E\.mo:4: E: undeclared name 'Modelica\.Constants\.pi': no variable Modelica, and no library named Modelica "
+     r"was given"),
+    ("model E\n  type Length = Real(unit = \"m\");\n  Lenght x(start = 1, fixed = true);\nequation\n"
+     "  der(x) = -x;\nend E;\n", r"E\.mo:3: E: type Lenght of x not found"),
+    ("model E\n  parameter Real m(min = 0) = -1;\n  Real x(start = 1, fixed = true);\nequation\n"
+     "  der(x) = -m*x;\nend E;\n",
+     r"E: m = -1 is outside its range \[0, inf\]"),
 ])
-def test_semantic_errors_name_file_and_line(tmp_path, source, message):
+def test_semantic_errors_are_named(tmp_path, source, message):
     write_package(tmp_path / "src", {"E.mo": source})
-    with pytest.raises(UnsupportedModelError, match=message):
+    with pytest.raises((UnsupportedModelError, MissingLibraryError), match=message):
         raise build_models(tmp_path / "src", tmp_path / "out").failures[0].error
