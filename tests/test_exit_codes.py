@@ -93,13 +93,24 @@ def test_reference_exits_2_for_an_unusable_fmu_and_1_when_it_cannot_write(plant_
     assert "internal error" not in error
 
 
-def _interrupted(argv: list[str], tmp_path: Path, after: float = 2.5) -> subprocess.CompletedProcess:
-    """Run ``dipc argv`` as a program, send it SIGINT (Ctrl-C) after ``after`` seconds, while it
-    is still working (every command here takes longer), and return how it ended."""
+def _children(pid: int) -> list[str]:
+    return Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+
+
+def _interrupted(argv: list[str], tmp_path: Path, isolated: bool) -> subprocess.CompletedProcess:
+    """Run ``dipc argv`` as a program, send it SIGINT (Ctrl-C) while it works, and return how it
+    ended. A command that runs FMUs is interrupted once its isolated child runs (the handler is
+    at work); the others, which take ten seconds and more here, after 2.5 s."""
     process = subprocess.Popen([sys.executable, "-m", "reports.cli", *argv], cwd=tmp_path, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env={**os.environ, "PYTHONPATH": str(REPO)})
-    time.sleep(after)
+    if isolated:
+        deadline = time.monotonic() + 30
+        while not _children(process.pid) and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.2)  # into the handler's work
+    else:
+        time.sleep(2.5)
     assert process.poll() is None, f"dipc {argv[0]} ended before it could be interrupted"
     process.send_signal(signal.SIGINT)
     stdout, stderr = process.communicate(timeout=60)
@@ -129,7 +140,6 @@ def test_ctrl_c_exits_130_without_a_traceback(command, plant_fmus, controllers, 
         "equiv": ["equiv", str(GOLDEN), str(plant_fmus["inverted", 2]), "--junit", str(tmp_path / "j.xml")],
         "reference": ["reference", str(plant_fmus["inverted", 2]), "--out", str(tmp_path / "reference")],
     }[command]
-    # reference takes about 3 s: interrupt it sooner, still well past the start-up (0.1 s)
-    ended = _interrupted(argv, tmp_path, after=1.0 if command == "reference" else 2.5)
+    ended = _interrupted(argv, tmp_path, isolated=command in ("simulate", "validate", "equiv", "reference"))
     assert ended.returncode == 130, ended.stderr
     assert "interrupted" in ended.stderr and "Traceback" not in ended.stderr
