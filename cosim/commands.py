@@ -34,15 +34,13 @@ DEFAULT_RESULT = Path("out/simulate/result.csv")
 
 
 def _build_controllers(out_dir: Path, plant_fmus) -> list[Path]:
-    """``dipc build``'s hook for the controller FMUs (pythonfmu loads only when building); none
-    when ``out_dir`` lacks the suite's plants they are designed on (another Modelica package)."""
-    from .controllers import CONTROLLERS, build_for_dipc_build, find_plant_fmu
+    """``dipc build``'s hook for the controller FMUs (pythonfmu loads only when building); those
+    of the DIPC plants among ``plant_fmus``, none for another Modelica package."""
+    from .controllers import build_for_dipc_build, dipc_plants_among
 
-    try:
-        for plant in sorted({spec.plant for spec in CONTROLLERS if spec.plant}):
-            find_plant_fmu(out_dir, plant)
-    except FileNotFoundError as error:
-        print(f"dipc build: the suite's controller FMUs are not built: {error}", file=sys.stderr)
+    if not dipc_plants_among(plant_fmus):
+        print("dipc build: the suite's controller FMUs are not built: no DIPC plant among the built models",
+              file=sys.stderr)
         return []
     return build_for_dipc_build(out_dir, plant_fmus)
 

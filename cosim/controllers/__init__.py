@@ -119,13 +119,19 @@ def build_controllers(plant_fmu_dir: Path | str, out_dir: Path | str, force: boo
     return [path for path, _ in _build_all(plant_fmu_dir, out_dir, force, plant_parameters)]
 
 
+def dipc_plants_among(built_fmus) -> set[str]:
+    """The DIPC plants (model names the controllers are designed on) among ``built_fmus``."""
+    plants = {spec.plant for spec in CONTROLLERS if spec.plant}
+    return {fmu.model_name.split(".")[-1] for fmu in built_fmus} & plants
+
+
 def build_for_dipc_build(out_dir: Path | str, plant_fmus) -> list[Path]:
     """``dipc build`` hook (``fmu.commands.EXTRA_BUILDERS``): build, next to the plant FMUs just
     built in ``out_dir``, the Python and native controllers of the DIPC plants among them (none
     for a build of other models); return those (re)built, for its report."""
     from .native import build_native_controllers
 
-    built_plants = {fmu.model_name.split(".")[-1] for fmu in plant_fmus}
+    built_plants = dipc_plants_among(plant_fmus)
     specs = [spec for spec in CONTROLLERS if spec.plant in built_plants]
     if not specs:
         return []
