@@ -50,7 +50,7 @@ class BuiltFmu:
     rebuilt: bool
 
 
-EXPORTER_MODULES = ("archive", "build", "codegen", "errors", "files", "frontend", "index_reduction",
+EXPORTER_MODULES = ("archive", "build", "codegen", "errors", "events", "files", "frontend", "index_reduction",
                     "model_description", "symbolic", "variables")
 
 

@@ -47,6 +47,8 @@ def dependency_map(model: ExplicitModel, table: VariableTable) -> dict[int, list
         dependencies[state.value_reference] = {state.value_reference}
     for calculated in [e for e in table.of_kind(Kind.PARAMETER) if e.is_calculated_parameter]:
         dependencies[calculated.value_reference] = set()  # a final parameter is its literal binding
+    for discrete in table.of_kind(Kind.DISCRETE):  # changed by events only, not by the continuous knowns
+        dependencies[discrete.value_reference] = set()
     return {vr: sorted(deps) for vr, deps in dependencies.items()}
 
 
@@ -225,11 +227,11 @@ def _type_attributes(entry: TableEntry) -> dict[str, str]:
 def fmi2_model_description(header: ModelHeader, table: VariableTable, dependencies: dict[int, list[int]]) -> bytes:
     """modelDescription.xml of an FMI 2.0 FMU with Model Exchange and Co-Simulation."""
     root = _common_root("2.0", header, "guid")
-    root.set("numberOfEventIndicators", "0")
+    root.set("numberOfEventIndicators", str(sum(e.event_indicator for e in table.entries)))
     _interfaces_units_experiment(root, header, table, ("canGetAndSetFMUstate", "canSerializeFMUstate",
                                                        "providesDirectionalDerivative"))
     variables = ET.SubElement(root, "ModelVariables")
-    listed = [e for e in table.entries if e.kind is not Kind.TIME]
+    listed = [e for e in table.entries if e.kind is not Kind.TIME and e.exported]
     index_of = {e.value_reference: position + 1 for position, e in enumerate(listed)}
     for entry in listed:
         scalar = ET.SubElement(variables, "ScalarVariable", _variable_attributes(entry, 2))
@@ -267,7 +269,8 @@ def fmi3_model_description(header: ModelHeader, table: VariableTable, dependenci
     _interfaces_units_experiment(root, header, table, ("canGetAndSetFMUState", "canSerializeFMUState",
                                                        "providesDirectionalDerivatives"))
     variables = ET.SubElement(root, "ModelVariables")
-    for entry in table.entries:
+    exported = [e for e in table.entries if e.exported]
+    for entry in exported:
         attributes = _variable_attributes(entry, 3)
         attributes.update(_type_attributes(entry))
         if entry.has_start:
@@ -284,14 +287,17 @@ def fmi3_model_description(header: ModelHeader, table: VariableTable, dependenci
         ET.SubElement(structure, tag, {"valueReference": str(entry.value_reference),
                                        "dependencies": " ".join(map(str, deps))})
 
-    for entry in table.entries:
+    for entry in exported:
         if entry.causality == "output":
             unknown("Output", entry, continuous_knowns)
     for entry in table.of_kind(Kind.DERIVATIVE):
         unknown("ContinuousStateDerivative", entry, continuous_knowns)
-    for entry in table.entries:
+    for entry in exported:
         if _is_initial_unknown(entry):
             unknown("InitialUnknown", entry, None)
+    for entry in exported:
+        if entry.event_indicator:
+            unknown("EventIndicator", entry, continuous_knowns)
     return _serialise(root)
 
 

@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from pymoca.backends.casadi.api import generate_model
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from .errors import UnsupportedModelError
+from .events import EventSystem, build_event_system, event_symbols, generate_model
 from .frontend import ModelicaPackage
 from .index_reduction import reduce_index
 
@@ -77,6 +77,13 @@ class ExplicitModel:
     state_derivatives: ca.SX
     algebraic_values: ca.SX
     equation_texts: list[str] = field(default_factory=list)
+    events: EventSystem | None = None
+
+    @property
+    def p_and_d(self) -> ca.SX:
+        """The ``p`` argument of the generated functions: the parameters, then the discrete
+        variables (the FMU lays them out contiguously; both are constant between events)."""
+        return ca.vertcat(self.p, self.events.d) if self.events else self.p
 
     def unknowns(self) -> ca.SX:
         """[der(x); z] as expressions of (t, x, u, p)."""
@@ -88,14 +95,14 @@ class ExplicitModel:
 
     def derivatives_function(self, name: str = "model_derivatives") -> ca.Function:
         """CasADi Function (t, x, u, p) -> der(x): what an integrator needs, nothing more."""
-        return ca.Function(name, [self.time, self.x, self.u, self.p], [self.state_derivatives],
+        return ca.Function(name, [self.time, self.x, self.u, self.p_and_d], [self.state_derivatives],
                            ["t", "x", "u", "p"], ["xdot"])
 
     def evaluation_function(self, name: str = "model_evaluate") -> ca.Function:
         """CasADi Function (t, x, u, p) -> (der(x), z)."""
         return ca.Function(
             name,
-            [self.time, self.x, self.u, self.p],
+            [self.time, self.x, self.u, self.p_and_d],
             [self.state_derivatives, self.algebraic_values],
             ["t", "x", "u", "p"],
             ["xdot", "z"],
@@ -105,7 +112,7 @@ class ExplicitModel:
         """CasADi Function (t, x, u, p) -> dense d[der(x); z]/d[x; u], column-major."""
         jacobian = ca.densify(self.jacobian_wrt(ca.vertcat(self.x, self.u)))
         return ca.Function(
-            name, [self.time, self.x, self.u, self.p], [jacobian], ["t", "x", "u", "p"], ["J"]
+            name, [self.time, self.x, self.u, self.p_and_d], [jacobian], ["t", "x", "u", "p"], ["J"]
         )
 
 
@@ -121,7 +128,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     """
     package.model_class(model_name)  # a clear ModelNotFoundError before pymoca's own
     try:
-        dae = generate_model(package.tree, model_name, {"check_balanced": False})
+        dae, hybrid = generate_model(package.tree, model_name, {"check_balanced": False})
     except Exception as error:  # pymoca raises bare Exceptions for semantic errors
         raise UnsupportedModelError(f"{model_name}: pymoca could not flatten the model: {error}") from error
     descriptions = package.descriptions(model_name)
@@ -153,7 +160,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
 
     states = variables(dae.states)
     algebraics = variables(dae.alg_states)
-    inputs = variables(dae.inputs)
+    inputs = variables([v for v in dae.inputs if v.symbol.name() not in hybrid.event_input_names])
     parameters = variables(dae.parameters)
     for discrete in [v for v in dae.alg_states + dae.states if v.python_type is not float]:
         raise UnsupportedModelError(
@@ -169,10 +176,14 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     z_symbols, u_symbols, p_symbols = symbols(algebraics), symbols(inputs), symbols(parameters)
     constants = [ca.DM(c.value) for c in dae.constants]
     residual_function = dae.dae_residual_function
-    residual = residual_function(
+    event_inputs, model_inputs = event_symbols(hybrid, dae.inputs), iter(u_symbols)
+    residual_inputs = [
         time, ca.vertcat(*x_symbols), ca.vertcat(*dx_symbols), ca.vertcat(*z_symbols),
-        ca.vertcat(*u_symbols), ca.vertcat(*constants), ca.vertcat(*p_symbols),
-    )
+        ca.vertcat(*[event_inputs[v.symbol.name()] if v.symbol.name() in event_inputs else next(model_inputs)
+                     for v in dae.inputs]),
+        ca.vertcat(*constants), ca.vertcat(*p_symbols),
+    ]
+    residual = residual_function(*residual_inputs)
     equation_texts = [str(e) for e in dae.equations]
     unknown_symbols = dx_symbols + z_symbols
     reduced = reduce_index(package, model_name, residual, equation_texts, time, states, x_symbols, dx_symbols,
@@ -184,6 +195,21 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     solution = _solve_sorted(model_name, residual, unknown_symbols, unknown_names, equation_texts)
 
     n_states = len(states)
+    events = None if hybrid.empty else build_event_system(
+        model_name, hybrid, dae, event_inputs, residual_inputs, ca.vertcat(*unknown_symbols), ca.vertcat(*solution),
+        x_symbols, [v.name for v in states], time,
+        sorted(variables([v for v in dae.inputs if v.symbol.name() in hybrid.discrete]),
+               key=lambda v: hybrid.discrete.index(v.name)))
+    algebraic_values = solution[n_states:n_states + len(algebraics)]
+    if events is not None:  # between events, the flags and samples are false
+        solution = [ca.substitute(value, events.quiet, ca.SX.zeros(events.quiet.shape)) for value in solution]
+        algebraic_values = solution[n_states:n_states + len(algebraics)]
+        # the indicators as variables too: FMI 3 names each event indicator by a value reference
+        indicators = [events.indicators[i] for i in range(events.indicators.numel())]
+        algebraics = algebraics + [Variable(name=f"eventIndicator[{i + 1}]", start=0.0,
+                                            description=f"Event indicator: {indicator}")
+                                   for i, indicator in enumerate(indicators)]
+        algebraic_values = algebraic_values + indicators
     return ExplicitModel(
         name=model_name,
         description=package.model_description_text(model_name),
@@ -197,8 +223,9 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
         u=ca.vertcat(*u_symbols),
         p=ca.vertcat(*p_symbols),
         state_derivatives=ca.vertcat(*solution[:n_states]),
-        algebraic_values=ca.vertcat(*solution[n_states:n_states + len(algebraics)]),
+        algebraic_values=ca.vertcat(*algebraic_values),
         equation_texts=equation_texts,
+        events=events,
     )
 
 

@@ -2,7 +2,7 @@
 
 The generic C wrapper keeps every variable in one array indexed by value reference (Integer
 and Boolean values too, as doubles). The table orders the variables in contiguous groups —
-time, parameters, states, derivatives, inputs, algebraics — so the generated code passes
+time, parameters, discrete variables, states, derivatives, inputs, algebraics — so the generated code passes
 slices of that array straight to the CasADi functions, and the wrapper checks access rights by
 the group a value reference falls in and, per variable, its type, range and finality
 (``model_variables.c``, :func:`write_variable_attributes`).
@@ -23,6 +23,7 @@ class Kind(str, Enum):
 
     TIME = "TIME"
     PARAMETER = "PARAMETER"
+    DISCRETE = "DISCRETE"  # changed only at events; right after the parameters (one argument of the C functions)
     STATE = "STATE"
     DERIVATIVE = "DERIVATIVE"
     INPUT = "INPUT"
@@ -48,6 +49,8 @@ class TableEntry:
     quantity: str = ""
     display_unit: str = ""
     final: bool = False  # a final parameter: calculatedParameter, never settable
+    exported: bool = True  # False for the event machinery's own memories, kept out of the XML
+    event_indicator: bool = False  # an algebraic variable that is one of the model's event indicators
 
     @property
     def causality(self) -> str:
@@ -63,14 +66,14 @@ class TableEntry:
     def variability(self) -> str:
         if self.kind is Kind.PARAMETER:
             return "fixed"
-        return "continuous" if self.type_name == "Real" else "discrete"
+        return "continuous" if self.type_name == "Real" and self.kind is not Kind.DISCRETE else "discrete"
 
     @property
     def initial(self) -> str | None:
         """FMI ``initial`` attribute; None where the standard forbids it."""
         if self.kind is Kind.PARAMETER:
             return "calculated" if self.final else "exact"
-        if self.kind is Kind.STATE:
+        if self.kind in (Kind.STATE, Kind.DISCRETE):
             return "exact"
         if self.kind in (Kind.DERIVATIVE, Kind.ALGEBRAIC):
             return "calculated"
@@ -78,7 +81,7 @@ class TableEntry:
 
     @property
     def has_start(self) -> bool:
-        return self.kind in (Kind.STATE, Kind.INPUT) or (self.kind is Kind.PARAMETER and not self.final)
+        return self.kind in (Kind.STATE, Kind.DISCRETE, Kind.INPUT) or (self.kind is Kind.PARAMETER and not self.final)
 
     @property
     def is_calculated_parameter(self) -> bool:
@@ -113,10 +116,11 @@ class VariableTable:
 
 
 def variable_table(model: ExplicitModel) -> VariableTable:
-    """Lay out ``model``'s variables: time, parameters, states, derivatives, inputs, algebraics."""
+    """Lay out ``model``'s variables: time, parameters, discrete, states, derivatives, inputs, algebraics
+    (the event indicators last)."""
     rows: list[TableEntry] = []
 
-    def add(kind: Kind, variable: Variable, is_output: bool) -> None:
+    def add(kind: Kind, variable: Variable, is_output: bool, event_indicator: bool = False) -> None:
         low = -math.inf if variable.minimum is None else variable.minimum
         high = math.inf if variable.maximum is None else variable.maximum
         if not low <= variable.start <= high:  # the FMU would refuse its own start value
@@ -124,11 +128,17 @@ def variable_table(model: ExplicitModel) -> VariableTable:
                                         f"[{low:g}, {high:g}]")
         rows.append(TableEntry(len(rows), variable.name, kind, variable.start, variable.unit, variable.description,
                                is_output, None, variable.type_name, variable.minimum, variable.maximum,
-                               variable.nominal, variable.quantity, variable.display_unit, variable.final))
+                               variable.nominal, variable.quantity, variable.display_unit, variable.final,
+                               event_indicator=event_indicator))
 
     rows.append(TableEntry(0, "time", Kind.TIME, 0.0, "s", "Simulation time", False, quantity="Time"))
     for v in model.parameters:
         add(Kind.PARAMETER, v, False)
+    if model.events:
+        for v in model.events.discrete:
+            add(Kind.DISCRETE, v, v.name in model.outputs)
+        for name, start in zip(model.events.hidden_names, model.events.hidden_starts):
+            rows.append(TableEntry(len(rows), name, Kind.DISCRETE, start, "", "", False, exported=False))
     state_refs = {}
     for v in model.states:
         state_refs[v.name] = len(rows)
@@ -138,8 +148,9 @@ def variable_table(model: ExplicitModel) -> VariableTable:
                                f"Time derivative of {v.name}", False, state_refs[v.name]))
     for v in model.inputs:
         add(Kind.INPUT, v, False)
-    for v in model.algebraics:
-        add(Kind.ALGEBRAIC, v, v.name in model.outputs)
+    first_indicator = len(model.algebraics) - (model.events.indicators.numel() if model.events else 0)
+    for position, v in enumerate(model.algebraics):
+        add(Kind.ALGEBRAIC, v, v.name in model.outputs, event_indicator=position >= first_indicator)
     return VariableTable(tuple(rows))
 
 

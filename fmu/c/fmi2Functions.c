@@ -119,6 +119,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     ENTER("fmi2Terminate", STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE | STATE_STEP_MODE);
+    Status status = terminate_events(INSTANCE);
+    if (status != STATUS_OK) return (fmi2Status)status;
     INSTANCE->s.state = STATE_TERMINATED;
     return fmi2OK;
 }
@@ -239,13 +241,17 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
     ENTER("fmi2NewDiscreteStates", STATE_EVENT_MODE);
     ME_ONLY("fmi2NewDiscreteStates");
     NOT_NULL("fmi2NewDiscreteStates", eventInfo);
+    int states_changed, next_time_defined;
+    double next_time;
+    /* the whole event iteration in one call: no further call is needed */
+    Status status = update_discrete_states(INSTANCE, &states_changed, &next_time_defined, &next_time);
     eventInfo->newDiscreteStatesNeeded = fmi2False;
     eventInfo->terminateSimulation = fmi2False;
     eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
-    eventInfo->valuesOfContinuousStatesChanged = fmi2False;
-    eventInfo->nextEventTimeDefined = fmi2False;
-    eventInfo->nextEventTime = 0.0;
-    return fmi2OK;
+    eventInfo->valuesOfContinuousStatesChanged = states_changed ? fmi2True : fmi2False;
+    eventInfo->nextEventTimeDefined = next_time_defined ? fmi2True : fmi2False;
+    eventInfo->nextEventTime = next_time;
+    return (fmi2Status)status;
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
@@ -284,10 +290,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
     ENTER("fmi2GetEventIndicators", STATE_INITIALIZATION_MODE | STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE | STATE_TERMINATED);
-    (void)eventIndicators;
-    if (ni == 0) return fmi2OK;
-    log_error(INSTANCE, "fmi2GetEventIndicators: ni = %zu; expected 0", ni);
-    return fmi2Error;
+    return (fmi2Status)get_event_indicators(INSTANCE, "fmi2GetEventIndicators", eventIndicators, ni);
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {

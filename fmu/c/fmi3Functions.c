@@ -148,6 +148,8 @@ fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
     ENTER("fmi3Terminate", STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE | STATE_STEP_MODE);
+    Status status = terminate_events(INSTANCE);
+    if (status != STATUS_OK) return (fmi3Status)status;
     INSTANCE->s.state = STATE_TERMINATED;
     return fmi3OK;
 }
@@ -386,13 +388,17 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
     ENTER("fmi3UpdateDiscreteStates", STATE_EVENT_MODE);
+    int states_changed, next_time_defined;
+    double next_time;
+    /* the whole event iteration in one call: no further call is needed */
+    Status status = update_discrete_states(INSTANCE, &states_changed, &next_time_defined, &next_time);
     if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
-    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
-    if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
-    if (nextEventTime) *nextEventTime = 0.0;
-    return fmi3OK;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = states_changed ? fmi3True : fmi3False;
+    if (nextEventTimeDefined) *nextEventTimeDefined = next_time_defined ? fmi3True : fmi3False;
+    if (nextEventTime) *nextEventTime = next_time;
+    return (fmi3Status)status;
 }
 
 /* ---- Model Exchange ---- */
@@ -436,10 +442,7 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
     ENTER("fmi3GetEventIndicators", ME_EVALUATION_STATES);
-    (void)eventIndicators;
-    if (nEventIndicators == 0) return fmi3OK;
-    log_error(INSTANCE, "fmi3GetEventIndicators: nEventIndicators = %zu; expected 0", nEventIndicators);
-    return fmi3Error;
+    return (fmi3Status)get_event_indicators(INSTANCE, "fmi3GetEventIndicators", eventIndicators, nEventIndicators);
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates) {
@@ -455,7 +458,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
     ENTER("fmi3GetNumberOfEventIndicators", ANY_STATE_BUT_FAILED);
     NOT_NULL("fmi3GetNumberOfEventIndicators", nEventIndicators);
-    *nEventIndicators = 0;
+    *nEventIndicators = N_EVENT_INDICATORS;
     return fmi3OK;
 }
 

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #define MAX_STEPS_PER_COMMUNICATION_STEP 1000000
+#define MAX_EVENT_ITERATIONS 100
 #define MAX_MESSAGE 1024
 
 static const char *state_name(ModelState state) {
@@ -176,6 +177,7 @@ static int settable(const Instance *instance, unsigned int vr) {
     if (MODEL_VARIABLE_ATTRIBUTES[vr].final) return 0;
     if (vr >= FIRST_PARAMETER && vr < FIRST_PARAMETER + N_PARAMETERS) return instance->s.state & before_simulation;
     if (vr >= FIRST_STATE && vr < FIRST_STATE + N_STATES) return instance->s.state & before_simulation;
+    if (vr >= FIRST_DISCRETE && vr < FIRST_DISCRETE + N_DISCRETE) return instance->s.state & before_simulation;
     if (vr >= FIRST_INPUT && vr < FIRST_INPUT + N_INPUTS) return instance->s.state & ANY_STATE_BUT_FAILED & ~STATE_TERMINATED;
     return 0;
 }
@@ -242,7 +244,16 @@ Status enter_initialization(Instance *instance, double tolerance, int tolerance_
 }
 
 Status exit_initialization(Instance *instance) {
-    Status status = update_outputs(instance);
+    int states_changed;
+    Status status;
+    /* the initial event: conditions true at the start do not fire, initial() and due samples do */
+    if (model_event_reset(instance->s.values) != 0) {
+        log_error(instance, "initial event update failed at time %.17g", instance->s.values[VR_TIME]);
+        return fail(instance, STATUS_ERROR);
+    }
+    status = event_iteration(instance, 1, 0, &states_changed);
+    if (status != STATUS_OK) return status;
+    status = update_outputs(instance);
     if (status != STATUS_OK) return status;
     instance->s.state = instance->interface_type == INTERFACE_CO_SIMULATION ? STATE_STEP_MODE : STATE_EVENT_MODE;
     return STATUS_OK;
@@ -369,12 +380,69 @@ static double initial_step(const double x[], const double xdot[], double toleran
     return 0.01 * sqrt(d0 / d1);
 }
 
+/* One Dormand-Prince step of size step from (time, x), k[0] = f(time, x): the fifth-order
+ * solution into x_new, the error estimate into error; 0 when the derivatives diverged. */
+static int rk_step(Instance *instance, double time, const double x[], double step, double x_new[], double error[]) {
+    double (*k)[N_STATES_ALLOC] = instance->stages;
+    for (int s = 1; s < RK_STAGES; s++) {
+        for (int i = 0; i < N_STATES; i++) {
+            double increment = 0.0;
+            for (int j = 0; j < s; j++) increment += RK_A[s][j] * k[j][i];
+            x_new[i] = x[i] + step * increment;
+        }
+        if (!rhs(instance, time + RK_C[s] * step, x_new, k[s])) return 0;
+    }
+    /* the seventh stage is evaluated at the fifth-order solution: x_new holds it */
+    for (int i = 0; i < N_STATES; i++) {
+        double e = 0.0;
+        for (int s = 0; s < RK_STAGES; s++) e += RK_E[s] * k[s][i];
+        error[i] = step * e;
+    }
+    return 1;
+}
+
+static int indicators_at(Instance *instance, double time, const double x[], double z[]) {
+    const double *values = instance->s.values;
+    return model_event_indicators(time, x, values + FIRST_INPUT, values + FIRST_PARAMETER, z) == 0;
+}
+
+/* A zero crossing between two evaluations of the indicators, as Model Exchange integrators see it. */
+static int crossed(const double before[], const double after[]) {
+    for (int i = 0; i < N_EVENT_INDICATORS; i++)
+        if ((before[i] < 0.0 && after[i] >= 0.0) || (before[i] > 0.0 && after[i] <= 0.0)) return 1;
+    return 0;
+}
+
+/* The earliest crossing within the accepted step (time, x) -> time + step, by bisection on
+ * single steps from time; the event is placed just past it (where the indicator has changed
+ * sign), within 1e-13 relative. Returns the step to it, x_event the state there; -1 if the
+ * derivatives diverged. */
+static double locate_crossing(Instance *instance, double time, const double x[], const double z[], double step,
+                              double x_event[]) {
+    double lo = 0.0, hi = step, x_trial[N_STATES_ALLOC], error[N_STATES_ALLOC], z_trial[N_EVENT_INDICATORS_ALLOC];
+    while (hi - lo > 1e-13 * fmax(1.0, fabs(time))) {
+        double mid = 0.5 * (lo + hi);
+        if (!rk_step(instance, time, x, mid, x_trial, error) || !indicators_at(instance, time + mid, x_trial, z_trial))
+            return -1.0;
+        if (crossed(z, z_trial)) {
+            hi = mid;
+            memcpy(x_event, x_trial, sizeof(double) * N_STATES);
+        } else {
+            lo = mid;
+        }
+    }
+    if (hi == step && !rk_step(instance, time, x, hi, x_event, error)) return -1.0;
+    return hi;
+}
+
 Status do_step(Instance *instance, double current_time, double step_size) {
     double *values = instance->s.values;
     double (*k)[N_STATES_ALLOC] = instance->stages;
-    double x[N_STATES_ALLOC], x_stage[N_STATES_ALLOC], x_new[N_STATES_ALLOC], error[N_STATES_ALLOC];
+    double x[N_STATES_ALLOC], x_new[N_STATES_ALLOC], error[N_STATES_ALLOC];
+    double z[N_EVENT_INDICATORS_ALLOC], z_new[N_EVENT_INDICATORS_ALLOC];
     double time = values[VR_TIME];
     double target = current_time + step_size;
+    double next_event = model_next_event_time(values);
     double h;
     long steps = 0;
 
@@ -392,38 +460,53 @@ Status do_step(Instance *instance, double current_time, double step_size) {
     }
     memcpy(x, values + FIRST_STATE, sizeof(double) * N_STATES);
     if (!rhs(instance, time, x, k[0])) goto diverged;
+    if (!indicators_at(instance, time, x, z)) goto diverged;
     h = instance->s.step_size_hint > 0.0 ? instance->s.step_size_hint : initial_step(x, k[0], instance->s.tolerance);
 
     while (time < target) {
-        int last = 0;
-        double step = h;
-        if (time + 1.01 * step >= target) { /* land on the communication point, no sliver step */
-            step = target - time;
+        int last = 0, time_event = 0;
+        double end = target, step = h;
+        if (next_event > time && next_event <= target) { /* a sample instant: step onto it */
+            end = next_event;
+            time_event = 1;
+        }
+        if (time + 1.01 * step >= end) { /* land on the end, no sliver step */
+            step = end - time;
             last = 1;
         }
-        for (int s = 1; s < RK_STAGES; s++) {
-            for (int i = 0; i < N_STATES; i++) {
-                double increment = 0.0;
-                for (int j = 0; j < s; j++) increment += RK_A[s][j] * k[j][i];
-                x_stage[i] = x[i] + step * increment;
-            }
-            if (!rhs(instance, time + RK_C[s] * step, x_stage, k[s])) goto diverged;
-        }
-        /* the seventh stage is evaluated at the fifth-order solution: x_stage holds x_new */
-        memcpy(x_new, x_stage, sizeof x_new);
-        for (int i = 0; i < N_STATES; i++) {
-            double e = 0.0;
-            for (int s = 0; s < RK_STAGES; s++) e += RK_E[s] * k[s][i];
-            error[i] = step * e;
-        }
+        if (!rk_step(instance, time, x, step, x_new, error)) goto diverged;
         double norm = error_norm(x, x_new, error, instance->s.tolerance);
         double factor = norm > 0.0 ? 0.9 * pow(norm, -0.2) : 5.0;
         factor = fmin(5.0, fmax(0.2, factor));
         if (norm <= 1.0) {
-            time = last ? target : time + step;
+            double reached = last ? end : time + step;
+            int event = time_event && last;
+            if (N_EVENT_INDICATORS > 0) {
+                if (!indicators_at(instance, reached, x_new, z_new)) goto diverged;
+                if (crossed(z, z_new)) { /* a state event inside the step: integrate to it instead */
+                    double to_event = locate_crossing(instance, time, x, z, step, x_new);
+                    if (to_event < 0.0) goto diverged;
+                    reached = time + to_event;
+                    event = 1;
+                }
+            }
+            time = reached;
             memcpy(x, x_new, sizeof x);
-            memcpy(k[0], k[RK_STAGES - 1], sizeof k[0]);
-            if (!last || step >= h) h = step * factor; /* a step clipped to the target says little about h */
+            if (event) {
+                int states_changed;
+                Status status;
+                memcpy(values + FIRST_STATE, x, sizeof(double) * N_STATES);
+                values[VR_TIME] = time;
+                status = event_iteration(instance, 0, 0, &states_changed);
+                if (status != STATUS_OK) return status;
+                memcpy(x, values + FIRST_STATE, sizeof(double) * N_STATES);
+                next_event = model_next_event_time(values);
+                if (!rhs(instance, time, x, k[0]) || !indicators_at(instance, time, x, z)) goto diverged;
+            } else {
+                memcpy(k[0], k[RK_STAGES - 1], sizeof k[0]);
+                memcpy(z, z_new, sizeof z);
+                if (!last || step >= h) h = step * factor; /* a step clipped to the target says little about h */
+            }
         } else {
             h = step * factor;
         }
@@ -446,6 +529,61 @@ Status do_step(Instance *instance, double current_time, double step_size) {
 diverged:
     log_error(instance, "doStep: the state derivatives became NaN or infinite at time %.17g (the solution diverged)", time);
     return fail(instance, STATUS_ERROR);
+}
+
+/* ---- events ---- */
+
+Status event_iteration(Instance *instance, int initial, int terminal, int *states_changed) {
+    double *values = instance->s.values;
+    double before[N_STATES_ALLOC + N_DISCRETE + 1];
+    *states_changed = 0;
+    if (N_DISCRETE == 0) return STATUS_OK;
+    for (int iteration = 0; iteration < MAX_EVENT_ITERATIONS; iteration++) {
+        int discrete_changed, moved;
+        memcpy(before, values + FIRST_STATE, sizeof(double) * N_STATES);
+        memcpy(before + N_STATES, values + FIRST_DISCRETE, sizeof(double) * N_DISCRETE);
+        if (model_event_update(values, initial, terminal) != 0) {
+            log_error(instance, "event update failed at time %.17g", values[VR_TIME]);
+            return fail(instance, STATUS_ERROR);
+        }
+        instance->s.outputs_valid = 0;
+        moved = memcmp(before, values + FIRST_STATE, sizeof(double) * N_STATES) != 0;
+        discrete_changed = memcmp(before + N_STATES, values + FIRST_DISCRETE, sizeof(double) * N_DISCRETE) != 0;
+        *states_changed |= moved;
+        if (!moved && !discrete_changed) return STATUS_OK;
+    }
+    log_error(instance, "the event iteration at time %.17g did not settle after %d iterations (discrete variables "
+              "keep changing)", values[VR_TIME], MAX_EVENT_ITERATIONS);
+    return fail(instance, STATUS_ERROR);
+}
+
+Status get_event_indicators(Instance *instance, const char *function, double z[], size_t n) {
+    const double *values = instance->s.values;
+    double all[N_EVENT_INDICATORS_ALLOC];
+    if (n != N_EVENT_INDICATORS || (n > 0 && !z)) {
+        log_error(instance, "%s: %zu event indicators asked for%s; this FMU has %d", function, n,
+                  n > 0 && !z ? " into a NULL array" : "", N_EVENT_INDICATORS);
+        return STATUS_ERROR;
+    }
+    if (!indicators_at(instance, values[VR_TIME], values + FIRST_STATE, all)) {
+        log_error(instance, "%s: evaluation failed at time %.17g", function, values[VR_TIME]);
+        return fail(instance, STATUS_ERROR);
+    }
+    memcpy(z, all, sizeof(double) * n);
+    return STATUS_OK;
+}
+
+Status update_discrete_states(Instance *instance, int *states_changed, int *next_time_defined, double *next_time) {
+    Status status = event_iteration(instance, 0, 0, states_changed);
+    double next = model_next_event_time(instance->s.values);
+    *next_time_defined = isfinite(next);
+    *next_time = *next_time_defined ? next : 0.0;
+    return status;
+}
+
+Status terminate_events(Instance *instance) {
+    int states_changed;
+    return event_iteration(instance, 0, 1, &states_changed);
 }
 
 /* ---- Model Exchange ---- */

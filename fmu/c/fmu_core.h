@@ -99,6 +99,16 @@ Status get_continuous_states(Instance *instance, const char *function, double x[
 Status get_derivatives(Instance *instance, const char *function, double dx[], size_t n);
 Status get_nominals(Instance *instance, const char *function, double nominals[], size_t n);
 
+/* ---- events ---- */
+/* The event iteration: model_event_update until the discrete variables and states settle;
+ * *states_changed tells whether a reinit changed the states. */
+Status event_iteration(Instance *instance, int initial, int terminal, int *states_changed);
+Status get_event_indicators(Instance *instance, const char *function, double z[], size_t n);
+/* Model Exchange's event update: the whole iteration at once; the next sample instant, if any. */
+Status update_discrete_states(Instance *instance, int *states_changed, int *next_time_defined, double *next_time);
+/* terminal() is true in the last event update, which fmiXTerminate runs. */
+Status terminate_events(Instance *instance);
+
 /* FMU state copies, shared by fmiXGetFMUstate and friends; *state is a Snapshot. A serialised
  * state starts with a header (format token, format version, size, instantiation token): a state
  * of another build, another format or a damaged one is refused with a message. */
@@ -130,5 +140,13 @@ int model_evaluate(double values[]);
 int model_jacobian(const double values[], double jacobian[]);
 /* dense d[xdot; z]/dp, column-major, N_STATES + N_ALGEBRAICS rows */
 int model_parameter_jacobian(const double values[], double jacobian[]);
+/* the N_EVENT_INDICATORS indicators at (time, x, u, p) (p followed by the discrete variables) */
+int model_event_indicators(double time, const double x[], const double u[], const double p[], double z[]);
+/* one event iteration in place: reinit'ed states and updated discrete variables */
+int model_event_update(double values[], int initial, int terminal);
+/* the memories of the discrete part set from the current values, no event happening */
+int model_event_reset(double values[]);
+/* the next sample instant (s), INFINITY when there is none */
+double model_next_event_time(const double values[]);
 
 #endif
