@@ -42,7 +42,7 @@ def test_build_exits_0_for_a_model_and_1_without_a_c_compiler(tmp_path, monkeypa
     write_model(tmp_path / "modelica", DECAY_MODEL)
     assert dipc(["build", "--modelica", str(tmp_path / "modelica"), "--out", str(tmp_path / "out")]) == 0
     assert (tmp_path / "out" / "fmi2" / "Decay.fmu").is_file()
-    assert "controller FMUs are not built" in capsys.readouterr().err  # no DIPC plant to design them on
+    assert not (tmp_path / "out" / "controllers").exists()  # no DIPC plant to design them on
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     assert dipc(["build", "--modelica", str(tmp_path / "modelica"), "--out", str(tmp_path / "out"), "--force"]) == 1
     assert "no-such-compiler" in capsys.readouterr().err

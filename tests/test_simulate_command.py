@@ -119,6 +119,8 @@ def test_a_controller_whose_names_match_nothing_is_refused_with_the_closest_name
 @pytest.mark.parametrize("setting, message", [
     ("plant.xm1=1", "plant.xm1 is an output the FMU computes, output (continuous, initial calculated)"),
     ("controller.K_x=1", "controller.K_x is a calculated (final) parameter, calculatedParameter (fixed"),
+    ("plant.up=-1", "plant.up is a calculated (final) parameter"),  # final in the Modelica source
+    ("plant.m1=-1", "plant.m1 = -1 is outside its range [0, inf] kg (parameter)"),  # min = 0 in the source
 ])
 def test_a_start_value_the_fmu_cannot_take_is_refused_with_its_kind(plant_fmus, controllers, tmp_path, capsys,
                                                                      setting, message):

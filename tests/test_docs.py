@@ -1,0 +1,29 @@
+"""The conventions figure (docs/conventions.svg) draws the masses where validation.truth puts them."""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from validation import truth
+
+FIGURE = Path(__file__).resolve().parents[1] / "docs" / "conventions.svg"
+#: As drawn: link lengths 90 and 80 px, theta1 = 25 deg, theta2 = 20 deg; the pivots (cart
+#: centres) of the two panels, in SVG coordinates (y down).
+L1_PX, L2_PX, THETA1, THETA2 = 90.0, 80.0, math.radians(25), math.radians(20)
+PIVOTS = {"inverted": (120.0, 200.0), "gantry": (380.0, 60.0)}
+
+
+@pytest.mark.parametrize("configuration", PIVOTS)
+def test_the_figure_puts_the_masses_where_the_truth_does(configuration):
+    circles = [(float(x), float(y)) for x, y in re.findall(r'<circle cx="([\d.]+)" cy="([\d.]+)"', FIGURE.read_text())]
+    pivot = PIVOTS[configuration]
+    drawn = [c for c in circles if abs(c[0] - pivot[0]) < 130 and (c[0] >= pivot[0])][:3]
+    p = truth.PlantParameters(l1=1.0, l2=L2_PX / L1_PX, configuration=configuration)
+    positions = truth.mass_positions(np.array([0.0, THETA1, THETA2, 0.0, 0.0, 0.0]), p)
+    expected = [(pivot[0] + L1_PX * positions[f"xm{k}"], pivot[1] - L1_PX * positions[f"zm{k}"]) for k in (1, 2, 3)]
+    # coordinates are written to 0.1 px, m3 drawn from the rounded m2: off by at most 0.1 px
+    np.testing.assert_allclose(drawn, expected, atol=0.1)
