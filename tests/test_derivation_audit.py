@@ -1,272 +1,370 @@
-"""Tests of the encoded hand derivation (validation/derivation.py) and its audit
-(validation/audit.py).
+"""The audit of the hand derivation document (validation/derivations/hand-derivation.md):
+parsed (validation.derivation_document), classified (validation.derivation_claims), audited
+(validation.audit).
 
-The known disagreements are confirmed twice: by the audit (symbolic, element by element) and
-here, independently, with the truth's numeric API or a hand computation at m = 1 kg, l = 1 m.
+Expectations come from outside the code under test: the audit of the hand-written transcription
+as it stood on main before this parser (tests/data/derivation_audit_main_c47b595.json), the
+errata confirmed independently with the truth's numeric API or by hand at m = 1 kg, l = 1 m, and
+copies of the document changed by hand (errata corrected, one element mutated, prose reworded).
 """
 from __future__ import annotations
 
-import dataclasses
 import json
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy as sp
 
-from validation import audit, derivation, truth
-from validation.derivation import Quantity
+from reports.cli import main
+from validation import audit, truth
+from validation.derivation_claims import Element, NotAudited, derivation_elements, load_map
+from validation.derivation_document import DEFAULT_DOCUMENT, DerivationSyntaxError, read_document
+from validation.fmu_checks import FmuCheckResult
 from validation.records import CheckRecord, Verdict
-from validation.truth import PlantParameters
 
-#: (stage, element, fragment of the message naming the difference), as confirmed by the truth.
-KNOWN_DISAGREEMENTS = [
-    pytest.param("L_restated_T2", "L_restated_T2", "extra term -g*s12", id="L_restated_T2-gs12"),
-    pytest.param("T2_definition", "T2_definition", "extra term c12*g",
-                 id="T2_definition-follows-from-L_restated_T2"),
-    pytest.param("rearranged", "F_rearranged", "sign of the term -s12*(th1d + th2d)**2 flipped",
-                 id="F_rearranged-s12-sign"),
-    pytest.param("matrix_form", "C[0]", "sign of the term s12*(th1d + th2d)**2 flipped", id="C0-s12-sign"),
-    pytest.param("matrix_form", "C[2]", "term -s2*th1d**2 missing", id="C2-wrong-terms"),
-    pytest.param("linearised_solved", "invM_G[1][2]", "sign of the term -g flipped", id="invMG12-sign"),
-    pytest.param("state_space", "A[4][2]", "sign of the term -g flipped", id="A42-sign"),
+DOCUMENT_TEXT = DEFAULT_DOCUMENT.read_text(encoding="utf-8")
+TODAY = json.loads((Path(__file__).parent / "data" / "derivation_audit_main_c47b595.json").read_text())
+
+#: The errata of the committed document: (line, element).
+ERRATA = {(79, "L"), (108, "F_rearranged"), (116, "C[2]"), (134, "invM_G[1][2]")}
+#: Elements wrong only because they follow from an erratum: (line, element) -> erratum lines.
+CONSEQUENCES = {(116, "C[0]"): [108], (138, "A[4][2]"): [134]}
+
+
+@lru_cache(maxsize=None)
+def audit_text(text: str) -> tuple:
+    """The audit of a copy of the document (cached: every display is parsed once per text)."""
+    return tuple(audit.audit_derivation(DEFAULT_DOCUMENT, text=text))
+
+
+def edited(text: str, line: int, old: str, new: str) -> str:
+    """``text`` with ``old`` replaced by ``new`` once, on line ``line`` only."""
+    lines = text.split("\n")
+    assert lines[line - 1].count(old) >= 1, (line, old)
+    lines[line - 1] = lines[line - 1].replace(old, new, 1)
+    return "\n".join(lines)
+
+
+#: The committed document with its errata corrected by hand: (line, printed, corrected).
+CORRECTIONS = [
+    (79, r"- 2gc_1 - gs_{12}$$", r"- 2gc_1 - gc_{12}$$"),
+    (108, r"= F + 2s_1\dot{\theta}_1^2 - s_{12}", r"= F + 2s_1\dot{\theta}_1^2 + s_{12}"),
+    (116, r"+2s_1\dot{\theta}_1^2 - s_{12}", r"+2s_1\dot{\theta}_1^2 + s_{12}"),
+    (116, r"+s_2\dot{\theta}_1\dot{\theta}_2 - s_{12}\dot{x}(\dot{\theta}_1 + \dot{\theta}_2) \end{bmatrix}",
+     r"-s_2\dot{\theta}_1^2 \end{bmatrix}"),
+    (134, r"0 & 3 & 1 \\ 0 & -3 & 3", r"0 & 3 & -1 \\ 0 & -3 & 3"),
+    (138, r"0 & 3g & g & 0", r"0 & 3g & -g & 0"),
 ]
-KNOWN_FAILURES = {tuple(case.values[:2]) for case in KNOWN_DISAGREEMENTS}
-#: The inverted case's controllability rank is not printed (the command is shown without output).
-KNOWN_ERRORS = {("matlab_inverted", "rank")}
+
+
+def corrected_text() -> str:
+    text = DOCUMENT_TEXT
+    for line, old, new in CORRECTIONS:
+        text = edited(text, line, old, new)
+    return text
 
 
 @pytest.fixture(scope="module")
-def stages() -> tuple:
-    return derivation.hand_derivation_stages()
+def records() -> tuple:
+    return audit_text(DOCUMENT_TEXT)
 
 
-@pytest.fixture(scope="module")
-def audit_records() -> list[CheckRecord]:
-    return audit.audit_derivation()
-
-
-@pytest.fixture(scope="module")
-def record_of(audit_records):
-    """Look up the single record of (stage, element)."""
-    table = {(r.stage, r.element): r for r in audit_records}
-    assert len(table) == len(audit_records), "one record per element"
-    return lambda stage, element: table[(stage, element)]
-
-
-@pytest.fixture(scope="module")
-def unit_plant() -> PlantParameters:
-    """The derivation's plant: m1 = m2 = m3 = 1 kg, l1 = l2 = 1 m, g = 9.8 m/s^2."""
-    return PlantParameters()
-
-
-def _stage(stages, name: str) -> derivation.Stage:
-    return next(stage for stage in stages if stage.name == name)
-
-
-def _with_printed(stage: derivation.Stage, element_name: str, printed) -> derivation.Stage:
-    """A copy of ``stage`` with one element's printed content replaced."""
-    elements = tuple(dataclasses.replace(e, printed=printed) if e.name == element_name else e
-                     for e in stage.elements)
-    return dataclasses.replace(stage, elements=elements)
+def by_finding(records, finding: str) -> set:
+    return {(r.extra["line"], r.element) for r in records if r.extra["finding"] == finding}
 
 
 # ---------------------------------------------------------------------------------------------
-# Coverage and record shape
+# Today's findings, from the committed document
 # ---------------------------------------------------------------------------------------------
 
-def test_every_printed_element_has_exactly_one_verdict(stages, audit_records):
-    printed = [(stage.name, element.name) for stage in stages for element in stage.elements]
-    audited = [(record.stage, record.element) for record in audit_records]
-    assert sorted(audited) == sorted(printed)
-    assert len(set(printed)) == len(printed)
+#: Where each stage of the transcription is printed: stage -> line, or element -> line.
+TODAY_LINES = {
+    "positions": {"y1": 17, "x1": 17, "y2": 21, "x2": 21, "y3": 25, "x3": 25}, "positions_shorthand": 29,
+    "velocities": 35, "KE_definition": 37, "KE_expanded": 39, "KE_simplified": 43, "PE_definition": 47,
+    "PE_substituted": 49, "PE_simplified": 51, "L_restated_F": 57, "F_definition": 61, "F_dt_line": 63,
+    "F_expanded": 65, "L_restated_T1": 69, "T1_definition": 71, "T1_dt_line": 73, "T1_expanded": 75,
+    "L_restated_T2": 79, "T2_definition": 81, "T2_dt_line": 83, "T2_expanded": 85,
+    "nonlinear_dynamics": {"F_nonlinear": 89, "T1_nonlinear": 91, "T2_nonlinear": 93}, "rearranged":
+    {"F_rearranged": 108, "T1_rearranged": 110, "T2_rearranged": 112}, "matrix_form": 116,
+    "small_angle": {"c1": 122, "s1": 124, "thetadot1*thetadot2": 126}, "linearised_matrix_form": 128,
+    "linearised_gravity_matrix": 132, "linearised_solved": 134, "state_space": 138,
+}
 
 
-def test_every_stage_has_location_and_parameter_note(stages):
-    for stage in stages:
-        assert stage.location and stage.elements, stage.name
-        assert "l1 = 1 m" in stage.parameter_note, stage.name
-    assert "symbolic: m1, m2, m3, g" in _stage(stages, "KE_definition").parameter_note
-    assert "m1 = 1 kg" in _stage(stages, "matrix_form").parameter_note
-    assert "symbolic: g" in _stage(stages, "state_space").parameter_note
-    assert "g = 9.8 m/s^2; symbolic: none" in _stage(stages, "matlab_inverted").parameter_note
-    assert _stage(stages, "matlab_gantry").configuration == "gantry"
+def today_as_printed() -> list[tuple]:
+    """Today's (line, element, verdict), with the deliberate changes of issue 14:
+
+    * the ``*_dt_line`` records of a whole ``Q = d/dt(p) - (g)`` line go: the line is its two
+      printed brackets, each audited once (their records stay);
+    * ``matlab_inverted`` B goes: ``>> B = [0;0;0;1;-1;1];`` ends with ``;`` and prints nothing;
+    * ``T2_definition`` (line 81) passes: it states Lagrange's equation for L in general, right;
+      the erratum is the Lagrangian printed above it (line 79), counted there once;
+    * line 97 (``M Theta'' = C(theta, theta') + G(theta) + T``, the form's names) is listed as not audited.
+    """
+    names = {"KE_definition": "KE", "KE_expanded": "KE", "KE_simplified": "KE", "PE_definition": "PE",
+             "PE_substituted": "PE", "PE_simplified": "PE", "F_expanded": "F", "T1_expanded": "T1",
+             "T2_expanded": "T2", "F_nonlinear": "F", "T1_nonlinear": "T1", "T2_nonlinear": "T2",
+             "F_definition": "F (Lagrange's equation)", "T1_definition": "T1 (Lagrange's equation)",
+             "T2_definition": "T2 (Lagrange's equation)"}
+    coordinate = {"F": ("x", "xdot"), "T1": ("theta1", "thetadot1"), "T2": ("theta2", "thetadot2")}
+    rows = []
+    for stage, element, verdict in TODAY["records"]:
+        if element.endswith("_dt_line") or (stage == "matlab_inverted" and element.startswith("B[")):
+            continue
+        lines = TODAY_LINES.get(stage, stage)  # MATLAB blocks: matched by configuration and element
+        where = lines[element] if isinstance(lines, dict) else lines
+        if element == "T2_definition":
+            verdict = "pass"
+        if element.startswith("L_restated"):
+            element = "L"
+        if ".momentum" in element or ".gradient" in element:
+            q = element.split("_")[0]
+            element = f"{q}: dL/d{coordinate[q][1 if '.momentum' in element else 0]}"
+        rows.append((where, names.get(element, names.get(stage, element)), verdict))
+    return rows
 
 
-def test_records_are_derivation_findings_and_serialisable(audit_records):
-    for record in audit_records:
-        assert record.name == "audit" and record.fmu_check is False and record.scenario == ""
-        assert CheckRecord.from_json(json.loads(json.dumps(record.to_json()))) == record
+def test_committed_document_gives_todays_elements_and_verdicts(records):
+    """Same elements and verdicts as the transcription's audit on main, except the deliberate
+    changes listed in :func:`today_as_printed`; the MATLAB blocks by configuration and element."""
+    expected = today_as_printed()
+    symbolic = [(r.extra["line"], r.element, r.verdict.value) for r in records if r.extra["line"] < 140
+                and r.extra["line"] != 97]
+    assert symbolic == [row for row in expected if not str(row[0]).startswith("matlab")]
+    matlab = sorted((r.extra["configuration"], r.element, r.verdict.value) for r in records if r.extra["line"] > 140)
+    assert matlab == sorted((stage.removeprefix("matlab_"), element, verdict)
+                            for stage, element, verdict in expected if str(stage).startswith("matlab"))
+    (form,) = [r for r in records if r.extra["line"] == 97]
+    assert form.verdict is Verdict.ERROR and form.extra["finding"] == "not audited"
+
+
+def test_each_actual_mistake_counts_once(records):
+    assert by_finding(records, "erratum") == ERRATA
+    consequences = {(r.extra["line"], r.element): r.extra["consequence_of"] for r in records
+                    if r.extra["finding"] == "consequence"}
+    assert consequences == CONSEQUENCES
+    failing = {(r.extra["line"], r.element) for r in records if r.verdict is Verdict.FAIL}
+    assert failing == ERRATA | set(CONSEQUENCES)
+    erratum_108 = next(r for r in records if (r.extra["line"], r.element) == (108, "F_rearranged"))
+    assert erratum_108.extra["consequences"] == ["line 116 C[0]"]
+    counts = audit.finding_counts(records)
+    assert (counts["erratum"], counts["consequence"], counts["not printed"], counts["not audited"]) == (4, 2, 1, 1)
+
+
+def test_right_result_after_a_wrong_predecessor_says_it_does_not_follow(records):
+    """Line 83's dL/dtheta2 is right although the L above it (line 79) is wrong."""
+    record = next(r for r in records if r.extra["line"] == 83 and r.element == "T2: dL/dtheta2")
+    assert record.verdict is Verdict.PASS and record.extra["does_not_follow_from"] == [79]
+    assert "right, does not follow from line 79" in record.message
+    momentum = next(r for r in records if r.extra["line"] == 83 and r.element == "T2: dL/dthetadot2")
+    assert "does_not_follow_from" not in momentum.extra  # the wrong term has no velocity in it
+
+
+def test_restated_elements_are_counted_once(records):
+    restated = by_finding(records, "restates")
+    assert {(89, "F"), (91, "T1"), (93, "T2"), (69, "L")} <= restated
+    # the input vector [F; T1; T2] is audited where first printed (line 116), restated at 128 and 132
+    assert {(line, f"T[{i}]") for line in (128, 132) for i in range(3)} <= restated
+    assert not {(116, f"T[{i}]") for i in range(3)} & restated
+
+
+def test_unprinted_rank_is_reported_not_guessed(records):
+    (record,) = [r for r in records if r.element == "rank" and r.verdict is Verdict.ERROR]
+    assert record.extra["line"] == 155 and record.measured is None and record.expected == 6
+    assert record.extra["finding"] == "not printed" and "not printed" in record.message
+
+
+def test_every_record_carries_its_line_and_printed_text(records):
+    lines = DOCUMENT_TEXT.split("\n")
+    sha256 = read_document().sha256
+    for record in records:
+        line = record.extra["line"]
+        assert record.extra["source_text"].split("\n")[0].strip() == lines[line - 1].strip(), record.element
+        assert record.name == "audit" and record.fmu_check is False and record.stage == f"line {line}"
+        assert record.extra["document_sha256"] == sha256
+    assert len({(r.extra["line"], r.element) for r in records}) == len(records)
+    record = records[0]
+    assert CheckRecord.from_json(json.loads(json.dumps(record.to_json()))) == record
 
 
 # ---------------------------------------------------------------------------------------------
-# Verdicts
+# Independent confirmation of the errata
 # ---------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("stage, element, symptom", KNOWN_DISAGREEMENTS)
-def test_known_disagreement_is_a_fail_at_that_element(record_of, stage, element, symptom):
-    record = record_of(stage, element)
-    assert record.verdict is Verdict.FAIL
-    assert symptom in record.message
-    assert record.expected != record.measured
-
-
-def test_no_other_element_fails(audit_records):
-    failures = {(r.stage, r.element) for r in audit_records if r.verdict is Verdict.FAIL}
-    errors = {(r.stage, r.element) for r in audit_records if r.verdict is Verdict.ERROR}
-    assert failures == KNOWN_FAILURES
-    assert errors == KNOWN_ERRORS
-
-
-@pytest.mark.parametrize("stage, element", [
-    ("positions", "x3"), ("velocities", "xdot3"), ("KE_definition", "KE_definition"),
-    ("KE_simplified", "KE_simplified"), ("PE_simplified", "PE_simplified"),
-    ("L_restated_F", "L_restated_F"), ("T1_expanded", "T1_expanded"),
-    ("T2_dt_line", "T2_dt_line.gradient"), ("rearranged", "T2_rearranged"),
-    ("matrix_form", "M[0][0]"), ("matrix_form", "M[1][1]"), ("matrix_form", "C[1]"),
-    ("matrix_form", "G[1]"), ("small_angle", "s1"), ("linearised_gravity_matrix", "G[1][1]"),
-    ("matlab_inverted", "A[4][2]"), ("matlab_inverted", "eig[2]"),
-    ("matlab_inverted", "controllable"), ("matlab_inverted", "unstable"),
-    ("matlab_gantry", "A[3][1]"), ("matlab_gantry", "eig[4]"), ("matlab_gantry", "rank"),
-], ids=lambda value: value)
-def test_correct_element_passes(record_of, stage, element):
-    assert record_of(stage, element).verdict is Verdict.PASS
-
-
-def test_unprinted_rank_is_reported_not_guessed(record_of):
-    record = record_of("matlab_inverted", "rank")
-    assert record.verdict is Verdict.ERROR
-    assert record.measured is None and record.expected == 6
-    assert "not printed" in record.message
-
-
-def test_summary_counts_by_stage_and_verdict(audit_records):
-    summary = audit.audit_summary(audit_records)
-    assert summary["matrix_form"] == {"pass": 16, "fail": 2, "error": 0}
-    assert summary["total"] == {"pass": len(audit_records) - len(KNOWN_FAILURES) - 1,
-                                "fail": len(KNOWN_FAILURES), "error": 1}
-    assert sum(sum(counts.values()) for stage, counts in summary.items()
-               if stage != "total") == len(audit_records)
-
-
-# ---------------------------------------------------------------------------------------------
-# Independent confirmation of the disagreements
-# ---------------------------------------------------------------------------------------------
-
-def test_truth_confirms_state_space_row_omega1(unit_plant):
+def test_truth_confirms_the_state_space_row_omega1():
     """inv(M0) K by hand: M0 = [[3,3,1],[3,5,2],[1,2,1]] has det 1 and adjugate
-    [[1,-1,1],[-1,2,-3],[1,-3,6]]; K = g [[0,0,0],[0,3,1],[0,1,1]]; row 1 = g [0, 3, -1]."""
-    g = unit_plant.g
+    [[1,-1,1],[-1,2,-3],[1,-3,6]]; K = g [[0,0,0],[0,3,1],[0,1,1]]; row 1 = g [0, 3, -1], so the
+    printed +g (line 134) is wrong and the MATLAB block's -9.8 (line 151) right."""
+    plant = truth.PlantParameters()
     inverse = np.array([[1, -1, 1], [-1, 2, -3], [1, -3, 6]])
-    stiffness = g * np.array([[0, 0, 0], [0, 3, 1], [0, 1, 1]])
-    a_matrix, b_matrix = truth.linearisation(unit_plant)
-    np.testing.assert_allclose(a_matrix[3:6, 0:3], inverse @ stiffness, atol=1e-12)
+    stiffness = plant.g * np.array([[0, 0, 0], [0, 3, 1], [0, 1, 1]])
+    a_matrix, b_matrix = truth.linearisation(plant)
+    np.testing.assert_allclose(a_matrix[3:6, 0:3], inverse @ stiffness, atol=1e-12)  # exact integers
     np.testing.assert_allclose(b_matrix[3:6, :], inverse, atol=1e-12)
-    assert a_matrix[4, 2] == pytest.approx(-g)
+    assert a_matrix[4, 2] == pytest.approx(-plant.g)
 
 
-def test_truth_confirms_velocity_vector_terms(unit_plant, stages):
+def test_truth_confirms_the_velocity_vector_terms():
     """Hand computation at theta1 = 0, theta2 = pi/2, thetadot1 = 1, all else 0.
 
     The links turn rigidly about joint 1: m2 at (0, 1) and m3 at (1, 1) relative to it have
     centripetal accelerations (0, -1) and (-1, -1). With zero accelerations of the coordinates,
-    C = -(inertial generalised forces): C[0] = -(sum of m a_x) = +1, and
-    C[2] = -(m3 a3 . dr3/dtheta2) = -((-1, -1) . (0, -1)) = -1.
-    The printed C[0] = 2 s1 th1d^2 - s12 (th1d + th2d)^2 gives -1 and the printed
-    C[2] = s2 th1d th2d - s12 xd (th1d + th2d) gives 0.
+    C = -(inertial generalised forces): C[0] = +1 and C[2] = -((-1, -1) . (0, -1)) = -1.
+    The printed C[0] (line 116) gives -1 and the printed C[2] gives 0.
     """
-    c = truth.velocity_vector([0.0, 0.0, np.pi / 2], [0.0, 1.0, 0.0], unit_plant)
-    assert c[0] == pytest.approx(1.0, abs=1e-12)
-    assert c[2] == pytest.approx(-1.0, abs=1e-12)
-    symbols = derivation.SYMBOLS
-    point = {symbols.x: 0, symbols.theta1: 0, symbols.theta2: sp.pi / 2, symbols.xdot: 0,
-             symbols.thetadot1: 1, symbols.thetadot2: 0}
-    printed = _stage(stages, "matrix_form")
-    printed_c0, printed_c2 = (float(printed.element(name).printed.subs(point)) for name in ("C[0]", "C[2]"))
-    assert (printed_c0, printed_c2) == (pytest.approx(-1.0, abs=1e-12), pytest.approx(0.0, abs=1e-12))
-    assert printed_c0 != pytest.approx(c[0]) and printed_c2 != pytest.approx(c[2])
+    plant = truth.PlantParameters()
+    c = truth.velocity_vector([0.0, 0.0, np.pi / 2], [0.0, 1.0, 0.0], plant)
+    assert c[0] == pytest.approx(1.0, abs=1e-12) and c[2] == pytest.approx(-1.0, abs=1e-12)  # round-off only
+    model = truth.symbolic_model()
+    point = {model.q[1]: 0, model.q[2]: sp.pi / 2, model.qdot[0]: 0, model.qdot[1]: 1, model.qdot[2]: 0}
+    printed = {e.name: e.printed for e in derivation_elements(read_document(), load_map())
+               if isinstance(e, Element) and e.line == 116}
+    assert (printed["C[0]"].subs(point), printed["C[2]"].subs(point)) == (-1, 0)
 
 
 # ---------------------------------------------------------------------------------------------
-# The audit reacts to the printed content
+# Copies of the document
 # ---------------------------------------------------------------------------------------------
 
-_TH1, _TH2 = derivation.SYMBOLS.theta1, derivation.SYMBOLS.theta2
-_TH1D, _TH2D = derivation.SYMBOLS.thetadot1, derivation.SYMBOLS.thetadot2
+def test_corrected_copy_gives_no_disagreement():
+    records = audit_text(corrected_text())
+    assert [(r.extra["line"], r.element) for r in records if r.verdict is Verdict.FAIL] == []
+    assert {(r.extra["line"], r.extra["finding"]) for r in records if r.verdict is Verdict.ERROR} == {
+        (97, "not audited"), (155, "not printed")}
+    assert not any("does_not_follow_from" in r.extra for r in records)
 
-#: (stage, element, change of the printed content, verdict after the change).
-CORRUPTIONS = [
-    pytest.param("matrix_form", "M[1][2]", lambda printed: printed + sp.cos(_TH2), Verdict.FAIL,
-                 id="M12-coefficient"),
-    pytest.param("KE_simplified", "KE_simplified",
-                 lambda printed: printed - sp.cos(_TH2) * _TH1D * (_TH1D + _TH2D), Verdict.FAIL,
-                 id="KE-term-dropped"),
-    pytest.param("small_angle", "c1", lambda printed: (printed[0], sp.Integer(0)), Verdict.FAIL,
-                 id="small-angle-cos"),
-    pytest.param("matlab_gantry", "A[4][2]", lambda printed: printed + 0.1, Verdict.FAIL,
-                 id="matlab-number"),
-    pytest.param("matlab_inverted", "eig[2]", lambda printed: printed - 0.1, Verdict.FAIL,
-                 id="matlab-eigenvalue"),
-    pytest.param("state_space", "A[4][2]", lambda printed: -printed, Verdict.PASS,
-                 id="typo-fixed-passes"),
+
+#: One change per printed element kind: (line, printed, changed, element flagged, kind of change).
+MUTATIONS = [
+    (17, r"y_1 = x", r"y_1 = 2x", "y1", "factor"),
+    (21, r"y_2 = y_1 + \sin", r"y_2 = y_1 - \sin", "y2", "sign"),
+    (25, r"x_3 = x_2 +", r"x_3 = x_1 +", "x3", "index"),
+    (29, r"\mathbf{x}_3 = \mathbf{c}_1", r"\mathbf{x}_3 = \mathbf{c}_2", "x3", "index"),
+    (35, r"\dot{\mathbf{x}}_2 = -\mathbf{s}_1", r"\dot{\mathbf{x}}_2 = \mathbf{s}_1", "xdot2", "sign"),
+    (37, r"\frac{1}{2} m_2", r"\frac{1}{2} m_3", "KE", "index"),
+    (39, r"KE = & \frac{1}{2}", r"KE = & \frac{3}{2}", "KE", "factor"),
+    (43, r"+ 2\mathbf{c}_1", r"- 2\mathbf{c}_1", "KE", "sign"),
+    (47, r"m_2 g x_2", r"m_2 g x_3", "PE", "index"),
+    (49, r"PE = g c_1", r"PE = 2g c_1", "PE", "factor"),
+    (51, r"+ g c_{12}", r"- g c_{12}", "PE", "sign"),
+    (57, r"- 2gc_1 - gc_{12}", r"- 2gc_1 + gc_{12}", "L", "sign"),
+    (61, r"\frac{\partial L}{\partial x}$$", r"\frac{\partial L}{\partial \theta_1}$$",
+     "F (Lagrange's equation)", "index"),
+    (63, r"3\dot{x} + 2c_1", r"3\dot{x} + c_1", "F: dL/dxdot", "factor"),
+    (65, r"- 2s_1\dot{\theta}_1^2", r"+ 2s_1\dot{\theta}_1^2", "F", "sign"),
+    (69, r"+ 2c_1\dot{x}\dot{\theta}_1", r"+ 2c_2\dot{x}\dot{\theta}_1", "L", "index"),
+    (71, r"\partial \dot{\theta}_1", r"\partial \dot{\theta}_2", "T1 (Lagrange's equation)", "index"),
+    (73, r"+ 2gs_1 + gs_{12}", r"+ gs_1 + gs_{12}", "T1: dL/dtheta1", "factor"),
+    (75, r"+ c_{12}\ddot{x}", r"- c_{12}\ddot{x}", "T1", "sign"),
+    (79, r"+ c_2\dot{\theta}_1(", r"+ c_1\dot{\theta}_1(", "L", "index"),
+    (81, r"- \frac{\partial L}", r"+ \frac{\partial L}", "T2 (Lagrange's equation)", "sign"),
+    (83, r"+ c_{12}\dot{x}\right)", r"+ 2c_{12}\dot{x}\right)", "T2: dL/dthetadot2", "factor"),
+    (85, r"- gs_{12} \end", r"+ gs_{12} \end", "T2", "sign"),
+    (89, r"F = 3\ddot{x}", r"F = 2\ddot{x}", "F", "factor"),
+    (91, r"- 2gs_1", r"- 2gs_2", "T1", "index"),
+    (93, r"+ c_2\ddot{\theta}_1", r"- c_2\ddot{\theta}_1", "T2", "sign"),
+    (108, r"$$3\ddot{x}", r"$$3\ddot{\theta}_1", "F_rearranged", "index"),
+    (110, r"+ 2gs_1 + gs_{12}", r"+ 2gs_1 - gs_{12}", "T1_rearranged", "sign"),
+    (112, r"+ gs_{12} \end", r"+ 2gs_{12} \end", "T2_rearranged", "factor"),
+    (116, r"(3 + 2c_2)", r"(3 + 2c_1)", "M[1][1]", "index"),
+    (116, r"+ g \begin{bmatrix} 0 \\ +2s_1", r"+ g \begin{bmatrix} 0 \\ -2s_1", "G[1]", "sign"),
+    (122, r"c_1 \approx 1", r"c_1 \approx 2", "c1", "factor"),
+    (124, r"s_1 \approx \theta_1", r"s_1 \approx -\theta_1", "s1", "sign"),
+    (128, r"+2\theta_1 + \theta_1 + \theta_2", r"+2\theta_1 + \theta_2 + \theta_2", "G[1]", "index"),
+    (132, r"0 & 1 & 1 \end", r"0 & 1 & 2 \end", "G[2][2]", "factor"),
+    (134, r"1 \\ -1 \\ 1 \end{bmatrix} F", r"1 \\ 1 \\ 1 \end{bmatrix} F", "invM_F[1]", "sign"),
+    (138, r"0 & -2g & 0", r"0 & -3g & 0", "A[3][1]", "factor"),
+    (150, r"-19.6000", r"19.6000", "A[3][1]", "sign"),
+    (169, r"-6.8099", r"-6.8199", "eig[2]", "factor"),
+    (188, r"0 -29.4000 9.8000", r"0 -29.4000 -9.8000", "A[4][2]", "sign"),
+    (201, r"-1", r"1", "B[4]", "sign"),
+    (214, r"3.5250i", r"3.6250i", "eig[4]", "factor"),
+    (223, r"ans = 6", r"ans = 5", "rank", "factor"),
 ]
 
 
-@pytest.mark.parametrize("stage_name, element, change, verdict", CORRUPTIONS)
-def test_changed_element_changes_only_its_verdict(stages, record_of, stage_name, element,
-                                                  change, verdict):
-    stage = _stage(stages, stage_name)
-    changed = _with_printed(stage, element, change(stage.element(element).printed))
-    by_element = {r.element: r for r in audit.audit_derivation([changed])}
-    assert by_element[element].verdict is verdict
-    assert by_element[element].verdict is not record_of(stage_name, element).verdict
-    for name, record in by_element.items():
-        if name != element:
-            assert record.verdict is record_of(stage_name, name).verdict, name
+@pytest.mark.parametrize("line, old, new, element, change", MUTATIONS,
+                         ids=[f"{m[0]}-{m[3]}-{m[4]}" for m in MUTATIONS])
+def test_a_changed_element_is_the_one_erratum_at_its_line(line, old, new, element, change):
+    """Each printed element of the corrected copy changed in turn: exactly that element at that
+    line is an erratum; whatever follows from it is a consequence, not a second mistake."""
+    records = audit_text(edited(corrected_text(), line, old, new))
+    assert by_finding(records, "erratum") == {(line, element)}
+    (record,) = [r for r in records if (r.extra["line"], r.element) == (line, element)]
+    assert record.verdict is Verdict.FAIL and new.strip("$") in record.extra["source_text"]
+    for other in records:
+        if other.extra["finding"] == "consequence":
+            assert other.extra["consequence_of"] == [line] and other.extra["line"] > line
 
 
-def test_monkeypatched_derivation_is_audited(monkeypatch, stages):
-    corrupted = _with_printed(_stage(stages, "matrix_form"), "M[0][0]", sp.Integer(2))
-    monkeypatch.setattr(derivation, "hand_derivation_stages", lambda: (corrupted,))
-    records = audit.audit_derivation()
-    record = next(r for r in records if r.element == "M[0][0]")
-    assert record.verdict is Verdict.FAIL
-    assert (record.expected, record.measured) == ("3", "2")
+def test_reworded_prose_and_reordered_statements_still_parse_and_audit_alike(records):
+    text = DOCUMENT_TEXT.replace("Take the derivatives:", "Differentiating each position with respect to time:")
+    text = text.replace("Simplifying\n", "After collecting terms,\n").replace("Form the LaGrangian:", "The Lagrangian:")
+    text = edited(text, 17, r"y_1 = x \quad x_1 = 0", r"x_1 = 0 \quad y_1 = x")
+    lines = text.split("\n")
+    lines[121], lines[123] = lines[123], lines[121]  # s1 ~ theta1 before c1 ~ 1
+    changed = audit_text("\n".join(lines))
+
+    def verdicts(found):
+        return sorted((r.extra["quantity"] if "quantity" in r.extra else "", r.element, r.verdict.value,
+                       r.extra["finding"]) for r in found)
+    assert verdicts(changed) == verdicts(records)
+    assert by_finding(changed, "erratum") == ERRATA
 
 
-def test_unevaluable_stage_gives_error_records(stages):
-    """A MATLAB stage with an impossible gravity cannot build its plant: ERROR, naming g."""
-    stage = _stage(stages, "matlab_gantry")
-    broken = dataclasses.replace(stage, fixed_parameters={**stage.fixed_parameters, "g": -9.8})
-    records = audit.audit_derivation([broken])
-    eigen = [r for r in records if r.element.startswith("eig")]
-    assert eigen and all(r.verdict is Verdict.ERROR for r in eigen)
-    assert "PlantParameters.g" in eigen[0].message
+# ---------------------------------------------------------------------------------------------
+# Documents that cannot be read, elements that cannot be classified
+# ---------------------------------------------------------------------------------------------
+
+def test_unparsable_equation_is_an_error_naming_its_line():
+    text = edited(DOCUMENT_TEXT, 65, r"} = 3\ddot{x}", r"} = 3\ddot{x} + \frac{3}{")
+    with pytest.raises(DerivationSyntaxError) as raised:
+        read_document("broken.md", text)
+    assert raised.value.line == 65 and str(raised.value).startswith("broken.md:65: cannot parse the equation")
 
 
-def test_numeric_fallback_agrees_with_exact_reduction(monkeypatch, stages, record_of):
-    """Forcing the random-state comparison everywhere must reproduce the exact verdicts."""
-    def not_applicable(difference, model):
-        raise sp.PolynomialError("forced numeric comparison")
-
-    monkeypatch.setattr(audit, "_reduces_to_zero", not_applicable)
-    chosen = [_stage(stages, name) for name in
-              ("L_restated_T2", "T1_expanded", "rearranged", "matrix_form", "state_space")]
-    for record in audit.audit_derivation(chosen):
-        assert record.tolerance == audit.NUMERIC_RULE
-        assert record.verdict is record_of(record.stage, record.element).verdict, record.element
+def test_unclosed_display_and_bad_matlab_output_name_their_lines():
+    with pytest.raises(DerivationSyntaxError, match=r"^x.md:3: display equation opened by \$\$ is never closed"):
+        read_document("x.md", "# T\n\n$$F = 3\\ddot{x}\n")
+    with pytest.raises(DerivationSyntaxError, match=r"^x.md:3: MATLAB output is not a row of numbers"):
+        read_document("x.md", "```\n>> eig(A)\n0 zero\n```\n")
 
 
-def test_equation_normalisation_accepts_either_side():
-    """'F = E' and 'E - F = 0' written as 'E = F' normalise to the same residual."""
-    s = derivation.SYMBOLS
-    expression = 3 * s.xddot + sp.sin(s.theta1)
-    as_lagrange = derivation.PrintedEquation(s.F, expression)
-    rearranged = derivation.PrintedEquation(expression, s.F)
-    assert sp.simplify(audit._normalised_residual(as_lagrange, s.F)
-                       - audit._normalised_residual(rearranged, s.F)) == 0
-    assert audit._normalised_residual(derivation.PrintedEquation(expression, 0), s.F) is None
+def test_an_unclassifiable_element_is_listed_as_not_audited():
+    text = "## Notes\n\n$$Q = x + 1$$\n\n$$F = 3\\ddot{x}$$\n"
+    records = audit.audit_derivation(Path("notes.md"), text=text)
+    assert [(r.extra["line"], r.verdict, r.extra["finding"]) for r in records] == [
+        (3, Verdict.ERROR, "not audited"), (5, Verdict.FAIL, "erratum")]
+    assert "not audited" in records[0].message and "Q" in records[0].message
+    elements = derivation_elements(read_document("notes.md", text), load_map())
+    assert isinstance(elements[0], NotAudited) and elements[0].line == 3
 
 
-def test_quantities_of_the_printed_elements_are_all_handled(stages):
-    used = {element.quantity for stage in stages for element in stage.elements}
-    assert used == set(Quantity)
+def test_dipc_validate_audits_the_given_derivation(tmp_path, monkeypatch, capsys):
+    """The command end to end on a corrected copy; the FMU side is stubbed at its two entry points
+    (an FMU file that passes the archive check, checks that find nothing)."""
+    document = tmp_path / "corrected.md"
+    document.write_text(corrected_text())
+    fmu = tmp_path / "stub.fmu"
+    fmu.write_bytes(b"")
+    monkeypatch.setattr("fmu.archive.check_fmu", lambda path: None)
+    monkeypatch.setattr("validation.fmu_checks.run_fmu_checks", lambda path, **options: FmuCheckResult(
+        path, "inverted", "CoSimulation", [], {}))
+    status = main(["validate", "--derivation", str(document), "--fmu", str(fmu), "--out", str(tmp_path / "out")])
+    assert status == 0
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    audited = [CheckRecord.from_json(r) for r in results["records"]]
+    assert audited and not [r for r in audited if r.verdict is Verdict.FAIL]
+    assert {r.extra["document"] for r in audited} == {str(document)}
+    assert "0 errata" in capsys.readouterr().out
+    assert results["provenance"]["command"][-2:] == ["--derivation", str(document)]
+
+
+def test_dipc_validate_refuses_an_unparsable_derivation(tmp_path, capsys):
+    document = tmp_path / "broken.md"
+    document.write_text(edited(DOCUMENT_TEXT, 116, r"\begin{bmatrix} 3 &", r"\begin{bmatrix} 3 & &"))
+    status = main(["validate", "--derivation", str(document), "--fmu", str(document), "--out", str(tmp_path)])
+    assert status == 2
+    assert f"{document}:116: cannot parse the equation" in capsys.readouterr().err

@@ -12,7 +12,6 @@ import json
 import re
 import tempfile
 from collections import Counter
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -22,7 +21,7 @@ from validation.fmu_checks import (FmuSetupError, check_fmu, detect_configuratio
                                    run_fmu_checks, simulate_scenario)
 from cosim.name_map import NameMap, NameMapError
 from validation.namemap import load_plant_name_map
-from validation import derivation
+from validation import audit
 from validation.records import Verdict, fmu_failures
 from validation.tubes import TubeTolerance
 from validation.scenarios import (LARGE_ANGLES, OTHER_PARAMETERS, SMALL_ANGLES, Scenario, StepInput,
@@ -49,6 +48,12 @@ def failing(records, stage=None):
     return [r for r in records if r.verdict is not Verdict.PASS and (stage is None or r.stage == stage)]
 
 
+def printed_stage(configuration):
+    """The stage (document line) of the hand derivation's printed eigenvalues of a configuration."""
+    (line,) = [p.line for p in audit.printed_eigenvalues() if p.plant.configuration == configuration]
+    return f"line {line}"
+
+
 # -- the suite's FMUs ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
@@ -64,7 +69,7 @@ def test_suite_fmus_pass_every_check(plant_fmus, configuration, version):
     assert stages == {"fmu:trajectory": 45, "fmu:energy": 2, "fmu:symmetry": 30, "fmu:linearisation": 108,
                       "fmu:eigenvalues": 12, "fmu:controllability": 2}
     # and 6 derivation findings: the FMU's eigenvalues against those printed (defaults only)
-    assert Counter(r.stage for r in result.records if not r.fmu_check) == {f"matlab_{configuration}": 6}
+    assert Counter(r.stage for r in result.records if not r.fmu_check) == {printed_stage(configuration): 6}
     assert {r.extra["fmu"] for r in result.records} == {str(plant_fmus[configuration, version])}
     assert {r.tolerance["method"] for r in result.records if r.stage == "fmu:linearisation"} == {"directional"}
     assert set(result.trajectories) == {"large_angles", "forced_step", "other_parameters"}
@@ -169,7 +174,7 @@ def test_doubled_cart_mass_fails_the_linearisation_entries_it_changes(defective_
     assert set(wrong) == {"A[3][1]", "A[4][1]", "A[5][1]"} | {f"B[{i}][{j}]" for i in (3, 4, 5) for j in range(3)}
     assert wrong["A[3][1]"].message.startswith("A[3][1] = -9.8 expected -19.6")
     assert wrong["B[3][0]"].message.startswith("B[3][0] = 0.5 expected 1")
-    assert any(r.element.endswith("vs printed") for r in failing(records, "matlab_inverted"))
+    assert any(r.element.endswith("vs printed") for r in failing(records, printed_stage("inverted")))
     assert failing(records, "fmu:trajectory") and failing(records, "fmu:energy")
 
 
@@ -278,26 +283,22 @@ def test_tolerance_per_signal_replaces_the_default_tube(plant_fmus):
     assert [r.element for r in failing(records)] == ["theta1"]
 
 
-def test_a_wrongly_printed_eigenvalue_is_a_derivation_finding_not_an_fmu_failure(plant_fmus, monkeypatch):
+def test_a_wrongly_printed_eigenvalue_is_a_derivation_finding_not_an_fmu_failure(plant_fmus, monkeypatch, tmp_path):
     """Mutation: the gantry's printed 6.8099i becomes 6.9099i. The correct FMU's verdict is unchanged;
     the printed value is reported as a finding about the derivation."""
     gantry = plant_fmus["gantry", 2]
     scenarios = short_scenarios("gantry")[:1]
     original = check_fmu(gantry, scenarios=scenarios)
-    stages = derivation.hand_derivation_stages()
-
-    def mutated(stage):
-        if stage.name != "matlab_gantry":
-            return stage
-        elements = tuple(replace(e, printed=6.9099j) if e.printed == 6.8099j else e for e in stage.elements)
-        assert elements != stage.elements
-        return replace(stage, elements=elements)
-
-    monkeypatch.setattr(derivation, "hand_derivation_stages", lambda: tuple(mutated(s) for s in stages))
+    stage = printed_stage("gantry")
+    text = audit.DEFAULT_DOCUMENT.read_text()
+    assert text.count("0.0000 + 6.8099i") == 1
+    mutated = tmp_path / "hand-derivation.md"
+    mutated.write_text(text.replace("0.0000 + 6.8099i", "0.0000 + 6.9099i"))
+    monkeypatch.setattr(audit, "DEFAULT_DOCUMENT", mutated)
     records = check_fmu(gantry, scenarios=scenarios)
     assert fmu_failures(records) == fmu_failures(original) == []
     assert [(r.element, r.verdict) for r in records if r.fmu_check] == [
         (r.element, r.verdict) for r in original if r.fmu_check]
-    findings = failing(records, "matlab_gantry")
+    findings = failing(records, stage)
     assert [r.expected for r in findings] == ["0.000000+6.909900j"] and not findings[0].fmu_check
-    assert "hand derivation (matlab_gantry)" in findings[0].message
+    assert f"hand derivation ({stage})" in findings[0].message

@@ -26,7 +26,7 @@ from PIL import Image
 
 from reports import figures
 from reports import commands
-from reports.junit import AUDIT_SUITE
+from reports.junit import AUDIT_SUITE, _unique_names
 from reports.text import value_text
 from reports.results import RESULTS_FILE
 from validation.audit import audit_derivation
@@ -384,8 +384,10 @@ def test_junit_findings_never_fail(passing_report, failing_report, audit_records
                for case in cases if case.find("system-out") is not None}
     assert {case.name for case in audit if case.system_out} == set(carried)
     assert len(carried) == len(findings)
+    # the derivation repeats element names on several lines (KE, L): cases are named uniquely
+    case_names = dict(zip(map(id, audit_records), _unique_names(audit_records)))
     for record in findings:
-        properties = carried[record.element]
+        properties = carried[case_names[id(record)]]
         assert properties["finding"] == record.verdict.value
         assert properties["printed"] == value_text(record.measured)
     assert sum(s.failures + s.errors for s in suites.values()) == 0  # the run is green
@@ -453,7 +455,7 @@ def test_html_in_chromium_without_console_errors_shows_verdict(report, request, 
 @needs_chromium
 def test_html_filters_follow_the_url_fragment(passing_report, tmp_path):
     directory, data = passing_report
-    url = (directory / "report.html").resolve().as_uri() + "#verdict=fail&stage=matrix_form"
+    url = (directory / "report.html").resolve().as_uri() + "#verdict=fail&stage=line+116"
     run = _chromium(url, tmp_path / "profile", "--dump-dom")
     assert run.returncode == 0 and _console_messages(run.stderr) == []
     rows = [dict(re.findall(r'([\w-]+)="([^"]*)"', attributes))
@@ -461,7 +463,7 @@ def test_html_filters_follow_the_url_fragment(passing_report, tmp_path):
     assert len(rows) == len(data["records"])
     shown = [(row["data-verdict"], row["data-stage"]) for row in rows
              if "hidden" not in row.get("class", "")]
-    assert shown and set(shown) == {("fail", "matrix_form")}
+    assert shown and set(shown) == {("fail", "line 116")}
     assert f"{len(shown)} of {len(rows)} shown" in run.stdout
 
 

@@ -113,7 +113,7 @@ def quick_defaults(monkeypatch, tmp_path):
 
     folder = tmp_path / "fmus"
     monkeypatch.setattr(commands, "DEFAULT_FMU_FOLDER", folder)
-    monkeypatch.setattr("validation.audit.audit_derivation", lambda: [])
+    monkeypatch.setattr("validation.audit.audit_derivation", lambda path: [])
     monkeypatch.setattr(fmu_checks, "default_scenarios", lambda: [
         Scenario("short", c, initial_state=LARGE_ANGLES, stop_time=0.2) for c in ("inverted", "gantry")])
     return folder

@@ -59,6 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="TOML name map: suite names -> the FMUs' names (validation/namemaps/ has examples)")
     parser.add_argument("--configuration", choices=CONFIGURATIONS,
                         help="configuration of the FMUs (default: from the model name or the linearisation)")
+    parser.add_argument("--derivation", type=Path, metavar="FILE.md",
+                        help="hand derivation to audit, in the notation of the suite's (default: "
+                             "validation/derivations/hand-derivation.md); its map is FILE.toml beside it, if any")
     parser.set_defaults(handler=run_validate, runs_fmus=True)
 
 
@@ -100,6 +103,8 @@ def _command_line(args: argparse.Namespace) -> list[str]:
         command += ["--name-map", str(args.name_map)]
     if args.configuration is not None:
         command += ["--configuration", args.configuration]
+    if args.derivation is not None:
+        command += ["--derivation", str(args.derivation)]
     return command
 
 
@@ -117,7 +122,9 @@ def _summary_line(label: str, records: list[CheckRecord]) -> str:
 def run_validate(args: argparse.Namespace) -> int:
     """Run the audit and the FMU checks, write the results, print a summary; see the module docstring."""
     from fmu.archive import FmuFileError, check_fmu
-    from validation.audit import audit_derivation
+    from validation.audit import audit_derivation, finding_counts
+    from validation.derivation_claims import DerivationMapError
+    from validation.derivation_document import DEFAULT_DOCUMENT, DerivationSyntaxError
     from validation.fmu_checks import run_fmu_checks
     from validation.namemap import load_plant_name_map
     from validation.provenance import provenance
@@ -130,6 +137,12 @@ def run_validate(args: argparse.Namespace) -> int:
     missing = [str(path) for path in args.fmu if not path.is_file()]
     if missing:
         print(f"dipc validate: no such FMU: {', '.join(missing)}", file=sys.stderr)
+        return exit_status.UNUSABLE_INPUT
+    derivation = args.derivation if args.derivation is not None else DEFAULT_DOCUMENT
+    try:
+        audit_records = audit_derivation(derivation)
+    except (DerivationSyntaxError, DerivationMapError, OSError) as error:
+        print(f"dipc validate: hand derivation: {error}", file=sys.stderr)
         return exit_status.UNUSABLE_INPUT
     fmus = list(args.fmu)
     if not fmus:
@@ -150,8 +163,9 @@ def run_validate(args: argparse.Namespace) -> int:
     trajectory_folder = args.out / "trajectories"
     trajectory_folder.mkdir(parents=True, exist_ok=True)
 
-    audit_records = audit_derivation()
-    print(_summary_line("hand derivation audit (findings do not fail the FMUs)", audit_records))
+    findings = finding_counts(audit_records)
+    print(_summary_line(f"hand derivation audit of {derivation} (findings do not fail the FMUs)", audit_records)
+          + f"; {findings['erratum']} errata, {findings['consequence']} consequences of them")
     records, trajectories = list(audit_records), {}
     for fmu_path in fmus:
         result = run_fmu_checks(fmu_path, name_map=name_map, configuration=args.configuration)

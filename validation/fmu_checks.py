@@ -34,7 +34,7 @@ linearisation checks name the parameter set. Every record's ``extra["fmu"]`` is 
 
 For the parameters the hand derivation prints eigenvalues for (4 decimals), the FMU's
 eigenvalues are also compared with the printed ones. Those records are findings about the
-derivation (``fmu_check=False``, stage: the derivation's stage, e.g. ``matlab_gantry``): a
+derivation (``fmu_check=False``, stage: the document's line, e.g. ``line 210``): a
 wrongly printed value is reported and never fails the FMU, whose verdict rests on the truth alone.
 """
 from __future__ import annotations
@@ -54,7 +54,7 @@ from scipy.optimize import linear_sum_assignment
 from cosim.name_map import NameMap
 from fmu.archive import OpenedFmu, open_fmu
 from fmu.linearise import linearise_extracted
-from validation import derivation, truth
+from validation import audit, truth
 from validation.namemap import ENERGY_NAMES, VARIABLE_UNITS
 from validation.records import CheckRecord, Verdict
 from validation.scenarios import Scenario, default_scenarios
@@ -537,16 +537,14 @@ def _printed_eigenvalue_findings(parameters: truth.PlantParameters, fmu_eigenval
     allowance against the truth: an FMU that passes against the truth agrees with correctly
     printed values, so a disagreement points at the printed value.
     """
-    for stage in derivation.hand_derivation_stages():
-        printed = [e for e in stage.elements if e.quantity is derivation.Quantity.EIGENVALUE]
-        stage_parameters = truth.PlantParameters(**stage.fixed_parameters, configuration=stage.configuration)
-        if printed and stage_parameters == parameters:
-            rounding = 0.5 * 10.0 ** -min(e.decimals for e in printed)
-            records = _eigenvalue_records(np.array([complex(e.printed) for e in printed]), fmu_eigenvalues,
-                                          rounding + truth_tolerance, "printed", label)
-            return [replace(r, stage=stage.name, fmu_check=False,
-                            message=f"hand derivation ({stage.name}): {r.message}",
-                            extra={**r.extra, "location": stage.location, "configuration": stage.configuration})
+    for printed in audit.printed_eigenvalues():
+        if printed.plant == parameters:
+            stage = f"line {printed.line}"
+            rounding = 0.5 * 10.0 ** -printed.decimals
+            records = _eigenvalue_records(printed.values, fmu_eigenvalues, rounding + truth_tolerance, "printed", label)
+            return [replace(r, stage=stage, fmu_check=False, message=f"hand derivation ({stage}): {r.message}",
+                            extra={**r.extra, "line": printed.line, "source_text": printed.source_text,
+                                   "configuration": parameters.configuration})
                     for r in records]
     return []
 
