@@ -3,7 +3,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from fmu.build import build_package
@@ -14,7 +15,8 @@ from fmu.symbolic import explicit_model
 PACKAGE = Path(__file__).resolve().parent / "modelica" / "EventsAndIndex"
 # Built once, then reused while the source and the exporter are unchanged (content hash).
 FMU_DIR = Path(__file__).resolve().parents[1] / "build" / "test-fmus-events-and-index"
-MODELS = ["EventsAndIndex.BouncingBall", "EventsAndIndex.HysteresisController", "EventsAndIndex.SampledController"]
+MODELS = ["EventsAndIndex.BouncingBall", "EventsAndIndex.HysteresisController", "EventsAndIndex.SampledController",
+          "EventsAndIndex.EventOperators"]
 INTERFACES = [(2, "ModelExchange"), (2, "CoSimulation"), (3, "ModelExchange"), (3, "CoSimulation")]
 
 
@@ -110,6 +112,38 @@ def test_sampled_controller_holds_its_input_between_samples(fmus, version, inter
     np.testing.assert_allclose(result["x"], x_expected, atol=1e-8)
     between = np.abs(t / period - np.round(t / period)) > 1e-6
     np.testing.assert_allclose(result["u"][between], u_expected[between], atol=1e-8)
+
+
+@pytest.mark.parametrize("version, interface", INTERFACES)
+def test_initial_and_change_fire_where_they_should(fmus, version, interface):
+    """x = sin(t) with a hysteresis of +-0.5: `high` changes at pi/6, 7 pi/6, 13 pi/6 and 19 pi/6
+    (four changes before 10 s), each counted by when change(high); initial() sets started."""
+    path = fmus[("EventOperators", version)]
+    assert validate_fmu(str(path)) == []
+    result = simulate(path, interface, 10.0, output=["x", "high", "changes", "started"])
+    t = result["time"]
+    switches = np.array([1, 7, 13, 19]) * np.pi / 6
+    away = np.min(np.abs(t[:, None] - switches[None, :]), axis=1) > 1e-6
+    np.testing.assert_array_equal(result["changes"][away], np.searchsorted(switches, t[away]))
+    np.testing.assert_array_equal(result["high"][away], np.searchsorted(switches, t[away]) % 2)
+    assert np.all(result["started"] == 1.0)
+
+
+def test_terminal_fires_in_the_update_that_terminate_runs(fmus, tmp_path):
+    path = fmus[("EventOperators", 2)]
+    description = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in description.modelVariables}
+    slave = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(path), str(tmp_path)),
+                      modelIdentifier=description.coSimulation.modelIdentifier, instanceName="terminal")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=1.0)
+    assert slave.getReal([vr["finished"], vr["started"]]) == [0.0, 1.0]
+    slave.terminate()
+    assert slave.getReal([vr["finished"]]) == [1.0]
+    slave.freeInstance()
 
 
 def test_event_indicators_and_discrete_variables_are_declared(fmus):
