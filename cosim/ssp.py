@@ -17,7 +17,7 @@ from __future__ import annotations
 import shutil
 import tempfile
 import zipfile
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
@@ -33,6 +33,10 @@ SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+#: The Scenario fields written (time grid in the default experiment and OMSimulator's master, the
+#: rest in the suite's annotation); write_ssp refuses a scenario that sets any other.
+WRITTEN_SCENARIO_FIELDS = ("start_time", "stop_time", "step_size", "order", "relative_tolerance", "disturbances",
+                           "noise", "saturations", "delayed_inputs", "extra_outputs")
 #: The suite's own namespace and annotation type, for the scenario SSP cannot express.
 DIPC_NS = "https://dipc-suite.invalid/ssp/scenario/1"
 DIPC_ANNOTATION = "org.dipc-suite.scenario"
@@ -70,8 +74,18 @@ def write_ssp(system: SystemConfig, scenario: Scenario, path: Path | str, name: 
     The connections written are the resolved ones (matched by name when the system has none),
     and every signal is written in its FMU's own name (a name map's aliases are resolved), so
     :func:`read_ssp` gives a system and scenario that simulate identically.
+
+    Raises
+    ------
+    CosimConfigError
+        When the scenario sets something the package cannot hold (none today; a Scenario field
+        added later is refused until it is written), or the system cannot be configured.
     """
     path = Path(path)
+    unwritten = [f.name for f in fields(Scenario) if f.name not in WRITTEN_SCENARIO_FIELDS
+                 and getattr(scenario, f.name) != (f.default if f.default is not MISSING else f.default_factory())]
+    if unwritten:
+        raise CosimConfigError(f"{path.name}: the scenario's {', '.join(unwritten)} cannot be written as SSP yet")
     with CoSimulation(system, scenario) as cosimulation:  # resolves connections, checks names
         connections = cosimulation.connections
         ports = {c.name: cosimulation.instances[c.name] for c in system.components}

@@ -68,3 +68,17 @@ def test_a_malformed_annotation_is_refused_by_name(system, tmp_path):
             archive.writestr(name, data)
     with pytest.raises(CosimConfigError, match="s.ssp: the org.dipc-suite.scenario annotation is malformed"):
         read_ssp(package, tmp_path / "fmus")
+
+
+def test_every_scenario_field_is_written_or_refused(system, tmp_path, monkeypatch):
+    from dataclasses import fields
+
+    from cosim import ssp
+    from cosim.errors import CosimConfigError
+
+    assert set(ssp.WRITTEN_SCENARIO_FIELDS) == {f.name for f in fields(Scenario)}
+    # a field the writer does not know yet is refused, not dropped
+    monkeypatch.setattr(ssp, "WRITTEN_SCENARIO_FIELDS", tuple(n for n in ssp.WRITTEN_SCENARIO_FIELDS if n != "noise"))
+    with pytest.raises(CosimConfigError, match="the scenario's noise cannot be written as SSP"):
+        write_ssp(system, MODIFIED["noise with seed"], tmp_path / "s.ssp")
+    assert not (tmp_path / "s.ssp").exists()
