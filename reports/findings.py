@@ -29,7 +29,7 @@ FMU_CONSEQUENCE = ("no FMU result: the FMUs are compiled from the Modelica model
                    "this derivation")
 #: Keys of a derivation record's ``extra`` that locate it in the document (line number and the
 #: quoted text), shown with the finding when the audit provides them.
-SOURCE_KEYS = ("line", "source_line", "quote", "quoted_text")
+SOURCE_KEYS = ("line", "source_text", "source_line", "quote", "quoted_text")
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ copies of the document changed by hand (errata corrected, one element mutated, p
 """
 from __future__ import annotations
 
+import html
 import json
 from functools import lru_cache
 from pathlib import Path
@@ -18,6 +19,7 @@ import pytest
 import sympy as sp
 
 from reports.cli import main
+from reports.render import build_report
 from validation import audit, truth
 from validation.derivation_claims import Element, NotAudited, derivation_elements, load_map
 from validation.derivation_document import DEFAULT_DOCUMENT, DerivationSyntaxError, read_document
@@ -342,17 +344,22 @@ def test_an_unclassifiable_element_is_listed_as_not_audited():
     assert isinstance(elements[0], NotAudited) and elements[0].line == 3
 
 
-def test_dipc_validate_audits_the_given_derivation(tmp_path, monkeypatch, capsys):
-    """The command end to end on a corrected copy; the FMU side is stubbed at its two entry points
-    (an FMU file that passes the archive check, checks that find nothing)."""
-    document = tmp_path / "corrected.md"
-    document.write_text(corrected_text())
+@pytest.fixture()
+def stubbed_fmu(tmp_path, monkeypatch) -> Path:
+    """An FMU file for ``dipc validate`` whose checks are stubbed at their two entry points (it
+    passes the archive check; the checks find nothing): the command runs the audit only."""
     fmu = tmp_path / "stub.fmu"
     fmu.write_bytes(b"")
     monkeypatch.setattr("fmu.archive.check_fmu", lambda path: None)
     monkeypatch.setattr("validation.fmu_checks.run_fmu_checks", lambda path, **options: FmuCheckResult(
         path, "inverted", "CoSimulation", [], {}))
-    status = main(["validate", "--derivation", str(document), "--fmu", str(fmu), "--out", str(tmp_path / "out")])
+    return fmu
+
+
+def test_dipc_validate_audits_the_given_derivation(tmp_path, stubbed_fmu, capsys):
+    document = tmp_path / "corrected.md"
+    document.write_text(corrected_text())
+    status = main(["validate", "--derivation", str(document), "--fmu", str(stubbed_fmu), "--out", str(tmp_path / "out")])
     assert status == 0
     results = json.loads((tmp_path / "out" / "results.json").read_text())
     audited = [CheckRecord.from_json(r) for r in results["records"]]
@@ -360,6 +367,18 @@ def test_dipc_validate_audits_the_given_derivation(tmp_path, monkeypatch, capsys
     assert {r.extra["document"] for r in audited} == {str(document)}
     assert "0 errata" in capsys.readouterr().out
     assert results["provenance"]["command"][-2:] == ["--derivation", str(document)]
+
+
+def test_report_quotes_and_links_the_line_of_each_disagreement(tmp_path, stubbed_fmu):
+    out = tmp_path / "out"
+    assert main(["validate", "--fmu", str(stubbed_fmu), "--out", str(out)]) == 0
+    build_report(out)
+    page = (out / "report.html").read_text()
+    for line in (79, 108, 134, 138):
+        assert f'href="file://{DEFAULT_DOCUMENT}#L{line}">line {line}</a>' in page
+    quoted = html.escape(DOCUMENT_TEXT.split("\n")[78].strip(), quote=False)
+    assert f'<code class="source">{quoted}</code>' in page
+    assert "line 116</a>: consequence" in page and "line 79</a>: erratum" in page
 
 
 def test_dipc_validate_refuses_an_unparsable_derivation(tmp_path, capsys):
