@@ -27,7 +27,8 @@ from .errors import (CompilationError, CompilerNotFoundError, MissingLibraryErro
 from .archive import platform_folders
 from .files import write_atomically
 from .frontend import ModelicaPackage, explain_failure, load_package
-from .model_description import ModelHeader, dependency_map, fmi2_model_description, fmi3_model_description
+from .model_description import (ModelHeader, dependency_map, fmi2_model_description, fmi3_model_description,
+                                initial_dependency_map)
 from .symbolic import explicit_model
 from .codegen import write_model_sources
 from .variables import variable_table, write_variable_attributes
@@ -51,7 +52,7 @@ class BuiltFmu:
 
 
 EXPORTER_MODULES = ("archive", "build", "codegen", "errors", "events", "files", "frontend", "index_reduction",
-                    "model_description", "symbolic", "variables")
+                    "model_description", "pymoca_compat", "symbolic", "variables")
 
 
 def exporter_hash() -> str:
@@ -174,7 +175,7 @@ def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out
     header = ModelHeader(model_name, identifier, token, model.description, GENERATION_TOOL, experiment)
     dependencies = dependency_map(model, table)
     writer = fmi2_model_description if fmi_version == 2 else fmi3_model_description
-    xml = writer(header, table, dependencies)
+    xml = writer(header, table, dependencies, initial_dependency_map(model, table, dependencies))
 
     fmu_path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"dipc-{identifier}-") as work:

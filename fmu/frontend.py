@@ -31,6 +31,7 @@ import pymoca.tree
 from pymoca.tree import LookupOptions, RecursionGuard
 from pymoca.tree import _flattening
 
+from . import pymoca_compat
 from .errors import MissingLibraryError, ModelicaSyntaxError, ModelNotFoundError
 
 _LINE_IN_MESSAGE = re.compile(r"\(input, line (\d+)\)")
@@ -468,6 +469,7 @@ def _keep_declarations_of_typed_variables() -> None:
 _record_final_modifications()
 _resolve_package_constants()
 _keep_declarations_of_typed_variables()
+pymoca_compat.apply()  # expressions, assert, functions: fmu/pymoca_compat.py
 
 
 _CLASS_KEYWORDS = r"(?:model|block|class|connector|record|package|function|type)"

@@ -52,10 +52,38 @@ def dependency_map(model: ExplicitModel, table: VariableTable) -> dict[int, list
     return {vr: sorted(deps) for vr, deps in dependencies.items()}
 
 
+def initial_dependency_map(model: ExplicitModel, table: VariableTable,
+                           dependencies: dict[int, list[int]]) -> dict[int, list[int]]:
+    """Value references each initial unknown depends on, among the knowns at initialisation.
+
+    A parameter bound to an expression depends on the parameters the expression uses. When the
+    initialisation solves for or computes states, each initial unknown is listed as depending on
+    every known (inputs, parameters, exact states): conservative, as the standard allows, since
+    the dependencies through Newton's solution are not tracked.
+    """
+    parameters = table.of_kind(Kind.PARAMETER)
+    calculated = table.of_kind(Kind.CALCULATED_PARAMETER)
+    initial = dict(dependencies)
+    bindings: dict[int, set[int]] = {e.value_reference: set() for e in calculated}
+    rows, cols = ca.jacobian(model.calculated_parameter_values, model.p).sparsity().get_triplet()
+    for row, col in zip(rows, cols):
+        if not parameters[col].is_calculated_parameter:
+            bindings[calculated[row].value_reference].add(parameters[col].value_reference)
+    initial.update({vr: sorted(deps) for vr, deps in bindings.items()})
+    if model.initialisation is not None:
+        knowns = sorted(e.value_reference for e in table.entries
+                        if e.kind is Kind.INPUT or (e.kind is Kind.PARAMETER and not e.is_calculated_parameter)
+                        or (e.kind is Kind.STATE and e.initial == "exact"))
+        initial.update({e.value_reference: knowns for e in table.entries
+                        if _is_initial_unknown(e) and not e.is_calculated_parameter})
+    return initial
+
+
 def _is_initial_unknown(entry: TableEntry) -> bool:
-    """Listed in InitialUnknowns: calculated outputs, derivatives and calculated parameters."""
-    return entry.initial == "calculated" and (entry.causality in ("output", "calculatedParameter")
-                                              or entry.kind is Kind.DERIVATIVE)
+    """Listed in InitialUnknowns: calculated outputs, derivatives and calculated parameters, and
+    the states that the initialisation solves for or computes."""
+    return entry.initial in ("approx", "calculated") and (entry.causality in ("output", "calculatedParameter")
+                                                          or entry.kind in (Kind.DERIVATIVE, Kind.STATE))
 
 
 def _continuous_knowns(table: VariableTable) -> set[int]:
@@ -224,8 +252,12 @@ def _type_attributes(entry: TableEntry) -> dict[str, str]:
     return attributes
 
 
-def fmi2_model_description(header: ModelHeader, table: VariableTable, dependencies: dict[int, list[int]]) -> bytes:
-    """modelDescription.xml of an FMI 2.0 FMU with Model Exchange and Co-Simulation."""
+def fmi2_model_description(header: ModelHeader, table: VariableTable, dependencies: dict[int, list[int]],
+                           initial_dependencies: dict[int, list[int]] | None = None) -> bytes:
+    """modelDescription.xml of an FMI 2.0 FMU with Model Exchange and Co-Simulation.
+
+    ``initial_dependencies`` (default ``dependencies``): see :func:`initial_dependency_map`.
+    """
     root = _common_root("2.0", header, "guid")
     root.set("numberOfEventIndicators", str(sum(e.event_indicator for e in table.entries)))
     _interfaces_units_experiment(root, header, table, ("canGetAndSetFMUstate", "canSerializeFMUstate",
@@ -245,26 +277,31 @@ def fmi2_model_description(header: ModelHeader, table: VariableTable, dependenci
     structure = ET.SubElement(root, "ModelStructure")
     continuous_knowns = _continuous_knowns(table)
 
-    def unknowns(tag: str, entries: list[TableEntry], allowed: set[int] | None) -> None:
+    def unknowns(tag: str, entries: list[TableEntry], allowed: set[int] | None, by_unknown=dependencies) -> None:
         if not entries:
             return
         parent = ET.SubElement(structure, tag)
         for entry in entries:
-            deps = [d for d in dependencies[entry.value_reference] if allowed is None or d in allowed]
+            deps = [d for d in by_unknown[entry.value_reference] if allowed is None or d in allowed]
             ET.SubElement(parent, "Unknown", {"index": str(index_of[entry.value_reference]),
                                               "dependencies": " ".join(str(index_of[d]) for d in deps)})
 
     unknowns("Outputs", [e for e in listed if e.causality == "output"], continuous_knowns)
     unknowns("Derivatives", table.of_kind(Kind.DERIVATIVE), continuous_knowns)
-    unknowns("InitialUnknowns", [e for e in listed if _is_initial_unknown(e)], None)
+    unknowns("InitialUnknowns", [e for e in listed if _is_initial_unknown(e)], None,
+             initial_dependencies or dependencies)
     return _serialise(root)
 
 
 _FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 
-def fmi3_model_description(header: ModelHeader, table: VariableTable, dependencies: dict[int, list[int]]) -> bytes:
-    """modelDescription.xml of an FMI 3.0 FMU with Model Exchange and Co-Simulation."""
+def fmi3_model_description(header: ModelHeader, table: VariableTable, dependencies: dict[int, list[int]],
+                           initial_dependencies: dict[int, list[int]] | None = None) -> bytes:
+    """modelDescription.xml of an FMI 3.0 FMU with Model Exchange and Co-Simulation.
+
+    ``initial_dependencies`` (default ``dependencies``): see :func:`initial_dependency_map`.
+    """
     root = _common_root("3.0", header, "instantiationToken")
     _interfaces_units_experiment(root, header, table, ("canGetAndSetFMUState", "canSerializeFMUState",
                                                        "providesDirectionalDerivatives"))
@@ -282,8 +319,8 @@ def fmi3_model_description(header: ModelHeader, table: VariableTable, dependenci
     structure = ET.SubElement(root, "ModelStructure")
     continuous_knowns = _continuous_knowns(table)
 
-    def unknown(tag: str, entry: TableEntry, allowed: set[int] | None) -> None:
-        deps = [d for d in dependencies[entry.value_reference] if allowed is None or d in allowed]
+    def unknown(tag: str, entry: TableEntry, allowed: set[int] | None, by_unknown=dependencies) -> None:
+        deps = [d for d in by_unknown[entry.value_reference] if allowed is None or d in allowed]
         ET.SubElement(structure, tag, {"valueReference": str(entry.value_reference),
                                        "dependencies": " ".join(map(str, deps))})
 
@@ -294,7 +331,7 @@ def fmi3_model_description(header: ModelHeader, table: VariableTable, dependenci
         unknown("ContinuousStateDerivative", entry, continuous_knowns)
     for entry in exported:
         if _is_initial_unknown(entry):
-            unknown("InitialUnknown", entry, None)
+            unknown("InitialUnknown", entry, None, initial_dependencies or dependencies)
     for entry in exported:
         if entry.event_indicator:
             unknown("EventIndicator", entry, continuous_knowns)

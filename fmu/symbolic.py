@@ -12,17 +12,20 @@ on SX symbols, so that CasADi can differentiate it exactly and generate self-con
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
+from . import pymoca_compat
 from .errors import UnsupportedModelError
 from .events import EventSystem, build_event_system, event_symbols, generate_model
 from .frontend import ModelicaPackage
 from .index_reduction import reduce_index
+
+pymoca_compat.apply()
 
 
 @dataclass(frozen=True)
@@ -56,11 +59,17 @@ class ExplicitModel:
     states, inputs, parameters, algebraics : list[Variable]
         Variables in model order; ``outputs`` names those with ``output`` causality.
     x, u, p : ca.SX
-        Column vectors of the state, input and parameter symbols.
+        Column vectors of the state, input and (tunable) parameter symbols.
     state_derivatives : ca.SX
         f(t, x, u, p), one entry per state.
     algebraic_values : ca.SX
         h(t, x, u, p), one entry per algebraic variable.
+    calculated_parameters : list[Variable]
+        Parameters bound to expressions; ``calculated_parameter_values`` gives them in p.
+    assertions : list[tuple[ca.SX, str]]
+        (condition in t, x, u, p; message) of each ``assert``: the condition is nonzero when it holds.
+    initialisation : Initialisation or None
+        How the states get their initial values, when not simply from their start values.
     """
 
     name: str
@@ -78,6 +87,10 @@ class ExplicitModel:
     algebraic_values: ca.SX
     equation_texts: list[str] = field(default_factory=list)
     events: EventSystem | None = None
+    calculated_parameters: list[Variable] = field(default_factory=list)
+    calculated_parameter_values: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
+    assertions: list[tuple[ca.SX, str]] = field(default_factory=list)
+    initialisation: "Initialisation | None" = None
 
     @property
     def p_and_d(self) -> ca.SX:
@@ -99,14 +112,20 @@ class ExplicitModel:
                            ["t", "x", "u", "p"], ["xdot"])
 
     def evaluation_function(self, name: str = "model_evaluate") -> ca.Function:
-        """CasADi Function (t, x, u, p) -> (der(x), z)."""
+        """CasADi Function (t, x, u, p) -> (der(x), z, calculated parameters)."""
         return ca.Function(
             name,
             [self.time, self.x, self.u, self.p_and_d],
-            [self.state_derivatives, self.algebraic_values],
+            [self.state_derivatives, self.algebraic_values, self.calculated_parameter_values],
             ["t", "x", "u", "p"],
-            ["xdot", "z"],
+            ["xdot", "z", "pc"],
         )
+
+    def checks_function(self, name: str = "model_checks") -> ca.Function:
+        """CasADi Function (t, x, u, p) -> one entry per assertion, nonzero where it holds."""
+        conditions = _column([ca.if_else(condition, 1, 0) for condition, _ in self.assertions])
+        return ca.Function(name, [self.time, self.x, self.u, self.p_and_d], [conditions], ["t", "x", "u", "p"],
+                           ["holds"])
 
     def jacobian_function(self, name: str = "model_jacobian") -> ca.Function:
         """CasADi Function (t, x, u, p) -> dense d[der(x); z]/d[x; u], column-major."""
@@ -116,6 +135,29 @@ class ExplicitModel:
         )
 
 
+@dataclass
+class Initialisation:
+    """The initialisation problem, solved at exitInitializationMode.
+
+    Attributes
+    ----------
+    free : list[int]
+        Indices of the states solved for; their current values are Newton's first guess.
+    residual : ca.SX
+        Zero at the solution, in (t, x, u, p): the initial equations (der(x) and algebraics
+        replaced by their explicit expressions) and ``z = start`` for every fixed algebraic.
+    residual_texts : list[str]
+        The equation each residual entry comes from, for messages.
+    start_values : dict[int, ca.SX]
+        States fixed to a start value given by an expression of the parameters.
+    """
+
+    free: list[int]
+    residual: ca.SX
+    residual_texts: list[str]
+    start_values: dict[int, ca.SX]
+
+
 def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     """Translate ``model_name`` of ``package`` into an :class:`ExplicitModel`.
 
@@ -123,30 +165,39 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     ------
     UnsupportedModelError
         When the model is unbalanced, structurally singular, has a block that is nonlinear in
-        its unknowns, or uses features outside the supported subset (discrete variables,
-        delays); the message names the equations and variables concerned.
+        its unknowns, its initialisation is under- or over-determined, or it uses features
+        outside the supported subset (discrete variables, delays); the message names the
+        equations and variables concerned.
     """
     package.model_class(model_name)  # a clear ModelNotFoundError before pymoca's own
     try:
-        dae, hybrid = generate_model(package.tree, model_name, {"check_balanced": False})
+        dae, hybrid = generate_model(package.tree, model_name, {"check_balanced": False, "expand_vectors": True})
     except Exception as error:  # pymoca raises bare Exceptions for semantic errors
         raise UnsupportedModelError(f"{model_name}: pymoca could not flatten the model: {error}") from error
     descriptions = package.descriptions(model_name)
     finals = package.final_names(model_name)
     if dae.delay_states:
         raise UnsupportedModelError(f"{model_name}: delay() is not supported")
+    for discrete in [v for v in dae.alg_states + dae.states if v.python_type is not float]:
+        raise UnsupportedModelError(
+            f"{model_name}: variable {discrete.symbol.name()!r} is {discrete.python_type.__name__}; "
+            "only Real variables are supported"
+        )
+    event_inputs = event_symbols(hybrid, dae.inputs)
+    translation = _SxTranslation(model_name, dae, event_inputs)
 
-    def variables(pymoca_variables) -> list[Variable]:
+    def variables(pymoca_variables, values=None) -> list[Variable]:
         result = []
-        for variable in pymoca_variables:
+        values = [v.start for v in pymoca_variables] if values is None else values
+        for variable, value in zip(pymoca_variables, values):
             name = variable.symbol.name()
             result.append(
                 Variable(
                     name=name,
-                    start=_as_float(variable.value if "parameter" in variable.prefixes else variable.start, name),
+                    start=translation.default_value(value, name),
                     unit=getattr(variable, "unit", None) or "",  # absent when undeclared
                     description=descriptions.get(name, ""),
-                    fixed=bool(variable.fixed),
+                    fixed=_is_true(variable.fixed),
                     type_name=_TYPE_NAMES.get(variable.python_type, "Real"),
                     minimum=_finite_or_none(variable.min),
                     maximum=_finite_or_none(variable.max),
@@ -158,45 +209,30 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
             )
         return result
 
-    states = variables(dae.states)
+    states = variables(dae.states, translation.state_starts)
     algebraics = variables(dae.alg_states)
     inputs = variables([v for v in dae.inputs if v.symbol.name() not in hybrid.event_input_names])
-    parameters = variables(dae.parameters)
-    for discrete in [v for v in dae.alg_states + dae.states if v.python_type is not float]:
-        raise UnsupportedModelError(
-            f"{model_name}: variable {discrete.symbol.name()!r} is {discrete.python_type.__name__}; "
-            "only Real variables are supported"
-        )
+    parameters = variables(translation.tunable, [v.value for v in translation.tunable])
+    calculated = [replace(v, final=True) for v in
+                  variables(translation.calculated, [v.value for v in translation.calculated])]
 
-    def symbols(group: list[Variable]) -> list[ca.SX]:
-        return [ca.SX.sym(v.name) for v in group]
-
-    time = ca.SX.sym("time")
-    x_symbols, dx_symbols = symbols(states), [ca.SX.sym(f"der({v.name})") for v in states]
-    z_symbols, u_symbols, p_symbols = symbols(algebraics), symbols(inputs), symbols(parameters)
-    constants = [ca.DM(c.value) for c in dae.constants]
-    residual_function = dae.dae_residual_function
-    event_inputs, model_inputs = event_symbols(hybrid, dae.inputs), iter(u_symbols)
-    residual_inputs = [
-        time, ca.vertcat(*x_symbols), ca.vertcat(*dx_symbols), ca.vertcat(*z_symbols),
-        ca.vertcat(*[event_inputs[v.symbol.name()] if v.symbol.name() in event_inputs else next(model_inputs)
-                     for v in dae.inputs]),
-        ca.vertcat(*constants), ca.vertcat(*p_symbols),
-    ]
-    residual = residual_function(*residual_inputs)
+    time, x_symbols, dx_symbols = translation.time, translation.x, translation.dx
+    residual = translation.call(dae.dae_residual_function)
     equation_texts = [str(e) for e in dae.equations]
-    unknown_symbols = dx_symbols + z_symbols
+    unknown_symbols = dx_symbols + translation.z
     reduced = reduce_index(package, model_name, residual, equation_texts, time, states, x_symbols, dx_symbols,
-                           algebraics, z_symbols, u_symbols, parameters)
+                           algebraics, translation.z, translation.u, parameters)
     if reduced is not None:  # constraints between declared states: solve the index-1 system instead
         states, algebraics, x_symbols = reduced.state_variables, reduced.algebraic_variables, reduced.states
         residual, equation_texts, unknown_symbols = reduced.residual, reduced.equation_texts, reduced.unknowns()
     unknown_names = [str(s) for s in unknown_symbols]
     solution = _solve_sorted(model_name, residual, unknown_symbols, unknown_names, equation_texts)
+    to_explicit = translation.explicit_substitution(unknown_symbols, solution)
 
     n_states = len(states)
     events = None if hybrid.empty else build_event_system(
-        model_name, hybrid, dae, event_inputs, residual_inputs, ca.vertcat(*unknown_symbols), ca.vertcat(*solution),
+        model_name, hybrid, dae, event_inputs, translation.residual_inputs,
+        ca.vertcat(*unknown_symbols, *translation.p_calculated), ca.vertcat(*solution, *translation.calculated_values),
         x_symbols, [v.name for v in states], time,
         sorted(variables([v for v in dae.inputs if v.symbol.name() in hybrid.discrete]),
                key=lambda v: hybrid.discrete.index(v.name)))
@@ -210,7 +246,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
                                             description=f"Event indicator: {indicator}")
                                    for i, indicator in enumerate(indicators)]
         algebraic_values = algebraic_values + indicators
-    return ExplicitModel(
+    model = ExplicitModel(
         name=model_name,
         description=package.model_description_text(model_name),
         time=time,
@@ -219,14 +255,26 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
         parameters=parameters,
         algebraics=algebraics,
         outputs=set(dae.outputs),
-        x=ca.vertcat(*x_symbols),
-        u=ca.vertcat(*u_symbols),
-        p=ca.vertcat(*p_symbols),
-        state_derivatives=ca.vertcat(*solution[:n_states]),
-        algebraic_values=ca.vertcat(*algebraic_values),
+        x=_column(x_symbols),
+        u=_column(translation.u),
+        p=_column(translation.p_tunable),
+        state_derivatives=_column(solution[:n_states]),
+        algebraic_values=_column(algebraic_values),
         equation_texts=equation_texts,
         events=events,
+        calculated_parameters=calculated,
+        calculated_parameter_values=_column(translation.calculated_values),
+        assertions=[(to_explicit(translation.expression(condition)), message)
+                    for condition, message in getattr(dae, "assertions", [])],
     )
+    if reduced is not None or events is not None:
+        if dae.initial_equations or any(not _is_number(start) for start in translation.state_starts):
+            raise UnsupportedModelError(
+                f"{model_name}: initial equations and start values given by expressions are not supported in a "
+                "model with events or one that needs index reduction")
+    else:
+        model.initialisation = _initialisation(model, dae, translation, to_explicit)
+    return model
 
 
 _TYPE_NAMES = {float: "Real", int: "Integer", bool: "Boolean"}
@@ -241,14 +289,177 @@ def _finite_or_none(value) -> float | None:
     return number if np.isfinite(number) else None
 
 
-def _as_float(value, name: str) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
+def _initialisation(model: ExplicitModel, dae, translation: "_SxTranslation", to_explicit) -> Initialisation | None:
+    """The initialisation problem of ``model``, or None when every state starts at a number.
+
+    Without initial equations and fixed algebraics every state starts at its start value
+    (``fixed=true`` or not, as tools do for an ODE). Otherwise the states without ``fixed=true``
+    are the unknowns of the initial equations, and the counts must match exactly.
+    """
+    name = model.name
+    residuals = [to_explicit(e) for e in ca.vertsplit(translation.call(dae.initial_residual_function))]
+    texts = [f"{e} = 0" for e in dae.initial_equations]
+    for index, variable in enumerate(dae.alg_states):
+        if _is_true(variable.fixed):
+            start = to_explicit(translation.expression(variable.start))
+            residuals.append(model.algebraic_values[index] - start)
+            texts.append(f"{variable.symbol.name()} = {variable.start} (fixed = true)")
+    states = model.states
+    free = [i for i, v in enumerate(states) if residuals and not v.fixed]
+    start_values = {i: to_explicit(translation.expression(value)) for i, value in enumerate(translation.state_starts)
+                    if i not in free and not _is_number(value)}
+    if not residuals and not start_values:
+        return None
+    residual = ca.vertcat(*residuals)
+    free_symbols = ca.vertcat(*[model.x[i] for i in free])
+    incidence = ca.jacobian(residual, free_symbols).sparsity() if free else ca.Sparsity(len(residuals), 0)
+    rows, cols = incidence.get_triplet()
+    graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=incidence.shape)
+    match_of_row = maximum_bipartite_matching(graph, perm_type="column") if free else -np.ones(len(residuals), int)
+    matched = {c for c in match_of_row if c >= 0}
+    undetermined = [states[free[c]].name for c in range(len(free)) if c not in matched]
+    unused = [texts[r] for r, c in enumerate(match_of_row) if c < 0]
+    if undetermined:
         raise UnsupportedModelError(
-            f"variable {name!r}: start or binding value {value!r} is not a number "
-            "(parameter expressions must be literal here)"
-        ) from None
+            f"{name}: under-determined initialisation: {len(residuals)} initial equations for {len(free)} states "
+            f"without fixed=true; not determined: {', '.join(undetermined)} (give each an initial equation or "
+            "fixed=true)")
+    if unused:
+        raise UnsupportedModelError(
+            f"{name}: over-determined initialisation: {len(residuals)} initial equations for {len(free)} states "
+            f"without fixed=true; no state left for: {'; '.join(unused)} (fixed=true on "
+            f"{', '.join(v.name for v in states if v.fixed) or 'no state'})")
+    return Initialisation(free=free, residual=residual, residual_texts=texts, start_values=start_values)
+
+
+def _is_true(value) -> bool:
+    try:
+        return bool(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+class _SxTranslation:
+    """pymoca's MX symbols replaced by SX symbols of (t, x, der(x), z, u, p), constants by values.
+
+    Parameters whose binding is a number are tunable (the FMU's parameters); those bound to an
+    expression are calculated parameters, replaced everywhere by their expression in the
+    tunable ones, so that the model's functions take the tunable parameters only.
+    """
+
+    def __init__(self, model_name: str, dae, event_inputs: dict[str, ca.SX]):
+        self.model_name = model_name
+        self.time = ca.SX.sym("time")
+        self.x = [ca.SX.sym(v.symbol.name()) for v in dae.states]
+        self.dx = [ca.SX.sym(f"der({v.symbol.name()})") for v in dae.states]
+        self.z = [ca.SX.sym(v.symbol.name()) for v in dae.alg_states]
+        # pymoca's inputs: the model's inputs u, and the event machinery's variables (fmu.events)
+        self.input_arguments = [event_inputs.get(v.symbol.name()) or ca.SX.sym(v.symbol.name()) for v in dae.inputs]
+        self.u = [s for s in self.input_arguments if s.name() not in event_inputs]
+        self.p_all = [ca.SX.sym(v.symbol.name()) for v in dae.parameters]
+        self._mx = [dae.time, *[v.symbol for v in dae.states], *[v.symbol for v in dae.der_states],
+                    *[v.symbol for v in dae.alg_states], *[v.symbol for v in dae.inputs],
+                    *[v.symbol for v in dae.parameters]]
+        self._sx = [self.time, *self.x, *self.dx, *self.z, *self.input_arguments, *self.p_all]
+        self._constants_mx = [c.symbol for c in dae.constants]
+        self._constants = self._constant_values(dae.constants)
+        self.tunable = [v for v in dae.parameters if _is_number(v.value)]
+        self.calculated = [v for v in dae.parameters if not _is_number(v.value)]
+        tunable_names = {v.symbol.name() for v in self.tunable}
+        self.p_tunable = [s for s in self.p_all if s.name() in tunable_names]
+        self.p_calculated = [s for s in self.p_all if s.name() not in tunable_names]
+        self.calculated_values = self._resolve_calculated([self.expression(v.value) for v in self.calculated])
+        self.defaults = ca.DM([_number(v.value) for v in self.tunable])
+        self.state_starts = [v.start for v in dae.states]
+        self.dae = dae
+
+    def _constant_values(self, constants) -> list[ca.DM]:
+        values = [c.value for c in constants]
+        for _ in range(len(values) + 1):  # constants bound to expressions of other constants
+            if all(_is_number(v) for v in values):
+                return [ca.DM(_number(v)) for v in values]
+            values = [v if _is_number(v) else ca.substitute(ca.MX(v), ca.vertcat(*self._constants_mx),
+                                                             ca.vertcat(*map(ca.MX, values)))
+                      for v in values]
+        raise UnsupportedModelError(f"{self.model_name}: constants {self._constants_mx} are not constant")
+
+    def expression(self, value) -> ca.SX:
+        """An MX expression (or number) of pymoca's symbols as SX in this translation's symbols."""
+        if _is_number(value):
+            return ca.SX(_number(value))
+        function = ca.Function("translate", self._mx + self._constants_mx, [ca.MX(value)])
+        return function(*self._sx, *self._constants)
+
+    @property
+    def residual_inputs(self) -> list[ca.SX]:
+        """The arguments (t, x, der(x), z, u, constants, p) of pymoca's functions, as SX."""
+        return [self.time, _column(self.x), _column(self.dx), _column(self.z), _column(self.input_arguments),
+                _column(self._constants), _column(self.p_all)]
+
+    def call(self, function: ca.Function) -> ca.SX:
+        """A pymoca function of (t, x, der(x), z, u, constants, p), on this translation's symbols,
+        the calculated parameters replaced by their values."""
+        if function.n_out() == 0:
+            return ca.SX(0, 1)
+        return self.with_tunable_parameters(function(*self.residual_inputs))
+
+    def _resolve_calculated(self, values: list[ca.SX]) -> list[ca.SX]:
+        names = [s.name() for s in self.p_calculated]
+        calculated = ca.vertcat(*self.p_calculated)
+        resolved = ca.vertcat(*values)
+        for _ in range(len(values) + 1):
+            if not values or not ca.depends_on(resolved, calculated):
+                return [resolved[i] for i in range(len(values))]
+            resolved = ca.substitute(resolved, calculated, resolved)
+        raise UnsupportedModelError(
+            f"{self.model_name}: the bindings of parameters {', '.join(names)} depend on each other in a cycle")
+
+    def with_tunable_parameters(self, expression: ca.SX) -> ca.SX:
+        """``expression`` with every calculated parameter replaced by its value."""
+        if not self.p_calculated:
+            return expression
+        return ca.substitute(expression, ca.vertcat(*self.p_calculated), ca.vertcat(*self.calculated_values))
+
+    def explicit_substitution(self, unknowns: list[ca.SX], solution: list[ca.SX]):
+        """A function taking an expression of (t, x, der(x), z, u, p) to one of (t, x, u, p),
+        ``unknowns`` replaced by their ``solution``."""
+        unknowns, values = _column(unknowns), _column(solution)
+
+        def to_explicit(expression: ca.SX) -> ca.SX:
+            expression = self.with_tunable_parameters(expression)
+            return ca.substitute(expression, unknowns, values) if unknowns.numel() else expression
+
+        return to_explicit
+
+    def default_value(self, value, name: str) -> float:
+        """The number a binding or start value takes with the tunable parameters' defaults."""
+        expression = self.with_tunable_parameters(self.expression(value))
+        parameters = ca.vertcat(*self.p_tunable)
+        if ca.depends_on(expression, ca.vertcat(self.time, *self.x, *self.dx, *self.z, *self.input_arguments)):
+            raise UnsupportedModelError(
+                f"{self.model_name}: variable {name!r}: start or binding value {value} depends on "
+                "variables; it may use parameters and constants only")
+        evaluate = ca.Function("default", [parameters], [expression])
+        return float(evaluate(self.defaults))
+
+
+def _column(entries: list[ca.SX]) -> ca.SX:
+    """The entries as an SX column, also when there are none (vertcat() would give a DM)."""
+    return ca.vertcat(*entries) if entries else ca.SX(0, 1)
+
+
+def _number(value) -> float:
+    return float(ca.evalf(value)) if isinstance(value, ca.MX) else float(value)
+
+
+def _is_number(value) -> bool:
+    if isinstance(value, (ca.MX, ca.SX)):
+        return value.is_constant()
+    try:
+        float(value)
+        return True
+    except (TypeError, ValueError):
+        return False
 
 
 def _solve_sorted(model_name, residual: ca.SX, unknowns: list[ca.SX], unknown_names, equation_texts) -> list[ca.SX]:

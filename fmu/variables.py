@@ -2,7 +2,7 @@
 
 The generic C wrapper keeps every variable in one array indexed by value reference (Integer
 and Boolean values too, as doubles). The table orders the variables in contiguous groups —
-time, parameters, discrete variables, states, derivatives, inputs, algebraics — so the generated code passes
+time, parameters, discrete variables, calculated parameters, states, derivatives, inputs, algebraics — so the generated code passes
 slices of that array straight to the CasADi functions, and the wrapper checks access rights by
 the group a value reference falls in and, per variable, its type, range and finality
 (``model_variables.c``, :func:`write_variable_attributes`).
@@ -24,6 +24,7 @@ class Kind(str, Enum):
     TIME = "TIME"
     PARAMETER = "PARAMETER"
     DISCRETE = "DISCRETE"  # changed only at events; right after the parameters (one argument of the C functions)
+    CALCULATED_PARAMETER = "CALCULATED_PARAMETER"  # bound to an expression of the parameters
     STATE = "STATE"
     DERIVATIVE = "DERIVATIVE"
     INPUT = "INPUT"
@@ -51,6 +52,9 @@ class TableEntry:
     final: bool = False  # a final parameter: calculatedParameter, never settable
     exported: bool = True  # False for the event machinery's own memories, kept out of the XML
     event_indicator: bool = False  # an algebraic variable that is one of the model's event indicators
+    # states the initialisation solves for ("approx": start is Newton's guess) or computes from
+    # parameters ("calculated"); None: the kind's default
+    initial_override: str | None = None
 
     @property
     def causality(self) -> str:
@@ -58,19 +62,23 @@ class TableEntry:
             return "independent"
         if self.kind is Kind.PARAMETER:
             return "calculatedParameter" if self.final else "parameter"
+        if self.kind is Kind.CALCULATED_PARAMETER:
+            return "calculatedParameter"
         if self.kind is Kind.INPUT:
             return "input"
         return "output" if self.is_output else "local"
 
     @property
     def variability(self) -> str:
-        if self.kind is Kind.PARAMETER:
+        if self.kind in (Kind.PARAMETER, Kind.CALCULATED_PARAMETER):
             return "fixed"
         return "continuous" if self.type_name == "Real" and self.kind is not Kind.DISCRETE else "discrete"
 
     @property
     def initial(self) -> str | None:
         """FMI ``initial`` attribute; None where the standard forbids it."""
+        if self.initial_override:
+            return self.initial_override
         if self.kind is Kind.PARAMETER:
             return "calculated" if self.final else "exact"
         if self.kind in (Kind.STATE, Kind.DISCRETE):
@@ -81,11 +89,12 @@ class TableEntry:
 
     @property
     def has_start(self) -> bool:
-        return self.kind in (Kind.STATE, Kind.DISCRETE, Kind.INPUT) or (self.kind is Kind.PARAMETER and not self.final)
+        return (self.kind in (Kind.STATE, Kind.DISCRETE, Kind.INPUT) and self.initial != "calculated") or (
+            self.kind is Kind.PARAMETER and not self.final)
 
     @property
     def is_calculated_parameter(self) -> bool:
-        return self.kind is Kind.PARAMETER and self.final
+        return (self.kind is Kind.PARAMETER and self.final) or self.kind is Kind.CALCULATED_PARAMETER
 
     @property
     def c_identifier(self) -> str:
@@ -116,11 +125,12 @@ class VariableTable:
 
 
 def variable_table(model: ExplicitModel) -> VariableTable:
-    """Lay out ``model``'s variables: time, parameters, discrete, states, derivatives, inputs, algebraics
-    (the event indicators last)."""
+    """Lay out ``model``'s variables: time, parameters, discrete, calculated parameters, states,
+    derivatives, inputs, algebraics (the event indicators last)."""
     rows: list[TableEntry] = []
 
-    def add(kind: Kind, variable: Variable, is_output: bool, event_indicator: bool = False) -> None:
+    def add(kind: Kind, variable: Variable, is_output: bool, event_indicator: bool = False,
+            initial_override: str | None = None) -> None:
         low = -math.inf if variable.minimum is None else variable.minimum
         high = math.inf if variable.maximum is None else variable.maximum
         if not low <= variable.start <= high:  # the FMU would refuse its own start value
@@ -129,7 +139,7 @@ def variable_table(model: ExplicitModel) -> VariableTable:
         rows.append(TableEntry(len(rows), variable.name, kind, variable.start, variable.unit, variable.description,
                                is_output, None, variable.type_name, variable.minimum, variable.maximum,
                                variable.nominal, variable.quantity, variable.display_unit, variable.final,
-                               event_indicator=event_indicator))
+                               event_indicator=event_indicator, initial_override=initial_override))
 
     rows.append(TableEntry(0, "time", Kind.TIME, 0.0, "s", "Simulation time", False, quantity="Time"))
     for v in model.parameters:
@@ -139,10 +149,18 @@ def variable_table(model: ExplicitModel) -> VariableTable:
             add(Kind.DISCRETE, v, v.name in model.outputs)
         for name, start in zip(model.events.hidden_names, model.events.hidden_starts):
             rows.append(TableEntry(len(rows), name, Kind.DISCRETE, start, "", "", False, exported=False))
+    for v in model.calculated_parameters:
+        add(Kind.CALCULATED_PARAMETER, v, False)
     state_refs = {}
-    for v in model.states:
+    initialisation = model.initialisation
+    for index, v in enumerate(model.states):
         state_refs[v.name] = len(rows)
-        add(Kind.STATE, v, v.name in model.outputs)
+        initial = None
+        if initialisation and index in initialisation.free:
+            initial = "approx"
+        elif initialisation and index in initialisation.start_values:
+            initial = "calculated"
+        add(Kind.STATE, v, v.name in model.outputs, initial_override=initial)
     for v in model.states:
         rows.append(TableEntry(len(rows), f"der({v.name})", Kind.DERIVATIVE, 0.0, _derivative_unit(v.unit),
                                f"Time derivative of {v.name}", False, state_refs[v.name]))

@@ -103,6 +103,16 @@ static int all_finite(const double *values, size_t n) {
     return 1;
 }
 
+/* An assertion that fails rejects the step: logged with its message, Discard to the caller. */
+static int assertions_hold(Instance *instance, double time, const double x[]) {
+    const double *values = instance->s.values;
+    int code = model_check(time, x, values + FIRST_INPUT, values + FIRST_PARAMETER);
+    if (code == 0) return 1;
+    if (code == 1) log_error(instance, "evaluation of the assertions failed at time %.17g", time);
+    else log_error(instance, "assertion failed at time %.17g: %s", time, MODEL_CHECK_MESSAGES[code - 2]);
+    return 0;
+}
+
 /* Derivatives and algebraics are computed on demand, after any change of time, states or inputs. */
 static Status update_outputs(Instance *instance) {
     if (instance->s.outputs_valid) return STATUS_OK;
@@ -115,6 +125,8 @@ static Status update_outputs(Instance *instance) {
         log_error(instance, "model evaluation gave NaN or infinity at time %.17g", instance->s.values[VR_TIME]);
         return fail(instance, STATUS_ERROR);
     }
+    if (!assertions_hold(instance, instance->s.values[VR_TIME], instance->s.values + FIRST_STATE))
+        return STATUS_DISCARD;
     instance->s.outputs_valid = 1;
     return STATUS_OK;
 }
@@ -246,6 +258,18 @@ Status enter_initialization(Instance *instance, double tolerance, int tolerance_
 Status exit_initialization(Instance *instance) {
     int states_changed;
     Status status;
+    double residual_norm;
+    int code = model_initialise(instance->s.values, &residual_norm);
+    if (code == 1) {
+        log_error(instance, "initialisation: evaluation of the initial equations failed");
+        return fail(instance, STATUS_ERROR);
+    }
+    if (code >= 2) {
+        log_error(instance, "initialisation: Newton did not converge; residual %g of %s", residual_norm,
+                  MODEL_INITIAL_EQUATIONS[code - 2]);
+        return fail(instance, STATUS_ERROR);
+    }
+    instance->s.outputs_valid = 0;
     /* the initial event: conditions true at the start do not fire, initial() and due samples do */
     if (model_event_reset(instance->s.values) != 0) {
         log_error(instance, "initial event update failed at time %.17g", instance->s.values[VR_TIME]);
@@ -490,6 +514,7 @@ Status do_step(Instance *instance, double current_time, double step_size) {
                     event = 1;
                 }
             }
+            if (!assertions_hold(instance, reached, x_new)) return STATUS_DISCARD;
             time = reached;
             memcpy(x, x_new, sizeof x);
             if (event) {

@@ -140,6 +140,15 @@ int model_evaluate(double values[]);
 int model_jacobian(const double values[], double jacobian[]);
 /* dense d[xdot; z]/dp, column-major, N_STATES + N_ALGEBRAICS rows */
 int model_parameter_jacobian(const double values[], double jacobian[]);
+/* the model's assertions at (t, x, u, p): 0 when all hold, 1 when the evaluation failed,
+ * 2 + k when assertion k fails (its message is MODEL_CHECK_MESSAGES[k]) */
+int model_check(double time, const double x[], const double u[], const double p[]);
+extern const char *const MODEL_CHECK_MESSAGES[];
+/* the states at the start (initial equations by Newton), written into values: 0 on success,
+ * 1 when the evaluation failed, 2 + k when Newton stopped with residual k (the largest, of
+ * size *residual_norm) not met; MODEL_INITIAL_EQUATIONS[k] is its equation */
+int model_initialise(double values[], double *residual_norm);
+extern const char *const MODEL_INITIAL_EQUATIONS[];
 /* the N_EVENT_INDICATORS indicators at (time, x, u, p) (p followed by the discrete variables) */
 int model_event_indicators(double time, const double x[], const double u[], const double p[], double z[]);
 /* one event iteration in place: reinit'ed states and updated discrete variables */
