@@ -354,7 +354,8 @@ class _SxTranslation:
         self.dx = [ca.SX.sym(f"der({v.symbol.name()})") for v in dae.states]
         self.z = [ca.SX.sym(v.symbol.name()) for v in dae.alg_states]
         # pymoca's inputs: the model's inputs u, and the event machinery's variables (fmu.events)
-        self.input_arguments = [event_inputs.get(v.symbol.name()) or ca.SX.sym(v.symbol.name()) for v in dae.inputs]
+        self.input_arguments = [event_inputs[v.symbol.name()] if v.symbol.name() in event_inputs
+                                else ca.SX.sym(v.symbol.name()) for v in dae.inputs]
         self.u = [s for s in self.input_arguments if s.name() not in event_inputs]
         self.p_all = [ca.SX.sym(v.symbol.name()) for v in dae.parameters]
         self._mx = [dae.time, *[v.symbol for v in dae.states], *[v.symbol for v in dae.der_states],

@@ -83,7 +83,7 @@ class TableEntry:
             return "calculated" if self.final else "exact"
         if self.kind in (Kind.STATE, Kind.DISCRETE):
             return "exact"
-        if self.kind in (Kind.DERIVATIVE, Kind.ALGEBRAIC):
+        if self.kind in (Kind.DERIVATIVE, Kind.ALGEBRAIC, Kind.CALCULATED_PARAMETER):
             return "calculated"
         return None
 

@@ -50,9 +50,11 @@ def simulate(path: Path, kind: str, stop: float, start_values=None, output=None,
 
 
 def reference(rhs, x0, times):
-    solution = solve_ivp(rhs, (times[0], times[-1]), x0, t_eval=times, rtol=1e-10, atol=1e-12, method="DOP853")
+    """solve_ivp's solution at ``times`` (repeated at events, as fmpy records them), by its dense
+    output (DOP853's interpolant keeps the integration's accuracy)."""
+    solution = solve_ivp(rhs, (times[0], times[-1]), x0, rtol=1e-10, atol=1e-12, method="DOP853", dense_output=True)
     assert solution.success
-    return solution.y
+    return solution.sol(times)
 
 
 def variables(path: Path) -> dict:
