@@ -22,8 +22,8 @@ import casadi
 import fmpy
 import pymoca
 
-from .errors import (CompilationError, CompilerNotFoundError, MissingLibraryError, ModelNotFoundError,
-                     UnsupportedModelError)
+from .errors import (CompilationError, CompilerNotFoundError, MissingLibraryError, ModelicaSyntaxError,
+                     ModelNotFoundError, UnsupportedModelError)
 from .archive import platform_folders
 from .files import write_atomically
 from .frontend import ModelicaPackage, explain_failure, load_package
@@ -135,8 +135,8 @@ def build_models(modelica_folder: str | Path, out_dir: str | Path, model_names: 
         try:
             built += [build_model(package, name, version, Path(out_dir), source_and_exporter, force)
                       for version in FMI_VERSIONS]
-        except (UnsupportedModelError, MissingLibraryError, ModelNotFoundError, CompilationError,
-                CompilerNotFoundError) as error:
+        except (UnsupportedModelError, MissingLibraryError, ModelNotFoundError, ModelicaSyntaxError,
+                CompilationError, CompilerNotFoundError) as error:  # a library file's syntax: parsed on use
             failures.append(ModelFailure(name, error))
         except Exception as error:  # CasADi or pymoca past the translation: reported as this model's failure
             failures.append(ModelFailure(name, explain_failure(package, name, error)))

@@ -5,7 +5,7 @@ around it: file-and-line syntax errors, libraries (``--library``, like MODELICAP
 of buildable (non-partial) models, declaration descriptions and units, ``final`` modifications,
 and the ``experiment`` annotation.
 
-Four pymoca 0.12 defects are worked around here, each with a test in
+Five pymoca 0.12 defects are worked around here, each with a test in
 ``tests/test_modelica_packaging.py``:
 
 - merging a ``within P;`` file before ``P/package.mo`` keeps only P's classes (its constants,
@@ -15,7 +15,9 @@ Four pymoca 0.12 defects are worked around here, each with a test in
 - ``final`` in a modification (``extends Base(final up = -1)``) is not recorded:
   :func:`_record_final_modifications`;
 - a variable of a derived type (``output SI.Length h "Height"``) loses ``input``/``output``
-  and its description: :func:`_keep_declarations_of_typed_variables`.
+  and its description: :func:`_keep_declarations_of_typed_variables`;
+- a syntax error in a lazily parsed library file does not name the file:
+  :func:`_name_library_syntax_errors`.
 """
 from __future__ import annotations
 
@@ -289,10 +291,11 @@ def _add_final_arguments(modification, prefix: str, finals: set[str]) -> None:
 
 
 def load_package(folder: str | Path, libraries: tuple[str | Path, ...] | list = ()) -> ModelicaPackage:
-    """Parse every ``.mo`` file below ``folder`` and below each library folder.
+    """Parse every ``.mo`` file below ``folder``; load each library folder lazily.
 
-    A library folder is either one package (it holds ``package.mo``) or, like a MODELICAPATH
-    entry, a folder of packages; either way its files are parsed like the package's own.
+    A library folder is either one package (it holds ``package.mo``, the folder named as the
+    package) or, like a MODELICAPATH entry, a folder of packages; a library file is parsed when
+    a model first uses one of its classes.
 
     Raises
     ------
@@ -303,13 +306,16 @@ def load_package(folder: str | Path, libraries: tuple[str | Path, ...] | list = 
     """
     folder = Path(folder).resolve()
     files = _modelica_files(folder)
-    library_files = tuple(path for library in libraries for path in _modelica_files(Path(library).resolve()))
+    library_folders = [Path(library).resolve() for library in libraries]
+    library_files = tuple(path for library in library_folders for path in _modelica_files(library))
     own = _merged_tree(files)
     own_classes = tuple(name for name in own.classes if name not in _BUILTIN_CLASSES)
-    tree = _merged_tree(library_files) if library_files else None
-    if tree is None:
+    if not library_folders:
         tree = own
     else:
+        # a library's classes are parsed when first used (pymoca's MODELICAPATH tree): a large
+        # library costs only what the models use
+        tree = pymoca.parser.modelicapath_to_tree(library_folders)
         clashes = set(own_classes) & set(tree.classes)
         if clashes:
             raise ModelNotFoundError(f"{folder} and a library both define {', '.join(sorted(clashes))}; "
@@ -347,19 +353,39 @@ def _merged_tree(files: tuple[Path, ...]) -> pymoca.ast.Tree:
 
 
 def _parse_file(path: Path) -> pymoca.ast.Tree:
-    text = path.read_text(encoding="utf-8")
     try:
         # uncached: pymoca's parse cache would return trees parsed without this module's patches
-        return pymoca.parser.parse(text, bypass_cache=True)
-    except pymoca.parser.ModelicaSyntaxError as error:
-        message = str(error)
+        return pymoca.parser.parse(path.read_text(encoding="utf-8"), bypass_cache=True)
+    except Exception as error:
+        raise _syntax_error(path, error) from None
+
+
+def _syntax_error(path: Path, error: Exception) -> ModelicaSyntaxError:
+    """pymoca's refusal of ``path`` as a syntax error naming the file and line."""
+    message = str(error)
+    if isinstance(error, pymoca.parser.ModelicaSyntaxError):
         match = _LINE_IN_MESSAGE.search(message)
-        reason = _LINE_IN_MESSAGE.sub("", message).strip()
-        raise ModelicaSyntaxError(str(path), int(match.group(1)) if match else None, reason) from None
-    except Exception as error:  # pymoca refuses some valid syntax with bare errors (NotImplementedError)
-        match = re.search(r"\bline (\d+)", str(error))
-        raise ModelicaSyntaxError(str(path), int(match.group(1)) if match else None,
-                                  f"not supported by pymoca: {error}") from None
+        return ModelicaSyntaxError(str(path), int(match.group(1)) if match else None,
+                                   _LINE_IN_MESSAGE.sub("", message).strip())
+    match = re.search(r"\bline (\d+)", message)  # pymoca refuses some valid syntax with bare errors
+    return ModelicaSyntaxError(str(path), int(match.group(1)) if match else None, f"not supported by pymoca: {message}")
+
+
+def _name_library_syntax_errors() -> None:
+    """Patch pymoca's lazily parsed library classes to name their file in a syntax error."""
+    lazy = pymoca.parser.LazyParseClass
+    original = lazy._parse_in_place
+    if getattr(original, "dipc_patched", False):
+        return
+
+    def parse_in_place(self) -> None:
+        try:
+            original(self)
+        except Exception as error:
+            raise _syntax_error(vars(self)["path"], error) from None
+
+    parse_in_place.dipc_patched = True
+    lazy._parse_in_place = parse_in_place
 
 
 def _record_final_modifications() -> None:
@@ -467,6 +493,7 @@ def _keep_declarations_of_typed_variables() -> None:
 
 
 _record_final_modifications()
+_name_library_syntax_errors()
 _resolve_package_constants()
 _keep_declarations_of_typed_variables()
 pymoca_compat.apply()  # expressions, assert, functions: fmu/pymoca_compat.py
@@ -485,7 +512,7 @@ def explain_failure(package: ModelicaPackage, model_name: str, error: Exception)
     with the file and line where the source shows it (pymoca keeps no positions)."""
     from .errors import UnsupportedModelError  # one module of errors; local to keep the import list short
 
-    if isinstance(error, (MissingLibraryError, ModelNotFoundError)) or (
+    if isinstance(error, (MissingLibraryError, ModelNotFoundError, ModelicaSyntaxError)) or (
             isinstance(error, UnsupportedModelError) and error.__cause__ is None):
         return error
     cause = error.__cause__ or error

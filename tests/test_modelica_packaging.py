@@ -13,13 +13,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
-from fmpy.fmi3 import FMU3Slave
+from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from fmu.build import build_models
-from fmu.errors import MissingLibraryError, ModelNotFoundError, UnsupportedModelError
+from fmu.errors import MissingLibraryError, ModelicaSyntaxError, ModelNotFoundError, UnsupportedModelError
 from fmu.frontend import load_package
 from fmu.model_description import base_unit
 from reports.cli import main as dipc
@@ -151,41 +149,60 @@ def test_integer_and_boolean_parameters_are_set_through_their_own_calls(packagin
     np.testing.assert_array_equal(frozen["x"], 1.0)
 
 
-def instantiated(fmu: Path, tmp_path: Path):
-    """A Co-Simulation instance of ``fmu``, instantiated (FMI 2 or 3)."""
-    description = read_model_description(str(fmu))
-    unzipped = extract(str(fmu), str(tmp_path / "unzipped"))
-    slave_class = FMU2Slave if description.fmiVersion == "2.0" else FMU3Slave
-    token = description.guid if description.fmiVersion == "2.0" else description.instantiationToken
-    slave = slave_class(guid=token, unzipDirectory=unzipped, modelIdentifier=description.coSimulation.modelIdentifier,
-                        instanceName="instance")
-    slave.instantiate()
-    return slave, {v.name: v.valueReference for v in description.modelVariables}
+# One set call on a fresh Co-Simulation instance, in a child process: in the full test session
+# native code loaded by earlier tests (pythonfmu's libpython) has crashed later in-process calls.
+SET_ONCE = """
+import sys, tempfile
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+fmu, name, value, accessor = sys.argv[1:]
+description = read_model_description(fmu)
+fmi2 = description.fmiVersion == "2.0"
+slave = (FMU2Slave if fmi2 else FMU3Slave)(
+    guid=description.guid if fmi2 else description.instantiationToken, instanceName="instance",
+    unzipDirectory=extract(fmu, tempfile.mkdtemp()), modelIdentifier=description.coSimulation.modelIdentifier)
+slave.instantiate()
+vr = {v.name: v.valueReference for v in description.modelVariables}[name]
+try:
+    getattr(slave, accessor)([vr], [int(value) if accessor in ("setInteger", "setInt32") else float(value)])
+    print("ACCEPTED")
+except Exception as error:
+    print("REFUSED", error)
+"""
+
+
+def set_once(fmu: Path, name: str, value, kind: str = "Real") -> str:
+    """What the FMU logs and answers when ``name`` is set to ``value`` through the ``kind`` call."""
+    import subprocess
+    import sys
+
+    version = read_model_description(str(fmu)).fmiVersion
+    accessor = {"Real": "setReal", "Integer": "setInteger"}[kind] if version == "2.0" else \
+        {"Real": "setFloat64", "Integer": "setInt32"}[kind]
+    done = subprocess.run([sys.executable, "-c", SET_ONCE, str(fmu), name, str(value), accessor],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    return done.stdout
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
-def test_a_value_outside_its_range_is_refused_naming_variable_value_and_range(packaging_fmus, version, tmp_path,
-                                                                             capfd):
-    slave, vr = instantiated(packaging_fmus[("Bounded", version)], tmp_path)
-    with pytest.raises(Exception, match="status 3"):
-        slave.setReal([vr["p"]], [2.0]) if version == 2 else slave.setFloat64([vr["p"]], [2.0])
-    assert "p = 2 is outside its range [-1, 1]" in capfd.readouterr().out
-    switched, switched_vr = instantiated(packaging_fmus[("Switched", version)], tmp_path / "switched")
-    with pytest.raises(Exception, match="status 3"):
-        switched.setInteger([switched_vr["n"]], [5]) if version == 2 else switched.setInt32([switched_vr["n"]], [5])
-    assert "n = 5 is outside its range [1, 4]" in capfd.readouterr().out
+def test_a_value_outside_its_range_is_refused_naming_variable_value_and_range(packaging_fmus, version):
+    answer = set_once(packaging_fmus[("Bounded", version)], "p", 2.0)
+    assert "p = 2 is outside its range [-1, 1]" in answer and "REFUSED" in answer and "status 3" in answer
+    assert "ACCEPTED" in set_once(packaging_fmus[("Bounded", version)], "p", -1.0)  # the range is closed
+    answer = set_once(packaging_fmus[("Switched", version)], "n", 5, "Integer")
+    assert "n = 5 is outside its range [1, 4]" in answer and "REFUSED" in answer
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
-def test_a_value_of_the_wrong_type_is_refused(packaging_fmus, version, tmp_path, capfd):
-    slave, vr = instantiated(packaging_fmus[("Switched", version)], tmp_path)
-    with pytest.raises(Exception, match="status 3"):
-        slave.setReal([vr["n"]], [3.0]) if version == 2 else slave.setFloat64([vr["n"]], [3.0])
-    assert "variable n (vr 1) is of type Integer, not Real" in capfd.readouterr().out
+def test_a_value_of_the_wrong_type_is_refused(packaging_fmus, version):
+    answer = set_once(packaging_fmus[("Switched", version)], "n", 3.0)
+    assert "variable n (vr 1) is of type Integer, not Real" in answer and "REFUSED" in answer
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
-def test_final_parameters_and_constants_are_not_settable(packaging_fmus, version, tmp_path, capfd):
+def test_final_parameters_and_constants_are_not_settable(packaging_fmus, version):
     fmu = packaging_fmus[("Bounded", version)]
     by_name = variables(fmu)
     assert by_name["fixedByDeclaration"].causality == "calculatedParameter"
@@ -193,23 +210,18 @@ def test_final_parameters_and_constants_are_not_settable(packaging_fmus, version
     assert by_name["offset.k"].causality == "calculatedParameter"  # Offset offset(final k = 6)
     assert by_name["p"].causality == "parameter"
     assert "c" not in by_name  # a constant is folded in, never exported as settable
-    slave, vr = instantiated(fmu, tmp_path)
-    with pytest.raises(Exception, match="status 3"):
-        slave.setReal([vr["fixedByModification"]], [1.0]) if version == 2 else \
-            slave.setFloat64([vr["fixedByModification"]], [1.0])
-    assert "fixedByModification (vr 2) is a final parameter; it cannot be set" in capfd.readouterr().out
+    answer = set_once(fmu, "fixedByModification", 1.0)
+    assert "fixedByModification (vr 2) is a final parameter; it cannot be set" in answer and "REFUSED" in answer
     result = simulate_fmu(str(fmu), stop_time=0.1)
     np.testing.assert_array_equal(result["y"], 0.5 + 2 + 3 + 4 + 6)  # p + the finals + c, exact in binary
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
-def test_the_gantry_up_is_not_a_settable_parameter(plant_fmus, version, tmp_path, capfd):
+def test_the_gantry_up_is_not_a_settable_parameter(plant_fmus, version):
     fmu = plant_fmus[("gantry", version)]
     assert variables(fmu)["up"].causality == "calculatedParameter"
-    slave, vr = instantiated(fmu, tmp_path)
-    with pytest.raises(Exception, match="status 3"):
-        slave.setReal([vr["up"]], [1.0]) if version == 2 else slave.setFloat64([vr["up"]], [1.0])
-    assert "up (vr 7) is a final parameter" in capfd.readouterr().out
+    answer = set_once(fmu, "up", 1.0)
+    assert "up (vr 7) is a final parameter" in answer and "REFUSED" in answer
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
@@ -243,9 +255,8 @@ def test_models_without_outputs_or_states_run_in_dipc_simulate(packaging_fmus, t
 
 def test_a_package_constant_is_lost_no_more_when_package_mo_sorts_last():
     # Units.mo sorts before package.mo: parsed first, pymoca would keep only PackagingLib's classes
-    package = load_package(PACKAGE, [LIBRARY])
-    assert "g_n" in package.tree.classes["PackagingLib"].symbols
-    assert package.own_classes == ("PackagingTests",)
+    assert "g_n" in load_package(LIBRARY).tree.classes["PackagingLib"].symbols
+    assert load_package(PACKAGE, [LIBRARY]).own_classes == ("PackagingTests",)
 
 
 # ---- dipc build: which models, libraries, failures --------------------------------------------
@@ -317,6 +328,17 @@ def test_one_failing_model_is_reported_and_the_others_build(tmp_path, capsys):
     assert f"{tmp_path / 'src' / 'Bad.mo'}:4: Bad: undeclared name 'k'" in err and "Traceback" not in err
     assert (tmp_path / "out" / "fmi2" / "Good.fmu").is_file()
     assert not (tmp_path / "out" / "fmi2" / "Bad.fmu").exists()
+
+
+def test_a_syntax_error_in_a_library_file_names_it(tmp_path):
+    library = write_package(tmp_path / "BrokenLib", {"package.mo": "within ;\npackage BrokenLib\nend BrokenLib;\n",
+                                                     "Gain.mo": "within BrokenLib;\nmodel Gain\n  parameter Real k = 2\n"
+                                                                "end Gain;\n"})
+    write_package(tmp_path / "src", {"M.mo": "model M\n  BrokenLib.Gain g;\n  Real x(start = 1, fixed = true);\n"
+                                             "equation\n  der(x) = -g.k*x;\nend M;\n"})
+    [failure] = build_models(tmp_path / "src", tmp_path / "out", libraries=[library]).failures
+    with pytest.raises(ModelicaSyntaxError, match=r"BrokenLib/Gain\.mo:4: Modelica syntax error"):
+        raise failure.error
 
 
 def test_vendor_annotations_are_ignored():
