@@ -8,6 +8,8 @@ malformed.
 Examples
 --------
 ``dipc report out/demo``
+
+``dipc report out/demo --pdf full``
 """
 from __future__ import annotations
 
@@ -33,8 +35,9 @@ def register(subparsers) -> None:
                     "1 when it cannot be written, 2 when results.json is missing or malformed.")
     parser.add_argument("directory", type=Path, metavar="DIR",
                         help="results directory holding results.json (written by `dipc validate` or `dipc campaign`)")
-    parser.add_argument("--l1", type=float, default=1.0, help="first link length for the filmstrip [m]")
-    parser.add_argument("--l2", type=float, default=1.0, help="second link length for the filmstrip [m]")
+    parser.add_argument("--pdf", choices=("summary", "full"), default="summary",
+                        help="what report.pdf holds: the first page, failures, findings and figures "
+                             "(summary, the default), or also every check (full)")
     parser.set_defaults(handler=run_report)
 
 
@@ -43,7 +46,7 @@ def run_report(args: argparse.Namespace) -> int:
     from .render import build_report  # matplotlib and WeasyPrint load only for this command
 
     try:
-        written = build_report(args.directory, l1=args.l1, l2=args.l2)
+        written = build_report(args.directory, pdf=args.pdf)
     except ResultsError as error:
         print(f"dipc report: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import io
 import re
+from dataclasses import dataclass
 
 import matplotlib
 import numpy as np
@@ -72,77 +73,123 @@ def tube_signals(frame: pd.DataFrame) -> list[str]:
             if all(column + suffix in frame.columns for suffix in TUBE_SUFFIXES)]
 
 
-def _panel_grid(count: int, title: str) -> tuple[Figure, list]:
-    """A figure with ``count`` panels sharing the time axis, up to three per row.
+def _panel_grid(count: int, title: str, share_x: bool = True,
+                panel_height: float = 1.7) -> tuple[Figure, list]:
+    """A figure with ``count`` panels, up to three per row; by default they share the time axis.
 
     The margins are fixed (in inches) rather than computed by a layout engine: with fifteen
     panels the constrained layout costs as much as drawing the figure.
     """
     columns = min(count, PANELS_PER_ROW)
     rows = -(-count // columns)
-    width, height = 3.2 * columns, 1.7 * rows + 0.6
+    width, height = 3.2 * columns, (panel_height + 0.25) * rows + 0.6
     figure = Figure(figsize=(width, height))
-    figure.subplots_adjust(left=0.75 / width, right=1 - 0.15 / width, bottom=0.5 / height,
-                           top=1 - 0.55 / height, wspace=0.45, hspace=0.6)
-    grid = figure.subplots(rows, columns, sharex=True, squeeze=False).ravel()
+    figure.subplots_adjust(left=0.85 / width, right=1 - 0.15 / width, bottom=0.55 / height,
+                           top=1 - 0.55 / height, wspace=0.55, hspace=0.75)
+    grid = figure.subplots(rows, columns, sharex=share_x, squeeze=False).ravel()
     for unused in grid[count:]:
         unused.set_visible(False)
-    for axes in grid[count - columns:count]:
-        axes.xaxis.set_tick_params(labelbottom=True)
-        axes.set_xlabel("time [s]")
+    if share_x:
+        for axes in grid[count - columns:count]:
+            axes.xaxis.set_tick_params(labelbottom=True)
+            axes.set_xlabel("time [s]")
     figure.suptitle(title, fontsize=10)
     return figure, list(grid[:count])
 
 
-def _tube_use(measured: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> str:
-    """How far into its tube a signal goes, as a title suffix (``"  (<= 3% of tube)"``).
+def axis_label(name: str, unit: str) -> str:
+    """``"theta1 [rad]"``; a dimensionless or unknown unit gives the name alone."""
+    return f"{name} [{unit}]" if unit and unit != "1" else name
 
-    A tube far wider than the deviation looks empty at the signal's scale; the largest
-    deviation from the tube's centre, as a share of the half-height, says what the plot cannot
-    (above 100% the signal leaves the tube). Samples without a value are ignored.
-    """
-    deviation, half_height = np.abs(measured - (upper + lower) / 2), (upper - lower) / 2
+
+def tube_fraction_text(fraction: float) -> str:
+    """How much of its tube a deviation uses: ``"3% of the tube"``, ``"2.5x the tube"``."""
+    if not np.isfinite(fraction):
+        return "outside a zero-width tube"
+    return f"{fraction:.0%} of the tube" if fraction < 10 else f"{fraction:.3g}x the tube"
+
+
+def _used_fraction(error: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
+    """Largest |FMU - truth| over the tube's half-height on the same side (samples without a
+    value are ignored); above 1 the signal leaves the tube."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        used = np.where(half_height > 0, deviation / half_height,
-                        np.where(deviation > 0, np.inf, 0.0))
+        used = np.where(error >= 0, np.where(upper > 0, error / upper, np.where(error > 0, np.inf, 0.0)),
+                        np.where(lower < 0, error / lower, np.inf))
     used = used[~np.isnan(used)]
-    if not used.size:
-        return ""
-    largest = used.max()
-    return ("  (outside a zero-width tube)" if np.isinf(largest)
-            else f"  (<= {largest:.0%} of tube)")
+    return float(used.max()) if used.size else 0.0
 
 
-def trajectory_figure(frame: pd.DataFrame, title: str) -> str:
-    """FMU against truth: one panel per signal with the tolerance tube, reference and measured.
+def trajectory_figure(frame: pd.DataFrame, title: str, units: dict | None = None,
+                      signals: list[str] | None = None) -> str:
+    """FMU minus truth against the tolerance tube, one panel per signal.
 
-    Samples outside the tube are marked in red, so a failing signal shows where it fails. They
-    and the tube's use in the panel title come from every sample; only the drawn lines are
+    The tube is drawn around zero (its bounds minus the reference), so a deviation a million
+    times smaller than the signal still shows; samples outside the tube are marked in red. The
+    marks and each panel's share of the tube come from every sample; only the drawn lines are
     decimated, so an excursion between drawn samples still shows.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        ``time`` and per signal ``<sig>``, ``<sig>__reference``, ``__lower``, ``__upper``.
+    title : str
+    units : dict, optional
+        {signal: unit} for the axis labels (from the FMU's model description).
+    signals : list of str, optional
+        The signals to draw (default: every signal with a tube).
     """
-    signals = tube_signals(frame)
+    units = units or {}
+    signals = signals or tube_signals(frame)
     figure, panels = _panel_grid(len(signals), title)
     time = frame[TIME_COLUMN].to_numpy()
     drawn = slice(None, None, _stride(len(frame)))
     for axes, signal in zip(panels, signals):
-        measured = frame[signal].to_numpy(dtype=float)
-        lower = frame[signal + "__lower"].to_numpy(dtype=float)
-        upper = frame[signal + "__upper"].to_numpy(dtype=float)
+        reference = frame[signal + "__reference"].to_numpy(dtype=float)
+        error = frame[signal].to_numpy(dtype=float) - reference
+        lower = frame[signal + "__lower"].to_numpy(dtype=float) - reference
+        upper = frame[signal + "__upper"].to_numpy(dtype=float) - reference
         axes.fill_between(time[drawn], lower[drawn], upper[drawn], color="#9ecae1", alpha=0.6,
                           linewidth=0, label="tolerance tube")
-        axes.plot(time[drawn], frame[signal + "__reference"].to_numpy()[drawn], color="#08519c",
-                  linestyle="--", linewidth=1, label="truth")
-        axes.plot(time[drawn], measured[drawn], color="#e6550d", linewidth=1, label="FMU")
-        outside = np.flatnonzero((measured < lower) | (measured > upper))
+        axes.axhline(0.0, color="#08519c", linewidth=0.6)
+        axes.plot(time[drawn], error[drawn], color="#e6550d", linewidth=1, label="FMU − truth")
+        outside = np.flatnonzero((error < lower) | (error > upper))
         if outside.size:
             outside = outside[::_stride(outside.size)]
-            axes.plot(time[outside], measured[outside], "o", color="#cb181d", markersize=2.5,
+            axes.plot(time[outside], error[outside], "o", color="#cb181d", markersize=2.5,
                       label="outside the tube")
-        axes.set_title(f"{signal}{_tube_use(measured, lower, upper)}", fontsize=9)
+        axes.set_title(f"{signal}: {tube_fraction_text(_used_fraction(error, lower, upper))}", fontsize=9)
+        axes.set_ylabel(axis_label(f"{signal} − truth", units.get(signal, "")), fontsize=7)
         axes.tick_params(labelsize=7)
+        axes.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useOffset=False)
+        axes.yaxis.get_offset_text().set_fontsize(7)
         axes.locator_params(nbins=4)  # fewer ticks: each is several SVG elements to draw
         axes.grid(True, linewidth=0.3)
     panels[0].legend(fontsize=6, loc="best")
+    return inline_svg(figure)
+
+
+def energy_drift_figure(frame: pd.DataFrame, title: str, signal: str = "totalEnergy",
+                        bound: float | None = None) -> str:
+    """Total energy relative to its start, E(t) - E(0) [J], of the FMU and the truth, with the
+    energy check's bound when given."""
+    time = frame[TIME_COLUMN].to_numpy()
+    drawn = slice(None, None, _stride(len(frame)))
+    figure = Figure(figsize=(5.5, 2.6), layout="constrained")
+    axes = figure.subplots()
+    for column, label, style in ((signal, "FMU", dict(color="#e6550d")),
+                                 (signal + "__reference", "truth", dict(color="#08519c", linestyle="--"))):
+        energy = frame[column].to_numpy(dtype=float)
+        axes.plot(time[drawn], (energy - energy[0])[drawn], linewidth=1, label=label, **style)
+    if bound is not None:
+        for sign in (1, -1):
+            axes.axhline(sign * bound, color="#cb181d", linewidth=0.6, linestyle=":",
+                         label="energy check bound" if sign > 0 else None)
+    axes.set_xlabel("time [s]")
+    axes.set_ylabel("E(t) − E(0) [J]")
+    axes.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useOffset=False)
+    axes.set_title(title, fontsize=9)
+    axes.grid(True, linewidth=0.3)
+    axes.legend(fontsize=7)
     return inline_svg(figure)
 
 
@@ -166,26 +213,37 @@ def eigenvalue_figure(eigenvalues: Eigenvalues) -> str:
 
 
 def closed_loop_columns(frame: pd.DataFrame) -> list[str]:
-    """The first column of each of x, theta1, theta2 and F (any component prefix)."""
+    """The column of each of x, theta1, theta2 and F, the plant's first (the force as applied,
+    after disturbances), any component prefix."""
     chosen: dict[str, str] = {}
-    for column in frame.columns:
+    for column in sorted(frame.columns, key=lambda c: not c.startswith("plant.")):
         name = signal_name(column)
         if name in CLOSED_LOOP_SIGNALS and name not in chosen:
             chosen[name] = column
     return [chosen[name] for name in CLOSED_LOOP_SIGNALS if name in chosen]
 
 
-def closed_loop_figure(frame: pd.DataFrame, title: str) -> str:
-    """One closed-loop run: a panel per signal of :func:`closed_loop_columns`."""
-    columns = closed_loop_columns(frame)
-    frame = _decimated(frame)
-    figure, panels = _panel_grid(len(columns), title)
-    for axes, column in zip(panels, columns):
-        axes.plot(frame[TIME_COLUMN], frame[column], color="#3182bd", linewidth=1)
-        axes.set_title(column, fontsize=9)
+def closed_loop_figure(runs: dict[str, pd.DataFrame], title: str, units: dict | None = None) -> str:
+    """Closed-loop runs of one scenario, the controllers overlaid: a panel per signal of
+    :func:`closed_loop_columns` (x, theta1, theta2, F), one line per controller."""
+    units = units or {}
+    names = [n for n in CLOSED_LOOP_SIGNALS if any(signal_name(c) == n for f in runs.values()
+                                                    for c in closed_loop_columns(f))]
+    figure, panels = _panel_grid(len(names), title)
+    for controller, frame in runs.items():
+        columns = {signal_name(c): c for c in closed_loop_columns(frame)}
+        frame = _decimated(frame)
+        for axes, name in zip(panels, names):
+            if name in columns:
+                axes.plot(frame[TIME_COLUMN], frame[columns[name]], linewidth=1, label=controller)
+    for axes, name in zip(panels, names):
+        axes.set_title(name, fontsize=9)
+        axes.set_ylabel(axis_label(name, units.get(name, "")), fontsize=7)
         axes.tick_params(labelsize=7)
+        axes.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4), useOffset=False)
         axes.locator_params(nbins=4)
         axes.grid(True, linewidth=0.3)
+    panels[0].legend(fontsize=6, loc="best")
     return inline_svg(figure)
 
 
@@ -229,33 +287,56 @@ def filmstrip_columns(frame: pd.DataFrame) -> dict[str, str] | None:
     return columns if len(columns) == 3 else None
 
 
+POSITION_SIGNALS = ("xm1", "zm1", "xm2", "zm2", "xm3", "zm3")
+
+
+def recorded_positions(frame: pd.DataFrame) -> dict[str, str] | None:
+    """{"xm1", ..., "zm3": column} when the trajectory records the three masses' positions
+    (the FMU's outputs, from its own parameters), else None."""
+    columns = {}
+    for column in frame.columns:
+        name = signal_name(column)
+        if name in POSITION_SIGNALS:
+            columns.setdefault(name, column)
+    return columns if len(columns) == len(POSITION_SIGNALS) else None
+
+
 def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
                      l2: float = 1.0) -> str:
     """Frames of the cart and pendulum at evenly spaced times, in rows of four.
 
-    Every frame shares one scale and a window centred on the cart, so the swing reads
+    The geometry is the run's own: the masses' recorded positions (xm1 ... zm3) when the
+    trajectory has them, else the kinematics of x, theta1, theta2 with the scenario's link
+    lengths. Every frame shares one scale and a window centred on the cart, so the swing reads
     directly across frames; the cart's travel is given in each frame's label.
 
     Parameters
     ----------
     frame : DataFrame
-        A trajectory with ``time`` and x, theta1, theta2 columns (any component prefix).
+        A trajectory with ``time`` and the positions or x, theta1, theta2 columns (any
+        component prefix).
     title : str
     up : {1, -1}
-        See :func:`mass_positions`.
+        See :func:`mass_positions` (used without recorded positions).
     l1, l2 : float
-        Link lengths [m].
+        The scenario's link lengths [m] (used without recorded positions).
 
     Returns
     -------
     str
         The inline SVG.
     """
-    columns = filmstrip_columns(frame)
     samples = frame.iloc[np.linspace(0, len(frame) - 1, FILMSTRIP_FRAMES).round().astype(int)]
-    cart, m2, m3 = mass_positions(samples[columns["x"]], samples[columns["theta1"]],
-                                  samples[columns["theta2"]], up, l1, l2)
-    reach = l1 + l2 + 0.2
+    recorded = recorded_positions(frame)
+    if recorded is not None:
+        cart, m2, m3 = (np.stack([samples[recorded[f"xm{k}"]].to_numpy(dtype=float),
+                                  samples[recorded[f"zm{k}"]].to_numpy(dtype=float)]) for k in (1, 2, 3))
+    else:
+        columns = filmstrip_columns(frame)
+        cart, m2, m3 = mass_positions(samples[columns["x"]], samples[columns["theta1"]],
+                                      samples[columns["theta2"]], up, l1, l2)
+    reach = float(np.max(np.hypot(m3[0] - cart[0], m3[1] - cart[1]).max(initial=0.0))) + 0.2
+    reach = max(reach, float(np.max(np.abs(m2[0] - cart[0]), initial=0.0)) + 0.2)
     # Vertical extent from the frames drawn: the upright pendulum needs no room below the
     # rail, the crane none above it, unless a frame swings there.
     heights = np.concatenate([m2[1], m3[1], [-CART_HEIGHT, CART_HEIGHT]])
@@ -286,15 +367,163 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
     return inline_svg(figure)
 
 
+#: Order of the co-simulation error in the communication step h: inputs held constant over a
+#: step (zero-order hold) make the coupling first-order, Jacobi and Gauss-Seidel alike.
+EXPECTED_COUPLING_ORDER = 1
+
+
+def observed_order(steps, errors) -> float:
+    """Slope of the least-squares line through (log h, log error): the observed order."""
+    return float(np.polyfit(np.log(steps), np.log(errors), 1)[0])
+
+
 def step_size_figure(study: StepSizeStudy) -> str:
-    """Co-simulation error against communication step, log-log, one line per coupling order."""
-    figure = Figure(figsize=(5, 3.6), layout="constrained")
+    """Co-simulation error against communication step, log-log, one line per coupling order,
+    each with its observed order, and a line of the expected order through the first."""
+    figure = Figure(figsize=(5.5, 3.8), layout="constrained")
     axes = figure.subplots()
+    steps = np.asarray(study.steps, dtype=float)
     for order, errors in study.errors.items():
-        axes.loglog(study.steps, errors, "o-", markersize=4, label=order)
-    axes.set_xlabel("communication step [s]")
-    axes.set_ylabel("error")
+        axes.loglog(steps, errors, "o-", markersize=4,
+                    label=f"{order}: observed order {observed_order(steps, errors):.2f}")
+    first = np.asarray(next(iter(study.errors.values())), dtype=float)
+    expected = first[-1] * (steps / steps[-1]) ** EXPECTED_COUPLING_ORDER
+    axes.loglog(steps, expected, color="#777777", linestyle=":", linewidth=1,
+                label=f"expected order {EXPECTED_COUPLING_ORDER} (∝ h)")
+    axes.set_xlabel("communication step h [s]")
+    axes.set_ylabel("max |state − reference| [SI units]")
+    axes.set_title("error against a run at a tenth of the smallest step", fontsize=9)
     axes.grid(True, which="both", linewidth=0.3)
     axes.legend(fontsize=8)
     return inline_svg(figure)
 
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One scenario of a sweep: its swept values, facet (plant/controller), verdict, metrics."""
+
+    scenario_id: str
+    values: dict
+    facet: str
+    failing: bool
+    metrics: dict
+
+
+#: Metrics a sweep is drawn for: key in SweepPoint.metrics, label, unit; "failing" is the verdict.
+SWEEP_METRICS = (("failing", "verdict (red: fails)", ""), ("settling_time", "settling time", "s"),
+                 ("final_error", "final error", "SI units"), ("peak_force", "peak |F|", "N"),
+                 ("tube_fraction", "worst share of the tube", ""))
+MAX_SWEEP_PANELS = 12
+FAILING_COLOUR = "#cb181d"
+
+
+def _metric_value(point: SweepPoint, key: str) -> float:
+    if key == "failing":
+        return 1.0 if point.failing else 0.0
+    value = point.metrics.get(key)
+    return np.nan if value is None else float(value)
+
+
+def _mark_failing(axes, x: float, y: float, point: SweepPoint, panel: int) -> None:
+    # One text per failing scenario, its id in the SVG element id: the report can be checked
+    # for exactly which scenarios are marked.
+    axes.text(x, y, "×", ha="center", va="center", fontsize=9, color="black", fontweight="bold",
+              gid=f"failing-{point.scenario_id}-{panel}")
+
+
+def _heat_map(axes, points: list[SweepPoint], x_name: str, y_name: str, key: str, panel: int,
+              x_values: list, y_values: list, units: dict):
+    grid = np.full((len(y_values), len(x_values)), np.nan)
+    for point in points:
+        grid[y_values.index(point.values[y_name]), x_values.index(point.values[x_name])] = _metric_value(point, key)
+    colours = (matplotlib.colors.ListedColormap(["#1a7f37", FAILING_COLOUR]) if key == "failing"
+               else matplotlib.colormaps["viridis"].copy())
+    colours.set_bad("#dddddd")  # no value: the run did not settle, or no such scenario
+    finite = grid[np.isfinite(grid)]
+    if key == "failing":
+        scale = {"vmin": 0, "vmax": 1}
+    elif finite.size and finite.min() > 0 and finite.max() > 100 * finite.min():
+        scale = {"norm": matplotlib.colors.LogNorm(finite.min(), finite.max())}  # values over decades
+    else:
+        scale = {}
+    mesh = axes.pcolormesh(np.arange(len(x_values) + 1) - 0.5, np.arange(len(y_values) + 1) - 0.5,
+                           np.ma.masked_invalid(grid), cmap=colours, **scale)
+    for point in points:
+        if point.failing:
+            _mark_failing(axes, x_values.index(point.values[x_name]), y_values.index(point.values[y_name]),
+                          point, panel)
+    axes.set_xticks(range(len(x_values)), [f"{v:g}" for v in x_values], fontsize=6, rotation=45)
+    axes.set_yticks(range(len(y_values)), [f"{v:g}" for v in y_values], fontsize=6)
+    axes.set_xlabel(axis_label(x_name, units.get(x_name, "")), fontsize=7)
+    axes.set_ylabel(axis_label(y_name, units.get(y_name, "")), fontsize=7)
+    return mesh
+
+
+def sweep_figure(title: str, points: list[SweepPoint], axes_names: list[str], metrics: list[tuple],
+                 units: dict | None = None) -> str:
+    """A sweep's metrics against its swept values, failing scenarios marked with a cross.
+
+    One swept value: a line per facet (plant and controller) against it, one panel per metric.
+    Two: a heat map per metric (a row per facet). More: small multiples of heat maps over the
+    first two, one per combination of the others (at most :data:`MAX_SWEEP_PANELS`), coloured by
+    the first metric after the verdict. A cell without a value (never settled) is grey.
+
+    Parameters
+    ----------
+    title : str
+    points : list of SweepPoint
+    axes_names : list of str
+        The swept values, each a key of every point's ``values``.
+    metrics : list of (key, label, unit)
+        From :data:`SWEEP_METRICS`, those the points have.
+    units : dict, optional
+        {swept value: unit} for the axis labels.
+    """
+    units = units or {}
+    facets = list(dict.fromkeys(p.facet for p in points))
+    if len(axes_names) == 1:
+        name = axes_names[0]
+        figure, panels = _panel_grid(len(metrics), title, share_x=False)
+        for panel, (axes, (key, label, unit)) in enumerate(zip(panels, metrics)):
+            for facet in facets:
+                members = sorted((p for p in points if p.facet == facet), key=lambda p: p.values[name])
+                x = [p.values[name] for p in members]
+                axes.plot(x, [_metric_value(p, key) for p in members], "o-", markersize=3, linewidth=1,
+                          label=facet or None)
+                for p in members:
+                    if p.failing:
+                        _mark_failing(axes, p.values[name], _metric_value(p, key) if key != "failing" else 1.0,
+                                      p, panel)
+            axes.set_xlabel(axis_label(name, units.get(name, "")), fontsize=7)
+            axes.set_ylabel(axis_label(label, unit), fontsize=7)
+            axes.tick_params(labelsize=7)
+            axes.grid(True, linewidth=0.3)
+        if any(facets):
+            panels[0].legend(fontsize=6)
+        return inline_svg(figure)
+    x_name, y_name = axes_names[:2]
+    x_values = sorted({p.values[x_name] for p in points})
+    y_values = sorted({p.values[y_name] for p in points})
+    if len(axes_names) == 2:
+        layout = [(facet, key, label, unit, [p for p in points if p.facet == facet])
+                  for facet in facets for key, label, unit in metrics]
+    else:
+        key, label, unit = next((m for m in metrics if m[0] != "failing"), metrics[0])
+        others = axes_names[2:]
+        combinations: dict[tuple, list[SweepPoint]] = {}
+        for p in points:
+            combinations.setdefault((p.facet, *(p.values[o] for o in others)), []).append(p)
+        layout = [(", ".join([combination[0], *(f"{o} = {v:g}" for o, v in zip(others, combination[1:]))]
+                             ).strip(", "), key, label, unit, members)
+                  for combination, members in sorted(combinations.items(), key=lambda item: str(item[0]))]
+    shown = layout[:MAX_SWEEP_PANELS]
+    figure, panels = _panel_grid(len(shown), title + (f" (first {MAX_SWEEP_PANELS} of {len(layout)} panels)"
+                                                      if len(layout) > MAX_SWEEP_PANELS else ""),
+                                 share_x=False, panel_height=2.3)
+    for panel, (axes, (facet, key, label, unit, members)) in enumerate(zip(panels, shown)):
+        mesh = _heat_map(axes, members, x_name, y_name, key, panel, x_values, y_values, units)
+        axes.set_title(f"{facet}: {axis_label(label, unit)}" if facet else axis_label(label, unit), fontsize=8)
+        if key != "failing":
+            colourbar = figure.colorbar(mesh, ax=axes, fraction=0.08, pad=0.02)
+            colourbar.ax.tick_params(labelsize=6)
+    return inline_svg(figure)

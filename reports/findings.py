@@ -76,6 +76,22 @@ class Finding:
         parts.append(FMU_CONSEQUENCE)
         return ". ".join(part[0].upper() + part[1:] for part in parts) + "."
 
+    @property
+    def short_consequence(self) -> str:
+        """The consequence in a few words, for the first page."""
+        def listed(stages: list[str]) -> str:
+            names = [stage.split(" (")[0] for stage in stages]
+            return ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+
+        parts = []
+        if self.affected:
+            parts.append(f"disagree too: {listed(self.affected)}")
+        if self.not_affected:
+            parts.append(f"agree: {len(self.not_affected)} later stage{'s' if len(self.not_affected) > 1 else ''}")
+        if not parts:
+            parts.append("nothing printed later builds on it")
+        return "; ".join(parts) + "; FMUs not affected"
+
     def to_json(self) -> dict:
         """The finding as summary.json and JUnit properties give it."""
         record = self.record

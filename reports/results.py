@@ -14,6 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePath
 from typing import Any
 
+import pyarrow
+
+from validation.record_table import read_record_table
 from validation.records import CheckRecord, Verdict
 
 RESULTS_FILE = "results.json"
@@ -97,6 +100,12 @@ class Results:
         {controller: CSV path}; empty when absent.
     step_size_study : StepSizeStudy or None
     campaign_file : str or None
+    campaign_name : str or None
+    scenarios : list of dict
+        A campaign's scenarios (``id``, ``group``, ``label``, ``verdict``, ``plant``,
+        ``controller``, ``values``, ``parameters``, ``metrics``); empty for ``dipc validate``.
+    axes : dict
+        {group: names of the values that vary within it}.
     """
 
     directory: Path
@@ -107,6 +116,9 @@ class Results:
     closed_loop_runs: dict[str, Path] = field(default_factory=dict)
     step_size_study: StepSizeStudy | None = None
     campaign_file: str | None = None
+    campaign_name: str | None = None
+    scenarios: list[dict] = field(default_factory=list)
+    axes: dict[str, list[str]] = field(default_factory=dict)
 
     @property
     def results_file(self) -> Path:
@@ -241,13 +253,33 @@ def load_results(directory: Path | str) -> Results:
     _require(campaign_file is None or isinstance(campaign_file, str), path,
              "'campaign_file' must be a path (string)")
     study = data.get("step_size_study")
+    scenarios, axes = data.get("scenarios", []), data.get("axes", {})
+    _require(isinstance(scenarios, list) and all(isinstance(row, dict) for row in scenarios), path,
+             "'scenarios' must be a list of objects")
+    _require(isinstance(axes, dict), path, "'axes' must be an object {group: [value names]}")
     return Results(
         directory=directory,
-        records=[_record(record, index, path) for index, record in enumerate(data["records"])],
+        records=_records(data, directory, path),
         provenance=data["provenance"],
         trajectories=_path_map(data["trajectories"], "trajectories", directory, path),
         eigenvalues=_eigenvalues(data.get("eigenvalues", {}), path),
         closed_loop_runs=_path_map(data.get("closed_loop_runs", {}), "closed_loop_runs",
                                    directory, path),
         step_size_study=None if study is None else _step_size_study(study, path),
-        campaign_file=campaign_file)
+        campaign_file=campaign_file, campaign_name=data.get("campaign_name"),
+        scenarios=scenarios, axes=axes)
+
+
+def _records(data: dict, directory: Path, path: Path) -> list[CheckRecord]:
+    """The inline records, then those of ``records_file`` (a campaign's Parquet table)."""
+    records = [_record(record, index, path) for index, record in enumerate(data["records"])]
+    table = data.get("records_file")
+    if table is None:
+        return records
+    _require(isinstance(table, str), path, "'records_file' must be a path (string)")
+    try:
+        for index, record in enumerate(read_record_table(directory / table), start=len(records)):
+            records.append(_record(record, index, directory / table))
+    except (OSError, pyarrow.ArrowException) as error:
+        raise ResultsError(f"{directory / table}: unreadable record table ({error})") from None
+    return records

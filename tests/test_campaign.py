@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from validation.campaign import CampaignError, load_campaign
+from reports.render import build_report
+from validation import campaign_runner
 from validation.campaign_runner import load_stored, run_campaign
 from validation.records import Verdict
 
@@ -293,3 +296,39 @@ plants = ["inverted"]
     assert {r["stage"] for r in stored["records"]} == {"fmu:linearisation"}
     results = json.loads((tmp_path / "out" / "results.json").read_text())
     assert results["trajectories"] == {}
+
+
+def test_a_sweep_is_drawn_as_a_heat_map_marking_its_failing_scenarios(fmu_folder, tmp_path, monkeypatch):
+    """The LQR on the upright plant over m2 x theta1(0). A handful of records is enough to make
+    the runner store them as Parquet (the limit is lowered), which the report then reads."""
+    monkeypatch.setattr(campaign_runner, "INLINE_RECORDS", 10)
+    campaign = load_campaign(campaign_file(tmp_path, fmu_folder, """
+[[scenarios]]
+name = "masses"
+checks = ["closed_loop"]
+plants = ["inverted"]
+controllers = ["lqr"]
+stop_time = 10.0
+step_size = 0.01
+parameters = { m2 = [0.5, 1.0, 3.0] }
+initial = { theta1 = [0.05, 0.3] }
+"""))
+    out = tmp_path / "out"
+    run_campaign(campaign, out, workers=2, progress=False)
+    results = json.loads((out / "results.json").read_text())
+    assert results["records"] == [] and results["records_file"] == "records.parquet"
+    assert results["axes"]["masses"] == ["m2", "theta1(0)"]
+    build_report(out)
+    html = (out / "report.html").read_text()
+    sweeps = html[html.index('<section id="sweeps">'):html.index("</section>", html.index('<section id="sweeps">'))]
+    marked = set(re.findall(r'id="f[0-9a-f]{10}-failing-([0-9a-f]{16})-\d+"', sweeps))
+    stored = {s.id: load_stored(out, s) for s in campaign.scenarios}
+    failing = {scenario_id for scenario_id, data in stored.items() if data["verdict"] != Verdict.PASS.value}
+    # A sweep that fails nowhere or everywhere would not show that the marks follow the verdicts.
+    assert failing and len(failing) < len(stored)
+    assert marked == failing
+    assert "theta1(0)" in sweeps and "settling time [s]" in sweeps
+    records = [r for data in stored.values() for r in data["records"]]
+    checks = json.loads((out / "summary.json").read_text())["fmu_checks"]
+    assert checks["total"] == len(records)
+    assert checks["fail"] == sum(r["verdict"] == "fail" for r in records) > 0

@@ -14,6 +14,7 @@ import json
 import re
 import shutil
 import subprocess
+import urllib.parse
 import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
@@ -38,6 +39,8 @@ SIGNALS = ("x", "theta1", "theta2")
 TUBE_HALF_WIDTH = 0.01
 MISSING_TRAJECTORY = "InvertedDoublePendulum/crashed"
 REPORT_FILES = ("report.html", "report.pdf", "junit.xml", "summary.json")
+#: (truth, FMU) eigenvalue texts of the synthetic eigenvalue checks, 1/s.
+EIGENVALUES = (("-6.809853+0.000000j", "-6.809850+0.000000j"), ("6.809853+0.000000j", "6.809851+0.000000j"))
 CHROMIUM = shutil.which("chromium")
 POPPLER = shutil.which("pdftoppm") and shutil.which("pdftotext") and shutil.which("pdfimages")
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
@@ -126,9 +129,10 @@ def write_results_dir(directory: Path, audit_records: list[CheckRecord] = (), *,
             trajectories[f"{stem}/{scenario}"] = relative
             records += [_trajectory_record(stem, scenario, signal, fails and signal == "theta1")
                         for signal in SIGNALS]
-    records.append(CheckRecord("eigenvalues", "fmu:eigenvalues", "lambda[0]", 3.1416, 3.1417,
-                               1e-3, Verdict.PASS, scenario=FMU_STEMS[0],
-                               extra={"fmu": fmu_path(FMU_STEMS[0])}))
+    for k, (truth_value, fmu_value) in enumerate(EIGENVALUES):
+        records.append(CheckRecord("eigenvalues", "fmu:eigenvalues", f"eig[{k}] vs truth", truth_value,
+                                   fmu_value, "|re|, |im| of the difference <= 1e-05 1/s", Verdict.PASS,
+                                   scenario="default_parameters", extra={"fmu": fmu_path(FMU_STEMS[0])}))
     if failing_fmu:
         records.append(CheckRecord("energy", "fmu:energy", "totalEnergy", 0.0, None, 1e-6,
                                    Verdict.ERROR, "signal totalEnergy missing from the FMU",
@@ -269,7 +273,7 @@ def test_failing_fmu_check_fails_the_verdict_but_exits_0(failing_report):
         assert f"wrote {directory / name}" in printed
     summary = _summary(directory)
     assert summary["verdict"] == "FAIL"
-    assert {k: summary["fmu_checks"][k] for k in ("pass", "fail", "error")} == {"pass": 12, "fail": 1, "error": 1}
+    assert {k: summary["fmu_checks"][k] for k in ("pass", "fail", "error")} == {"pass": 13, "fail": 1, "error": 1}
     html = (directory / "report.html").read_text()
     assert 'class="verdict verdict-fail"' in html
     assert "leaves the tolerance tube at t = 1.51 s" in html
@@ -404,18 +408,30 @@ def test_html_is_self_contained(passing_report):
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html), "external resource"
     assert not re.search(r"<(link|img|iframe)\b", html)
     assert "@import" not in html
-    for section in ("checks", "audit", "trajectories", "eigenvalues", "closed-loop", "filmstrip",
-                    "step-size", "provenance"):
-        assert f'<section id="{section}">' in html
-    assert html.count("<svg") == 4 + 1 + 2 + 2 + 1  # tubes, eigenvalues, runs, filmstrips, study
+    for section in ("answer", "findings-detail", "trajectories", "eigenvalues", "closed-loop", "filmstrip",
+                    "step-size", "checks", "provenance"):
+        assert f'<section id="{section}"' in html
+    # error plots of 4 trajectories, 1 eigenvalue plot, the 2 controllers in 1 overlay, a
+    # filmstrip per run, the step-size study
+    assert html.count("<svg") == 4 + 1 + 1 + 2 + 1
 
 
-def test_optional_sections_absent_without_their_data(failing_report):
+def test_no_empty_sections_without_their_data(failing_report):
     html = (failing_report[0] / "report.html").read_text()
-    for section in ("eigenvalues", "closed-loop", "step-size"):
+    for section in ("eigenvalues", "closed-loop", "step-size", "filmstrip", "energy", "sweeps", "findings-detail"):
         assert f'<section id="{section}">' not in html
-    # Without closed-loop runs the filmstrip is drawn from the first FMU trajectory.
-    assert '<section id="filmstrip">' in html
+    assert "The hand derivation was not audited in this run." in html
+
+
+def test_first_page_tables_name_the_fmus_and_the_eigenvalues(passing_report):
+    html = (passing_report[0] / "report.html").read_text()
+    answer = html[html.index('<section id="answer"'):html.index("</section>", html.index('<section id="answer"'))]
+    for stem in FMU_STEMS:
+        assert f"{stem}.fmu" in answer and f"DIPC.{stem}" in answer
+    for truth_value, fmu_value in EIGENVALUES:
+        assert truth_value in answer and fmu_value in answer
+    # The check matrix: every FMU check stage against both FMUs.
+    assert "<th>fmu:trajectory</th>" in answer and "6/6" in answer
 
 
 def _chromium(url: str, user_data: Path, *options: str) -> subprocess.CompletedProcess:
@@ -452,46 +468,95 @@ def test_html_in_chromium_without_console_errors_shows_verdict(report, request, 
     assert banner[:250].sum() > 20_000, "verdict banner not visible at the top"
 
 
+def _rendered_rows(dom: str) -> list[dict]:
+    """The attributes of the appendix rows the page's script drew."""
+    table = dom[dom.index('<table id="checks-table"'):]
+    table = table[:table.index("</table>")]
+    return [dict(re.findall(r'([\w-]+)="([^"]*)"', attributes))
+            for attributes in re.findall(r"<tr ([^>]*data-verdict[^>]*)>", table)]
+
+
 @needs_chromium
-def test_html_filters_follow_the_url_fragment(passing_report, tmp_path):
+def test_html_appendix_filters_follow_the_url_fragment(passing_report, tmp_path):
     directory, data = passing_report
-    url = (directory / "report.html").resolve().as_uri() + "#verdict=fail&stage=line+116"
+    stage = next(r["stage"] for r in data["records"] if r["verdict"] == "fail" and not r["fmu_check"])
+    url = (directory / "report.html").resolve().as_uri() + "#" + urllib.parse.urlencode(
+        {"verdict": "fail", "stage": stage})
     run = _chromium(url, tmp_path / "profile", "--dump-dom")
     assert run.returncode == 0 and _console_messages(run.stderr) == []
-    rows = [dict(re.findall(r'([\w-]+)="([^"]*)"', attributes))
-            for attributes in re.findall(r"<tr ([^>]*data-verdict[^>]*)>", run.stdout)]
-    assert len(rows) == len(data["records"])
-    shown = [(row["data-verdict"], row["data-stage"]) for row in rows
-             if "hidden" not in row.get("class", "")]
-    assert shown and set(shown) == {("fail", "line 116")}
-    assert f"{len(shown)} of {len(rows)} shown" in run.stdout
+    shown = [(row["data-verdict"], row["data-stage"]) for row in _rendered_rows(run.stdout)]
+    expected = [r for r in data["records"] if r["verdict"] == "fail" and r["stage"] == stage]
+    assert shown == [("fail", stage)] * len(expected) and expected
+    assert f"{len(expected)} of {len(data['records'])} shown" in run.stdout
+
+
+@needs_chromium
+def test_html_appendix_pages_with_failures_first(failing_report, passing_report, tmp_path):
+    for directory, data, *_ in (failing_report, passing_report):
+        records = data["records"]
+        pages = -(-len(records) // 100)
+        first = _rendered_rows(_chromium((directory / "report.html").resolve().as_uri(), tmp_path / "p1",
+                                         "--dump-dom").stdout)
+        failing = [r for r in records if r["verdict"] != "pass"]
+        assert len(first) == min(100, len(records))
+        assert [row["data-verdict"] for row in first[:len(failing)]] == sorted(
+            (r["verdict"] for r in failing), key=["error", "fail"].index)[:100]
+        if pages > 1:
+            run = _chromium((directory / "report.html").resolve().as_uri() + f"#page={pages}", tmp_path / "p2",
+                            "--dump-dom")
+            assert f"page {pages} of {pages}" in run.stdout
+            assert len(_rendered_rows(run.stdout)) == len(records) - 100 * (pages - 1)
+
+
+@needs_chromium
+def test_first_screen_holds_the_findings_and_the_eigenvalues(passing_report, tmp_path):
+    """The report is opened at 1200 x 900 px with a probe appended (the report itself is not
+    changed) that writes where the findings and the eigenvalue table are laid out."""
+    html = (passing_report[0] / "report.html").read_text()
+    probe = ("<script>window.addEventListener('load', function () { var placed = {};"
+             " ['findings', 'eigenvalue-table'].forEach(function (id) {"
+             " var box = document.getElementById(id).getBoundingClientRect();"
+             " placed[id] = [box.top, box.bottom, box.height]; });"
+             " document.body.setAttribute('data-layout', JSON.stringify(placed)); });</script></body>")
+    probed = tmp_path / "probed.html"
+    probed.write_text(html.replace("</body>", probe))
+    run = _chromium(probed.as_uri(), tmp_path / "profile", "--dump-dom")
+    layout = json.loads(re.search(r'data-layout="([^"]*)"', run.stdout).group(1).replace("&quot;", '"'))
+    for element, (top, bottom, height) in layout.items():
+        assert height > 50 and 0 <= top and bottom <= 900, (element, top, bottom)
 
 
 # ---------------------------------------------------------------------------------------------
 # PDF: pages, text, vector figures
 # ---------------------------------------------------------------------------------------------
 
+def _pdf_text(pdf: Path, *options: str) -> str:
+    return subprocess.run(["pdftotext", *options, str(pdf), "-"], check=True, text=True, capture_output=True,
+                          timeout=60).stdout
+
+
 @needs_poppler
-def test_pdf_renders_with_verdicts_and_audit_table(passing_report, audit_records, tmp_path):
+def test_pdf_page_one_is_the_summary(passing_report, audit_records, tmp_path):
     pdf = passing_report[0] / "report.pdf"
     subprocess.run(["pdftoppm", "-r", "30", "-png", str(pdf), str(tmp_path / "page")],
                    check=True, timeout=60)
     pages = sorted(tmp_path.glob("page-*.png"))
-    assert len(pages) >= 3
+    assert 2 <= len(pages) <= 15  # the demo's target; this report holds as much
     assert len(np.unique(np.asarray(Image.open(pages[0]).convert("L")))) > 10
-    text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], check=True, text=True,
-                          capture_output=True, timeout=60).stdout
-    assert "PASS" in text and "FMU checks: 13 pass, 0 fail, 0 error" in text
-    assert "findings about the hand derivation" in text.lower()
-    assert "derivation's term" in text and "truth's term" in text
-    # In content-stream order each table cell's text is contiguous, only wrapped.
-    squeezed = re.sub(r"\s+", "", subprocess.run(["pdftotext", "-raw", str(pdf), "-"], check=True,
-                                                  text=True, capture_output=True,
-                                                  timeout=60).stdout)
+    first = _pdf_text(pdf, "-layout", "-f", "1", "-l", "1")
+    assert "PASS" in first and "FMU checks: 14 pass, 0 fail, 0 error" in first
+    assert "Validation report: default" in first  # the campaign
+    assert "2026-12-13T18:00:00+00:00" in first
+    assert "Findings about the hand derivation" in first
     for record in audit_records:
         if record.verdict is not Verdict.PASS:
-            assert record.element in text
+            assert record.element in first
+    # In content-stream order each table cell's text is contiguous, only wrapped.
+    squeezed = re.sub(r"\s+", "", _pdf_text(pdf, "-raw"))
+    for record in audit_records:
+        if record.verdict is not Verdict.PASS:
             assert re.sub(r"\s+", "", value_text(record.measured)) in squeezed
+            assert re.sub(r"\s+", "", value_text(record.expected)) in squeezed
     # Figures stay vector graphics: the PDF holds no raster image.
     images = subprocess.run(["pdfimages", "-list", str(pdf)], check=True, text=True,
                             capture_output=True, timeout=60).stdout.splitlines()
@@ -499,10 +564,31 @@ def test_pdf_renders_with_verdicts_and_audit_table(passing_report, audit_records
 
 
 @needs_poppler
-def test_pdf_has_no_filters(passing_report):
-    text = subprocess.run(["pdftotext", str(passing_report[0] / "report.pdf"), "-"], check=True,
-                          text=True, capture_output=True, timeout=60).stdout
-    assert not re.search(r"\d+ of \d+ shown", text)
+def test_pdf_tolerances_as_text_no_json_no_broken_words(passing_report, tmp_path):
+    directory = passing_report[0]
+    text = _pdf_text(directory / "report.pdf")
+    assert not re.search(r"\d+ of \d+ shown", text)  # no filters
+    assert '{"' not in text and "tolerance tube" in text
+    # --pdf full adds every check, its tolerances as rules in words.
+    full = tmp_path / "full"
+    shutil.copytree(directory, full)
+    parser = argparse.ArgumentParser(prog="dipc")
+    commands.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["report", str(full), "--pdf", "full"])
+    assert args.handler(args) == 0
+    full_text = _pdf_text(full / "report.pdf")
+    assert "Appendix: every check" in full_text and "Appendix: every check" not in text
+    assert '{"' not in full_text and "exact: difference reduces to 0" in full_text
+    # A word is never split across lines ("fmu:linearisatio n"): no line ends with the start of
+    # a stage or element name whose rest starts the next line, but at a separator.
+    names = {name for r in json.loads((directory / "results.json").read_text())["records"]
+             for name in (r["stage"], r["element"]) if len(name) >= 6}
+    lines = [line.strip() for line in full_text.splitlines()]
+    for line, following in zip(lines, lines[1:]):
+        for name in names:
+            for cut in (cut for cut in range(3, len(name) - 1) if name[cut - 1] not in "._/:,=*+]"):
+                assert not (line.endswith(name[:cut]) and following.startswith(name[cut:])), \
+                    f"{name} broken: {line!r} / {following!r}"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -526,5 +612,5 @@ def test_excursion_between_drawn_samples_is_marked():
     frame = pd.DataFrame({"time": time, "x": measured, "x__reference": reference,
                           "x__lower": reference - 0.1, "x__upper": reference + 0.1})
     svg = figures.trajectory_figure(frame, "spike")
-    assert "outside the tube" in svg and "x  (&lt;= 1000% of tube)" in svg
+    assert "outside the tube" in svg and "x: 10x the tube" in svg
     assert "outside the tube" not in figures.trajectory_figure(frame.assign(x=reference), "clean")

@@ -7,6 +7,7 @@ Layout of a campaign's results directory::
     DIR/scenarios/<id>/closed_loop.csv            co-simulated signals (or .parquet)
     DIR/campaign.log                              one line per finished scenario ("done <id> ...")
     DIR/results.json                              the aggregate read by ``dipc report``
+    DIR/records.parquet                           its records, for a campaign of many (see aggregate)
 
 A scenario whose ``records.json`` exists is not run again, so a campaign interrupted at any
 point resumes where it stopped. Scenarios run in long-lived worker processes forked from a fork
@@ -52,13 +53,18 @@ from fmu.files import write_atomically
 from fmu.processes import die_with_parent
 from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, STATE_NAMES, TRUTH_CHECKS, Campaign,
                                  CampaignScenario, signal_modifiers, truth_scenario)
+from validation.metrics import closed_loop_metrics
 from validation.provenance import provenance
+from validation.record_table import RecordTableWriter
 from validation.records import CheckRecord, Verdict, fmu_failures
 
 SCENARIOS_FOLDER = "scenarios"
 RECORDS_FILE = "records.json"
 LOG_FILE = "campaign.log"
 RESULTS_FILE = "results.json"
+#: Where the records go when there are more than INLINE_RECORDS of them.
+RECORDS_TABLE = "records.parquet"
+INLINE_RECORDS = 20_000
 #: Reference step of the step-size study, as a fraction of its smallest step.
 REFERENCE_STEP_FRACTION = 0.1
 #: Environment variables that set the thread count of the BLAS libraries numpy may load.
@@ -97,6 +103,9 @@ class ScenarioOutcome:
         Label -> ``{"open_loop": [[re, im], ...], "closed_loop": [...]}`` (1/s).
     step_size_study : dict or None
         ``{"steps": [...], "errors": {order: [...]}}``.
+    metrics : dict
+        Closed-loop metrics of :func:`validation.metrics.closed_loop_metrics` (empty without
+        a closed loop that ran to its end with finite signals).
     timings : dict
         Seconds: ``"total"`` and, summed over its co-simulations, ``"load"`` (extract the
         FMUs, load their libraries), ``"initialise"`` (instantiate, start values,
@@ -113,6 +122,7 @@ class ScenarioOutcome:
     encoded: dict[str, tuple[str, bytes]] = field(default_factory=dict)
     eigenvalues: dict = field(default_factory=dict)
     step_size_study: dict | None = None
+    metrics: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     #: Dask worker to restart: the scenario hung there and its thread cannot be stopped otherwise.
     restart_worker: str | None = None
@@ -340,12 +350,16 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
         outcome.records += _tagged([record("finite", "finite signals", not_finite, Verdict.FAIL,
                                            f"signals become NaN or infinite: {not_finite}", None)], scenario)
         return
+    set_point = {name: 0.0 for name in STATE_NAMES} | {"x": scenario.controller_parameters.get("x_ref", 0.0)}
+    outcome.metrics = closed_loop_metrics(frame[TIME_COLUMN].to_numpy(),
+                                          {name: frame[f"plant.{name}"].to_numpy() for name in STATE_NAMES
+                                           if f"plant.{name}" in frame},
+                                          set_point, _applied_force(frame), tolerance)
     if controller is None or not scenario.settles:
         outcome.records += _tagged([record(
             "stop_time", scenario.stop_time, float(final[TIME_COLUMN]), Verdict.PASS,
             f"ran to {final[TIME_COLUMN]:g} s with finite signals", None)], scenario)
         return
-    set_point = {name: 0.0 for name in STATE_NAMES} | {"x": scenario.controller_parameters.get("x_ref", 0.0)}
     records = []
     for name, target in set_point.items():
         value = float(final[f"plant.{name}"])
@@ -354,6 +368,15 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
                               f"{name} at {scenario.stop_time:g} s is {value:.3g}, set-point {target:g} "
                               f"({'within' if settled else 'outside'} {tolerance:g})"))
     outcome.records += _tagged(records, scenario)
+
+
+def _applied_force(frame: pd.DataFrame) -> np.ndarray:
+    """The force on the cart [N] as applied: the plant's input when it is recorded (modified by
+    disturbances or saturation), else the controller's output wired to it, else zero."""
+    for column in ("plant.F", "controller.F"):
+        if column in frame:
+            return frame[column].to_numpy(dtype=float)
+    return np.zeros(len(frame))
 
 
 def _feedback_gain(cosimulation: CoSimulation) -> dict[str, float]:
@@ -453,7 +476,7 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
         "definition": outcome.scenario.definition(),
         "records": [r.to_json() for r in outcome.records], "files": files,
         "eigenvalues": outcome.eigenvalues, "step_size_study": outcome.step_size_study,
-        "timings": outcome.timings, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")})
+        "metrics": outcome.metrics, "timings": outcome.timings, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")})
     with open(Path(out_dir) / LOG_FILE, "a", encoding="utf-8") as log:
         log.write(f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} done {outcome.scenario.id} "
                   f"{outcome.verdict.value} {outcome.scenario.label}\n")
@@ -820,18 +843,42 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
                       stored)
     finally:
         bar.close()
-    results_path, records, verdicts = aggregate(campaign, out_dir, command or [])
-    failed = scenario_verdict(records) is not Verdict.PASS
+    results_path, verdicts = aggregate(campaign, out_dir, command or [])
+    failed = any(verdict != Verdict.PASS.value for verdict in verdicts)
     return CampaignRun(results_path, len(to_run), resumed, dict(verdicts), failed)
 
 
-def aggregate(campaign: Campaign, out_dir: Path, command: list[str]) -> tuple[Path, list[CheckRecord], Counter]:
+def scenario_values(definition: dict) -> dict[str, float]:
+    """The values a scenario sets, flat: plant parameters and inputs by name, initial states as
+    ``theta1(0)``, controller parameters as ``controller.x_ref`` (SI units)."""
+    return {**definition["parameters"], **{f"{k}(0)": v for k, v in definition["initial_state"].items()},
+            **definition["inputs"], **{f"controller.{k}": v for k, v in definition["controller_parameters"].items()}}
+
+
+def _scenario_row(scenario: CampaignScenario, stored: dict) -> dict:
+    """One scenario of the results' ``scenarios`` table: what sweep plots and metric tables need."""
+    return {"id": scenario.id, "group": scenario.group, "label": scenario.label, "verdict": stored["verdict"],
+            "plant": scenario.plant.name if scenario.plant else None,
+            "controller": scenario.controller.name if scenario.controller else None,
+            "checks": list(scenario.checks), "values": scenario_values(scenario.definition()),
+            "parameters": scenario.parameters, "metrics": stored.get("metrics") or {}}
+
+
+def aggregate(campaign: Campaign, out_dir: Path, command: list[str]) -> tuple[Path, Counter]:
     """Write ``DIR/results.json`` (the layout of ``dipc validate``, read by ``dipc report``) from
-    every stored scenario of ``campaign``; return its path, the records and the number of
-    scenarios per verdict."""
-    records: list[CheckRecord] = []
+    every stored scenario of ``campaign``; return its path and the number of scenarios per verdict.
+
+    The scenarios are read one at a time and their records passed on as they are read: inline
+    in ``results.json`` up to :data:`INLINE_RECORDS` records, beyond that streamed in batches
+    into ``records.parquet`` (``results.json`` then names it as ``records_file``), so memory
+    does not grow with the campaign. ``scenarios`` lists each scenario's group, values,
+    verdict and closed-loop metrics; ``axes`` names the values that vary within each group.
+    """
+    inline: list[dict] = []
+    table: RecordTableWriter | None = None
     verdicts: Counter = Counter()
-    trajectories, closed_loop_runs, eigenvalues, studies = {}, {}, {}, []
+    trajectories, closed_loop_runs, eigenvalues, studies, rows = {}, {}, {}, [], []
+    group_values: dict[str, dict[str, set]] = {}
     for scenario in campaign.scenarios:
         stored = load_stored(out_dir, scenario)
         if stored is None:  # only when the run was interrupted before finishing
@@ -842,19 +889,42 @@ def aggregate(campaign: Campaign, out_dir: Path, command: list[str]) -> tuple[Pa
                 trajectories[name.removeprefix("trajectory:")] = relative
             elif name == "closed_loop":  # CSV or Parquet: the report reads both
                 closed_loop_runs[scenario.label] = relative
-        scenario_records = [CheckRecord.from_json(r) for r in stored["records"]]
-        records += [replace(r, extra={**r.extra, "trajectory": r.scenario})
-                    if r.stage == "fmu:trajectory" and r.scenario in trajectories else r for r in scenario_records]
+        for record in stored["records"]:
+            if record["stage"] == "fmu:trajectory" and record["scenario"] in trajectories:
+                record["extra"] = {**record["extra"], "trajectory": record["scenario"]}
+            if table is None and len(inline) >= INLINE_RECORDS:
+                table = RecordTableWriter(out_dir / RECORDS_TABLE)
+                for earlier in inline:
+                    table.add(earlier)
+                inline = []
+            if table is None:
+                inline.append(record)
+            else:
+                table.add(record)
         eigenvalues.update(stored.get("eigenvalues") or {})
         if stored.get("step_size_study"):
             studies.append(stored["step_size_study"])
+        row = _scenario_row(scenario, stored)
+        rows.append(row)
+        seen = group_values.setdefault(scenario.group, {})
+        for name, value in [*row["values"].items(), ("plant", row["plant"]), ("controller", row["controller"])]:
+            seen.setdefault(name, set()).add(value)
     campaign_file = str(campaign.path)
     results = {
-        "records": [r.to_json() for r in records],
+        "records": inline,
         "provenance": provenance([f.path for f in campaign.fmus().values()], command, campaign_file=campaign_file),
         "campaign_file": campaign_file,
+        "campaign_name": campaign.name,
         "trajectories": trajectories,
+        "scenarios": rows,
+        "axes": {group: [name for name, values in seen.items() if len(values) > 1]
+                 for group, seen in group_values.items()},
     }
+    if table is not None:
+        table.close()
+        results["records_file"] = RECORDS_TABLE
+    else:
+        (out_dir / RECORDS_TABLE).unlink(missing_ok=True)  # from an earlier, larger run of this folder
     if closed_loop_runs:
         results["closed_loop_runs"] = closed_loop_runs
     if eigenvalues:
@@ -863,4 +933,4 @@ def aggregate(campaign: Campaign, out_dir: Path, command: list[str]) -> tuple[Pa
         results["step_size_study"] = studies[0]  # the report shows one study: the campaign's first
     path = out_dir / RESULTS_FILE
     _write_json(path, results)
-    return path, records, verdicts
+    return path, verdicts
