@@ -1,12 +1,14 @@
 """Findings about the hand derivation, each with its consequence for the later printed results.
 
 A finding is an audited element that disagrees with the truth (FAIL) or could not be checked
-(ERROR). Its consequence is read from the derivation's own order: every later stage that
-builds on the finding's quantity (positions -> velocities -> energies -> Lagrangian -> equations
-of motion -> matrix form -> linearisation -> state space -> eigenvalues and controllability) is
-either *affected* (it disagrees too, so the error may have been carried on) or *not affected*
-(it agrees with the truth: the error was not carried on, or was corrected). The FMUs are never
-affected: they are compiled from the Modelica model, not from the derivation.
+(ERROR). The audit (:mod:`validation.audit`) tells for each element its line in the document
+(``extra["line"]``, ``extra["source_text"]``), what it is (``extra["finding"]``: an erratum, or a
+consequence of one), the lines it is derived from (``extra["follows_from"]``) and, for an
+erratum, the later elements that are wrong because of it (``extra["consequences"]``): what the
+finding affects. What it does not affect is read from the same graph: the later elements
+derived from it, directly or not, that are right (among them those that do not follow from it,
+``extra["does_not_follow_from"]``). The FMUs
+are never affected: they are compiled from the Modelica model, not from the derivation.
 """
 from __future__ import annotations
 
@@ -15,21 +17,27 @@ from typing import Iterable
 
 from validation.records import CheckRecord, Verdict
 
-#: How far along the derivation a quantity comes (validation.derivation.Quantity values): a
-#: later stage builds on an earlier one when its quantity comes later.
-QUANTITY_LEVEL = {
-    "position": 0, "velocity": 1, "kinetic_energy": 2, "potential_energy": 2, "lagrangian": 3,
-    "momentum": 4, "coordinate_gradient": 4, "lagrange_equation": 5, "mass_matrix": 6,
-    "velocity_vector": 6, "gravity_vector": 6, "input_vector": 6, "small_angle_rule": 7,
-    "linearised_mass_matrix": 8, "linearised_gravity_vector": 8, "gravity_stiffness": 8,
-    "acceleration_stiffness": 9, "force_gain": 9, "state_matrix": 10, "force_input_matrix": 10,
-    "eigenvalue": 11, "controllability_rank": 11, "controllable_claim": 11, "unstable_claim": 11,
-}
 FMU_CONSEQUENCE = ("no FMU result: the FMUs are compiled from the Modelica model, not from "
                    "this derivation")
-#: Keys of a derivation record's ``extra`` that locate it in the document (line number and the
-#: quoted text), shown with the finding when the audit provides them.
-SOURCE_KEYS = ("line", "source_text", "source_line", "quote", "quoted_text")
+#: Later results named in a finding's short consequence before "and n more".
+SHORT_LIST = 3
+
+
+def _place(record: CheckRecord) -> str:
+    """``"line 116 C[0]"``: where a derivation element is, as the audit names consequences."""
+    line = record.extra.get("line")
+    return f"line {line} {record.element}" if line is not None else f"{record.stage} {record.element}"
+
+
+def _by_line(places: list[str]) -> list[str]:
+    """``["line 116 M[0][0]", "line 116 G[0]", "line 128 M[0][0]"]`` as
+    ``["line 116 (M[0][0], G[0])", "line 128 M[0][0]"]``."""
+    grouped: dict[str, list[str]] = {}
+    for place in places:
+        words = place.split(" ", 2 if place.startswith("line ") else 1)
+        grouped.setdefault(" ".join(words[:-1]), []).append(words[-1])
+    return [f"{where} {elements[0]}" if len(elements) == 1 else f"{where} ({', '.join(elements)})"
+            for where, elements in grouped.items()]
 
 
 @dataclass(frozen=True)
@@ -41,69 +49,85 @@ class Finding:
     record : CheckRecord
         The audit record.
     affected : list of str
-        Later stages built on it that disagree too, each with its disagreeing elements.
+        Later printed elements wrong because of it, as the audit traced them
+        (``extra["consequences"]``, e.g. ``"line 116 C[0]"``).
     not_affected : list of str
-        Later stages built on it that agree with the truth.
-    source : dict
-        Where the element is in the document ({"line": ..., "quote": ...}), when known.
+        Later printed elements derived from it, or from the same lines, that are right.
     """
 
     record: CheckRecord
     affected: list[str] = field(default_factory=list)
     not_affected: list[str] = field(default_factory=list)
-    source: dict = field(default_factory=dict)
 
     @property
-    def printed(self):
-        """What the derivation prints (the record's ``measured``)."""
-        return self.record.measured
+    def kind(self) -> str:
+        """The audit's finding: ``erratum``, ``consequence``, ``not printed``, ``not audited``."""
+        return str(self.record.extra.get("finding") or self.record.verdict.value)
 
     @property
-    def correct(self):
-        """The truth's value (the record's ``expected``)."""
-        return self.record.expected
+    def source(self) -> dict:
+        """{"line": n, "quote": the printed text} when the audit gives them."""
+        extra = self.record.extra
+        return {key: extra[name] for key, name in (("line", "line"), ("quote", "source_text"))
+                if extra.get(name) not in (None, "")}
 
     @property
     def consequence(self) -> str:
-        """The consequence as one sentence list: affected, not affected, FMUs."""
+        """The consequence in sentences: what it affects, what it does not, the FMUs."""
         parts = []
+        of = self.record.extra.get("consequence_of")
+        if of:
+            parts.append(f"a consequence of the erratum on line {', '.join(map(str, of))}, not a mistake of its own")
         if self.affected:
-            parts.append("later results that disagree too: " + "; ".join(self.affected))
+            parts.append("later results wrong because of it: " + ", ".join(self.affected))
         if self.not_affected:
-            parts.append("later results that agree (not affected): " + ", ".join(self.not_affected))
-        if not self.affected and not self.not_affected:
-            parts.append("no later printed result builds on it")
+            parts.append("later results derived from it that are right (not affected): "
+                         + ", ".join(_by_line(self.not_affected)))
+        if not self.affected and not self.not_affected and not of:
+            parts.append("no later printed result is derived from it")
         parts.append(FMU_CONSEQUENCE)
         return ". ".join(part[0].upper() + part[1:] for part in parts) + "."
 
     @property
     def short_consequence(self) -> str:
         """The consequence in a few words, for the first page."""
-        def listed(stages: list[str]) -> str:
-            names = [stage.split(" (")[0] for stage in stages]
-            return ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        def listed(places: list[str]) -> str:
+            return ", ".join(places[:SHORT_LIST]) + (f" and {len(places) - SHORT_LIST} more"
+                                                     if len(places) > SHORT_LIST else "")
 
         parts = []
+        of = self.record.extra.get("consequence_of")
+        if of:
+            parts.append(f"follows from line {', '.join(map(str, of))}")
         if self.affected:
-            parts.append(f"disagree too: {listed(self.affected)}")
+            parts.append(f"makes wrong: {listed(self.affected)}")
         if self.not_affected:
-            parts.append(f"agree: {len(self.not_affected)} later stage{'s' if len(self.not_affected) > 1 else ''}")
-        if not parts:
-            parts.append("nothing printed later builds on it")
-        return "; ".join(parts) + "; FMUs not affected"
+            lines = _by_line(self.not_affected)
+            parts.append(f"right although derived from it: {len(self.not_affected)} element"
+                         f"{'s' if len(self.not_affected) > 1 else ''} on {len(lines)} line{'s' if len(lines) > 1 else ''}")
+        return "; ".join(parts + ["FMUs not affected"])
 
     def to_json(self) -> dict:
-        """The finding as summary.json and JUnit properties give it."""
+        """The finding as summary.json gives it."""
         record = self.record
-        return {"stage": record.stage, "element": record.element, "verdict": record.verdict.value,
-                "printed": record.measured, "correct": record.expected, "difference": record.message,
-                "location": record.extra.get("location", ""), "source": self.source,
-                "affects": self.affected, "does_not_affect": self.not_affected,
-                "fmus_affected": False}
+        return {"line": record.extra.get("line"), "element": record.element, "finding": self.kind,
+                "verdict": record.verdict.value, "printed": record.measured, "correct": record.expected,
+                "difference": record.message, "source_text": record.extra.get("source_text", ""),
+                "consequence_of": record.extra.get("consequence_of", []), "affects": self.affected,
+                "does_not_affect": self.not_affected, "fmus_affected": False}
 
 
-def _level(record: CheckRecord) -> int | None:
-    return QUANTITY_LEVEL.get(str(record.extra.get("quantity", "")))
+def _derived_from(line, audit: list[CheckRecord]) -> list[CheckRecord]:
+    """Every element derived, directly or through others, from the elements on ``line``."""
+    lines, derived, grown = {line}, {}, True
+    while grown:
+        grown = False
+        for record in audit:
+            if id(record) not in derived and set(record.extra.get("follows_from") or ()) & lines:
+                derived[id(record)] = record
+                lines.add(record.extra.get("line"))
+                grown = True
+    return list(derived.values())
 
 
 def derivation_findings(records: Iterable[CheckRecord]) -> list[Finding]:
@@ -112,33 +136,22 @@ def derivation_findings(records: Iterable[CheckRecord]) -> list[Finding]:
     Parameters
     ----------
     records : iterable of CheckRecord
-        Any records; FMU checks are ignored. Their order is the derivation's.
+        Any records; FMU checks are ignored.
 
     Returns
     -------
     list of Finding
     """
     audit = [r for r in records if not r.fmu_check]
-    stages: dict[str, list[CheckRecord]] = {}
-    for record in audit:
-        stages.setdefault(record.stage, []).append(record)
-    order = list(stages)
     findings = []
     for record in audit:
         if record.verdict is Verdict.PASS:
             continue
-        level = _level(record)
-        affected, not_affected = [], []
-        for later in order[order.index(record.stage) + 1:]:
-            group = stages[later]
-            levels = [lvl for lvl in map(_level, group) if lvl is not None]
-            if level is None or not levels or max(levels) <= level:
-                continue
-            disagreeing = [r.element for r in group if r.verdict is not Verdict.PASS]
-            if disagreeing:
-                affected.append(f"{later} ({', '.join(disagreeing)})")
-            else:
-                not_affected.append(later)
-        source = {key: record.extra[key] for key in SOURCE_KEYS if record.extra.get(key) not in (None, "")}
-        findings.append(Finding(record, affected, not_affected, source))
+        line = record.extra.get("line")
+        derived = _derived_from(line, audit) if line is not None else []
+        affected = [str(place) for place in record.extra.get("consequences") or ()]
+        derived_ids = {id(r) for r in derived}
+        right = [r for r in audit if r.verdict is Verdict.PASS and
+                 (id(r) in derived_ids or line in (r.extra.get("does_not_follow_from") or ()))]
+        findings.append(Finding(record, affected, [_place(r) for r in right]))
     return findings

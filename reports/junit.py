@@ -8,7 +8,8 @@ scenario in brackets, unique within the suite (a repeat gets `` #2``). A FAIL is
 
 The hand derivation's audit is a separate suite whose cases never fail: a finding does not fail
 the verdict, so it must not turn a CI run red. Each case carries the finding as properties
-(verdict, printed, correct, location) and its explanation as ``<system-out>``.
+(finding, verdict, printed, correct, line, quote) and its explanation and consequence as
+``<system-out>``.
 """
 from __future__ import annotations
 
@@ -87,10 +88,9 @@ def _audit_suite(records: list[CheckRecord]) -> ET.Element:
         finding = findings.get(id(record))
         if finding is None:
             continue
-        _properties(case, {"finding": record.verdict.value, "printed": value_text(record.measured),
-                           "correct": value_text(record.expected),
-                           "location": record.extra.get("location", ""),
-                           **{key: value for key, value in finding.source.items()}})
+        _properties(case, {"finding": finding.kind, "verdict": record.verdict.value,
+                           "printed": value_text(record.measured), "correct": value_text(record.expected),
+                           **finding.source})
         out = ET.SubElement(case, "system-out")
         out.text = f"{record.message}\nConsequence: {finding.consequence}"
     return suite

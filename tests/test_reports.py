@@ -239,8 +239,8 @@ def test_audit_findings_do_not_fail_the_verdict(passing_report, audit_records):
     assert findings["affects_verdict"] is False
     assert findings["disagreeing"] == sum(r.verdict is Verdict.FAIL for r in audit_records)
     assert findings["not_checkable"] == sum(r.verdict is Verdict.ERROR for r in audit_records)
-    assert [(f["stage"], f["element"]) for f in findings["findings"]] == [
-        (r.stage, r.element) for r in audit_records if r.verdict is not Verdict.PASS]
+    assert [(f["line"], f["element"], f["finding"]) for f in findings["findings"]] == [
+        (r.extra["line"], r.element, r.extra["finding"]) for r in audit_records if r.verdict is not Verdict.PASS]
     # No count of failures outside the FMU block, where it could be read as the verdict's.
     assert not {"by_verdict", "total"} & summary.keys()
 
@@ -392,8 +392,9 @@ def test_junit_findings_never_fail(passing_report, failing_report, audit_records
     case_names = dict(zip(map(id, audit_records), _unique_names(audit_records)))
     for record in findings:
         properties = carried[case_names[id(record)]]
-        assert properties["finding"] == record.verdict.value
+        assert (properties["finding"], properties["verdict"]) == (record.extra["finding"], record.verdict.value)
         assert properties["printed"] == value_text(record.measured)
+        assert properties["line"] == str(record.extra["line"])
     assert sum(s.failures + s.errors for s in suites.values()) == 0  # the run is green
     failing = {s.name: s for s in _junit_suites(failing_report[0]).values()}
     assert (failing[f"{FMU_STEMS[0]}.fmu (FMI 2.0)"].failures, failing[f"{FMU_STEMS[1]}.fmu (FMI 2.0)"].errors) == (1, 1)
