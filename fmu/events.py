@@ -101,7 +101,7 @@ def generate_model(tree, model_name: str, options: dict):
     """pymoca's ``generate_model`` with the event operators taken out; returns (model, HybridSource)."""
     options = _merge_default_options(options)
     flat = pymoca.tree.flatten(tree, ast.ComponentRef.from_string(model_name))
-    flat_class = next(iter(flat.classes.values()))
+    flat_class = flat.classes[model_name]  # the functions it calls are classes of the flat tree too
     source = HybridSource()
     rewriter = _Rewriter(source, flat_class)
     whens = [e for e in flat_class.equations if isinstance(e, ast.WhenEquation)]

@@ -56,7 +56,7 @@ def state_selects(package, model_name: str) -> dict[str, int]:
     """StateSelect ordinal of every variable of the flattened model that declares one."""
     flat = pymoca.tree.flatten(package.tree, pymoca.ast.ComponentRef.from_string(model_name))
     ordinals = {}
-    for name, symbol in next(iter(flat.classes.values())).symbols.items():
+    for name, symbol in flat.classes[model_name].symbols.items():
         selected = getattr(symbol, "stateSelect", None)
         ordinal = getattr(getattr(selected, "ast_ref", selected), "ordinal", None)
         if ordinal is not None:

@@ -241,3 +241,41 @@ def test_initialisation_without_solution_fails_naming_the_equation(compiler_fmus
         simulate_fmu(str(compiler_fmus[("InitialNoSolution", version)]), fmi_type="CoSimulation", stop_time=1.0,
                      logger=lambda *arguments: log.append(arguments[-1].decode()))
     assert any("Newton did not converge" in line and "(1+sq(x)) = 0" in line for line in log), log
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
+def test_arrays_for_loops_each_sum_size(compiler_fmus, version, kind):
+    """der(x[i]) = -k[i] x[i] (for loop, each start) and der(q[i,j]) = -(i+j) q[i,j] (nested
+    loops over a 2-D array started at the matrix c): exponentials; total = sum(x)."""
+    path = compiler_fmus[("Arrays", version)]
+    rates = np.array([1.0, 5.0, 3.0, 4.0])
+    result = simulate(path, kind, 2.0, {"k[2]": rates[1]}, output=["total", "corner", "x[2]", "q[1,2]"])
+    t = result["time"]
+    np.testing.assert_allclose(result["x[2]"], np.exp(-5 * t), atol=TRAJECTORY_TOLERANCE)
+    np.testing.assert_allclose(result["total"], np.exp(-np.outer(t, rates)).sum(axis=1), atol=TRAJECTORY_TOLERANCE)
+    np.testing.assert_allclose(result["q[1,2]"], 2 * np.exp(-3 * t), atol=TRAJECTORY_TOLERANCE)
+    np.testing.assert_allclose(result["corner"], 6 * np.exp(-5 * t), atol=TRAJECTORY_TOLERANCE)
+    assert {"x[4]", "q[2,3]", "der(q[2,3])", "k[4]", "c[2,3]"} <= set(variables(path))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
+def test_vector_and_matrix_equations(compiler_fmus, version, kind):
+    """der(x) = A x + B u as one equation; y = identity(2) x + fill(0.5, 2); s = ones(2) x."""
+    A, B, u = np.array([[0.0, 1.0], [-4.0, -0.4]]), np.array([0.0, 1.0]), 0.25
+    result = simulate(compiler_fmus[("MatrixEquations", version)], kind, 3.0, {"u": u, "A[2,1]": -4.0})
+    expected = reference(lambda t, x: A @ x + B * u, [1.0, 0.0], result["time"])
+    np.testing.assert_allclose(result["y[1]"], expected[0] + 0.5, atol=TRAJECTORY_TOLERANCE)
+    np.testing.assert_allclose(result["y[2]"], expected[1] + 0.5, atol=TRAJECTORY_TOLERANCE)
+    np.testing.assert_allclose(result["s"], expected.sum(axis=0), atol=TRAJECTORY_TOLERANCE)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
+def test_functions_with_algorithm_sections(compiler_fmus, version, kind):
+    """horner (local variable, for loop) in der(x); polar (two outputs) in (r, phi) = polar(x, 1)."""
+    result = simulate(compiler_fmus[("Functions", version)], kind, 3.0)
+    expected = reference(lambda t, x: [-(x[0] ** 2 - 0.5 * x[0] + 0.2)], [0.5], result["time"])[0]
+    np.testing.assert_allclose(result["r"], np.hypot(expected, 1.0), atol=TRAJECTORY_TOLERANCE)
+    np.testing.assert_allclose(result["phi"], np.arctan2(1.0, expected), atol=TRAJECTORY_TOLERANCE)

@@ -74,3 +74,36 @@ def test_patched_parser_keeps_its_own_cache(tmp_path):
     operands = tree.classes["M"].equations[0].right.operands
     assert len(operands) == 2
     assert any(path.name == pymoca_compat._PARSER_CACHE_DB for path in tmp_path.iterdir())
+
+
+def test_nested_for_equations_are_unrolled():
+    """pymoca refuses nested for loops ('variables [i] are free')."""
+    source = ("model M parameter Integer n = 2; Real q[n, 3]; equation for i in 1:n loop for j in 1:3 loop "
+              "der(q[i, j]) = -(i + 10*j)*q[i, j]; end for; end for; end M;")
+    values = {f"q[{i},{j}]": 1.0 for i in (1, 2) for j in (1, 2, 3)}
+    values.update({f"der(q[{i},{j}])": 0.0 for i in (1, 2) for j in (1, 2, 3)})
+    dae = generate_model(pymoca.parser.parse(source), "M", {"check_balanced": False, "expand_vectors": True})
+    symbols = [v.symbol for group in (dae.states, dae.der_states) for v in group]
+    residual = ca.Function("r", symbols, [ca.vertcat(*dae.equations)])
+    terms = sorted(float(r) for r in ca.vertsplit(residual(*[values[s.name()] for s in symbols])))
+    assert terms == sorted(i + 10 * j for i in (1, 2) for j in (1, 2, 3))
+
+
+def test_size_is_the_declared_dimension():
+    source = "model M Real x[3]; Real w; equation der(x) = -x; der(w) = size(x, 1); end M;"
+    dae = generate_model(pymoca.parser.parse(source), "M", {"check_balanced": False, "expand_vectors": True})
+    assert "(der(w)-3)" in [str(e) for e in dae.equations]
+
+
+@pytest.mark.parametrize("declaration, product, expected", [("Real y", "v*w", [1 * 4 + 2 * 5]),
+                                                             ("Real y[2]", "v*A", [1 + 2 * 3, 2 + 2 * 4])])
+def test_vector_products(declaration, product, expected):
+    """v*w is the scalar product, v*A the vector A'v (pymoca made 2x1 * 2x1 matrix products)."""
+    source = ("model M constant Real v[2] = {1, 2}; constant Real w[2] = {4, 5}; "
+              f"constant Real A[2, 2] = [1, 2; 3, 4]; {declaration}; equation y = {product}; end M;")
+    dae = generate_model(pymoca.parser.parse(source), "M", {"check_balanced": False, "expand_vectors": True})
+    y = [v.symbol for v in dae.alg_states]
+    constants = [c.symbol for c in dae.constants]
+    residual = ca.Function("r", y + constants, [ca.vertcat(*dae.equations)])
+    solution = -residual(*[0.0] * len(y), *[c.value for c in dae.constants])
+    assert [float(value) for value in ca.vertsplit(solution)] == expected
