@@ -168,28 +168,24 @@ def trajectory_figure(frame: pd.DataFrame, title: str, units: dict | None = None
     return inline_svg(figure)
 
 
-def energy_drift_figure(frame: pd.DataFrame, title: str, signal: str = "totalEnergy",
-                        bound: float | None = None) -> str:
-    """Total energy relative to its start, E(t) - E(0) [J], of the FMU and the truth, with the
-    energy check's bound when given."""
-    time = frame[TIME_COLUMN].to_numpy()
-    drawn = slice(None, None, _stride(len(frame)))
-    figure = Figure(figsize=(5.5, 2.6), layout="constrained")
+def energy_drift_figure(frames: dict[str, pd.DataFrame], signal: str = "totalEnergy") -> str:
+    """Total energy relative to its start, E(t) - E(0) [J], of each trajectory: the FMU solid,
+    the truth dashed in the same colour."""
+    figure = Figure(figsize=(6.5, 2.8), layout="constrained")
     axes = figure.subplots()
-    for column, label, style in ((signal, "FMU", dict(color="#e6550d")),
-                                 (signal + "__reference", "truth", dict(color="#08519c", linestyle="--"))):
-        energy = frame[column].to_numpy(dtype=float)
-        axes.plot(time[drawn], (energy - energy[0])[drawn], linewidth=1, label=label, **style)
-    if bound is not None:
-        for sign in (1, -1):
-            axes.axhline(sign * bound, color="#cb181d", linewidth=0.6, linestyle=":",
-                         label="energy check bound" if sign > 0 else None)
+    for index, (key, frame) in enumerate(frames.items()):
+        time = frame[TIME_COLUMN].to_numpy()
+        drawn = slice(None, None, _stride(len(frame)))
+        colour = f"C{index % 10}"
+        for column, style, label in ((signal, "-", f"{key} (FMU)"), (signal + "__reference", "--", None)):
+            energy = frame[column].to_numpy(dtype=float)
+            axes.plot(time[drawn], (energy - energy[0])[drawn], style, color=colour, linewidth=1, label=label)
     axes.set_xlabel("time [s]")
     axes.set_ylabel("E(t) − E(0) [J]")
     axes.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useOffset=False)
-    axes.set_title(title, fontsize=9)
+    axes.set_title("solid: FMU, dashed: truth", fontsize=8)
     axes.grid(True, linewidth=0.3)
-    axes.legend(fontsize=7)
+    axes.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return inline_svg(figure)
 
 

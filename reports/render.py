@@ -52,7 +52,7 @@ MAX_CLOSED_LOOP_FIGURES = 4
 MAX_FILMSTRIPS = 2
 MAX_EIGENVALUE_FIGURES = 4
 #: Failing scenarios listed in the PDF at most (every failing check is in report.html).
-MAX_PDF_FAILING_SCENARIOS = 150
+MAX_PDF_FAILING_SCENARIOS = 100
 #: Signals drawn for a passing trajectory (a failing signal is always drawn too).
 TRAJECTORY_PANEL_SIGNALS = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 VERDICT_ORDER = {Verdict.ERROR: 0, Verdict.FAIL: 1, Verdict.PASS: 2}
@@ -143,11 +143,11 @@ def _units_of(records: list[CheckRecord], fmus: dict[str, FmuInfo]) -> dict:
     return info.units if info else {}
 
 
-def _energy_bound(records: list[CheckRecord]) -> float | None:
-    for record in records:
-        if record.stage == "fmu:energy" and isinstance(record.tolerance, dict):
-            return record.tolerance.get("bound")
-    return None
+def _energy_note(key: str, record: CheckRecord) -> str:
+    """``"<key>: drift 2.4e-09 J, bound 8.1e-07 J"`` from a trajectory's energy check."""
+    bound = record.tolerance.get("bound") if isinstance(record.tolerance, dict) else None
+    return (f"{key}: drift {value_text(record.measured)} J"
+            + (f", bound {number_text(bound, 2)} J" if bound is not None else ""))
 
 
 def _trajectory_figures(results: Results, fmus: dict[str, FmuInfo]) -> tuple[list, list, dict]:
@@ -155,10 +155,7 @@ def _trajectory_figures(results: Results, fmus: dict[str, FmuInfo]) -> tuple[lis
     energy-drift plots of those, and the frames read."""
     grouped = _by_trajectory(results.records)
     failing = {key for key, group in grouped.items() if any(r.verdict is not Verdict.PASS for r in group)}
-    by_label: dict[str, list[CheckRecord]] = {}
-    for record in results.records:
-        if record.stage == "fmu:energy":
-            by_label.setdefault(record.scenario, []).append(record)
+    energy_checks = {(str(r.extra.get("fmu")), r.scenario): r for r in results.records if r.stage == "fmu:energy"}
     plotted, energy, frames = [], [], {}
     for key in _failing_first(list(results.trajectories), failing)[:MAX_TRAJECTORY_FIGURES]:
         path = results.trajectories[key]
@@ -177,11 +174,18 @@ def _trajectory_figures(results: Results, fmus: dict[str, FmuInfo]) -> tuple[lis
         units = _units_of(group, fmus)
         plotted.append(ReportFigure(key, Markup(figures.trajectory_figure(frame, key, units, drawn)),
                                     note=_note(group) if group else ""))
-        if "totalEnergy" in signals:
-            scenario = key.split("/", 1)[-1]
-            bound = _energy_bound(by_label.get(key, []) or by_label.get(scenario, []))
-            energy.append(ReportFigure(key, Markup(figures.energy_drift_figure(
-                frame, f"{key}: energy drift", bound=bound))))
+    # Energy is conserved without inputs only: the drift of the runs with an energy check
+    # (those the check found free of inputs), all in one figure.
+    checked = {}
+    for key, frame in frames.items():
+        first = grouped.get(key, [None])[0]
+        check = first and energy_checks.get((str(first.extra.get("fmu")), first.scenario))
+        if check is not None and "totalEnergy" in frame:
+            checked[key] = (frame, check)
+    if checked:
+        energy.append(ReportFigure("energy drift", Markup(figures.energy_drift_figure(
+            {key: frame for key, (frame, _) in checked.items()})),
+            note="; ".join(_energy_note(key, check) for key, (_, check) in checked.items())))
     return plotted, energy, frames
 
 
@@ -311,11 +315,16 @@ def _sweep_figures(results: Results, fmus: dict[str, FmuInfo]) -> list[ReportFig
 
 
 def _failing_scenarios(records: list[CheckRecord], fmus: dict[str, FmuInfo]) -> list[dict]:
-    """The failing FMU checks grouped by FMU and scenario: [{fmu, scenario, records}]."""
-    grouped: dict[tuple[str, str], list[CheckRecord]] = {}
+    """The failing FMU checks grouped by FMU and scenario: [{fmu, scenario, checks}], each
+    check kind once with its failing elements and its first message (the appendix has all)."""
+    grouped: dict[tuple[str, str], dict[tuple, list[CheckRecord]]] = {}
     for record in sorted(fmu_failures(records), key=lambda r: VERDICT_ORDER[r.verdict]):
-        grouped.setdefault((fmu_of(record, fmus), record.scenario), []).append(record)
-    return [{"fmu": fmu, "scenario": scenario, "records": group} for (fmu, scenario), group in grouped.items()]
+        grouped.setdefault((fmu_of(record, fmus), record.scenario), {}).setdefault(
+            (record.verdict.value, record.stage), []).append(record)
+    return [{"fmu": fmu, "scenario": scenario,
+             "checks": [{"verdict": verdict, "stage": stage, "elements": ", ".join(r.element for r in group),
+                         "message": group[0].message} for (verdict, stage), group in kinds.items()]}
+            for (fmu, scenario), kinds in grouped.items()]
 
 
 def _appendix_data(records: list[CheckRecord], fmus: dict[str, FmuInfo]) -> str:
