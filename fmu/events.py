@@ -103,7 +103,7 @@ def generate_model(tree, model_name: str, options: dict):
     flat = pymoca.tree.flatten(tree, ast.ComponentRef.from_string(model_name))
     flat_class = flat.classes[model_name]  # the functions it calls are classes of the flat tree too
     source = HybridSource()
-    rewriter = _Rewriter(source, flat_class)
+    rewriter = _Rewriter(source)
     whens = [e for e in flat_class.equations if isinstance(e, ast.WhenEquation)]
     flat_class.equations = [rewriter.equation(e) for e in flat_class.equations if not isinstance(e, ast.WhenEquation)]
     for when in whens:
@@ -149,9 +149,8 @@ def generate_model(tree, model_name: str, options: dict):
 class _Rewriter:
     """Rewrites the event operators of the flattened equations into plain expressions."""
 
-    def __init__(self, source: HybridSource, flat_class):
+    def __init__(self, source: HybridSource):
         self.source = source
-        self.flat_class = flat_class
         self.memory_of: dict[str, str] = {}  # expression text -> name of its memory
         self.relation_of: dict[str, str] = {}  # relation text -> name of its frozen variable
 
