@@ -431,9 +431,11 @@ def _predecessors(element: Element, history: _History, commands: tuple) -> tuple
     c = element.configuration
     model = history.model_of(c)
     index = element.index
-    value = lambda source: history.printed_value(source, element)  # noqa: E731 (one-line helper)
 
-    if element.decimals is not None or q in (Quantity.CONTROLLABILITY_RANK,):
+    def value(source: Element) -> Any:
+        return history.printed_value(source, element)
+
+    if element.decimals is not None or q is Quantity.CONTROLLABILITY_RANK:
         return _matlab_predecessor(element, history, commands)
     if q is Quantity.POSITION:
         source = history.latest(q, index, c, symbolic_only=True)

@@ -468,18 +468,20 @@ def _matrix_form(lhs, notation: _Notation) -> tuple[str, Any] | None:
 def _entries(context: _Context, display, name: str, quantity: Quantity, matrix: sp.MatrixBase,
              column: int | None = None) -> None:
     """One element per entry (a vector's entries by row; ``column`` fixes an input's column)."""
-    notation = context.notation
-    for (i, j), value in ((ij, matrix[ij]) for ij in ((i, j) for i in range(matrix.rows) for j in range(matrix.cols))):
-        if column is not None:
-            index, label = (i, column), f"{name}[{i}]"
-        elif matrix.cols == 1:
-            index, label = (i,), f"{name}[{i}]"
-        else:
-            index, label = (i, j), f"{name}[{i}][{j}]"
-        context.add(display, label, quantity, index, notation.translate(value))
+    for i in range(matrix.rows):
+        for j in range(matrix.cols):
+            if column is not None:
+                index, label = (i, column), f"{name}[{i}]"
+            elif matrix.cols == 1:
+                index, label = (i,), f"{name}[{i}]"
+            else:
+                index, label = (i, j), f"{name}[{i}][{j}]"
+            context.add(display, label, quantity, index, context.notation.translate(matrix[i, j]))
 
 
 def _matrix_relation(context: _Context, display: Display, relation: Relation) -> None:
+    """A printed matrix equation: its form from the left-hand side, its terms from their shapes
+    (see the module docstring)."""
     notation = context.notation
     if len(relation.sides) != 2 or relation.relations != ("=",):
         context.not_audited(display, "matrix equation", "a matrix relation must be one '=' between two sides")
@@ -493,8 +495,8 @@ def _matrix_relation(context: _Context, display: Display, relation: Relation) ->
     kind, mass = form
     linearised = context.approximations_declared
     if kind == "mass":
-        context_quantity = Quantity.LINEARISED_MASS_MATRIX if linearised else Quantity.MASS_MATRIX
-        _entries(context, display, "M", context_quantity, mass)
+        _entries(context, display, "M", Quantity.LINEARISED_MASS_MATRIX if linearised else Quantity.MASS_MATRIX,
+                 mass)
     terms = rhs.terms if isinstance(rhs, MatrixSum) else (rhs if isinstance(rhs, MatrixProduct)
                                                           else MatrixProduct((rhs,)),)
     model = truth.symbolic_model()
