@@ -153,6 +153,10 @@ def test_each_actual_mistake_counts_once(records):
     assert erratum_108.extra["consequences"] == ["line 116 C[0]"]
     counts = audit.finding_counts(records)
     assert (counts["erratum"], counts["consequence"], counts["not printed"], counts["not audited"]) == (4, 2, 1, 1)
+    # the identity and zero blocks of the three printed A (27 entries each) and the first three
+    # rows of the two printed B are fixed by the choice of state: not counted as agreeing
+    assert counts["state definition"] == 3 * 27 + 2 * 3
+    assert sum(counts.values()) == len(records)
 
 
 def test_right_result_after_a_wrong_predecessor_says_it_does_not_follow(records):

@@ -24,6 +24,8 @@ The document (default: the suite's ``validation/derivations/hand-derivation.md``
       "right, does not follow from line N");
   ``restates``
       right and printed identically before (``extra["restates"]``): not counted again;
+  ``state definition``
+      a right entry of A or B that the choice of state fixes (the identity and zero blocks);
   ``not printed`` / ``not audited``
       the ERROR records.
 
@@ -76,7 +78,7 @@ NUMERIC_RULE = (f"relative {RELATIVE_TOLERANCE:g} at {RANDOM_POINTS} seeded rand
                 "(symbolic reduction not applicable)")
 FULL_RANK = 6
 ERRATUM, CONSEQUENCE, AGREES, RESTATES = "erratum", "consequence", "agrees", "restates"
-NOT_PRINTED, NOT_AUDITED = "not printed", "not audited"
+STATE_DEFINITION, NOT_PRINTED, NOT_AUDITED = "state definition", "not printed", "not audited"
 
 
 class _NoPredecessor(LookupError):
@@ -516,10 +518,8 @@ def _predecessors(element: Element, history: _History, commands: tuple) -> tuple
         return derived[index], sources
     if q in (Quantity.STATE_MATRIX, Quantity.FORCE_INPUT_MATRIX):
         i, j = index
-        if i < 3:
-            raise _NoPredecessor("the kinematic rows define the state")
-        if q is Quantity.STATE_MATRIX and j >= 3:
-            raise _NoPredecessor("the linearised accelerations hold no velocity terms")
+        if _fixed_by_the_state(element):
+            raise _NoPredecessor("fixed by the choice of state (the identity and zero blocks)")
         source_quantity = Quantity.ACCELERATION_STIFFNESS if q is Quantity.STATE_MATRIX else Quantity.FORCE_GAIN
         source = history.latest(source_quantity, (i - 3, j), c)
         return value(source), [source]
@@ -792,6 +792,15 @@ def _eigenvalue_outcomes(elements: list[Element], history: _History, commands: t
     return outcomes
 
 
+def _fixed_by_the_state(element: Element) -> bool:
+    """An entry of A or B that the choice of state (q, qdot) fixes, whatever the dynamics: the
+    kinematic rows (d q / dt = qdot) and the velocity columns of the linearised accelerations."""
+    if element.quantity not in (Quantity.STATE_MATRIX, Quantity.FORCE_INPUT_MATRIX):
+        return False
+    i, j = element.index
+    return i < 3 or (element.quantity is Quantity.STATE_MATRIX and j >= 3)
+
+
 def _same_printed(first: Element, second: Element) -> bool:
     def parts(element):
         printed = element.printed
@@ -836,6 +845,8 @@ def _classify(outcome: _Outcome, finding_of: dict) -> None:
             lines = sorted({s.line for s in wrong_sources}) or source_lines
             outcome.extra["does_not_follow_from"] = lines
             outcome.message += f"; right, does not follow from line {', '.join(map(str, lines))}"
+        elif _fixed_by_the_state(outcome.element):
+            outcome.finding = STATE_DEFINITION  # right, but says nothing about the derivation
         elif outcome.follows and len(outcome.sources) == 1 and _same_printed(outcome.element, outcome.sources[0]):
             outcome.finding = RESTATES
             outcome.extra["restates"] = outcome.sources[0].line
@@ -969,11 +980,12 @@ def audit_derivation(path: Path | str | None = None, *, text: str | None = None,
 
 
 def finding_counts(records: Iterable[CheckRecord]) -> dict[str, int]:
-    """How many printed elements are errata, consequences, agreeing, restated, not printed, not
-    audited (each printed element counted once, each actual mistake once)."""
+    """How many printed elements are errata, consequences, agreeing, restated, fixed by the state
+    definition, not printed, not audited (each printed element counted once, each actual mistake
+    once; restatements and the identity and zero blocks of A and B do not pad the agreeing)."""
     counts = Counter(record.extra.get("finding", "") for record in records if record.name == CHECK_NAME)
-    return {finding: counts[finding] for finding in (ERRATUM, CONSEQUENCE, AGREES, RESTATES, NOT_PRINTED,
-                                                      NOT_AUDITED)}
+    return {finding: counts[finding] for finding in (ERRATUM, CONSEQUENCE, AGREES, RESTATES, STATE_DEFINITION,
+                                                      NOT_PRINTED, NOT_AUDITED)}
 
 
 @dataclass(frozen=True)
