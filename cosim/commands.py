@@ -259,7 +259,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 return refuse(str(error))
             except (FmuCallError, DivergenceError) as error:
                 print(f"dipc simulate: {error}", file=sys.stderr)
-                _write_partial(cosimulation.partial_result(), args.out, write_result)
+                _write_partial(cosimulation.partial_result(), args.out)
                 return exit_status.FAILED
             signals = run_signals(cosimulation, result)
         try:
@@ -275,8 +275,10 @@ def run_simulate(args: argparse.Namespace) -> int:
     return exit_status.SUCCESS
 
 
-def _write_partial(partial, out: Path, write_result) -> None:
+def _write_partial(partial, out: Path) -> None:
     """Write the trajectory up to a failure, and say so (or that there is none)."""
+    from .master import write_result
+
     if partial is None or len(partial) == 0:
         print("dipc simulate: the run failed before its first step; no result written", file=sys.stderr)
         return

@@ -127,17 +127,21 @@ def design_warnings(cosimulation: CoSimulation) -> list[str]:
             if designed_for and designed_for != model.split(".")[-1]:  # "DIPC.GantryDoublePendulum"
                 warnings.append(f"{component.name}'s gain was designed for the plant model {designed_for}, but it "
                                 f"controls {model} ({plant.path.name}); expect a poor or unstable loop")
-            changed = [f"{name} = {value:g} (the plant: {plant.start_value(name):g})"
-                       for name, value in (design.get("parameters") or {}).items()
-                       if name in plant.variables and not math.isclose(plant.start_value(name), value)]
-            changed += [f"{name} = {plant.start_value(name):g} (designed at the default)" for name in
-                        plant.component.start_values if name not in (design.get("parameters") or {})
-                        and plant.variable(name).causality == "parameter"
-                        and not math.isclose(plant.start_value(name), float(plant.variable(name).start or 0.0))]
+            designed_at = design.get("parameters") or {}
+            changed = [f"{name} = {plant.start_value(name):g} (designed at {designed_at.get(name, default):g})"
+                       for name, default in _parameter_defaults(plant).items()
+                       if not math.isclose(plant.start_value(name), designed_at.get(name, default))]
             if changed:
                 warnings.append(f"{component.name}'s gain was designed for other plant parameters: "
                                 f"{', '.join(changed)}")
     return warnings
+
+
+def _parameter_defaults(instance) -> dict[str, float]:
+    """The FMU's real parameters and their start values from the model description."""
+    return {name: float(variable.start) for name, variable in instance.variables.items()
+            if variable.causality == "parameter" and variable.type in ("Real", "Float64")
+            and variable.start not in (None, "")}
 
 
 def _design(path: Path) -> dict | None:

@@ -8,7 +8,9 @@ by how much, and writes JUnit XML. Exit status: 0 equivalent, 1 not equivalent, 
 Tolerances: a trajectory of B agrees with A's when it stays inside the tube around A's, of
 half-height max(REL * the range of A's signal, ABS_FLOOR * max(1, max |A's signal|)) (--rel,
 --abs-floor; a reference result set carries the tube it was written with). The linearisation
-invariants agree within a relative difference of {invariant_rtol:g} (of max(1, |value|)).
+invariants agree within a relative difference of {invariant_rtol:g}: eigenvalues and
+transfer-function values relative to max(1, |value|), each Markov parameter C A^k B relative
+to max(1, its largest entry).
 
 Examples
 --------
@@ -46,7 +48,7 @@ def _unusable_input_errors() -> tuple[type[Exception], ...]:
 def register(subparsers) -> None:
     """Add ``equiv`` and ``reference`` to the ``dipc`` subcommands."""
     equiv = subparsers.add_parser("equiv", help="is B still the same system as A? (exit 0 yes, 1 no, 2 unusable)",
-                                  description=DESCRIPTION, epilog="examples:\n" + __doc__.split("--------\n")[1],
+                                  description=DESCRIPTION, epilog="examples:\n" + "".join(f"  {line}\n" for line in __doc__.split("--------\n")[1].splitlines()),
                                   formatter_class=argparse.RawDescriptionHelpFormatter)
     equiv.add_argument("first", type=Path, metavar="A", help="reference side: FMU or reference result set folder")
     equiv.add_argument("second", type=Path, metavar="B", help="side under test: FMU or reference result set folder")

@@ -3,6 +3,8 @@ refuses or warns about before running (outputs or calculated parameters given st
 controller connected to nothing, a controller designed for another plant)."""
 from __future__ import annotations
 
+import contextlib
+import io
 from types import SimpleNamespace
 
 import numpy as np
@@ -27,15 +29,10 @@ def _simulate(plant, controller, tmp_path, *options: str) -> list[str]:
 def lqr_run(plant_fmus, controllers, tmp_path_factory):
     """One upright LQR run from theta1 = 0.1 rad over 10 s: (status, printed lines, result, folder)."""
     folder = tmp_path_factory.mktemp("lqr")
-    capture = folder / "printed.txt"
-    import contextlib
-    import io
-
     buffer = io.StringIO()
     with contextlib.redirect_stdout(buffer):
         status = dipc(_simulate(plant_fmus["inverted", 2], controllers["LqrController"], folder,
                                 "--set", "plant.theta1=0.1", "--plot", str(folder / "run.svg")))
-    capture.write_text(buffer.getvalue())
     return status, buffer.getvalue().splitlines(), pd.read_csv(folder / "run.csv"), folder
 
 
@@ -97,7 +94,7 @@ def test_a_diverging_loop_says_it_did_not_settle_and_warns_of_the_design(plant_f
 def test_a_controller_designed_for_other_plant_parameters_is_warned_about(plant_fmus, controllers, tmp_path, capsys):
     assert dipc(_simulate(plant_fmus["inverted", 2], controllers["LqrController"], tmp_path, "--stop", "0.1",
                           "--set", "plant.m1=2.5")) == 0
-    assert "controller's gain was designed for other plant parameters: m1 = 2.5 (designed at the default)" \
+    assert "controller's gain was designed for other plant parameters: m1 = 2.5 (designed at 1)" \
         in capsys.readouterr().err
 
 
