@@ -70,6 +70,9 @@ class ExplicitModel:
         (condition in t, x, u, p; message) of each ``assert``: the condition is nonzero when it holds.
     initialisation : Initialisation or None
         How the states get their initial values, when not simply from their start values.
+    loops : list[AlgebraicLoop]
+        Nonlinear algebraic loops, in solution order: the expressions above may contain their
+        unknowns, which the generated functions solve for by Newton.
     """
 
     name: str
@@ -91,6 +94,7 @@ class ExplicitModel:
     calculated_parameter_values: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
     assertions: list[tuple[ca.SX, str]] = field(default_factory=list)
     initialisation: "Initialisation | None" = None
+    loops: list["AlgebraicLoop"] = field(default_factory=list)
 
     @property
     def p_and_d(self) -> ca.SX:
@@ -103,36 +107,105 @@ class ExplicitModel:
         return ca.vertcat(self.state_derivatives, self.algebraic_values)
 
     def jacobian_wrt(self, knowns: ca.SX) -> ca.SX:
-        """Exact Jacobian of [der(x); z] with respect to ``knowns``."""
-        return ca.jacobian(self.unknowns(), knowns)
+        """Exact Jacobian of [der(x); z] with respect to ``knowns``; through the algebraic loops
+        by the implicit function theorem (in terms of the loops' unknowns, at their solution)."""
+        return self.total_jacobian(self.unknowns(), knowns)
+
+    def total_jacobian(self, expression: ca.SX, knowns: ca.SX) -> ca.SX:
+        """d expression / d knowns, the loops' unknowns w depending on the knowns through
+        residual(w, knowns) = 0: dw/dk = -(dr/dw)^-1 (dr/dk + dr/dw_earlier dw_earlier/dk)."""
+        jacobian = ca.jacobian(expression, knowns)
+        earlier, sensitivities = [], []
+        for loop in self.loops:
+            direct = ca.jacobian(loop.residual, knowns)
+            if earlier:
+                direct = direct + ca.mtimes(ca.jacobian(loop.residual, ca.vertcat(*earlier)), ca.vertcat(*sensitivities))
+            sensitivities.append(-ca.solve(ca.jacobian(loop.residual, loop.unknowns), direct))
+            earlier.append(loop.unknowns)
+        if earlier:
+            jacobian = jacobian + ca.mtimes(ca.jacobian(expression, ca.vertcat(*earlier)), ca.vertcat(*sensitivities))
+        return jacobian
+
+    def function(self, name: str, outputs: list[ca.SX], output_names: list[str],
+                 loop_residuals: bool = False) -> ca.Function:
+        """CasADi Function (t, x, u, p) -> ``outputs``, the algebraic loops solved by Newton
+        (CasADi's fast_newton, code-generated) from their start values; with ``loop_residuals``
+        a last output holds each loop equation's residual at the solution found."""
+        knowns, names = [self.time, self.x, self.u, self.p_and_d], ["t", "x", "u", "p"]
+        extra_names = ["loop_residual"] if loop_residuals else []
+        if not self.loops:
+            return ca.Function(name, knowns, outputs + ([ca.SX(0, 1)] if loop_residuals else []), names,
+                               output_names + extra_names)
+        arguments = [ca.MX.sym(n, k.numel()) for n, k in zip(names, knowns)]
+        known_symbols = ca.vertcat(*knowns)
+        earlier, solved, residuals = [], [], []
+        for index, loop in enumerate(self.loops):
+            residual = ca.Function(f"{name}_loop{index + 1}", [loop.unknowns, ca.vertcat(known_symbols, *earlier)],
+                                   [loop.residual])
+            newton = ca.rootfinder(f"{name}_loop{index + 1}_newton", "fast_newton", residual,
+                                   {"abstol": NEWTON_TOLERANCE, "max_iter": NEWTON_ITERATIONS, "error_on_fail": False})
+            parameters = ca.vertcat(*arguments, *solved)
+            unknowns = newton(ca.DM(loop.guesses), parameters)
+            residuals.append(residual(unknowns, parameters))
+            solved.append(unknowns)
+            earlier.append(loop.unknowns)
+        explicit = ca.Function(f"{name}_explicit", knowns + [ca.vertcat(*earlier)], outputs)
+        values = explicit(*arguments, ca.vertcat(*solved))
+        values = list(values) if isinstance(values, (list, tuple)) else [values]
+        return ca.Function(name, arguments, values + ([ca.vertcat(*residuals)] if loop_residuals else []), names,
+                           output_names + extra_names)
+
+    def loop_equation_texts(self) -> list[str]:
+        """The equation of each entry of the ``loop_residual`` output."""
+        return [text for loop in self.loops for text in loop.texts]
 
     def derivatives_function(self, name: str = "model_derivatives") -> ca.Function:
-        """CasADi Function (t, x, u, p) -> der(x): what an integrator needs, nothing more."""
-        return ca.Function(name, [self.time, self.x, self.u, self.p_and_d], [self.state_derivatives],
-                           ["t", "x", "u", "p"], ["xdot"])
+        """CasADi Function (t, x, u, p) -> (der(x), loop residuals): what an integrator needs."""
+        return self.function(name, [self.state_derivatives], ["xdot"], loop_residuals=True)
 
     def evaluation_function(self, name: str = "model_evaluate") -> ca.Function:
-        """CasADi Function (t, x, u, p) -> (der(x), z, calculated parameters)."""
-        return ca.Function(
-            name,
-            [self.time, self.x, self.u, self.p_and_d],
-            [self.state_derivatives, self.algebraic_values, self.calculated_parameter_values],
-            ["t", "x", "u", "p"],
-            ["xdot", "z", "pc"],
-        )
+        """CasADi Function (t, x, u, p) -> (der(x), z, calculated parameters, loop residuals)."""
+        return self.function(name, [self.state_derivatives, self.algebraic_values, self.calculated_parameter_values],
+                             ["xdot", "z", "pc"], loop_residuals=True)
 
     def checks_function(self, name: str = "model_checks") -> ca.Function:
         """CasADi Function (t, x, u, p) -> one entry per assertion, nonzero where it holds."""
         conditions = _column([ca.if_else(condition, 1, 0) for condition, _ in self.assertions])
-        return ca.Function(name, [self.time, self.x, self.u, self.p_and_d], [conditions], ["t", "x", "u", "p"],
-                           ["holds"])
+        return self.function(name, [conditions], ["holds"])
 
     def jacobian_function(self, name: str = "model_jacobian") -> ca.Function:
         """CasADi Function (t, x, u, p) -> dense d[der(x); z]/d[x; u], column-major."""
-        jacobian = ca.densify(self.jacobian_wrt(ca.vertcat(self.x, self.u)))
-        return ca.Function(
-            name, [self.time, self.x, self.u, self.p_and_d], [jacobian], ["t", "x", "u", "p"], ["J"]
-        )
+        return self.function(name, [ca.densify(self.jacobian_wrt(ca.vertcat(self.x, self.u)))], ["J"])
+
+
+#: Newton (algebraic loops, initialisation) stops at this residual (inf-norm, in the equations'
+#: own units) or after NEWTON_ITERATIONS; the generated C accepts a solution only below
+#: NEWTON_ACCEPTED, so that a stalled iteration is reported rather than used.
+NEWTON_TOLERANCE = 1e-12
+NEWTON_ACCEPTED = 1e-9
+NEWTON_ITERATIONS = 50
+
+
+@dataclass(frozen=True)
+class AlgebraicLoop:
+    """A block of equations nonlinear in its unknowns, after tearing: solved by Newton.
+
+    Attributes
+    ----------
+    unknowns : ca.SX
+        The symbols of the variables Newton iterates on (the tearing variables).
+    residual : ca.SX
+        Zero at the solution; in (t, x, u, p) and the unknowns of earlier loops.
+    guesses : list[float]
+        Newton's first guess: the variables' start values.
+    texts : list[str]
+        The equation of each residual entry, for messages.
+    """
+
+    unknowns: ca.SX
+    residual: ca.SX
+    guesses: list[float]
+    texts: list[str]
 
 
 @dataclass
@@ -226,7 +299,12 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
         states, algebraics, x_symbols = reduced.state_variables, reduced.algebraic_variables, reduced.states
         residual, equation_texts, unknown_symbols = reduced.residual, reduced.equation_texts, reduced.unknowns()
     unknown_names = [str(s) for s in unknown_symbols]
-    solution = _solve_sorted(model_name, residual, unknown_symbols, unknown_names, equation_texts)
+    loops: list[AlgebraicLoop] = []
+    solution = _solve_sorted(model_name, residual, unknown_symbols, unknown_names, equation_texts,
+                             {v.name: v.start for v in algebraics}, loops)
+    if loops and not hybrid.empty:
+        raise UnsupportedModelError(f"{model_name}: nonlinear algebraic loops are not supported together with events "
+                                    f"(loop: {'; '.join(loops[0].texts)})")
     to_explicit = translation.explicit_substitution(unknown_symbols, solution)
 
     n_states = len(states)
@@ -266,6 +344,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
         calculated_parameter_values=_column(translation.calculated_values),
         assertions=[(to_explicit(translation.expression(condition)), message)
                     for condition, message in getattr(dae, "assertions", [])],
+        loops=loops,
     )
     if reduced is not None or events is not None:
         if dae.initial_equations or any(not _is_number(start) for start in translation.state_starts):
@@ -274,6 +353,10 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
                 "model with events or one that needs index reduction")
     else:
         model.initialisation = _initialisation(model, dae, translation, to_explicit)
+    if loops and model.initialisation and ca.depends_on(
+            model.initialisation.residual, ca.vertcat(*[loop.unknowns for loop in loops])):
+        raise UnsupportedModelError(f"{model_name}: initial equations that involve the nonlinear algebraic loop "
+                                    f"({'; '.join(loops[0].texts)}) are not supported")
     return model
 
 
@@ -463,8 +546,14 @@ def _is_number(value) -> bool:
         return False
 
 
-def _solve_sorted(model_name, residual: ca.SX, unknowns: list[ca.SX], unknown_names, equation_texts) -> list[ca.SX]:
-    """Solve residual(unknowns) = 0 block by block; return the unknowns' expressions in order."""
+def _solve_sorted(model_name, residual: ca.SX, unknowns: list[ca.SX], unknown_names, equation_texts,
+                  guesses: dict[str, float] | None = None,
+                  loops: list[AlgebraicLoop] | None = None) -> list[ca.SX]:
+    """Solve residual(unknowns) = 0 block by block; return the unknowns' expressions in order.
+
+    A block nonlinear in its unknowns is appended to ``loops`` (its unknowns then stay symbols in
+    the expressions; ``guesses`` by unknown name, default 0); without ``loops`` it is refused.
+    """
     n_equations, n_unknowns = residual.numel(), len(unknowns)
     if n_equations != n_unknowns:
         raise UnsupportedModelError(
@@ -488,7 +577,8 @@ def _solve_sorted(model_name, residual: ca.SX, unknowns: list[ca.SX], unknown_na
             block_residual = ca.substitute(
                 block_residual, ca.vertcat(*substituted_from), ca.vertcat(*substituted_to)
             )
-        values = _solve_block(model_name, block_residual, block_unknowns, rows, cols, unknown_names, equation_texts)
+        values = _solve_block(model_name, block_residual, block_unknowns, rows, cols, unknown_names, equation_texts,
+                              guesses or {}, loops)
         for position, c in enumerate(cols):
             solved[c] = values[position]
             substituted_from.append(unknowns[c])
@@ -496,21 +586,25 @@ def _solve_sorted(model_name, residual: ca.SX, unknowns: list[ca.SX], unknown_na
     return [solved[i] for i in range(n_unknowns)]
 
 
-def _solve_block(model_name, residual: ca.SX, unknowns: ca.SX, rows, cols, unknown_names, equation_texts) -> ca.SX:
-    """Solve one block, linear in its unknowns, for them.
+def _solve_block(model_name, residual: ca.SX, unknowns: ca.SX, rows, cols, unknown_names, equation_texts,
+                 guesses: dict[str, float], loops: list[AlgebraicLoop] | None) -> ca.SX:
+    """Solve one block for its unknowns.
 
     Unknowns with a constant coefficient in some equation (kinematic definitions such as
     a = der(v)) are torn off first and substituted back afterwards, so that only the truly
     coupled core (for a mechanism, the mass-matrix system) goes through a symbolic linear
-    solve: that keeps the generated code small and fast.
+    solve: that keeps the generated code small and fast. A core nonlinear in its unknowns
+    becomes an :class:`AlgebraicLoop` on them (the tearing variables), its unknowns left as
+    symbols.
     """
     coefficients = ca.jacobian(residual, unknowns)
-    if ca.depends_on(coefficients, unknowns):
+    if ca.depends_on(coefficients, unknowns) and loops is None:
         raise UnsupportedModelError(
             f"{model_name}: equations {_describe(rows, equation_texts)} are nonlinear in "
             f"{', '.join(unknown_names[c] for c in cols)}; only blocks linear in their unknowns are supported"
         )
     equations = [residual[i] for i in range(residual.numel())]
+    equation_rows = list(rows)
     remaining = [unknowns[j] for j in range(unknowns.numel())]
     torn: list[tuple[ca.SX, ca.SX]] = []  # (unknown, its expression in the unknowns not yet torn)
     while len(remaining) > 1:
@@ -521,14 +615,20 @@ def _solve_block(model_name, residual: ca.SX, unknowns: ca.SX, rows, cols, unkno
         i, j = pivot
         unknown = remaining.pop(j)
         equation = equations.pop(i)
+        equation_rows.pop(i)
         expression = -ca.substitute(equation, unknown, 0) / ca.jacobian(equation, unknown)
         equations = [ca.substitute(e, unknown, expression) for e in equations]
         torn.append((unknown, expression))
     core_unknowns = ca.vertcat(*remaining)
     core = ca.vertcat(*equations)
     core_coefficients = ca.jacobian(core, core_unknowns)
-    offset = ca.substitute(core, core_unknowns, ca.SX.zeros(core_unknowns.shape))
-    core_values = -offset / core_coefficients if len(remaining) == 1 else ca.solve(core_coefficients, -offset)
+    if ca.depends_on(core_coefficients, core_unknowns):
+        loops.append(AlgebraicLoop(core_unknowns, core, [guesses.get(str(u), 0.0) for u in remaining],
+                                   [f"{equation_texts[r]} = 0" for r in equation_rows]))
+        core_values = core_unknowns
+    else:
+        offset = ca.substitute(core, core_unknowns, ca.SX.zeros(core_unknowns.shape))
+        core_values = -offset / core_coefficients if len(remaining) == 1 else ca.solve(core_coefficients, -offset)
     solved = {str(u): core_values[k] for k, u in enumerate(remaining)}
     known_symbols, known_values = list(remaining), [core_values[k] for k in range(len(remaining))]
     for unknown, expression in reversed(torn):

@@ -92,13 +92,6 @@ def test_structurally_singular_model_names_equation_and_variable(tmp_path):
         build_package(tmp_path, tmp_path / "out")
 
 
-def test_nonlinear_algebraic_loop_is_rejected_with_its_equation(tmp_path):
-    write_model(tmp_path, "model Broken\n  Real x(start = 1);\n  Real y;\nequation\n  der(x) = -y;\n"
-                          "  y^3 + y = x;\nend Broken;\n")
-    with pytest.raises(UnsupportedModelError, match=r"nonlinear in y"):
-        build_package(tmp_path, tmp_path / "out")
-
-
 def test_missing_compiler_is_reported(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", "no-such-compiler-dipc")
     with pytest.raises(CompilerNotFoundError, match="no C compiler found.*no-such-compiler-dipc"):

@@ -12,9 +12,11 @@ from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from fmu.errors import UnsupportedModelError
 from fmu.frontend import load_package
+from fmu.linearise import linearise
 from fmu.symbolic import explicit_model
 
 REPO = Path(__file__).resolve().parents[1]
@@ -279,3 +281,45 @@ def test_functions_with_algorithm_sections(compiler_fmus, version, kind):
     expected = reference(lambda t, x: [-(x[0] ** 2 - 0.5 * x[0] + 0.2)], [0.5], result["time"])[0]
     np.testing.assert_allclose(result["r"], np.hypot(expected, 1.0), atol=TRAJECTORY_TOLERANCE)
     np.testing.assert_allclose(result["phi"], np.arctan2(1.0, expected), atol=TRAJECTORY_TOLERANCE)
+
+
+def kepler(x: float, eccentricity: float) -> float:
+    """z with z - e sin(z) = x, by scipy's brentq (bracketed: the left side is increasing)."""
+    return brentq(lambda z: z - eccentricity * np.sin(z) - x, x - 1.0, x + 1.0, xtol=1e-15)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
+def test_nonlinear_algebraic_loop_solved_by_newton(compiler_fmus, version, kind):
+    """Kepler's equation z - e sin(z) = x inside der(x) = -z/2: against solve_ivp on brentq."""
+    eccentricity = 0.7
+    result = simulate(compiler_fmus[("NonlinearLoop", version)], kind, 3.0, {"e": eccentricity})
+    expected = reference(lambda t, x: [-0.5 * kepler(x[0], eccentricity)], [1.0], result["time"])[0]
+    z = np.array([kepler(x, eccentricity) for x in expected])
+    np.testing.assert_allclose(result["y"], z**2, atol=TRAJECTORY_TOLERANCE)
+
+
+@pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
+def test_directional_derivatives_are_exact_through_the_loop(compiler_fmus, version):
+    """dz/dx = 1/(1 - e cos z) by the implicit function theorem: A = -z'(x)/2, C = 2 z z'(x)."""
+    linearisation = linearise(compiler_fmus[("NonlinearLoop", version)], state={"x": 0.8}, method="directional")
+    z = kepler(0.8, 0.5)
+    slope = 1 / (1 - 0.5 * np.cos(z))
+    # the Jacobian is evaluated in closed form at Newton's z, itself within 1e-12 of brentq's
+    np.testing.assert_allclose(linearisation.A, [[-0.5 * slope]], rtol=1e-10)
+    np.testing.assert_allclose(linearisation.C, [[2 * z * slope]], rtol=1e-10)
+
+
+def test_algebraic_loop_dependencies_in_the_model_description(compiler_fmus):
+    outputs = read_model_description(str(compiler_fmus[("NonlinearLoop", 2)])).outputs
+    [y] = outputs
+    assert [d.name for d in y.dependencies] == ["x"]
+
+
+@pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
+def test_unsolvable_loop_rejects_the_step_naming_the_equation(compiler_fmus, version):
+    """z^2 + 1 = x has no real solution once x = 2 - t < 1: the step past t = 1 is rejected."""
+    time, outcome, log = co_simulate_until_rejected(compiler_fmus[("LoopWithoutSolution", version)], version, 2.0, 0.25)
+    assert outcome == "discard"
+    assert time == pytest.approx(1.0)
+    assert any("nonlinear algebraic loop not solved" in line and "(1+sq(z))-x) = 0" in line for line in log), log

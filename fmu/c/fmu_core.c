@@ -115,8 +115,15 @@ static int assertions_hold(Instance *instance, double time, const double x[]) {
 
 /* Derivatives and algebraics are computed on demand, after any change of time, states or inputs. */
 static Status update_outputs(Instance *instance) {
+    int code;
     if (instance->s.outputs_valid) return STATUS_OK;
-    if (model_evaluate(instance->s.values) != 0) {
+    code = model_evaluate(instance->s.values);
+    if (code >= 2) {
+        log_error(instance, "nonlinear algebraic loop not solved at time %.17g: Newton missed %s",
+                  instance->s.values[VR_TIME], MODEL_LOOP_EQUATIONS[code - 2]);
+        return STATUS_DISCARD;
+    }
+    if (code != 0) {
         log_error(instance, "model evaluation failed at time %.17g", instance->s.values[VR_TIME]);
         return fail(instance, STATUS_ERROR);
     }
@@ -379,7 +386,14 @@ static const double RK_E[RK_STAGES] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 
 
 static int rhs(Instance *instance, double time, const double x[], double xdot[]) {
     const double *values = instance->s.values;
-    if (model_derivatives(time, x, values + FIRST_INPUT, values + FIRST_PARAMETER, xdot) != 0) return 0;
+    int code = model_derivatives(time, x, values + FIRST_INPUT, values + FIRST_PARAMETER, xdot);
+    if (code >= 2) {
+        log_error(instance, "nonlinear algebraic loop not solved at time %.17g: Newton missed %s", time,
+                  MODEL_LOOP_EQUATIONS[code - 2]);
+        instance->step_rejected = 1;
+        return 0;
+    }
+    if (code != 0) return 0;
     return all_finite(xdot, N_STATES);
 }
 
@@ -552,6 +566,10 @@ Status do_step(Instance *instance, double current_time, double step_size) {
     return STATUS_OK;
 
 diverged:
+    if (instance->step_rejected) { /* the model refused the step, and said why */
+        instance->step_rejected = 0;
+        return STATUS_DISCARD;
+    }
     log_error(instance, "doStep: the state derivatives became NaN or infinite at time %.17g (the solution diverged)", time);
     return fail(instance, STATUS_ERROR);
 }

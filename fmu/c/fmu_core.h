@@ -59,6 +59,7 @@ typedef struct {
     int logging_on;
     Memory memory;
     double stages[RK_STAGES][N_STATES_ALLOC];
+    int step_rejected;         /* the model refused the step (algebraic loop unsolved): Discard, logged */
 } Instance;
 
 /* memory may be NULL (calloc and free), or have NULL members (each replaced by its standard one). */
@@ -132,10 +133,13 @@ typedef struct {
     int final;        /* a final parameter: never settable */
 } VariableAttributes;
 extern const VariableAttributes MODEL_VARIABLE_ATTRIBUTES[N_VARIABLES];
-/* xdot = f(t, x, u, p) */
+/* xdot = f(t, x, u, p); 0 on success, 1 when the evaluation failed, 2 + k when Newton did not
+ * solve the algebraic loops (MODEL_LOOP_EQUATIONS[k] is the equation it missed) */
 int model_derivatives(double time, const double x[], const double u[], const double p[], double xdot[]);
-/* xdot and the algebraic variables, written into values at their value references */
+/* xdot and the algebraic variables, written into values at their value references; returns as
+ * model_derivatives */
 int model_evaluate(double values[]);
+extern const char *const MODEL_LOOP_EQUATIONS[];
 /* dense d[xdot; z]/d[x; u], column-major, N_STATES + N_ALGEBRAICS rows */
 int model_jacobian(const double values[], double jacobian[]);
 /* dense d[xdot; z]/dp, column-major, N_STATES + N_ALGEBRAICS rows */
