@@ -351,12 +351,17 @@ def test_an_unclassifiable_element_is_listed_as_not_audited():
 @pytest.fixture()
 def stubbed_fmu(tmp_path, monkeypatch) -> Path:
     """An FMU file for ``dipc validate`` whose checks are stubbed at their two entry points (it
-    passes the archive check; the checks find nothing): the command runs the audit only."""
+    passes the archive check; the checks give one passing record naming the derivation they were
+    handed): the command runs the audit only. (It runs in a child process: the record carries
+    what the stub saw.)"""
     fmu = tmp_path / "stub.fmu"
     fmu.write_bytes(b"")
+
+    def checks(path, **options):
+        seen = CheckRecord("stub", "fmu:stub", "derivation", None, str(options.get("derivation")), None, Verdict.PASS)
+        return FmuCheckResult(path, "inverted", "CoSimulation", [seen], {})
     monkeypatch.setattr("fmu.archive.check_fmu", lambda path: None)
-    monkeypatch.setattr("validation.fmu_checks.run_fmu_checks", lambda path, **options: FmuCheckResult(
-        path, "inverted", "CoSimulation", [], {}))
+    monkeypatch.setattr("validation.fmu_checks.run_fmu_checks", checks)
     return fmu
 
 
@@ -366,8 +371,10 @@ def test_dipc_validate_audits_the_given_derivation(tmp_path, stubbed_fmu, capsys
     status = main(["validate", "--derivation", str(document), "--fmu", str(stubbed_fmu), "--out", str(tmp_path / "out")])
     assert status == 0
     results = json.loads((tmp_path / "out" / "results.json").read_text())
-    audited = [CheckRecord.from_json(r) for r in results["records"]]
+    audited = [CheckRecord.from_json(r) for r in results["records"] if r["name"] == "audit"]
     assert audited and not [r for r in audited if r.verdict is Verdict.FAIL]
+    # the FMU's eigenvalues are compared with this document's printed ones
+    assert [r["measured"] for r in results["records"] if r["name"] == "stub"] == [str(document)]
     assert {r.extra["document"] for r in audited} == {str(document)}
     assert "0 errata" in capsys.readouterr().out
     assert results["provenance"]["command"][-2:] == ["--derivation", str(document)]

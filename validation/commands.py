@@ -168,7 +168,7 @@ def run_validate(args: argparse.Namespace) -> int:
           + f"; {findings['erratum']} errata, {findings['consequence']} consequences of them")
     records, trajectories = list(audit_records), {}
     for fmu_path in fmus:
-        result = run_fmu_checks(fmu_path, name_map=name_map, configuration=args.configuration)
+        result = run_fmu_checks(fmu_path, name_map=name_map, configuration=args.configuration, derivation=derivation)
         label = labels[fmu_path]
         for scenario, comparisons in result.trajectories.items():
             key = f"{label}/{scenario}"

@@ -456,9 +456,11 @@ def _parse_display(path, line: int, latex: str, source_text: str, heading: str) 
         relations = parse_display(latex)
     except lark.exceptions.UnexpectedInput as error:
         column = getattr(error, "column", "?")
+        position = getattr(error, "pos_in_stream", None)
+        near = f" near '{latex[position:position + 20]}'" if isinstance(position, int) else ""
         expected = sorted(getattr(error, "expected", None) or getattr(error, "allowed", None) or [])
         raise DerivationSyntaxError(
-            path, line, f"cannot parse the equation at column {column} of its LaTeX"
+            path, line, f"cannot parse the equation at column {column} of its LaTeX{near}"
             + (f" (expected one of {', '.join(expected[:8])})" if expected else ""), source_text) from error
     except (lark.exceptions.LarkError, ValueError) as error:
         raise DerivationSyntaxError(path, line, f"cannot read the equation: {error}", source_text) from error

@@ -155,7 +155,8 @@ def check_fmu(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = None,
 
 def run_fmu_checks(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = None,
                    name_map: NameMap | None = None, configuration: str | None = None,
-                   tolerances: Mapping[str, TubeTolerance] | None = None) -> FmuCheckResult:
+                   tolerances: Mapping[str, TubeTolerance] | None = None,
+                   derivation: Path | None = None) -> FmuCheckResult:
     """Check one FMU against the truth and keep the tubes for plotting.
 
     Parameters
@@ -172,6 +173,9 @@ def run_fmu_checks(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = 
         "gantry"), else from the linearisation (gantry eigenvalues are imaginary).
     tolerances : mapping of str to TubeTolerance, optional
         Trajectory tube per signal, replacing :data:`TRAJECTORY_TOLERANCE` for that signal.
+    derivation : Path, optional
+        The hand derivation whose printed eigenvalues the FMU's are compared with (findings
+        about it); default: the suite's.
 
     Returns
     -------
@@ -179,7 +183,7 @@ def run_fmu_checks(fmu_path: str | Path, scenarios: Sequence[Scenario] | None = 
     """
     fmu_path = Path(fmu_path)
     try:
-        with _opened(fmu_path, name_map, tolerances) as checker:
+        with _opened(fmu_path, name_map, tolerances, derivation) as checker:
             result = checker.run(list(default_scenarios() if scenarios is None else scenarios), configuration)
     except FmuSetupError as error:  # a missing or broken file is a verdict, not a crash
         result = FmuCheckResult(fmu_path, configuration, None, [_setup_record("fmu", str(error))], {})
@@ -247,8 +251,8 @@ def simulate_scenario(fmu_path: str | Path, scenario: Scenario,
 
 
 @contextmanager
-def _opened(fmu_path: Path, name_map: NameMap | None,
-            tolerances: Mapping[str, TubeTolerance] | None = None) -> Iterator["_FmuChecker"]:
+def _opened(fmu_path: Path, name_map: NameMap | None, tolerances: Mapping[str, TubeTolerance] | None = None,
+            derivation: Path | None = None) -> Iterator["_FmuChecker"]:
     """A checker on the FMU, extracted once for all its simulations and removed afterwards.
 
     The FMU is checked before anything is extracted (fmu.archive: zip, entries inside the
@@ -259,7 +263,7 @@ def _opened(fmu_path: Path, name_map: NameMap | None,
             opened = open_fmu(fmu_path, unzip_dir)
         except (OSError, ValueError) as error:  # FmuFileError names the file and the problem
             raise FmuSetupError(f"cannot read {fmu_path}: {error}") from None
-        yield _FmuChecker(opened, name_map or NameMap(), dict(tolerances or {}))
+        yield _FmuChecker(opened, name_map or NameMap(), dict(tolerances or {}), derivation)
     finally:
         shutil.rmtree(unzip_dir, ignore_errors=True)
 
@@ -308,8 +312,10 @@ class _FmuChecker:
     """The checks of one FMU, sharing its description, name map and extracted files (every
     simulation and linearisation runs from the one extraction)."""
 
-    def __init__(self, opened: OpenedFmu, name_map: NameMap, tolerances: dict[str, TubeTolerance]):
+    def __init__(self, opened: OpenedFmu, name_map: NameMap, tolerances: dict[str, TubeTolerance],
+                 derivation: Path | None = None):
         self.opened = opened
+        self.derivation = derivation
         self.fmu_path = opened.path
         self.description = description = opened.model_description
         self.unzip_dir = str(opened.unzip_directory)
@@ -494,7 +500,7 @@ class _FmuChecker:
         fmu_eigenvalues = np.linalg.eigvals(a_fmu)
         truth_tolerance = EIGENVALUE_TOLERANCE * float(np.abs(truth_eigenvalues).max())
         records += _eigenvalue_records(truth_eigenvalues, fmu_eigenvalues, truth_tolerance, "truth", label)
-        records += _printed_eigenvalue_findings(parameters, fmu_eigenvalues, truth_tolerance, label)
+        records += _printed_eigenvalue_findings(parameters, fmu_eigenvalues, truth_tolerance, label, self.derivation)
         records.append(_controllability_record(a_fmu, b_fmu, a_truth, b_truth, label))
         return records
 
@@ -529,7 +535,7 @@ def _matrix_records(matrix: str, measured: np.ndarray, expected: np.ndarray, met
 
 
 def _printed_eigenvalue_findings(parameters: truth.PlantParameters, fmu_eigenvalues: np.ndarray,
-                                 truth_tolerance: float, label: str) -> list[CheckRecord]:
+                                 truth_tolerance: float, label: str, derivation: Path | None) -> list[CheckRecord]:
     """The FMU's eigenvalues against those the hand derivation prints for exactly these parameters:
     findings about the derivation (``fmu_check=False``), none when it prints none.
 
@@ -537,7 +543,7 @@ def _printed_eigenvalue_findings(parameters: truth.PlantParameters, fmu_eigenval
     allowance against the truth: an FMU that passes against the truth agrees with correctly
     printed values, so a disagreement points at the printed value.
     """
-    for printed in audit.printed_eigenvalues():
+    for printed in audit.printed_eigenvalues(derivation):
         if printed.plant == parameters:
             stage = f"line {printed.line}"
             rounding = 0.5 * 10.0 ** -printed.decimals
