@@ -502,14 +502,38 @@ def simulate(system: SystemConfig, scenario: Scenario, pool: InstancePool | None
         return cosimulation.run()
 
 
+def encode_result(frame: pd.DataFrame, file_format: str) -> bytes:
+    """``frame`` as the content of a ``"csv"`` or ``"parquet"`` file (no index column).
+
+    Both go through Arrow. CSV: ten times faster than pandas' writer for a 10 s run at 1 ms,
+    and every float written exactly (shortest round-trip form; a whole number without a decimal
+    point, so a reader should read every column as float). Parquet: without dictionary
+    encoding, which finds nothing to share in sampled signals and costs ten times the rest of
+    the writing.
+    """
+    import pyarrow  # here: the command line needs it only to write a result
+
+    table = pyarrow.table({name: frame[name].to_numpy() for name in frame.columns})
+    buffer = pyarrow.BufferOutputStream()
+    if file_format == "parquet":
+        import pyarrow.parquet
+
+        pyarrow.parquet.write_table(table, buffer, use_dictionary=False)
+    elif file_format == "csv":
+        import pyarrow.csv
+
+        pyarrow.csv.write_csv(table, buffer)
+    else:
+        raise CosimConfigError(f"result format {file_format!r}: expected 'csv' or 'parquet'")
+    return buffer.getvalue().to_pybytes()
+
+
 def write_result(frame: pd.DataFrame, path: Path | str) -> Path:
     """Write a result as CSV or Parquet, chosen by the suffix of ``path``; return the path."""
     path = Path(path)
-    if path.suffix == ".csv":
-        data = frame.to_csv(index=False)
-    elif path.suffix in (".parquet", ".pq"):
-        data = frame.to_parquet(index=False)
-    else:
+    formats = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
+    if path.suffix not in formats:
         raise CosimConfigError(f"result file {path}: suffix must be .csv or .parquet")
+    data = encode_result(frame, formats[path.suffix])
     path.parent.mkdir(parents=True, exist_ok=True)
     return write_atomically(path, data)  # an interrupted run leaves no half-written result

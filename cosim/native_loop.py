@@ -131,11 +131,12 @@ def run(calls: list[NativeCall], step_count: int, start_time: float, step_size: 
     return failure.call, failure.step, failure.status, bool(failure.terminate)
 
 
-def step_only(calls: list[NativeCall], step_count: int, start_time: float, step_size: float) -> int:
-    """Make only the doStep calls among ``calls``, ``step_count`` times, with nothing exchanged
-    or checked: the floor of any master for these FMUs (benchmarks). Returns the status bits."""
+def calls_only(calls: list[NativeCall], step_count: int, start_time: float, step_size: float) -> int:
+    """Make the FMI calls among ``calls`` in ``step_count`` steps and nothing else (no input
+    modified, no status checked, nothing recorded): the floor of any master for these FMUs,
+    for benchmarks. Returns the statuses OR-ed together."""
     array = (NativeCall * len(calls))(*calls)
-    return library().dipc_step_only(array, len(calls), step_count, start_time, step_size)
+    return library().dipc_calls_only(array, len(calls), step_count, start_time, step_size)
 
 
 @lru_cache(maxsize=1)
@@ -145,8 +146,8 @@ def library() -> ctypes.CDLL:
     library.dipc_run_loop.restype = ctypes.c_int
     library.dipc_run_loop.argtypes = (c_void_p, c_int32, c_int64, c_double, c_double, c_void_p, c_size_t,
                                       c_void_p, c_void_p)
-    library.dipc_step_only.restype = ctypes.c_int
-    library.dipc_step_only.argtypes = (c_void_p, c_int32, c_int64, c_double, c_double)
+    library.dipc_calls_only.restype = ctypes.c_int
+    library.dipc_calls_only.argtypes = (c_void_p, c_int32, c_int64, c_double, c_double)
     return library
 
 

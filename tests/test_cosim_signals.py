@@ -129,7 +129,8 @@ def test_result_files_round_trip(gantry_open_loop, tmp_path):
     assert "plant.totalEnergy" in result
     for suffix in (".csv", ".parquet"):
         path = write_result(result, tmp_path / f"result{suffix}")
-        read = pd.read_csv(path) if suffix == ".csv" else pd.read_parquet(path)
+        # every signal is a double; Arrow's CSV writes whole numbers without a decimal point
+        read = pd.read_csv(path, dtype=float) if suffix == ".csv" else pd.read_parquet(path)
         # Parquet stores the doubles themselves; CSV text is read back to within one rounding
         pd.testing.assert_frame_equal(read, result, check_exact=suffix == ".parquet", rtol=1e-15)
     with pytest.raises(CosimConfigError, match="suffix"):

@@ -73,3 +73,44 @@ def test_a_native_closed_loop_with_noise_and_saturation_matches_the_python_loop_
     a, b = (frame.to_numpy() for frame in frames)
     assert ((a == b) | (np.isnan(a) & np.isnan(b))).all()
     assert frames[0]["plant.F"].abs().max() == 10.0  # the saturation acted
+
+
+def test_a_campaign_naming_a_native_controller_designs_it_for_each_scenarios_plant(
+        plant_fmus, native_controllers, tmp_path):
+    """The runner sets the gains designed for the scenario's plant parameters: the loop settles
+    and the closed-loop eigenvalues it reports are those of that design."""
+    from validation.campaign import load_campaign
+    from validation.campaign_runner import execute_scenario
+
+    parameters = {"m1": 2.0, "m2": 0.5, "m3": 0.8, "l1": 0.7, "l2": 1.3}
+    campaign_file = tmp_path / "native.toml"
+    campaign_file.write_text(f"""
+[campaign]
+name = "native"
+
+[plants.inverted]
+fmu = "{plant_fmus['inverted', 2]}"
+configuration = "inverted"
+
+[controllers.lqr_native]
+fmu = "{native_controllers['LqrController', 2]}"
+
+[[scenarios]]
+name = "native"
+checks = ["closed_loop"]
+plants = ["inverted"]
+controllers = ["lqr_native"]
+stop_time = 10.0
+step_size = 0.001
+parameters = {{ m1 = 2.0, m2 = 0.5, m3 = 0.8, l1 = 0.7, l2 = 1.3 }}
+initial = {{ theta1 = 0.05 }}
+controller_parameters = {{ x_ref = 0.3 }}
+""")
+    (scenario,) = load_campaign(campaign_file).scenarios
+    outcome = execute_scenario(scenario)
+    assert [r.verdict.name for r in outcome.records] == ["PASS"] * 6, [r.message for r in outcome.records]
+    a, b = force_model(plant_fmus["inverted", 2], parameters)
+    expected = np.linalg.eigvals(a - b @ lqr_gain(a, b))
+    reported = np.array([complex(*pair) for pair in outcome.eigenvalues[scenario.label]["closed_loop"]])
+    # the same design from the same linearisation; eigenvalues of a well-conditioned closed loop
+    np.testing.assert_allclose(np.sort_complex(reported), np.sort_complex(expected), rtol=1e-9)

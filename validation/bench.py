@@ -1,10 +1,18 @@
 """Benchmark of the campaign runner: ``python -m validation.bench --out DIR``.
 
-One campaign of closed-loop scenarios (suite plant, FMI 2.0 Co-Simulation, with the Python LQR
-controller FMU; 10 s at 1 ms; the initial angle varies) runs with 1 and then 2 local worker
-processes. Figures:
+One campaign of closed-loop scenarios (suite plant, FMI 2.0 Co-Simulation; 10 s at 1 ms; the
+initial angle varies; trajectories stored as Parquet) runs with the native LQR controller
+(``DIPC.Controllers.LqrController``: the C stepping loop) on 1 and 2 local worker processes and
+on a Dask ``LocalCluster`` of 2 single-threaded worker processes, and with the Python LQR
+controller FMU (pythonfmu: the Python loop) on 2 workers, the campaign as it ran before the
+native loop. Figures:
 
 - scenarios per minute with 1 and 2 workers and their ratio (target :data:`TARGET_SPEED_UP`),
+  and the time of the native campaign on 2 workers against the Python one (target
+  :data:`TARGET_NATIVE_SPEED_UP`);
+- the overhead per scenario outside the stepping (target :data:`TARGET_OVERHEAD_SECONDS`):
+  the 1-worker wall time per scenario less its stepping, everything else of the campaign
+  included (checks, encoding, sending and storing the results);
   wall-clock time of the whole :func:`~validation.campaign_runner.run_campaign` call, worker
   start-up included, and the workers' occupancy (time in scenarios over workers x wall time:
   below 1 is the runner's overhead; a low speed-up at high occupancy means the cores are
@@ -33,18 +41,21 @@ from pathlib import Path
 import numpy as np
 
 from cosim.controllers import build_controllers, find_plant_fmu
+from cosim.controllers.native import NATIVE_SUBFOLDER, build_native_controllers
+from fmu.files import write_atomically
 from validation.campaign import load_campaign
 from validation.campaign_runner import COSIM_PHASES, load_stored, run_campaign
 
 TARGET_SPEED_UP = 1.8  # 2 workers against 1, in scenarios per minute
-SCENARIO_COUNT = 24
-# Scenarios long enough (about 1.5 s of stepping each) that the fixed costs of starting the
-# worker pool do not hide the parallel speed-up of the stepping itself.
-STOP_TIME, STEP_SIZE = 60.0, 1e-3  # s
+TARGET_NATIVE_SPEED_UP = 5.0  # native campaign against the Python controllers' campaign, 2 workers
+TARGET_OVERHEAD_SECONDS = 0.010  # per scenario, outside the stepping
+SCENARIO_COUNT = 2000
+STOP_TIME, STEP_SIZE = 10.0, 1e-3  # s
 
 CAMPAIGN = """
 [campaign]
 name = "bench"
+trajectory_format = "parquet"
 
 [plants.inverted]
 fmu = "{plant}"
@@ -66,6 +77,7 @@ initial = {{ theta1 = {angles} }}
 
 def bench_campaign(folder: Path, plant: Path, controller: Path, count: int) -> Path:
     """Write the benchmark campaign (``count`` scenarios, theta1 from 0.01 to 0.2 rad)."""
+    folder.mkdir(parents=True, exist_ok=True)
     path = folder / "bench.toml"
     angles = [round(float(a), 6) for a in np.linspace(0.01, 0.2, count)]
     path.write_text(CAMPAIGN.format(plant=plant, controller=controller, stop_time=STOP_TIME,
@@ -73,11 +85,12 @@ def bench_campaign(folder: Path, plant: Path, controller: Path, count: int) -> P
     return path
 
 
-def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
-    """Run the campaign into an empty ``out_dir`` with ``workers`` workers; return its figures."""
+def measure(campaign_path: Path, workers: int, out_dir: Path, scheduler: str | None = None) -> dict:
+    """Run the campaign into an empty ``out_dir`` with ``workers`` local workers, or on the Dask
+    ``scheduler`` (of ``workers`` workers); return its figures."""
     campaign = load_campaign(campaign_path)
     started, started_cpu = time.perf_counter(), time.process_time()
-    run = run_campaign(campaign, out_dir, workers=workers, progress=False)
+    run = run_campaign(campaign, out_dir, workers=workers, scheduler=scheduler, progress=False)
     seconds, runner_cpu = time.perf_counter() - started, time.process_time() - started_cpu
     timings = [load_stored(out_dir, s)["timings"] for s in campaign.scenarios]
     first_of_worker, cold, warm = set(), [], []
@@ -93,7 +106,11 @@ def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
 
     busy = sum(t["total"] for t in timings)
     running = max(t["started"] + t["total"] for t in timings) - min(t["started"] for t in timings)
-    return {"workers": workers, "scenarios": len(campaign.scenarios), "verdicts": run.verdicts,
+    stepping = sum(t["stepping"] for t in timings)
+    return {"workers": workers, "dask": scheduler is not None, "scenarios": len(campaign.scenarios),
+            "verdicts": run.verdicts,
+            "overhead_seconds_per_scenario": (workers * seconds - stepping) / len(campaign.scenarios),
+            "stepping_seconds_per_scenario": stepping / len(campaign.scenarios),
             "load_average": os.getloadavg()[0], "wall_seconds": seconds,
             "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
             "running_scenarios_per_minute": 60.0 * len(campaign.scenarios) / running,
@@ -103,50 +120,93 @@ def measure(campaign_path: Path, workers: int, out_dir: Path) -> dict:
             "cold": shares(cold), "warm": shares(warm)}
 
 
+def measure_dask(campaign_path: Path, workers: int, out_dir: Path) -> dict:
+    """:func:`measure` on a Dask ``LocalCluster`` of ``workers`` single-threaded processes
+    (started before and stopped after the timed campaign)."""
+    import dask
+    import distributed
+
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), distributed.LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        return measure(campaign_path, workers, out_dir, cluster.scheduler_address)
+
+
+def _describe(label: str, run: dict) -> list[str]:
+    lines = [f"  {label}: {run['scenarios_per_minute']:.0f} scenarios/min ({run['wall_seconds']:.1f} s wall; "
+             f"stepping {1e3 * run['stepping_seconds_per_scenario']:.1f} ms and everything else "
+             f"{1e3 * run['overhead_seconds_per_scenario']:.1f} ms per scenario and worker; workers busy "
+             f"{100 * run['occupancy']:.0f} % of the wall time, on a core {100 * run['cpu_share']:.0f} % of that; "
+             f"load average {run['load_average']:.2f}); the runner's own CPU {run['runner_cpu_seconds']:.2f} s; "
+             f"a worker's peak memory {run['worker_peak_rss_bytes'] / 2**20:.0f} MiB; verdicts {run['verdicts']}"]
+    for kind in ("cold", "warm"):
+        group = run[kind]
+        if group["scenarios"]:
+            phases = ", ".join(f"{phase} {100 * group[f'{phase}_share']:.1f} %" for phase in COSIM_PHASES)
+            lines.append(f"    {kind} ({group['scenarios']}): {group['mean_seconds'] * 1e3:.1f} ms/scenario in the "
+                         f"worker, start-up {100 * group['startup_share']:.1f} % ({phases})")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validation.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for campaign.json and campaign.txt")
     parser.add_argument("--fmus", type=Path, default=Path("build/fmus"), help="plant FMU folder (dipc build --out)")
     parser.add_argument("--scenarios", type=int, default=SCENARIO_COUNT, help="scenarios in the campaign")
-    parser.add_argument("--repeats", type=int, default=2, help="runs per worker count; the fastest counts")
+    parser.add_argument("--python-scenarios", type=int, help="scenarios of the Python controllers' campaign "
+                        "(default: as many; fewer keep the bench short, its rate is per scenario)")
+    parser.add_argument("--repeats", type=int, default=1, help="runs per configuration; the fastest counts")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     plant = find_plant_fmu(args.fmus, "InvertedDoublePendulum").resolve()
-    controller = next(p for p in build_controllers(args.fmus, args.fmus) if p.stem == "LqrController").resolve()
+    python_controller = next(p for p in build_controllers(args.fmus, args.fmus) if p.stem == "LqrController").resolve()
+    build_native_controllers(args.fmus)
+    native_controller = (args.fmus / NATIVE_SUBFOLDER / "fmi2" / "LqrController.fmu").resolve()
+    configurations = {"native, 1 worker": ("native", 1, measure), "native, 2 workers": ("native", 2, measure),
+                      "native, Dask LocalCluster of 2 workers": ("native", 2, measure_dask),
+                      "Python controllers, 2 workers": ("python", 2, measure)}
     with tempfile.TemporaryDirectory(prefix="dipc-bench-") as folder:
-        campaign_path = bench_campaign(Path(folder), plant, controller, args.scenarios)
+        campaigns = {"native": bench_campaign(Path(folder) / "native", plant, native_controller, args.scenarios),
+                     "python": bench_campaign(Path(folder) / "python", plant, python_controller,
+                                              args.python_scenarios or args.scenarios)}
         # Interleaved repeats, the fastest counting: other load on the machine slows a run down,
         # never speeds it up, so the fastest is the closest to the code's own figure.
-        repeats = [measure(campaign_path, workers, Path(folder) / f"out-{workers}-{repeat}")
-                   for repeat in range(args.repeats) for workers in (1, 2)]
-    runs = [max((r for r in repeats if r["workers"] == workers), key=lambda r: r["scenarios_per_minute"])
-            for workers in (1, 2)]
-    speed_up = runs[1]["scenarios_per_minute"] / runs[0]["scenarios_per_minute"]
-    running_speed_up = runs[1]["running_scenarios_per_minute"] / runs[0]["running_scenarios_per_minute"]
+        repeats = {label: [] for label in configurations}
+        for repeat in range(args.repeats):
+            for label, (kind, workers, run) in configurations.items():
+                repeats[label].append(run(campaigns[kind], workers, Path(folder) / f"out-{len(repeats[label])}-"
+                                                                                   f"{label.replace(' ', '_')}"))
+    runs = {label: max(runs, key=lambda r: r["scenarios_per_minute"]) for label, runs in repeats.items()}
+    one, two = runs["native, 1 worker"], runs["native, 2 workers"]
+    python = runs["Python controllers, 2 workers"]
+    speed_up = two["scenarios_per_minute"] / one["scenarios_per_minute"]
+    native_speed_up = two["scenarios_per_minute"] / python["scenarios_per_minute"]
+    overhead = one["overhead_seconds_per_scenario"]
     figures = {"stop_time": STOP_TIME, "step_size": STEP_SIZE, "cpu_count": os.cpu_count(), "runs": runs,
-               "all_runs": repeats, "speed_up": speed_up, "running_speed_up": running_speed_up,
-               "target_speed_up": TARGET_SPEED_UP, "meets_target": speed_up >= TARGET_SPEED_UP}
-    (args.out / "campaign.json").write_text(json.dumps(figures, indent=1))
-    lines = [f"campaign benchmark: {args.scenarios} closed-loop scenarios (LQR, {STOP_TIME:g} s at "
-             f"{STEP_SIZE:g} s), {os.cpu_count()} cores, fastest of {args.repeats}"]
-    for run in runs:
-        lines.append(f"  {run['workers']} worker(s): {run['scenarios_per_minute']:.1f} scenarios/min "
-                     f"({run['wall_seconds']:.1f} s wall; workers busy {100 * run['occupancy']:.0f} % of it, on "
-                     f"a core {100 * run['cpu_share']:.0f} % of that; load average {run['load_average']:.2f}); "
-                     f"{run['running_scenarios_per_minute']:.1f} scenarios/min once the workers run; the "
-                     f"runner's own CPU {run['runner_cpu_seconds']:.2f} s; a worker's peak memory "
-                     f"{run['worker_peak_rss_bytes'] / 2**20:.0f} MiB")
-        for kind in ("cold", "warm"):
-            group = run[kind]
-            if group["scenarios"]:
-                phases = ", ".join(f"{phase} {100 * group[f'{phase}_share']:.1f} %" for phase in COSIM_PHASES)
-                lines.append(f"    {kind} ({group['scenarios']}): {group['mean_seconds']:.3f} s/scenario, start-up "
-                             f"{100 * group['startup_share']:.1f} % ({phases})")
-    lines.append(f"  speed-up 2 vs 1 workers: {speed_up:.2f}x (target >= {TARGET_SPEED_UP}x: "
-                 f"{'met' if speed_up >= TARGET_SPEED_UP else 'NOT met'}); once the workers run: "
-                 f"{running_speed_up:.2f}x")
+               "all_runs": repeats, "speed_up": speed_up, "native_speed_up": native_speed_up,
+               "overhead_seconds_per_scenario": overhead,
+               "targets": {"speed_up": TARGET_SPEED_UP, "native_speed_up": TARGET_NATIVE_SPEED_UP,
+                           "overhead_seconds_per_scenario": TARGET_OVERHEAD_SECONDS},
+               "targets_met": {"speed_up": speed_up >= TARGET_SPEED_UP,
+                               "native_speed_up": native_speed_up >= TARGET_NATIVE_SPEED_UP,
+                               "overhead": overhead <= TARGET_OVERHEAD_SECONDS}}
+    write_atomically(args.out / "campaign.json", json.dumps(figures, indent=1))
+    verdict = {True: "met", False: "NOT met"}
+    met = figures["targets_met"]
+    lines = [f"campaign benchmark: closed-loop scenarios (LQR, {STOP_TIME:g} s at {STEP_SIZE:g} s, Parquet), "
+             f"{args.scenarios} native, {args.python_scenarios or args.scenarios} with Python controllers; "
+             f"{os.cpu_count()} cores, fastest of {args.repeats}"]
+    for label, run in runs.items():
+        lines += _describe(label, run)
+    lines.append(f"  speed-up 2 vs 1 workers (native): {speed_up:.2f}x (target >= {TARGET_SPEED_UP}x: "
+                 f"{verdict[met['speed_up']]})")
+    lines.append(f"  native against Python controllers, 2 workers: {native_speed_up:.2f}x as many scenarios per "
+                 f"minute (target >= {TARGET_NATIVE_SPEED_UP}x: {verdict[met['native_speed_up']]}); a "
+                 f"{args.scenarios}-scenario native campaign takes "
+                 f"{args.scenarios / two['scenarios_per_minute'] * 60:.1f} s on 2 workers")
+    lines.append(f"  overhead per scenario outside the stepping (native, 1 worker): {overhead * 1e3:.1f} ms (target "
+                 f"<= {TARGET_OVERHEAD_SECONDS * 1e3:g} ms: {verdict[met['overhead']]})")
     text = "\n".join(lines)
-    (args.out / "campaign.txt").write_text(text + "\n")
+    write_atomically(args.out / "campaign.txt", text + "\n")
     print(text)
     return 0
 

@@ -20,7 +20,6 @@ temporary folder of each worker, which also holds everything the scenario extrac
 """
 from __future__ import annotations
 
-import io
 import json
 import multiprocessing
 import multiprocessing.forkserver
@@ -34,6 +33,7 @@ import time
 import traceback
 from collections import Counter, deque
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from datetime import datetime, timezone
 from multiprocessing.connection import wait
 from pathlib import Path
@@ -41,13 +41,12 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 import pandas as pd
-import pyarrow
-import pyarrow.csv
 from fmpy import read_model_description
 from tqdm import tqdm
 
 from cosim.config import Component, Scenario as CosimScenario, SystemConfig
-from cosim.master import TIME_COLUMN, CoSimulation
+from cosim.controllers.native import native_design, native_start_values, plant_force_model
+from cosim.master import TIME_COLUMN, CoSimulation, encode_result
 from cosim.pool import InstancePool
 from fmu.files import write_atomically
 from fmu.processes import die_with_parent
@@ -135,7 +134,7 @@ class ScenarioOutcome:
         """
         for name, frame in self.frames.items():
             file_format = "csv" if name.startswith("trajectory:") else trajectory_format
-            self.encoded[name] = (file_format, encode_frame(frame, file_format))
+            self.encoded[name] = (file_format, encode_result(frame, file_format))
         self.frames = {}
         return self
 
@@ -144,19 +143,6 @@ class ScenarioOutcome:
         """ERROR if an FMU check or the scenario itself errored, else FAIL if an FMU check failed,
         else PASS; findings about the hand derivation (``fmu_check=False``) do not count."""
         return scenario_verdict(self.records)
-
-
-def encode_frame(frame: pd.DataFrame, file_format: str) -> bytes:
-    """``frame`` as the content of a CSV or Parquet file (no index column).
-
-    CSV goes through Arrow's writer: ten times faster than pandas' for a 10 s run at 1 ms, and
-    it writes every float exactly (shortest round-trip form).
-    """
-    if file_format == "parquet":
-        return frame.to_parquet(index=False)
-    buffer = io.BytesIO()
-    pyarrow.csv.write_csv(pyarrow.Table.from_pandas(frame, preserve_index=False), buffer)
-    return buffer.getvalue()
 
 
 def scenario_verdict(records: list[CheckRecord]) -> Verdict:
@@ -271,20 +257,31 @@ def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:
 
 
 def _system(scenario: CampaignScenario, plant: Path, controller: Path | None) -> SystemConfig:
-    """Controller first: under Gauss–Seidel it acts on the current measurement."""
+    """Controller first: under Gauss–Seidel it acts on the current measurement. A native
+    controller (cosim.controllers.native) gets its gains designed for the scenario's plant."""
     plant_component = Component("plant", plant, start_values={**scenario.parameters, **scenario.initial_state,
                                                               **scenario.inputs})
     if controller is None:
         return SystemConfig((plant_component,))
-    return SystemConfig((Component("controller", controller, start_values=scenario.controller_parameters),
-                         plant_component))
+    start_values = scenario.controller_parameters
+    design = native_design(controller)
+    if design is not None:
+        start_values = native_start_values(design, plant, scenario.parameters, start_values)
+    return SystemConfig((Component("controller", controller, start_values=start_values), plant_component))
 
 
 def _cosim_scenario(scenario: CampaignScenario, plant: Path, step_size: float, order: str) -> CosimScenario:
-    outputs = [v.name for v in read_model_description(str(plant)).modelVariables
-               if v.causality == "output" and v.type in ("Real", "Float64")]
     return CosimScenario(stop_time=scenario.stop_time, step_size=step_size, order=order,
-                         extra_outputs=tuple(f"plant.{name}" for name in outputs), **signal_modifiers(scenario))
+                         extra_outputs=tuple(f"plant.{name}" for name in _real_outputs(str(plant))),
+                         **signal_modifiers(scenario))
+
+
+@lru_cache(maxsize=16)
+def _real_outputs(plant: str) -> tuple[str, ...]:
+    """The plant's real outputs, read once per worker (an FMU's path names one content: local
+    campaigns do not rebuild FMUs while they run, Dask copies are named by their hash)."""
+    return tuple(v.name for v in read_model_description(plant).modelVariables
+                 if v.causality == "output" and v.type in ("Real", "Float64"))
 
 
 #: The loaded FMU instances of this (worker) process, reset and reused from one co-simulation to
@@ -345,7 +342,8 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
 
     final = frame.iloc[-1]
     # Plant outputs only: a modified input's last row is NaN by design (nothing is applied after it).
-    not_finite = [s for s in cosim_scenario.extra_outputs if not np.isfinite(frame[s]).all()]
+    outputs = list(cosim_scenario.extra_outputs)
+    not_finite = [s for s, finite in zip(outputs, np.isfinite(frame[outputs].to_numpy()).all(axis=0)) if not finite]
     if not_finite:
         outcome.records += _tagged([record("finite", "finite signals", not_finite, Verdict.FAIL,
                                            f"signals become NaN or infinite: {not_finite}", None)], scenario)
@@ -394,12 +392,7 @@ def _feedback_gain(cosimulation: CoSimulation) -> dict[str, float]:
 def _eigenvalues(scenario: CampaignScenario, plant: Path, gains: dict[str, float]) -> dict:
     """Eigenvalues (1/s) of the plant's linearisation at the scenario's parameters, open loop
     and closed by ``F = -K s``, as [re, im] pairs for the report."""
-    from fmu.linearise import linearise
-
-    linearisation = linearise(plant, scenario.parameters or None)
-    order = [linearisation.state_names.index(name) for name in STATE_NAMES]
-    a_matrix = linearisation.A[np.ix_(order, order)]
-    b_force = linearisation.B[order][:, [linearisation.input_names.index("F")]]
+    a_matrix, b_force = plant_force_model(plant, scenario.parameters)
     gain = np.array([[gains[name] for name in STATE_NAMES]])
     return {"open_loop": _pairs(np.linalg.eigvals(a_matrix)),
             "closed_loop": _pairs(np.linalg.eigvals(a_matrix - b_force @ gain))}

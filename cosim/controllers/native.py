@@ -70,9 +70,7 @@ def build_native_controllers(out_dir: Path | str, force: bool = False) -> list:
 
 def native_design(fmu_path: Path | str) -> NativeDesign | None:
     """The design of a native controller FMU, found by its model name; None for another FMU."""
-    from fmpy import read_model_description
-
-    model_name = read_model_description(str(fmu_path), validate=False).modelName
+    model_name = _model_name(*_file_identity(fmu_path))
     return next((d for d in NATIVE_CONTROLLERS.values() if d.model_name == model_name), None)
 
 
@@ -92,15 +90,44 @@ def native_start_values(design: NativeDesign, plant_fmu: Path | str, plant_param
             design_values[name] = float(value)
         else:
             passed_on[name] = value
-    gains = designed_gains(design.method, tuple(design_values.items()), str(Path(plant_fmu).resolve()),
-                           tuple(sorted((k, float(v)) for k, v in plant_parameters.items())))
+    gains = _designed_gains(design.method, tuple(design_values.items()), *_file_identity(plant_fmu),
+                            _parameter_key(plant_parameters))
     return {**dict(zip(GAIN_NAMES, gains)), **passed_on}
 
 
+def plant_force_model(plant_fmu: Path | str, parameters: dict[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` and the force column ``b`` of the plant FMU's linearisation at the zero state and
+    ``parameters`` (SI), in :data:`STATE_NAMES` order.
+
+    Cached by file and parameters: a campaign linearises each plant once per parameter set, not
+    once per scenario. The arrays are shared; do not modify them.
+    """
+    return _force_model(*_file_identity(plant_fmu), _parameter_key(parameters or {}))
+
+
+def _file_identity(path: Path | str) -> tuple[str, int, int]:
+    """Resolved path, modification time (ns) and size: a rebuilt FMU is read again."""
+    resolved = Path(path).resolve()
+    status = resolved.stat()
+    return str(resolved), status.st_mtime_ns, status.st_size
+
+
+def _parameter_key(parameters: dict[str, float]) -> tuple:
+    return tuple(sorted((name, float(value)) for name, value in parameters.items()))
+
+
+@lru_cache(maxsize=64)
+def _model_name(path: str, modified: int, size: int) -> str:
+    from fmpy import read_model_description
+
+    return read_model_description(path, validate=False).modelName
+
+
 @lru_cache(maxsize=256)
-def designed_gains(method: str, design_values: tuple, plant_fmu: str, plant_parameters: tuple) -> tuple[float, ...]:
-    """``K`` in :data:`STATE_NAMES` order; cached: a campaign designs once per plant and tuning."""
-    a, b = _force_model(plant_fmu, plant_parameters)
+def _designed_gains(method: str, design_values: tuple, plant: str, modified: int, size: int,
+                    plant_parameters: tuple) -> tuple[float, ...]:
+    """``K`` in :data:`STATE_NAMES` order."""
+    a, b = _force_model(plant, modified, size, plant_parameters)
     values = dict(design_values)
     if method == "lqr":
         gain = lqr_gain(a, b, [values[f"q_{name}"] for name in STATE_NAMES], values["r_F"])
@@ -112,8 +139,10 @@ def designed_gains(method: str, design_values: tuple, plant_fmu: str, plant_para
 
 
 @lru_cache(maxsize=64)
-def _force_model(plant_fmu: str, plant_parameters: tuple) -> tuple[np.ndarray, np.ndarray]:
+def _force_model(plant: str, modified: int, size: int, parameters: tuple) -> tuple[np.ndarray, np.ndarray]:
     from fmu.linearise import linearise  # the build stage: only needed when designing
 
-    linearisation = linearise(plant_fmu, dict(plant_parameters))
-    return force_model(linearisation.A, linearisation.B, linearisation.state_names, linearisation.input_names)
+    linearisation = linearise(plant, dict(parameters) or None)
+    a, b = force_model(linearisation.A, linearisation.B, linearisation.state_names, linearisation.input_names)
+    a.flags.writeable = b.flags.writeable = False  # shared by every caller of the cache
+    return a, b

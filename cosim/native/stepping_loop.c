@@ -136,11 +136,11 @@ EXPORT int dipc_run_loop(Call *calls, int32_t call_count, int64_t step_count, do
     return 0;
 }
 
-/* The floor of any master for these FMUs: only their doStep calls (calls of kind do step),
- * nothing exchanged, nothing checked or recorded. Returns the last status, so the calls
- * cannot be optimised away. */
-EXPORT int dipc_step_only(const Call *calls, int32_t call_count, int64_t step_count, double start_time,
-                          double step_size) {
+/* The floor of any master for these FMUs: the same FMI calls (get, set, doStep) and nothing
+ * else: no input modified, no status checked, nothing recorded. Returns the statuses OR-ed
+ * together, so the calls cannot be optimised away. */
+EXPORT int dipc_calls_only(const Call *calls, int32_t call_count, int64_t step_count, double start_time,
+                           double step_size) {
     int64_t step;
     int32_t index;
     int status = 0;
@@ -148,8 +148,7 @@ EXPORT int dipc_step_only(const Call *calls, int32_t call_count, int64_t step_co
         double time = start_time + (double)step * step_size;
         for (index = 0; index < call_count; index++) {
             int32_t terminate = 0;
-            if (calls[index].kind == FMI2_DO_STEP || calls[index].kind == FMI3_DO_STEP)
-                status |= make_call(&calls[index], time, &terminate);
+            if (calls[index].kind != MODIFY_INPUTS) status |= make_call(&calls[index], time, &terminate);
         }
     }
     return status;
