@@ -324,6 +324,21 @@ def test_reworded_prose_and_reordered_statements_still_parse_and_audit_alike(rec
 # Documents that cannot be read, elements that cannot be classified
 # ---------------------------------------------------------------------------------------------
 
+def test_another_document_in_the_notation_is_audited_at_its_own_lines():
+    """A display over several lines, an aligned equation, and the assumptions it states."""
+    text = "\n".join([
+        "# Another derivation", "", "- $m_1 = m_2 = m_3 = 1\\text{kg}$", "- $l_1 = l_2 = 1\\text{m}$", "",
+        "$$", "PE = 2g c_1 + g c_{12}", "$$", "",
+        r"$$\begin{aligned} F = & 3\ddot{x} + 2c_1\ddot{\theta}_1 - 2s_1\dot{\theta}_1^2 \\ "
+        r"& + c_{12}(\ddot{\theta}_1 + \ddot{\theta}_2) - s_{12}(\dot{\theta}_1 + \dot{\theta}_2)^2 \end{aligned}$$",
+        "", "$$PE = 2g c_1$$"])
+    records = audit.audit_derivation(Path("another.md"), text=text)
+    assert [(r.extra["line"], r.element, r.verdict, r.extra["finding"]) for r in records] == [
+        (6, "PE", Verdict.PASS, "agrees"), (10, "F", Verdict.PASS, "agrees"), (12, "PE", Verdict.FAIL, "erratum")]
+    assert records[0].extra["source_text"] == "$$\nPE = 2g c_1 + g c_{12}\n$$"
+    assert "m1 = 1 kg" in records[0].extra["parameters"]
+
+
 def test_unparsable_equation_is_an_error_naming_its_line():
     text = edited(DOCUMENT_TEXT, 65, r"} = 3\ddot{x}", r"} = 3\ddot{x} + \frac{3}{")
     with pytest.raises(DerivationSyntaxError) as raised:
