@@ -421,14 +421,21 @@ class CoSimulation:
 
     def _frame(self, record: np.ndarray, applied: dict[str, np.ndarray]) -> pd.DataFrame:
         scenario = self.scenario
-        times = scenario.start_time + np.arange(scenario.step_count + 1) * scenario.step_size
-        columns = {TIME_COLUMN: times}
-        columns.update(zip(self.bus_signals, record.T))
+        names = [TIME_COLUMN, *self.bus_signals]
         for plan in self._inputs:
             if plan.component in applied:
-                columns.update({f"{plan.component}.{v}": applied[plan.component][:, i]
-                                for i, v in enumerate(plan.variables)})
-        return pd.DataFrame(columns)
+                names += [f"{plan.component}.{v}" for v in plan.variables]
+        # One column-major block, filled in place and handed to pandas as it is: the frame's own
+        # layout, so building it copies each value once.
+        values = np.empty((scenario.step_count + 1, len(names)), order="F")
+        values[:, 0] = scenario.start_time + np.arange(scenario.step_count + 1) * scenario.step_size
+        values[:, 1:1 + len(self.bus_signals)] = record
+        column = 1 + len(self.bus_signals)
+        for plan in self._inputs:
+            if plan.component in applied:
+                values[:, column:column + len(plan.variables)] = applied[plan.component]
+                column += len(plan.variables)
+        return pd.DataFrame(values, columns=names, copy=False)
 
     def close(self) -> None:
         """Free every FMU instance and delete the extracted files, or give them back to the pool."""
