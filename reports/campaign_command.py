@@ -60,7 +60,7 @@ def run_campaign_command(args: argparse.Namespace) -> int:
         print("dipc campaign: --workers must be at least 1", file=sys.stderr)
         return exit_status.UNUSABLE_INPUT
     from validation.campaign import CampaignError, load_campaign
-    from validation.campaign_runner import WorkerStartError, run_campaign
+    from validation.campaign_runner import ClusterLostError, WorkerStartError, run_campaign
 
     try:
         campaign = load_campaign(args.file)
@@ -80,7 +80,7 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     print(f"campaign {campaign.name}: {len(campaign.scenarios)} scenarios -> {args.out}")
     try:
         run = run_campaign(campaign, args.out, args.workers, args.scheduler, command, progress=not args.no_progress)
-    except WorkerStartError as error:
+    except (WorkerStartError, ClusterLostError) as error:
         print(f"dipc campaign: {error}", file=sys.stderr)
         return exit_status.FAILED
     except OSError as error:  # the scheduler went away (distributed raises OSError subclasses)

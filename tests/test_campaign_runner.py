@@ -196,3 +196,17 @@ def test_on_dask_a_crash_and_a_hang_are_errors_and_the_rest_complete(faulty_fmu,
         behaviour = label.split("behaviour=")[1].split(",")[0]
         expected = {"0": "ran to 1 s", "1": "KilledWorker", "2": "exceeded the time limit of 10 s"}[behaviour]
         assert len(records) == 1 and expected in records[0]["message"], records
+
+
+def test_on_a_dask_cluster_without_workers_the_campaign_stops_and_stores_nothing(faulty_fmu, tmp_path, monkeypatch):
+    # A cluster whose workers are all gone (here: never started) must end the campaign with a
+    # message, not wait forever; the scenarios it could not run stay unstored, to be resumed.
+    distributed = pytest.importorskip("distributed")
+    from validation import campaign_runner
+
+    monkeypatch.setattr(campaign_runner, "DASK_WORKERLESS_LIMIT", 1.0)
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS))
+    with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
+        with pytest.raises(campaign_runner.ClusterLostError, match=r"no worker for 1 s; 6 scenarios were not run"):
+            run_campaign(campaign, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
+    assert all(load_stored(tmp_path / "out", scenario) is None for scenario in campaign.scenarios)

@@ -74,6 +74,11 @@ WORKER_EXIT_GRACE = 5.0
 COSIM_PHASES = ("load", "initialise", "stepping", "release")
 #: Seconds the client waits for a restarted Dask worker (one that ran a hung scenario).
 DASK_RESTART_TIMEOUT = 30.0
+#: Seconds a Dask cluster may have no worker at all (nannies restarting crashed ones take a few)
+#: before the campaign stops instead of waiting forever for scenarios nothing can run.
+DASK_WORKERLESS_LIMIT = 120.0
+#: Seconds between checks for finished scenarios and for the cluster's workers.
+DASK_POLL_INTERVAL = 1.0
 #: Workers in a row that may die while starting before the campaign gives up.
 MAX_FAILED_STARTS = 3
 #: A worker's first message: it has imported everything and waits for scenarios.
@@ -591,6 +596,11 @@ class WorkerStartError(RuntimeError):
     """Worker processes die before they are ready (a broken installation, not a scenario)."""
 
 
+class ClusterLostError(RuntimeError):
+    """The Dask cluster has had no worker for :data:`DASK_WORKERLESS_LIMIT` seconds; the
+    scenarios it did not run are not stored, so running the campaign again resumes them."""
+
+
 def _death_message(exit_code: int | None) -> str:
     if exit_code is not None and exit_code < 0:
         return f"the worker process died from signal {signal.Signals(-exit_code).name} (crash in an FMU?)"
@@ -741,7 +751,7 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
     runs, so a crashing FMU takes down no queued scenario with it (each death counts against
     every task on the worker, and an innocent one blamed four times is given up too).
     """
-    from distributed import Client, as_completed  # distributed loads only for a cluster run
+    from distributed import Client, wait as wait_for_futures  # distributed loads only for a cluster run
 
     with Client(address) as client:
         fmus = {f.sha256: f for scenario in scenarios for f in scenario.fmus}
@@ -754,18 +764,32 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
                                  time_limit, trajectory_format, key=f"dipc-scenario-{scenario.id}",
                                  pure=False): scenario
                    for scenario in scenarios}
-        for future in as_completed(futures):
-            scenario = futures[future]
+        pending, workerless_since = set(futures), None
+        while pending:
             try:
-                outcome = future.result()
-            except Exception as error:  # KilledWorker after crashes, or a serialisation failure
-                outcome = error_outcome(scenario, f"{type(error).__name__}: {error} (the worker died running it)",
-                                        "worker")
-            if outcome.restart_worker:
-                # A worker that does not come back in time is left to its nanny; the others go on.
-                client.restart_workers([outcome.restart_worker], timeout=DASK_RESTART_TIMEOUT,
-                                       raise_for_error=False)
-            on_outcome(outcome)
+                done, pending = wait_for_futures(pending, timeout=DASK_POLL_INTERVAL, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = set()
+            for future in done:
+                scenario = futures[future]
+                try:
+                    outcome = future.result()
+                except Exception as error:  # KilledWorker after crashes, or a serialisation failure
+                    outcome = error_outcome(scenario, f"{type(error).__name__}: {error} (the worker died running it)",
+                                            "worker")
+                if outcome.restart_worker:
+                    # A worker that does not come back in time is left to its nanny; the others go on.
+                    client.restart_workers([outcome.restart_worker], timeout=DASK_RESTART_TIMEOUT,
+                                           raise_for_error=False)
+                on_outcome(outcome)
+            if done or client.scheduler_info()["workers"]:
+                workerless_since = None
+            elif workerless_since is None:
+                workerless_since = time.monotonic()
+            elif time.monotonic() - workerless_since > DASK_WORKERLESS_LIMIT:
+                raise ClusterLostError(
+                    f"the Dask cluster at {address} has had no worker for {DASK_WORKERLESS_LIMIT:g} s; "
+                    f"{len(pending)} scenarios were not run (start workers and run the campaign again to resume them)")
 
 
 # -------------------------------------------------------------------------------------------
