@@ -102,18 +102,35 @@ def test_an_internal_error_in_an_isolated_command_is_reported_the_same_way(tmp_p
     assert "KeyError" in next((tmp_path / "logs").iterdir()).read_text()
 
 
-def test_an_unreachable_scheduler_is_a_clear_message_within_seconds(tmp_path, capsys):
+def test_an_unreachable_scheduler_is_a_clear_message_within_seconds(plant_fmus, tmp_path, capsys):
+    # A campaign of the test's own: the shipped ones read `dipc build`'s output, which a fresh
+    # clone does not have.
+    campaign = tmp_path / "free.toml"
+    campaign.write_text(f"""
+[campaign]
+name = "free"
+
+[plants.inverted]
+fmu = "{plant_fmus[("inverted", 2)]}"
+
+[[scenarios]]
+name = "free"
+checks = ["closed_loop"]
+plants = ["inverted"]
+stop_time = 1.0
+step_size = 0.01
+""")
     with socket.socket() as probe:  # a port nothing listens on: bound, never listening
         probe.bind(("127.0.0.1", 0))
         address = f"tcp://127.0.0.1:{probe.getsockname()[1]}"
         started = time.monotonic()
-        status = dipc(["campaign", str(REPO / "validation" / "campaigns" / "default.toml"), "--out", str(tmp_path),
-                       "--scheduler", address, "--no-progress"])
+        status = dipc(["campaign", str(campaign), "--out", str(tmp_path / "out"), "--scheduler", address,
+                       "--no-progress"])
     assert status == 2
     assert time.monotonic() - started < 10
     error = capsys.readouterr().err
     assert f"cannot reach the Dask scheduler at {address}" in error and "Traceback" not in error
-    assert not (tmp_path / "results.json").exists()
+    assert not (tmp_path / "out" / "results.json").exists()
 
 
 def test_a_malformed_scheduler_address_is_refused():
