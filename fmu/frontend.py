@@ -178,12 +178,16 @@ class ModelicaPackage:
             node = node.classes[part]
         return node
 
-    def _flat_class(self, qualified_name: str):
-        """The flattened model (flattened once per model)."""
+    def _flat_tree(self, qualified_name: str):
+        """The flattened model and the functions it calls (flattened once per model)."""
         if qualified_name not in self.flat_cache:
-            flat = pymoca.tree.flatten(self.tree, pymoca.ast.ComponentRef.from_string(qualified_name))
-            self.flat_cache[qualified_name] = flat.classes[qualified_name]
+            self.flat_cache[qualified_name] = pymoca.tree.flatten(
+                self.tree, pymoca.ast.ComponentRef.from_string(qualified_name))
         return self.flat_cache[qualified_name]
+
+    def _flat_class(self, qualified_name: str):
+        """The flattened model."""
+        return self._flat_tree(qualified_name).classes[qualified_name]
 
     def _flat_symbols(self, qualified_name: str) -> dict:
         """The flattened model's symbols by flat name."""
@@ -505,6 +509,10 @@ _UNRESOLVED = re.compile(r"Unable to resolve (\S+) in scope")
 # CasADi's Python operators, as pymoca calls them:
 # "GenericExpressionCommon.sin() takes 1 positional argument but 2 were given"
 _ARGUMENT_COUNT = re.compile(r"(?:\w+\.)?(\w+)\(\) takes (\d+) positional arguments? but (\d+) (?:was|were) given")
+# CasADi calling a Modelica function (its name with "_" for "."): "Error in Function::call for
+# 'Model_twice' ... Incorrect number of inputs: Expected 1, got 2"
+_FUNCTION_INPUT_COUNT = re.compile(
+    r"Function::call for '(\w+)'.*?Incorrect number of inputs: Expected (\d+), got (\d+)", re.DOTALL)
 
 
 def explain_failure(package: ModelicaPackage, model_name: str, error: Exception) -> Exception:
@@ -537,6 +545,14 @@ def explain_failure(package: ModelicaPackage, model_name: str, error: Exception)
         name = match.group(1)
         return UnsupportedModelError(f"{_where(package, model_name, name)}{model_name}: undeclared name {name!r}")
     argument_count = _ARGUMENT_COUNT.search(text)
+    function_call = _FUNCTION_INPUT_COUNT.search(text)
+    if function_call:  # a Modelica function: its source name is the flat function whose mangled name this is
+        mangled, expected, given = function_call.groups()
+        functions = [name for name in package._flat_tree(model_name).classes if name != model_name]
+        qualified = next((name for name in functions if name.replace(".", "_") == mangled), mangled)
+        name = qualified.split(".")[-1]
+        return UnsupportedModelError(f"{_where(package, model_name, name, in_equations=True)}{model_name}: wrong "
+                                     f"number of arguments in a call of {qualified}: takes {expected}, {given} given")
     if argument_count:  # a built-in function called with the wrong number of arguments
         name, expected, given = argument_count.groups()
         return UnsupportedModelError(f"{_where(package, model_name, name)}{model_name}: wrong number of arguments "
@@ -547,7 +563,7 @@ def explain_failure(package: ModelicaPackage, model_name: str, error: Exception)
 
 def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: bool = False) -> str:
     """``file:line: `` of the first use of ``name`` in the model or its base classes (in an
-    equation or algorithm section if ``in_equations``), else ``""``."""
+    equation section if ``in_equations``), else ``""``."""
     token = re.compile(r"(?<![\w.])" + re.escape(name) + r"(?![\w])")
     classes, seen = [model_name.split(".")[-1]], set()
     model = package.model_class(model_name)
@@ -572,8 +588,8 @@ def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: b
                     continue
                 if re.match(rf"^\s*end\s+{re.escape(class_name)}\s*;", code):
                     break
-                in_section = in_section or bool(re.match(r"^\s*(initial\s+)?(equation|algorithm)\b", code))
-                if in_section and token.search(code):
+                in_section = in_section or bool(re.match(r"^\s*(initial\s+)?equation\b", code))
+                if in_section and token.search(code) and not re.match(r"^\s*end\s+\w+\s*;", code):
                     return f"{path}:{number}: "
     return ""
 

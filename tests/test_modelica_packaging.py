@@ -350,6 +350,9 @@ def test_vendor_annotations_are_ignored():
 @pytest.mark.parametrize("source, message", [
     ("model E\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -sin(x, 2);\nend E;\n",
      r"E\.mo:4: E: wrong number of arguments in a call of sin: takes 1, 2 given"),
+    ("model E\n  function twice\n    input Real u;\n    output Real y;\n  algorithm\n    y := 2*u;\n"
+     "  end twice;\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -twice(x, 3);\nend E;\n",
+     r"E\.mo:10: E: wrong number of arguments in a call of E\.twice: takes 1, 2 given"),
     ("model E\n  Real x(start = 1, fixed = true);\n  parameter Boolean on = true;\nequation\n"
      "  der(x) = -x + on;\nend E;\n",
      r"E\.mo:5: E: type mismatch: Boolean on in an arithmetic expression \(\+\)"),
