@@ -482,7 +482,9 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
 
 
 def _write_json(path: Path, data: dict) -> None:
-    write_atomically(path, json.dumps(data, indent=1))
+    # Compact: with an indent the json module encodes in Python, ten times slower than its C
+    # encoder, which cost the campaign process 6 ms per scenario (a tenth of a core at 2 workers).
+    write_atomically(path, json.dumps(data))
 
 
 def load_stored(out_dir: Path, scenario: CampaignScenario) -> dict | None:
