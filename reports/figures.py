@@ -297,6 +297,19 @@ def recorded_positions(frame: pd.DataFrame) -> dict[str, str] | None:
     return columns if len(columns) == len(POSITION_SIGNALS) else None
 
 
+def filmstrip_positions(frame: pd.DataFrame, up: int, l1: float = 1.0,
+                        l2: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cart and mass positions of every row, each of shape ``(2, rows)`` [m]: the recorded
+    ones (xm1 ... zm3) when the frame has them, else :func:`mass_positions` of its x, theta1,
+    theta2 with ``up``, ``l1`` and ``l2``."""
+    recorded = recorded_positions(frame)
+    if recorded is not None:
+        return tuple(np.stack([frame[recorded[f"xm{k}"]].to_numpy(dtype=float),
+                               frame[recorded[f"zm{k}"]].to_numpy(dtype=float)]) for k in (1, 2, 3))
+    columns = filmstrip_columns(frame)
+    return mass_positions(frame[columns["x"]], frame[columns["theta1"]], frame[columns["theta2"]], up, l1, l2)
+
+
 def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
                      l2: float = 1.0) -> str:
     """Frames of the cart and pendulum at evenly spaced times, in rows of four.
@@ -323,14 +336,7 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
         The inline SVG.
     """
     samples = frame.iloc[np.linspace(0, len(frame) - 1, FILMSTRIP_FRAMES).round().astype(int)]
-    recorded = recorded_positions(frame)
-    if recorded is not None:
-        cart, m2, m3 = (np.stack([samples[recorded[f"xm{k}"]].to_numpy(dtype=float),
-                                  samples[recorded[f"zm{k}"]].to_numpy(dtype=float)]) for k in (1, 2, 3))
-    else:
-        columns = filmstrip_columns(frame)
-        cart, m2, m3 = mass_positions(samples[columns["x"]], samples[columns["theta1"]],
-                                      samples[columns["theta2"]], up, l1, l2)
+    cart, m2, m3 = filmstrip_positions(samples, up, l1, l2)
     reach = float(np.max(np.hypot(m3[0] - cart[0], m3[1] - cart[1]).max(initial=0.0))) + 0.2
     reach = max(reach, float(np.max(np.abs(m2[0] - cart[0]), initial=0.0)) + 0.2)
     # Vertical extent from the frames drawn: the upright pendulum needs no room below the

@@ -17,6 +17,8 @@ passing checks cost one compact table row each.
 """
 from __future__ import annotations
 
+import base64
+import gzip
 import json
 import re
 from dataclasses import dataclass
@@ -51,8 +53,10 @@ MAX_TRAJECTORY_FIGURES = 6
 MAX_CLOSED_LOOP_FIGURES = 4
 MAX_FILMSTRIPS = 2
 MAX_EIGENVALUE_FIGURES = 4
-#: Failing scenarios listed in the PDF at most (every failing check is in report.html).
+#: Failing scenarios listed at most, in the PDF and in the HTML (every failing check is in the
+#: HTML's appendix, whose verdict filter lists them all).
 MAX_PDF_FAILING_SCENARIOS = 100
+MAX_HTML_FAILING_SCENARIOS = 300
 #: Signals drawn for a passing trajectory (a failing signal is always drawn too).
 TRAJECTORY_PANEL_SIGNALS = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 VERDICT_ORDER = {Verdict.ERROR: 0, Verdict.FAIL: 1, Verdict.PASS: 2}
@@ -329,7 +333,9 @@ def _failing_scenarios(records: list[CheckRecord], fmus: dict[str, FmuInfo]) -> 
 
 def _appendix_data(records: list[CheckRecord], fmus: dict[str, FmuInfo]) -> str:
     """Every check for the HTML appendix, failures first, as compact JSON: repeated texts
-    (stage, element, scenario, FMU, tolerance) once in ``strings``, rows of indices."""
+    (stage, element, scenario, FMU, tolerance) once in ``strings``, rows of indices; gzipped
+    and base64-encoded (a fifth of the size: a 10,000-scenario page stays small and parses at
+    once; the page's script inflates it with the browser's DecompressionStream)."""
     strings: dict[str, int] = {}
 
     def index(text: str) -> int:
@@ -344,7 +350,8 @@ def _appendix_data(records: list[CheckRecord], fmus: dict[str, FmuInfo]) -> str:
                      value_text(record.expected), value_text(record.measured),
                      index(tolerance_text(record.tolerance)), message])
     data = json.dumps({"strings": list(strings), "rows": rows}, ensure_ascii=False, separators=(",", ":"))
-    return Markup(data.replace("</", "<\\/"))  # never ends the <script> element it sits in
+    # mtime 0: the same checks give the same bytes (a reproducible report)
+    return base64.b64encode(gzip.compress(data.encode("utf-8"), compresslevel=6, mtime=0)).decode("ascii")
 
 
 def _campaign_name(results: Results) -> str:
@@ -372,6 +379,7 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
         "metric_units": METRIC_UNITS,
         "failing_scenarios": _failing_scenarios(results.records, fmus),
         "max_pdf_failing": MAX_PDF_FAILING_SCENARIOS,
+        "max_html_failing": MAX_HTML_FAILING_SCENARIOS,
         "sweep_figures": _sweep_figures(results, fmus),
         "trajectory_figures": trajectory_figures,
         "trajectory_count": len(results.trajectories),

@@ -29,7 +29,7 @@ from reports import figures
 from reports import commands
 from reports.junit import AUDIT_SUITE, _unique_names
 from reports.text import value_text
-from reports.results import RESULTS_FILE
+from reports.results import RESULTS_FILE, StepSizeStudy
 from validation.audit import audit_derivation
 from validation.records import CheckRecord, Verdict
 
@@ -440,7 +440,9 @@ def _chromium(url: str, user_data: Path, *options: str) -> subprocess.CompletedP
         [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
          "--no-first-run", "--disable-background-networking", "--disable-component-update",
          "--disable-sync", f"--user-data-dir={user_data}", "--window-size=1200,900",
-         "--enable-logging=stderr", "--v=0", *options, url],
+         "--enable-logging=stderr", "--v=0",
+         # the appendix inflates its data asynchronously: let it finish before the DOM is read
+         "--virtual-time-budget=10000", *options, url],
         capture_output=True, text=True, timeout=60)
 
 
@@ -615,3 +617,38 @@ def test_excursion_between_drawn_samples_is_marked():
     svg = figures.trajectory_figure(frame, "spike")
     assert "outside the tube" in svg and "x: 10x the tube" in svg
     assert "outside the tube" not in figures.trajectory_figure(frame.assign(x=reference), "clean")
+
+
+def test_filmstrip_draws_the_runs_own_geometry():
+    """Recorded mass positions of a run with l1 = 0.3 m, l2 = 0.6 m give links of those lengths,
+    whatever the defaults; without them the given lengths are used."""
+    angles = np.linspace(0.0, 1.0, 5)
+    cart, m2, m3 = figures.mass_positions(0.1 * angles, angles, -angles, up=1, l1=0.3, l2=0.6)
+    frame = pd.DataFrame({"time": angles, "plant.x": 0.1 * angles, "plant.theta1": angles,
+                          "plant.theta2": -angles, **{f"plant.{axis}m{k}": position[row]
+                                                      for k, position in ((1, cart), (2, m2), (3, m3))
+                                                      for row, axis in ((0, "x"), (1, "z"))}})
+    drawn = figures.filmstrip_positions(frame, up=1)  # default lengths 1 m: not used
+    np.testing.assert_allclose(np.hypot(*(drawn[1] - drawn[0])), 0.3, rtol=1e-12)
+    np.testing.assert_allclose(np.hypot(*(drawn[2] - drawn[1])), 0.6, rtol=1e-12)
+    angles_only = frame[["time", "plant.x", "plant.theta1", "plant.theta2"]]
+    np.testing.assert_allclose(np.hypot(*(figures.filmstrip_positions(angles_only, 1, 0.3, 0.6)[2]
+                                          - figures.filmstrip_positions(angles_only, 1, 0.3, 0.6)[1])), 0.6)
+
+
+def test_step_size_study_names_the_observed_and_expected_order():
+    """Errors exactly proportional to h^1 and h^2 have observed orders 1 and 2."""
+    steps = [1e-3, 2e-3, 5e-3, 1e-2]
+    assert figures.observed_order(steps, [3 * h for h in steps]) == pytest.approx(1.0, abs=1e-12)
+    assert figures.observed_order(steps, [7 * h ** 2 for h in steps]) == pytest.approx(2.0, abs=1e-12)
+    svg = figures.step_size_figure(StepSizeStudy(steps, {"jacobi": [3 * h for h in steps]}))
+    assert "jacobi: observed order 1.00" in svg and "expected order 1" in svg
+    assert "communication step h [s]" in svg and "max |state − reference| [SI units]" in svg
+
+
+def test_trajectory_axes_carry_the_model_descriptions_units():
+    time = np.linspace(0.0, 1.0, 11)
+    frame = pd.DataFrame({"time": time, "theta1": time, "theta1__reference": time,
+                          "theta1__lower": time - 0.1, "theta1__upper": time + 0.1})
+    svg = figures.trajectory_figure(frame, "units", {"theta1": "rad"})
+    assert "theta1 − truth [rad]" in svg and "time [s]" in svg

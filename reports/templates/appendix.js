@@ -1,13 +1,13 @@
 /* The appendix of every check: rows come from the compact data in #checks-data (failures
-   first) and are drawn one page at a time, so a report of 10,000 scenarios opens at once.
+   first; JSON, gzipped and base64-encoded) and are drawn one page at a time, so a report of
+   10,000 scenarios opens at once.
    The filters and the page are kept in the URL fragment
    (#verdict=fail&stage=matrix_form&fmu=...&q=theta1&page=2) so that a view can be linked to. */
 (function () {
   "use strict";
   var PAGE_ROWS = 100;
-  var data = JSON.parse(document.getElementById("checks-data").textContent);
-  var strings = data.strings;
-  var rows = data.rows;
+  var strings = [];
+  var rows = [];
   var controls = {
     verdict: document.getElementById("filter-verdict"),
     stage: document.getElementById("filter-stage"),
@@ -98,9 +98,23 @@
   });
   previous.addEventListener("click", function () { page -= 1; writeFragment(); draw(); });
   next.addEventListener("click", function () { page += 1; writeFragment(); draw(); });
+  function inflate(encoded) {
+    var binary = atob(encoded);
+    var bytes = new Uint8Array(binary.length);
+    for (var i = 0; i < binary.length; i += 1) { bytes[i] = binary.charCodeAt(i); }
+    var stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+    return new Response(stream).text();
+  }
+
   window.addEventListener("hashchange", function () {
     // A link to a section ("#sweeps") keeps the filters; a view ("#verdict=fail") sets them.
     if (window.location.hash.indexOf("=") >= 0) { readFragment(); }
   });
-  readFragment();
+  countOutput.textContent = "reading the checks…";
+  inflate(document.getElementById("checks-data").textContent.trim()).then(function (text) {
+    var data = JSON.parse(text);
+    strings = data.strings;
+    rows = data.rows;
+    readFragment();
+  });
 }());
