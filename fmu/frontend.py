@@ -215,10 +215,12 @@ class ModelicaPackage:
                                           f"{root}, and no library named {root} was given (--library DIR)")
             raise UnsupportedModelError(f"{where}{qualified_name}: undeclared name {reference!r}")
         try:
+            for name, symbol in flat.symbols.items():
+                _binding_types(name, symbol)
             for equation in equations:
                 _equation_types(equation, flat.symbols)
         except _TypeMismatch as mismatch:
-            where = _where(self, qualified_name, mismatch.name, in_equations=True)
+            where = _where(self, qualified_name, mismatch.name, in_equations=mismatch.in_equations)
             raise UnsupportedModelError(f"{where}{qualified_name}: type mismatch: {mismatch}") from None
 
     def descriptions(self, qualified_name: str) -> dict[str, str]:
@@ -597,9 +599,10 @@ def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: b
 class _TypeMismatch(Exception):
     """A type error found in a flat equation; ``name`` is where to point in the source."""
 
-    def __init__(self, name: str, message: str):
+    def __init__(self, name: str, message: str, in_equations: bool = True):
         super().__init__(message)
         self.name = name
+        self.in_equations = in_equations  # where to look for the name: False for its declaration
 
 
 _ARITHMETIC = {"+", "-", "*", "/", "^", ".+", ".-", ".*", "./", ".^"}
@@ -634,6 +637,21 @@ def _unresolved_references(equations):
 
     for equation in equations:
         yield from visit(equation)
+
+
+def _binding_types(name: str, symbol) -> None:
+    """A literal binding or start value of another type (pymoca would truncate 2.5 to 2)."""
+    declared = getattr(symbol.type, "name", None)
+    for attribute in ("value", "start"):
+        value = getattr(getattr(symbol, attribute, None), "value", None)
+        given = {bool: "Boolean", int: "Integer", float: "Real"}.get(type(value))
+        if given is None or declared not in _SIMPLE_TYPES or given == declared:
+            continue
+        if declared == "Real" and given == "Integer":
+            continue  # an Integer literal is a Real value
+        if declared == "Integer" and given == "Real" and float(value).is_integer():
+            continue
+        raise _TypeMismatch(name, f"{declared} {name} has {attribute} {value!r}, a {given}", in_equations=False)
 
 
 def _equation_types(equation, symbols) -> None:

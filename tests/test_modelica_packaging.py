@@ -363,6 +363,8 @@ def test_vendor_annotations_are_ignored():
      r"was given"),
     ("model E\n  type Length = Real(unit = \"m\");\n  Lenght x(start = 1, fixed = true);\nequation\n"
      "  der(x) = -x;\nend E;\n", r"E\.mo:3: E: type Lenght of x not found"),
+    ("model E\n  parameter Integer n = 2.5;\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -n*x;\nend E;\n",
+     r"E\.mo:2: E: type mismatch: Integer n has value 2\.5, a Real"),  # pymoca alone truncates it to 2
     ("model E\n  parameter Real m(min = 0) = -1;\n  Real x(start = 1, fixed = true);\nequation\n"
      "  der(x) = -m*x;\nend E;\n",
      r"E: m = -1 is outside its range \[0, inf\]"),
