@@ -234,6 +234,9 @@ def run_simulate(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="dipc-simulate-") as fmu_directory:
         try:
             system, scenario_on_grid = build_system(args, Path(fmu_directory))
+            from .controllers.native import with_designed_gains
+
+            system = with_designed_gains(system, PLANT)  # a native controller given no gains
             scenario = build_scenario(args, scenario_on_grid)
             if not scenario.extra_outputs:
                 scenario = replace(scenario, extra_outputs=every_output(system))

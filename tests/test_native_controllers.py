@@ -1,6 +1,7 @@
 """Native controller FMUs (modelica/DIPC/Controllers) against the tests' own designs and the
 Python controller FMUs they replace."""
 import numpy as np
+import pandas as pd
 import pytest
 
 from cosim.config import Component, Scenario, SensorNoise, Saturation, SystemConfig
@@ -114,3 +115,26 @@ controller_parameters = {{ x_ref = 0.3 }}
     reported = np.array([complex(*pair) for pair in outcome.eigenvalues[scenario.label]["closed_loop"]])
     # the same design from the same linearisation; eigenvalues of a well-conditioned closed loop
     np.testing.assert_allclose(np.sort_complex(reported), np.sort_complex(expected), rtol=1e-9)
+
+
+def test_dipc_simulate_designs_a_native_controller_given_no_gains_for_the_plant_it_runs(
+        plant_fmus, native_controllers, tmp_path):
+    """Without --set controller.K_..., the gains are designed for the plant's parameters given on
+    the command line (not its defaults): the loop settles at the set-point, and the record holds
+    the force of exactly that design."""
+    from reports.cli import main
+
+    plant, controller = plant_fmus["inverted", 2], native_controllers["LqrController", 2]
+    out = tmp_path / "run.csv"
+    status = main(["simulate", "--plant", str(plant), "--controller", str(controller), "--set", "plant.m1=2.0",
+                   "--set", "plant.theta1=0.05", "--set", "controller.x_ref=0.3", "--stop", "10", "--out", str(out)])
+    assert status == 0
+    frame = pd.read_csv(out, dtype=float)
+    assert abs(frame["plant.x"].iloc[-1] - 0.3) < 1e-3 and abs(frame["plant.theta1"].iloc[-1]) < 1e-3
+    gain = lqr_gain(*force_model(plant, {"m1": 2.0})).ravel()
+    first = frame.iloc[0]
+    state = np.array([first["plant.x"] - 0.3, *(first[f"plant.{s}"] for s in ("theta1", "theta2", "v", "omega1",
+                                                                             "omega2"))])
+    # the first force is -K s at the initial state: CSV keeps every double exactly, the gains
+    # agree with this independent Riccati solution to its rounding (rtol 1e-12 above)
+    assert first["controller.F"] == pytest.approx(-gain @ state, rel=1e-10)

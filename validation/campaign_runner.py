@@ -45,7 +45,7 @@ from fmpy import read_model_description
 from tqdm import tqdm
 
 from cosim.config import Component, Scenario as CosimScenario, SystemConfig
-from cosim.controllers.native import native_design, native_start_values, plant_force_model
+from cosim.controllers.native import plant_force_model, with_designed_gains
 from cosim.master import TIME_COLUMN, CoSimulation, encode_result
 from cosim.pool import InstancePool
 from fmu.files import write_atomically
@@ -268,11 +268,8 @@ def _system(scenario: CampaignScenario, plant: Path, controller: Path | None) ->
                                                               **scenario.inputs})
     if controller is None:
         return SystemConfig((plant_component,))
-    start_values = scenario.controller_parameters
-    design = native_design(controller)
-    if design is not None:
-        start_values = native_start_values(design, plant, scenario.parameters, start_values)
-    return SystemConfig((Component("controller", controller, start_values=start_values), plant_component))
+    return with_designed_gains(SystemConfig((
+        Component("controller", controller, start_values=scenario.controller_parameters), plant_component)))
 
 
 def _cosim_scenario(scenario: CampaignScenario, plant: Path, step_size: float, order: str) -> CosimScenario:

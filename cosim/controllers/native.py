@@ -95,6 +95,30 @@ def native_start_values(design: NativeDesign, plant_fmu: Path | str, plant_param
     return {**dict(zip(GAIN_NAMES, gains)), **passed_on}
 
 
+def with_designed_gains(system, plant_name: str = "plant"):
+    """``system`` (a :class:`cosim.config.SystemConfig`) with the gains of every native
+    controller that was given none designed for the component ``plant_name``, at the plant
+    parameters among its start values (the FMU's defaults for the rest). A controller with any
+    ``K_<state>`` start value is left as configured, and so is a system without that plant."""
+    from dataclasses import replace
+
+    plants = [c for c in system.components if c.name == plant_name]
+    if not plants:
+        return system
+    plant = plants[0]
+    parameters = _parameter_names(*_file_identity(plant.path))
+    plant_parameters = {name: value for name, value in plant.start_values.items() if name in parameters}
+    components = []
+    for component in system.components:
+        design = None if component is plant or set(GAIN_NAMES) & set(component.start_values) else (
+            native_design(component.path))
+        if design is not None:
+            component = replace(component, start_values=native_start_values(
+                design, plant.path, plant_parameters, dict(component.start_values)))
+        components.append(component)
+    return replace(system, components=tuple(components))
+
+
 def plant_force_model(plant_fmu: Path | str, parameters: dict[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``A`` and the force column ``b`` of the plant FMU's linearisation at the zero state and
     ``parameters`` (SI), in :data:`STATE_NAMES` order.
@@ -121,6 +145,14 @@ def _model_name(path: str, modified: int, size: int) -> str:
     from fmpy import read_model_description
 
     return read_model_description(path, validate=False).modelName
+
+
+@lru_cache(maxsize=64)
+def _parameter_names(path: str, modified: int, size: int) -> frozenset[str]:
+    from fmpy import read_model_description
+
+    return frozenset(v.name for v in read_model_description(path, validate=False).modelVariables
+                     if v.causality == "parameter")
 
 
 @lru_cache(maxsize=256)
