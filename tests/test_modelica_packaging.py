@@ -331,9 +331,9 @@ def test_one_failing_model_is_reported_and_the_others_build(tmp_path, capsys):
 
 
 def test_a_syntax_error_in_a_library_file_names_it(tmp_path):
+    gain = "within BrokenLib;\nmodel Gain\n  parameter Real k = 2\nend Gain;\n"  # no ";" after the 2
     library = write_package(tmp_path / "BrokenLib", {"package.mo": "within ;\npackage BrokenLib\nend BrokenLib;\n",
-                                                     "Gain.mo": "within BrokenLib;\nmodel Gain\n  parameter Real k = 2\n"
-                                                                "end Gain;\n"})
+                                                     "Gain.mo": gain})
     write_package(tmp_path / "src", {"M.mo": "model M\n  BrokenLib.Gain g;\n  Real x(start = 1, fixed = true);\n"
                                              "equation\n  der(x) = -g.k*x;\nend M;\n"})
     [failure] = build_models(tmp_path / "src", tmp_path / "out", libraries=[library]).failures
