@@ -236,6 +236,18 @@ def test_no_empty_outputs_or_derivatives_elements(packaging_fmus, version):
         assert no_states.find("ContinuousStateDerivative") is None and no_states.find("Output") is not None
 
 
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+@pytest.mark.parametrize("interface", INTERFACES)
+def test_models_without_outputs_or_states_simulate(packaging_fmus, version, interface):
+    lagging = simulate_fmu(str(packaging_fmus[("NoOutputs", version)]), fmi_type=interface, stop_time=1.0,
+                           output_interval=0.05, relative_tolerance=1e-10, output=["x"])
+    # x' = y - x with y = 0: x = exp(-t); tolerance as for Decay
+    np.testing.assert_allclose(lagging["x"], np.exp(-lagging["time"]), rtol=1e-7)
+    gain = simulate_fmu(str(packaging_fmus[("NoStates", version)]), fmi_type=interface, stop_time=1.0,
+                        start_values={"u": 1.5})
+    np.testing.assert_array_equal(gain["y"], 3.0)  # y = 2 u, exact in binary
+
+
 @pytest.mark.parametrize("plant, target", [("NoOutputs", "y"), ("NoStates", "u")])
 def test_models_without_outputs_or_states_run_in_dipc_simulate(packaging_fmus, tmp_path, plant, target):
     import pandas as pd
