@@ -313,6 +313,10 @@ def load_package(folder: str | Path, libraries: tuple[str | Path, ...] | list = 
     folder = Path(folder).resolve()
     files = _modelica_files(folder)
     library_folders = [Path(library).resolve() for library in libraries]
+    for library in library_folders:
+        if not library.is_dir():
+            raise FileNotFoundError(f"library {library}: not a folder; give the folder that holds the package "
+                                    "(its package.mo), or a folder of packages")
     library_files = tuple(path for library in library_folders for path in _modelica_files(library))
     own = _merged_tree(files)
     own_classes = tuple(name for name in own.classes if name not in _BUILTIN_CLASSES)

@@ -290,6 +290,14 @@ def test_a_missing_library_is_named_and_the_other_models_still_build(tmp_path, c
     assert (tmp_path / "fmi2" / "Decay.fmu").is_file() and (tmp_path / "fmi3" / "Decay.fmu").is_file()
 
 
+def test_a_library_that_is_not_a_folder_is_refused(tmp_path, capsys):
+    status = dipc(["build", "--modelica", str(PACKAGE), "--library", str(LIBRARY / "package.mo"), "--out",
+                   str(tmp_path)])
+    assert status == 2
+    assert f"library {LIBRARY / 'package.mo'}: not a folder; give the folder that holds the package" in \
+        capsys.readouterr().err
+
+
 def test_modelica_standard_library_used_but_not_given(tmp_path):
     write_package(tmp_path / "src", {"UsesMsl.mo": "model UsesMsl\n  import SI = Modelica.Units.SI;\n"
                                                    "  SI.Length x(start = 1, fixed = true);\nequation\n"
