@@ -38,7 +38,7 @@ from . import figures
 from .findings import derivation_findings
 from .junit import junit_xml
 from .overview import (check_matrix, eigenvalue_tables, fmu_of, metric_rows, worst_trajectory_errors)
-from .results import FmuInfo, Results, load_results
+from .results import Eigenvalues, FmuInfo, Results, load_results
 from .summary import summary, verdict_counts
 from .text import number_text, tolerance_text, value_text
 
@@ -255,16 +255,30 @@ def _closed_loop_figures(results: Results, fmus: dict[str, FmuInfo]) -> tuple[li
     return overlays, filmstrips
 
 
-def _eigenvalue_figures(results: Results) -> list[ReportFigure]:
-    """One eigenvalue plot per controller (its first scenario), at most MAX_EIGENVALUE_FIGURES."""
+def _loop_eigenvalues(results: Results) -> list[Eigenvalues]:
+    """The closed loops' eigenvalues shown: one per group and controller (its first scenario),
+    at most MAX_EIGENVALUE_FIGURES."""
     controller_of = {row["label"]: (row["group"], row.get("controller")) for row in results.scenarios}
     chosen, seen = [], set()
     for eigenvalues in results.eigenvalues:
         key = controller_of.get(eigenvalues.label, eigenvalues.label)
         if key not in seen:
             seen.add(key)
-            chosen.append(ReportFigure(eigenvalues.label, Markup(figures.eigenvalue_figure(eigenvalues))))
+            chosen.append(eigenvalues)
     return chosen[:MAX_EIGENVALUE_FIGURES]
+
+
+def _eigenvalue_text(value: complex | None) -> str:
+    return "—" if value is None else f"{value.real + 0.0:.4f}{value.imag + 0.0:+.4f}j"
+
+
+def _loop_eigenvalue_table(eigenvalues: Eigenvalues) -> dict:
+    """Open- and closed-loop eigenvalues side by side, for the first page."""
+    count = max(len(eigenvalues.open_loop), len(eigenvalues.closed_loop))
+    padded = [list(values) + [None] * (count - len(values)) for values in (eigenvalues.open_loop,
+                                                                             eigenvalues.closed_loop)]
+    return {"label": eigenvalues.label,
+            "pairs": [(_eigenvalue_text(a), _eigenvalue_text(b)) for a, b in zip(*padded)]}
 
 
 def _tube_fractions(records: list[CheckRecord]) -> dict[str, float]:
@@ -367,13 +381,15 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
     closed_loop_figures, filmstrips = _closed_loop_figures(results, fmus)
     study = results.step_size_study
     checked = {str(r.extra.get("fmu")) for r in results.records if r.fmu_check}
+    eigen_tables = eigenvalue_tables(results.records, fmus)
+    loop = _loop_eigenvalues(results)
     return {
         "summary": report_summary,
         "campaign": _campaign_name(results),
         "fmus": [(info, info.path in checked) for info in fmus.values()],
         "matrix": check_matrix(results.records, fmus),
         "findings": derivation_findings(results.records),
-        "eigenvalue_tables": eigenvalue_tables(results.records, fmus),
+        "eigenvalue_tables": eigen_tables,
         "trajectory_errors": worst_trajectory_errors(results.records, fmus),
         "metric_rows": metric_rows(results.scenarios),
         "metric_units": METRIC_UNITS,
@@ -384,7 +400,8 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
         "trajectory_figures": trajectory_figures,
         "trajectory_count": len(results.trajectories),
         "energy_figures": energy_figures,
-        "eigenvalue_figures": _eigenvalue_figures(results),
+        "eigenvalue_figures": [ReportFigure(e.label, Markup(figures.eigenvalue_figure(e))) for e in loop],
+        "loop_eigenvalues": [_loop_eigenvalue_table(e) for e in loop[:1 if eigen_tables else 2]],
         "closed_loop_figures": closed_loop_figures,
         "filmstrips": filmstrips,
         "step_size_figure": (ReportFigure("step size", Markup(figures.step_size_figure(study)))
