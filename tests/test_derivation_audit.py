@@ -21,7 +21,8 @@ import sympy as sp
 from reports.cli import main
 from reports.render import build_report
 from validation import audit, truth
-from validation.derivation_claims import Element, NotAudited, derivation_elements, load_map
+from validation.derivation_claims import (DEFAULT_MAP, DerivationMapError, Element, NotAudited, derivation_elements,
+                                         load_map)
 from validation.derivation_document import DEFAULT_DOCUMENT, DerivationSyntaxError, read_document
 from validation.fmu_checks import FmuCheckResult
 from validation.records import CheckRecord, Verdict
@@ -242,7 +243,8 @@ def test_corrected_copy_gives_no_disagreement():
     assert not any("does_not_follow_from" in r.extra for r in records)
 
 
-#: One change per printed element kind: (line, printed, changed, element flagged, kind of change).
+#: One change per printed element kind: (line, printed, changed, element flagged, kind of change);
+#: a prose claim turned round by a negation or by its antonym.
 MUTATIONS = [
     (17, r"y_1 = x", r"y_1 = 2x", "y1", "factor"),
     (21, r"y_2 = y_1 + \sin", r"y_2 = y_1 - \sin", "y2", "sign"),
@@ -288,6 +290,10 @@ MUTATIONS = [
     (201, r"-1", r"1", "B[4]", "sign"),
     (214, r"3.5250i", r"3.6250i", "eig[4]", "factor"),
     (223, r"ans = 6", r"ans = 5", "rank", "factor"),
+    (158, r"the system is controllable", r"the system is not controllable", "controllable", "negation"),
+    (175, r"it will fall", r"it won't fall", "unstable", "negation"),
+    (175, r"it will fall", r"it is stable", "unstable", "antonym"),
+    (226, r"too is controllable", r"too is uncontrollable", "controllable", "antonym"),
 ]
 
 
@@ -309,6 +315,11 @@ def test_reworded_prose_and_reordered_statements_still_parse_and_audit_alike(rec
     text = DOCUMENT_TEXT.replace("Take the derivatives:", "Differentiating each position with respect to time:")
     text = text.replace("Simplifying\n", "After collecting terms,\n").replace("Form the LaGrangian:", "The Lagrangian:")
     text = edited(text, 17, r"y_1 = x \quad x_1 = 0", r"x_1 = 0 \quad y_1 = x")
+    # the claims in other words, meaning the same (the last one edited first: it adds a line)
+    text = edited(text, 226, "This too is controllable", "The gantry is not uncontrollable")
+    text = edited(text, 175, "If you turn it off, it will fall.", "Left to itself it never stays up: it falls.")
+    text = edited(text, 158, "Surprisingly, the system is controllable from the force input.",
+                  "It is not surprising, then, that the system can be\ncontrolled with the force alone.")
     lines = text.split("\n")
     lines[121], lines[123] = lines[123], lines[121]  # s1 ~ theta1 before c1 ~ 1
     changed = audit_text("\n".join(lines))
@@ -318,6 +329,52 @@ def test_reworded_prose_and_reordered_statements_still_parse_and_audit_alike(rec
                        r.extra["finding"]) for r in found)
     assert verdicts(changed) == verdicts(records)
     assert by_finding(changed, "erratum") == ERRATA
+    claims = [(r.extra["line"], r.element, r.measured) for r in changed
+              if r.extra.get("quantity", "").endswith("_claim")]
+    # the sentence on line 158 now runs over two lines: its claim is where its words are
+    assert claims == [(159, "controllable", "controllable"), (176, "unstable", "unstable"),
+                      (227, "controllable", "controllable")]
+
+
+def test_a_prose_claim_takes_its_polarity_from_the_document():
+    """A negation a few words before the claim's words turns it round, one in another clause or
+    further away does not; a sentence over two lines is read whole; questions and lead-ins claim
+    nothing; a line saying both is not audited. The truth (m = 1 kg, l = 1 m): controllable from
+    the force, the upright equilibrium unstable."""
+    text = "\n".join([
+        "Is the system controllable?", "Checking whether the system is stable:", "",
+        "It is not surprising that the system is controllable.", "",
+        "The open loop is not", "stable; the system cannot be controlled.", "",
+        "It falls, it is stable."])
+    elements = derivation_elements(read_document("claims.md", text), load_map())
+    assert [(e.line, e.name, e.printed) for e in elements if isinstance(e, Element)] == [
+        (4, "controllable", True), (7, "controllable", False), (7, "unstable", True)]
+    (both,) = [e for e in elements if isinstance(e, NotAudited)]
+    assert (both.line, both.name, both.reason) == (9, "unstable", "the line says both unstable and stable")
+    records = audit.audit_derivation(Path("claims.md"), text=text)
+    assert [(r.extra["line"], r.element, r.verdict, r.extra["finding"]) for r in records] == [
+        (4, "controllable", Verdict.PASS, "agrees"), (7, "controllable", Verdict.FAIL, "erratum"),
+        (7, "unstable", Verdict.PASS, "agrees"), (9, "unstable", Verdict.ERROR, "not audited")]
+    assert records[1].message.startswith("says not controllable, the truth is controllable")
+
+
+def test_a_map_claim_without_words_is_refused_naming_its_key(tmp_path):
+    derivation_map = tmp_path / "claims.toml"
+    derivation_map.write_text(DEFAULT_MAP.read_text().replace('asserts = ["controllable", "controlled"]\n', ""))
+    with pytest.raises(DerivationMapError, match=r"claims.toml: claim\[0\]\.asserts must be a list of words"):
+        load_map(derivation_map)
+
+
+def test_a_claim_after_a_wrong_printed_output_is_its_consequence():
+    """The gantry's rank printed 5 (line 223) and the claim under it turned round to match: the
+    claim follows from the printed rank, so it is that erratum's consequence, not a second one."""
+    text = edited(edited(corrected_text(), 223, "ans = 6", "ans = 5"), 226, "This too is controllable",
+                  "This is not controllable")
+    records = audit_text(text)
+    assert by_finding(records, "erratum") == {(223, "rank")}
+    (claim,) = [r for r in records if r.extra["line"] == 226]
+    assert (claim.verdict, claim.extra["finding"], claim.extra["consequence_of"]) == (
+        Verdict.FAIL, "consequence", [223])
 
 
 # ---------------------------------------------------------------------------------------------

@@ -12,7 +12,8 @@ The document (default: the suite's ``validation/derivations/hand-derivation.md``
 * its **finding** (``extra["finding"]``), which keeps consequences apart from errata. Each element
   is also recomputed from the document's own earlier printed elements (its predecessors: the
   velocity from the printed position, ``dL/dthetadot`` from the printed ``L``, the matrix form from
-  the printed equations, a MATLAB output from its command with the printed matrices, ...):
+  the printed equations, a MATLAB output from its command with the printed matrices, a prose
+  claim from the rank or the eigenvalues printed above it, ...):
 
   ``erratum``
       wrong, and it does not follow from its predecessors: an actual mistake, counted once;
@@ -48,6 +49,9 @@ How elements are compared
 * MATLAB numbers, printed to 4 decimals: ``|printed - truth| <= 0.5e-4``.
 * Eigenvalues: printed and true eigenvalues are paired by minimum total distance, then compared
   like other MATLAB numbers (real and imaginary parts).
+* Prose claims, read with their polarity (``controllable`` / ``not controllable``, ``unstable`` /
+  ``stable``): against the exact rank of ``[B, AB, ..., A^5 B]`` (force column) and the sign of the
+  largest real part of ``eig(A)``; ``expected`` and ``measured`` are the readings.
 """
 from __future__ import annotations
 
@@ -63,7 +67,7 @@ import sympy as sp
 from scipy.optimize import linear_sum_assignment
 
 from validation import truth
-from validation.derivation_claims import (PLACEHOLDERS, Element, NotAudited, PrintedEquation, Quantity,
+from validation.derivation_claims import (CLAIM_READINGS, PLACEHOLDERS, Element, NotAudited, PrintedEquation, Quantity,
                                           derivation_elements, load_map, map_path_for, printed_symbols)
 from validation.derivation_document import (DEFAULT_DOCUMENT, Document, PartialDerivative, TimeDerivative,
                                             read_document)
@@ -437,6 +441,8 @@ def _predecessors(element: Element, history: _History, commands: tuple) -> tuple
     def value(source: Element) -> Any:
         return history.printed_value(source, element)
 
+    if q in (Quantity.CONTROLLABLE_CLAIM, Quantity.UNSTABLE_CLAIM):
+        return _claim_predecessor(element, history, commands)
     if element.decimals is not None or q is Quantity.CONTROLLABILITY_RANK:
         return _matlab_predecessor(element, history, commands)
     if q is Quantity.POSITION:
@@ -643,6 +649,26 @@ def _matlab_predecessor(element: Element, history: _History, commands: tuple) ->
     raise _NoPredecessor("the command does not give a matrix")
 
 
+def _claim_predecessor(element: Element, history: _History, commands: tuple) -> tuple[bool, list[Element]]:
+    """What the MATLAB output a prose claim refers to says: the last rank of the claim's
+    configuration printed before it (when the document shows the command without its output,
+    the command evaluated in the session) or the last eigenvalue list printed before it."""
+    refers_to = (Quantity.CONTROLLABILITY_RANK if element.quantity is Quantity.CONTROLLABLE_CLAIM
+                 else Quantity.EIGENVALUE)
+    earlier = [e for e in history.elements if e.quantity is refers_to and e.configuration == element.configuration]
+    if not earlier:
+        raise _NoPredecessor(f"no {refers_to.value} printed before the claim")
+    last = earlier[-1]
+    if refers_to is Quantity.CONTROLLABILITY_RANK:
+        if last.printed is not None:
+            return last.printed == FULL_RANK, [last]
+        rank, sources = _matlab_predecessor(last, history, commands)
+        return rank == FULL_RANK, sources
+    eigenvalues = [e for e in earlier if e.command is last.command]
+    # A real part within the printed resolution of 0 (the gantry's 0.0000 and -0.0000) has no sign.
+    return any(complex(e.printed).real > _rounding_tolerance(e.decimals) for e in eigenvalues), eigenvalues
+
+
 # ---------------------------------------------------------------------------------------------
 # Verdicts against the truth, and against the predecessors
 # ---------------------------------------------------------------------------------------------
@@ -723,8 +749,10 @@ def _claim_outcome(element: Element) -> _Outcome:
         true_claim = rank == FULL_RANK
         detail = f"rank of [B, AB, ..., A^5 B] (force column) = {rank}"
     agrees = true_claim == element.printed
-    return _Outcome(element, Verdict.PASS if agrees else Verdict.FAIL, true_claim, element.printed, "exact",
-                    ("claim holds: " if agrees else "claim is false: ") + detail)
+    claimed, opposite = CLAIM_READINGS[element.quantity]
+    said, true = (claimed if element.printed else opposite), (claimed if true_claim else opposite)
+    return _Outcome(element, Verdict.PASS if agrees else Verdict.FAIL, true, said, "exact",
+                    (f"says {said}: claim holds, " if agrees else f"says {said}, the truth is {true}: ") + detail)
 
 
 def _rank_outcome(element: Element) -> _Outcome:
@@ -818,7 +846,8 @@ def _follows(outcome: _Outcome, history: _History, commands: tuple) -> None:
         if element.decimals is not None:
             outcome.follows = abs(float(element.printed) - float(sp.re(derived))) <= _rounding_tolerance(
                 element.decimals)
-        elif element.quantity is Quantity.CONTROLLABILITY_RANK:
+        elif element.quantity in (Quantity.CONTROLLABILITY_RANK, Quantity.CONTROLLABLE_CLAIM,
+                                  Quantity.UNSTABLE_CLAIM):
             outcome.follows = element.printed == derived
         else:
             printed = history.printed_value(element, element)

@@ -15,11 +15,12 @@ content rewritten in the truth's symbols (:mod:`validation.truth`), and what it 
   column, ``[F; T_1; T_2]`` the input vector, another vector C (with velocities) or G; after the
   document's small-angle rules, M and G are the linearised ones;
 * a MATLAB output by the command above it (``A = ...``, ``eig(A)``, ``rank(...)``);
-* a sentence of prose by the map's phrases (``controllable from the force input``).
+* a sentence of prose by the map's words for a claim (``controllable``, ``fall``), its polarity
+  by the document's own words (``not controllable``, ``stable``): see :class:`ProseClaim`.
 
 What the structure cannot say — which letters are the coordinates, the axis names, the MATLAB
-session's M and G, where the document turns to the gantry — a small TOML map beside the document
-says (:func:`load_map`; ``validation/derivations/hand-derivation.toml``). An element that fits
+session's M and G, where the document turns to the gantry, which words name a prose claim — a
+small TOML map beside the document says (:func:`load_map`; ``validation/derivations/hand-derivation.toml``). An element that fits
 none of these is returned as :class:`NotAudited`, never dropped.
 
 Parameters the element prints (``g``, ``m_1``) stay symbolic; the others take the document's
@@ -27,6 +28,7 @@ assumed values (its ``- $m_1 = ... = 1\\text{kg}$`` list), MATLAB elements the m
 """
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, field
 from enum import Enum
@@ -37,7 +39,7 @@ import sympy as sp
 
 from validation import truth
 from validation.derivation_document import (DEFAULT_DOCUMENT, Display, Document, MatlabOutput, MatrixProduct,
-                                            MatrixSum, PartialDerivative, Relation, TimeDerivative)
+                                            MatrixSum, PartialDerivative, Prose, Relation, TimeDerivative)
 
 DEFAULT_MAP = DEFAULT_DOCUMENT.with_suffix(".toml")
 
@@ -179,7 +181,21 @@ class DerivationMap:
     notation: Mapping[str, Any]
     matlab: Mapping[str, Any]
     sections: tuple       # (phrase, configuration)
-    claims: tuple         # (phrase, Quantity)
+    claims: tuple         # ProseClaim
+
+
+@dataclass(frozen=True)
+class ProseClaim:
+    """How the document words a claim made in prose (the map's ``[[claim]]``).
+
+    ``asserts`` and ``denies`` hold word sequences (lower case): a sentence holding one of
+    ``asserts`` claims the quantity, one of ``denies`` its opposite; a negation just before
+    them turns either round (:func:`claims_of_sentence`).
+    """
+
+    quantity: Quantity
+    asserts: tuple
+    denies: tuple = ()
 
 
 _NOTATION_KEYS = {"coordinates": list, "inputs": list, "horizontal": str, "vertical": str, "masses": list,
@@ -230,9 +246,17 @@ def load_map(path: Path | str = DEFAULT_MAP) -> DerivationMap:
         sections.append((section["phrase"], section["configuration"]))
     claim_quantities = {Quantity.CONTROLLABLE_CLAIM.value, Quantity.UNSTABLE_CLAIM.value}
     for k, claim in enumerate(data.get("claim", [])):
-        if not isinstance(claim.get("phrase"), str) or claim.get("quantity") not in claim_quantities:
-            raise DerivationMapError(f"{path}: claim[{k}] needs a phrase and a quantity in {sorted(claim_quantities)}")
-        claims.append((claim["phrase"], Quantity(claim["quantity"])))
+        if claim.get("quantity") not in claim_quantities:
+            raise DerivationMapError(f"{path}: claim[{k}].quantity must be one of {sorted(claim_quantities)}")
+        terms = {}
+        for key in ("asserts", "denies"):
+            words = claim.get(key, [])
+            if not isinstance(words, list) or not all(isinstance(w, str) and _words(w) for w in words) \
+                    or (key == "asserts" and not words):
+                raise DerivationMapError(f"{path}: claim[{k}].{key} must be a list of words"
+                                         + (" (at least one)" if key == "asserts" else "") + f", got {words!r}")
+            terms[key] = tuple(_words(w) for w in words)
+        claims.append(ProseClaim(Quantity(claim["quantity"]), terms["asserts"], terms["denies"]))
     return DerivationMap(str(path), {**notation, "configuration": configuration}, matlab, tuple(sections),
                          tuple(claims))
 
@@ -580,12 +604,84 @@ def _matlab_output(context: _Context, output: MatlabOutput) -> None:
                         row=printed_row)
 
 
-def _prose_claims(context: _Context, prose) -> None:
-    for phrase, quantity in context.derivation_map.claims:
-        if phrase.casefold() in prose.text.casefold():
-            parameters = {**context.assumed, "g": sp.Rational(str(context.derivation_map.matlab.get("g", 9.8)))}
-            context.add(prose, quantity.value.removesuffix("_claim"), quantity, (), True, parameters=parameters,
-                        note=f"'{prose.text}'")
+#: Words that turn round a claim's words standing shortly after them in the same clause ("is not
+#: controllable", "cannot be controlled", "will never fall"); any word ending in n't counts too.
+NEGATIONS = frozenset({"not", "no", "never", "cannot", "neither", "nor", "hardly"})
+#: How many words before a claim's words a negation reaches: a NegEx-style scope, so that "is not
+#: fully controllable" is negated and "it is not surprising that the system is controllable" is not.
+NEGATION_REACH = 3
+_CLAUSE_BREAKS = frozenset({",", ";", ":", "but", "although", "though", "whereas", "while"})
+_SENTENCE_ENDS = frozenset({".", "!", "?"})
+#: How a claim reads, by quantity: (claimed, its opposite).
+CLAIM_READINGS = {Quantity.CONTROLLABLE_CLAIM: ("controllable", "not controllable"),
+                  Quantity.UNSTABLE_CLAIM: ("unstable", "stable")}
+
+
+def _words(text: str) -> tuple:
+    """Lower-case words (``won't`` and ``1.5`` one word each) and punctuation marks of prose."""
+    return tuple(re.findall(r"[a-z0-9]+(?:['.][a-z0-9]+)*|[^\sa-z0-9]", text.casefold().replace("\u2019", "'")))
+
+
+def _is_negation(word: str) -> bool:
+    return word in NEGATIONS or word.endswith("n't")
+
+
+def _clause_polarities(claim: ProseClaim, clause: list) -> list:
+    """(index in clause, polarity) of every occurrence of the claim's words in one clause."""
+    words = [word for word, _ in clause]
+    found = []
+    for terms, polarity in ((claim.asserts, True), (claim.denies, False)):
+        for term in terms:
+            for start in range(len(words) - len(term) + 1):
+                if tuple(words[start:start + len(term)]) == term:
+                    negations = sum(map(_is_negation, words[max(0, start - NEGATION_REACH):start]))
+                    found.append((start, polarity if negations % 2 == 0 else not polarity))
+    return found
+
+
+def _sentences(paragraph: list) -> list:
+    """The paragraph's words as sentences, each a list of clauses of (word, line); questions and
+    lead-ins (a sentence ending with ``?`` or ``:``) are left out: they claim nothing."""
+    sentences, sentence = [], []
+    for word, line in [(word, prose.line) for prose in paragraph for word in _words(prose.text)]:
+        sentence.append((word, line))
+        if word in _SENTENCE_ENDS:
+            sentences.append(sentence)
+            sentence = []
+    sentences.append(sentence)
+    kept = []
+    for sentence in sentences:
+        if not sentence or sentence[-1][0] in ("?", ":"):
+            continue
+        clauses = [[]]
+        for word, line in sentence:
+            if word in _CLAUSE_BREAKS or word in _SENTENCE_ENDS:
+                clauses.append([])
+            else:
+                clauses[-1].append((word, line))
+        kept.append(clauses)
+    return kept
+
+
+def _prose_claims(context: _Context, paragraph: list) -> None:
+    """The claims a paragraph (consecutive prose lines) makes, each at the line of its words and
+    with the polarity the document gives it (see the map's ``[[claim]]``)."""
+    by_line = {prose.line: prose for prose in paragraph}
+    parameters = {**context.assumed, "g": sp.Rational(str(context.derivation_map.matlab.get("g", 9.8)))}
+    readings: dict[tuple, set] = {}
+    for clauses in _sentences(paragraph):
+        for claim in context.derivation_map.claims:
+            for clause in clauses:
+                for position, polarity in _clause_polarities(claim, clause):
+                    readings.setdefault((clause[position][1], claim.quantity), set()).add(polarity)
+    for (line, quantity), polarities in sorted(readings.items(), key=lambda item: item[0][0]):
+        prose, name = by_line[line], quantity.value.removesuffix("_claim")
+        if len(polarities) > 1:
+            context.not_audited(prose, name, f"the line says both {' and '.join(CLAIM_READINGS[quantity])}")
+            continue
+        (polarity,) = polarities
+        context.add(prose, name, quantity, (), polarity, parameters=parameters,
+                    note=f"read as '{CLAIM_READINGS[quantity][0 if polarity else 1]}'")
 
 
 def derivation_elements(document: Document, derivation_map: DerivationMap) -> list:
@@ -605,7 +701,11 @@ def derivation_elements(document: Document, derivation_map: DerivationMap) -> li
     """
     notation = _Notation.from_map(derivation_map)
     context = _Context(document, derivation_map, notation, _assumed_parameters(document, notation))
+    paragraph: list = []  # consecutive prose lines: a sentence may run over several
     for item in document.items():
+        if paragraph and (not isinstance(item, Prose) or item.line != paragraph[-1].line + 1):
+            _prose_claims(context, paragraph)
+            paragraph = []
         if isinstance(item, MatlabOutput):
             _matlab_output(context, item)
         elif isinstance(item, Display):
@@ -619,5 +719,6 @@ def derivation_elements(document: Document, derivation_map: DerivationMap) -> li
                 except UnknownSymbol as error:
                     context.not_audited(item, label, str(error))
         else:
-            _prose_claims(context, item)
+            paragraph.append(item)
+    _prose_claims(context, paragraph)
     return context.elements
