@@ -35,6 +35,29 @@ REPEATS = 7
 #: The FMU may cost at most this many times the floor (the wrapper's and generated code's overhead).
 TARGET_RATIO = 2.0
 MEMORY_INSTANCES = 1000  # enough that allocator rounding averages out
+#: The generated right-hand side may cost at most this many times the hand-written one.
+RHS_TARGET_RATIO = 1.5
+RHS_EVALUATIONS = 2_000_000
+ARRAY_NODES = 200
+#: The array benchmark: a rod discretised into n thermal nodes (for loop, arrays, a parameter array).
+ARRAY_MODEL = """package ArrayBenchmark
+  model HeatChain "A chain of n thermal nodes"
+    parameter Integer n = {nodes};
+    parameter Real k(unit = "1/s") = 50 "Conductance over capacity";
+    parameter Real c[n] = fill(1, n) "Relative capacities";
+    input Real q(start = 1) "Heat flow into the first node";
+    Real T[n](each start = 0, each fixed = true);
+    output Real Tend;
+  equation
+    c[1]*der(T[1]) = k*(T[2] - T[1]) + q;
+    for i in 2:n - 1 loop
+      c[i]*der(T[i]) = k*(T[i - 1] - 2*T[i] + T[i + 1]);
+    end for;
+    c[n]*der(T[n]) = k*(T[n - 1] - T[n]);
+    Tend = T[n];
+  end HeatChain;
+end ArrayBenchmark;
+"""
 
 
 def _build_times(work: Path) -> dict[str, float]:
@@ -47,6 +70,41 @@ def _build_times(work: Path) -> dict[str, float]:
             build_model(package, name, version, work / "fmus", seed, force=True)
             times[f"{name} FMI {version}"] = time.perf_counter() - start
     return times
+
+
+def array_model_build_seconds(work: Path, nodes: int = ARRAY_NODES) -> dict:
+    """Seconds to build the FMI 2 FMU of a chain of ``nodes`` thermal nodes (arrays, a for loop),
+    split into the translation (pymoca, CasADi, code generation) and the whole build."""
+    from .codegen import write_model_sources
+    from .symbolic import explicit_model
+    from .variables import variable_table
+
+    folder = work / "array-model" / "ArrayBenchmark"
+    folder.mkdir(parents=True)
+    (folder / "package.mo").write_text(ARRAY_MODEL.format(nodes=nodes))
+    package = load_package(folder)
+    start = time.perf_counter()
+    model = explicit_model(package, "ArrayBenchmark.HeatChain")
+    generated = work / "array-model" / "generated"
+    generated.mkdir()
+    write_model_sources(model, variable_table(model), "HeatChain", "token", 1e-6, generated)
+    translation = time.perf_counter() - start
+    start = time.perf_counter()
+    build_model(package, "ArrayBenchmark.HeatChain", 2, work / "array-model" / "fmus", exporter_hash(), force=True)
+    return {"nodes": nodes, "states": nodes, "translation_seconds": translation,
+            "build_seconds": time.perf_counter() - start}
+
+
+def generated_rhs_against_hand_written(binary: Path) -> dict:
+    """The generated right-hand side of the plant against the hand-written C one, both called
+    RHS_EVALUATIONS times, interleaved REPEATS times: seconds per call and their ratio."""
+    generated, hand_written = [], []
+    for _ in range(REPEATS):
+        generated.append(_run(binary, "rhs", RHS_EVALUATIONS)[0])
+        hand_written.append(_run(binary, "hand-rhs", RHS_EVALUATIONS)[0])
+    ratio = _spread([g / h for g, h in zip(generated, hand_written)])
+    return {"generated_seconds": _spread(generated), "hand_written_seconds": _spread(hand_written),
+            "ratio": ratio, "target_ratio": RHS_TARGET_RATIO, "target_met": ratio["median"] <= RHS_TARGET_RATIO}
 
 
 def _compile_harness(fmu: Path, work: Path) -> Path:
@@ -109,11 +167,15 @@ def run(out: Path) -> dict:
         for figures in cs.values():
             figures["physics_floor_seconds"] = hand_rhs_seconds * figures["fmu"]["rhs_calls"]
         instance_bytes, state_bytes = _run(binary, "memory", MEMORY_INSTANCES, guid)
+        rhs_comparison = generated_rhs_against_hand_written(binary)
+        array_build = array_model_build_seconds(work)
     figures = {
         "build_seconds_per_fmu": build_times,
         "rhs_seconds_per_evaluation": rhs_seconds,
         "hand_written_rhs_seconds_per_evaluation": hand_rhs_seconds,
         "co_simulation": cs,
+        "generated_rhs_against_hand_written": rhs_comparison,
+        "array_model_build": array_build,
         "heap_bytes_per_instance": instance_bytes, "heap_bytes_per_fmu_state": state_bytes,
         "conditions": {"theta1_rad": THETA1, "stop_s": STOP, "tolerance": TOLERANCE, "repeats_interleaved": REPEATS},
     }
@@ -122,6 +184,12 @@ def run(out: Path) -> dict:
     lines += [f"  build {name}: {seconds:.2f} s" for name, seconds in build_times.items()]
     lines.append(f"  right-hand side: {rhs_seconds * 1e9:.0f} ns per evaluation generated, "
                  f"{hand_rhs_seconds * 1e9:.0f} ns hand-written")
+    ratio = rhs_comparison["ratio"]
+    lines.append(f"  generated / hand-written right-hand side: {ratio['median']:.2f} [{ratio['min']:.2f}, "
+                 f"{ratio['max']:.2f}] over {REPEATS} interleaved runs of {RHS_EVALUATIONS} calls (target <= "
+                 f"{RHS_TARGET_RATIO:g}: {'met' if rhs_comparison['target_met'] else 'NOT MET'})")
+    lines.append(f"  build of a {array_build['nodes']}-node array model (FMI 2): {array_build['build_seconds']:.1f} s, "
+                 f"of which translation and code generation {array_build['translation_seconds']:.1f} s")
     lines += _co_simulation_lines(cs)
     lines.append(f"  memory: {instance_bytes:.0f} heap bytes per initialised instance, {state_bytes:.0f} per "
                  f"FMU state (glibc's bytes in use, over {MEMORY_INSTANCES} instances)")

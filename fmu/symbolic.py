@@ -174,8 +174,8 @@ class ExplicitModel:
         return self.function(name, [conditions], ["holds"])
 
     def jacobian_function(self, name: str = "model_jacobian") -> ca.Function:
-        """CasADi Function (t, x, u, p) -> dense d[der(x); z]/d[x; u], column-major."""
-        return self.function(name, [ca.densify(self.jacobian_wrt(ca.vertcat(self.x, self.u)))], ["J"])
+        """CasADi Function (t, x, u, p) -> d[der(x); z]/d[x; u], sparse (the C glue scatters it)."""
+        return self.function(name, [self.jacobian_wrt(ca.vertcat(self.x, self.u))], ["J"])
 
 
 #: Newton (algebraic loops, initialisation) stops at this residual (inf-norm, in the equations'
