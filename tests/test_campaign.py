@@ -143,12 +143,6 @@ step_input = { time = 1.0, after = { F = 1.0 } }
     ]
 
 
-def test_the_names_repeated_from_the_truth_are_the_truths():
-    from validation import campaign, truth
-
-    assert (campaign.CONFIGURATIONS, campaign.STATE_NAMES) == (truth.CONFIGURATIONS, truth.STATE_NAMES)
-
-
 def test_dipc_campaign_exits_2_and_lists_the_problems_of_an_unusable_file(tmp_path, capsys):
     from reports.campaign_command import register
 

@@ -73,11 +73,7 @@ from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation
 from fmu.archive import FmuFileError, check_fmu
 from fmu.files import sha256_of
 from fmu.files import ProblemsError
-
-# validation.truth's names, repeated (a test keeps them equal) rather than imported: truth loads
-# sympy, which a worker running no truth check should not pay for.
-CONFIGURATIONS = ("inverted", "gantry")
-STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")  # m, rad, rad, m/s, rad/s, rad/s
+from validation.conventions import CONFIGURATIONS, STATE_NAMES
 
 #: Checks of an FMU against the first-principles truth (run by validation.fmu_checks).
 TRUTH_CHECKS = ("trajectory", "linearisation", "eigenvalues", "controllability", "energy", "symmetry")

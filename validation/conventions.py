@@ -1,9 +1,13 @@
-"""The plant's configurations and the equivalence tolerances, in a module that loads nothing.
+"""The plant's configurations, its state and the equivalence tolerances, in a module that loads
+nothing.
 
-The command line shows them in ``--help``; importing :mod:`validation.truth` (sympy) or
-:mod:`validation.equivalence` (CasADi) only to print help would cost a second.
+The command line shows them in ``--help``, and a campaign worker running no truth check reads
+them; importing :mod:`validation.truth` (sympy) or :mod:`validation.equivalence` (CasADi) only for
+that would cost a second.
 """
 CONFIGURATIONS = ("inverted", "gantry")
+#: The plant's state, in the suite's order: m, rad, rad, m/s, rad/s, rad/s.
+STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 
 #: Default tube of an equivalence check (see validation.tubes): half-height ``rel`` times the
 #: signal's range, at least ``abs_floor`` times its nominal magnitude (max(1, max |r|)). Two FMUs of one system, integrated at tolerance 1e-10 by different

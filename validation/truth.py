@@ -35,10 +35,9 @@ import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from .conventions import CONFIGURATIONS  # noqa: F401 (re-exported: the suite reads it here)
+from .conventions import CONFIGURATIONS, STATE_NAMES  # noqa: F401 (re-exported: the suite reads them here)
 #: Sign of the vertical coordinate of the links for each configuration.
 UP_SIGN = {"inverted": 1, "gantry": -1}
-STATE_NAMES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 INPUT_NAMES = ("F", "T1", "T2")
 PARAMETER_NAMES = ("m1", "m2", "m3", "l1", "l2", "g")
 POSITION_NAMES = ("xm1", "zm1", "xm2", "zm2", "xm3", "zm3")
