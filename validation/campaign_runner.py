@@ -103,6 +103,9 @@ class ScenarioOutcome:
         ``"closed_loop"``; emptied by :meth:`encode`.
     encoded : dict of str to (str, bytes)
         Name -> (file suffix, content) of the frames, filled by :meth:`encode`.
+    files : dict of str to str
+        Name -> file (relative to the results directory) of the frames already written
+        there, by :func:`write_frames` in a local worker.
     eigenvalues : dict
         Label -> ``{"open_loop": [[re, im], ...], "closed_loop": [...]}`` (1/s).
     step_size_study : dict or None
@@ -124,6 +127,7 @@ class ScenarioOutcome:
     records: list[CheckRecord]
     frames: dict[str, pd.DataFrame] = field(default_factory=dict)
     encoded: dict[str, tuple[str, bytes]] = field(default_factory=dict)
+    files: dict[str, str] = field(default_factory=dict)
     eigenvalues: dict = field(default_factory=dict)
     step_size_study: dict | None = None
     metrics: dict = field(default_factory=dict)
@@ -452,19 +456,33 @@ def _file_name(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_=." else "_" for c in name)
 
 
+def write_frames(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str) -> ScenarioOutcome:
+    """Write the scenario's frames into its folder and note them in ``outcome.files``; return
+    ``outcome``, its frames and their encoded contents dropped.
+
+    A local worker calls it itself, so the frames (megabytes for a 10 s run at 1 ms) are not
+    sent through its pipe and written by the campaign process, the one process every scenario
+    waits for. Only :func:`store_outcome` writes ``records.json``, the done marker, after them.
+    """
+    folder = scenario_folder(out_dir, outcome.scenario)
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, (file_format, content) in outcome.encode(trajectory_format).encoded.items():
+        path = folder / f"{_file_name(name.replace(':', '__'))}.{file_format}"
+        write_atomically(path, content)
+        outcome.files[name] = path.relative_to(out_dir).as_posix()
+    outcome.encoded = {}
+    return outcome
+
+
 def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str) -> Path:
-    """Write a scenario's frames, then its ``records.json`` (the done marker); return the latter.
+    """Write a scenario's frames (unless a worker did, :func:`write_frames`), then its
+    ``records.json`` (the done marker); return the latter.
 
     Every file is written to a temporary name and renamed, so a kill at any point leaves either
     no ``records.json`` (the scenario reruns) or a complete one.
     """
     folder = scenario_folder(out_dir, outcome.scenario)
-    folder.mkdir(parents=True, exist_ok=True)
-    files = {}
-    for name, (file_format, content) in outcome.encode(trajectory_format).encoded.items():
-        path = folder / f"{_file_name(name.replace(':', '__'))}.{file_format}"
-        write_atomically(path, content)
-        files[name] = path.relative_to(out_dir).as_posix()
+    files = write_frames(out_dir, outcome, trajectory_format).files
     records_path = folder / RECORDS_FILE
     _write_json(records_path, {
         "id": outcome.scenario.id, "label": outcome.scenario.label, "verdict": outcome.verdict.value,
@@ -497,8 +515,9 @@ def load_stored(out_dir: Path, scenario: CampaignScenario) -> dict | None:
 # local worker processes
 
 
-def _worker_main(connection, temporary_folder: str, trajectory_format: str) -> None:
-    """Worker loop: receive a scenario, send its outcome, until told to stop (None).
+def _worker_main(connection, temporary_folder: str, trajectory_format: str, out_dir: str) -> None:
+    """Worker loop: receive a scenario, write its frames into ``out_dir`` and send its outcome,
+    until told to stop (None).
 
     Everything the scenario extracts goes into the worker's own temporary folder.
     """
@@ -513,7 +532,7 @@ def _worker_main(connection, temporary_folder: str, trajectory_format: str) -> N
             if scenario is None:
                 return
             try:
-                outcome = execute_scenario(scenario).encode(trajectory_format)
+                outcome = write_frames(Path(out_dir), execute_scenario(scenario), trajectory_format)
             except Exception as error:  # whatever escapes execute_scenario is still reported
                 outcome = error_outcome(scenario, f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
             connection.send(outcome)
@@ -528,11 +547,11 @@ class _Worker:
     ready (has imported everything), so a slow start is not mistaken for a hang.
     """
 
-    def __init__(self, context, time_limit: float, trajectory_format: str):
+    def __init__(self, context, time_limit: float, trajectory_format: str, out_dir: Path):
         self.folder = tempfile.mkdtemp(prefix="dipc-campaign-worker-")
         self.connection, child_connection = context.Pipe()
-        self.process = context.Process(target=_worker_main, args=(child_connection, self.folder, trajectory_format),
-                                       daemon=True)
+        self.process = context.Process(target=_worker_main, args=(child_connection, self.folder, trajectory_format,
+                                                                  str(out_dir)), daemon=True)
         self.process.start()
         child_connection.close()
         self.time_limit = time_limit
@@ -607,8 +626,9 @@ def _death_message(exit_code: int | None) -> str:
 
 
 def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float, trajectory_format: str,
-              on_outcome: OutcomeCallback) -> None:
+              on_outcome: OutcomeCallback, out_dir: Path) -> None:
     """Run ``scenarios`` on ``workers`` local processes; hand each outcome to ``on_outcome``.
+    The workers write the scenarios' frames into the results directory ``out_dir`` themselves.
 
     A worker is given one scenario at a time, so a crash or a hang is tied to its scenario:
     the worker is killed (at ``time_limit`` s for a hang), replaced, and the scenario's outcome
@@ -616,7 +636,7 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
     """
     context = _worker_context()
     pending = deque(scenarios)
-    pool = [_Worker(context, time_limit, trajectory_format) for _ in range(min(workers, len(scenarios)))]
+    pool = [_Worker(context, time_limit, trajectory_format, out_dir) for _ in range(min(workers, len(scenarios)))]
     failed_starts = 0  # in a row
     try:
         while pending or any(w.scenario is not None for w in pool):
@@ -630,7 +650,7 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
                         raise WorkerStartError(f"{failed_starts} worker processes in a row died "
                                                f"({_death_message(worker.process.exitcode)})")
                     worker.stop(kill=True)
-                    pool[index] = _Worker(context, time_limit, trajectory_format)
+                    pool[index] = _Worker(context, time_limit, trajectory_format, out_dir)
             busy = [w for w in pool if w.scenario is not None]
             if not busy:
                 continue
@@ -646,7 +666,7 @@ def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float
                     continue
                 if replace_worker:
                     worker.stop(kill=True)
-                    pool[index] = _Worker(context, time_limit, trajectory_format)
+                    pool[index] = _Worker(context, time_limit, trajectory_format, out_dir)
                 if replace_worker and not was_ready and not worker.ready:
                     # It died before it could run anything: not the scenario's fault, run it again.
                     failed_starts += 1
@@ -770,7 +790,9 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
             except TimeoutError:
                 done = set()
             for future in done:
-                scenario = futures[future]
+                # Dropped once collected: a future held keeps its result (megabytes of frames) in
+                # its worker's memory until the campaign ends.
+                scenario = futures.pop(future)
                 try:
                     outcome = future.result()
                 except Exception as error:  # KilledWorker after crashes, or a serialisation failure
@@ -856,7 +878,7 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
             run_dask(to_run, scheduler, campaign.time_limit, campaign.trajectory_format, stored)
         elif to_run:
             run_local(to_run, workers or os.cpu_count() or 1, campaign.time_limit, campaign.trajectory_format,
-                      stored)
+                      stored, out_dir)
     finally:
         bar.close()
     results_path, verdicts = aggregate(campaign, out_dir, command or [])
