@@ -142,9 +142,9 @@ def _parameter_key(parameters: dict[str, float]) -> tuple:
 
 @lru_cache(maxsize=64)
 def _model_name(path: str, modified: int, size: int) -> str:
-    from fmpy import read_model_description
+    from fmu.archive import check_fmu  # a file that is no usable FMU: FmuFileError, naming it
 
-    return read_model_description(path, validate=False).modelName
+    return check_fmu(path).modelName
 
 
 @lru_cache(maxsize=64)
