@@ -21,6 +21,8 @@ import sympy as sp
 from reports.cli import main
 from reports.render import build_report
 from validation import audit, truth
+from validation.campaign import CampaignError, load_campaign
+from validation.campaign_runner import execute_scenario
 from validation.derivation_claims import (DEFAULT_MAP, DerivationMapError, Element, NotAudited, derivation_elements,
                                          load_map)
 from validation.derivation_document import DEFAULT_DOCUMENT, DerivationSyntaxError, read_document
@@ -470,3 +472,52 @@ def test_dipc_validate_refuses_an_unparsable_derivation(tmp_path, capsys):
     status = main(["validate", "--derivation", str(document), "--fmu", str(document), "--out", str(tmp_path)])
     assert status == 2
     assert f"{document}:116: cannot parse the equation" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------
+# Campaigns
+# ---------------------------------------------------------------------------------------------
+
+def audit_campaign(folder: Path, settings: str = ""):
+    """An audit-only campaign file in ``folder`` with these ``[campaign]`` settings, loaded."""
+    path = folder / "audit.toml"
+    path.write_text(f'[campaign]\n{settings}\n\n[[scenarios]]\nname = "audit"\nchecks = ["audit"]\n')
+    return load_campaign(path)
+
+
+def test_a_campaign_audits_the_derivation_its_file_names(tmp_path):
+    """``[campaign] derivation``, relative to the campaign file: a corrected copy gives no
+    disagreement; without the key, the committed document gives its errata."""
+    (tmp_path / "mine").mkdir()
+    corrected = tmp_path / "mine" / "corrected.md"
+    corrected.write_text(corrected_text())
+    (scenario,) = audit_campaign(tmp_path, 'derivation = "mine/corrected.md"').scenarios
+    audited = [r for r in execute_scenario(scenario).records if r.name == "audit"]
+    assert audited and {r.extra["document"] for r in audited} == {str(corrected)}
+    assert [(r.extra["line"], r.element) for r in audited if r.verdict is Verdict.FAIL] == []
+
+    (default,) = audit_campaign(tmp_path).scenarios
+    assert default.derivation.path == DEFAULT_DOCUMENT
+    audited = [r for r in execute_scenario(default).records if r.name == "audit"]
+    assert {(r.extra["line"], r.element) for r in audited if r.verdict is Verdict.FAIL} == ERRATA | set(CONSEQUENCES)
+
+
+def test_an_edited_derivation_or_map_reruns_the_campaigns_audit(tmp_path):
+    """The audit scenario's id (what a resumed campaign skips by) holds the document's and its
+    map's content, not their path."""
+    document = tmp_path / "mine.md"
+    document.write_text(DOCUMENT_TEXT)
+    settings = 'derivation = "mine.md"'
+    first = audit_campaign(tmp_path, settings).scenarios[0].id
+    assert first == audit_campaign(tmp_path, settings).scenarios[0].id
+    document.write_text(corrected_text())
+    corrected = audit_campaign(tmp_path, settings).scenarios[0].id
+    document.with_suffix(".toml").write_text(DEFAULT_MAP.read_text() + "\n# its own map\n")
+    own_map = audit_campaign(tmp_path, settings).scenarios[0].id
+    assert len({first, corrected, own_map}) == 3
+
+
+def test_a_campaign_naming_a_missing_derivation_is_refused_at_load(tmp_path):
+    with pytest.raises(CampaignError) as raised:
+        audit_campaign(tmp_path, 'derivation = "absent.md"')
+    assert raised.value.problems == [f"audit.toml: campaign.derivation: file not found: {tmp_path / 'absent.md'}"]

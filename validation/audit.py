@@ -985,7 +985,7 @@ def audit_derivation(path: Path | str | None = None, *, text: str | None = None,
     text : str, optional
         The document's text, when not read from ``path``.
     map_path : Path or str, optional
-        Its TOML map (default: :func:`validation.derivation_claims.map_path_for`).
+        Its TOML map (default: :func:`validation.conventions.map_path_for`).
 
     Returns
     -------

@@ -15,6 +15,8 @@ Schema (every key optional unless marked)::
     fmu_directory = "../../build/fmus"  # base of the FMU paths, relative to this file
     time_limit = 300.0                # s per scenario; a scenario running longer is killed
     trajectory_format = "csv"         # "csv" or "parquet"
+    derivation = "mine.md"            # the document the audit reads, relative to this file
+                                      # (default: validation/derivations/hand-derivation.md)
 
     [plants.inverted]                 # one table per plant, any name
     fmu = "fmi2/InvertedDoublePendulum.fmu"   # required, relative to fmu_directory
@@ -65,7 +67,7 @@ import itertools
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -73,7 +75,7 @@ from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation
 from fmu.archive import FmuFileError, check_fmu
 from fmu.files import sha256_of
 from fmu.files import ProblemsError
-from validation.conventions import CONFIGURATIONS, STATE_NAMES
+from validation.conventions import CONFIGURATIONS, DEFAULT_DOCUMENT, STATE_NAMES, map_path_for
 
 #: Checks of an FMU against the first-principles truth (run by validation.fmu_checks).
 TRUTH_CHECKS = ("trajectory", "linearisation", "eigenvalues", "controllability", "energy", "symmetry")
@@ -122,6 +124,24 @@ class FmuFile:
 
 
 @dataclass(frozen=True)
+class DerivationFile:
+    """The hand derivation an audit reads, identified with its map by their content.
+
+    Parameters
+    ----------
+    path : Path
+        The Markdown document (its map: :func:`validation.conventions.map_path_for`).
+    sha256, map_sha256 : str
+        Hashes of the document and of its map; part of the audit scenario's id, so that an edited
+        document or map reruns the audit.
+    """
+
+    path: Path
+    sha256: str
+    map_sha256: str
+
+
+@dataclass(frozen=True)
 class CampaignScenario:
     """One expanded scenario: everything needed to run its checks.
 
@@ -159,6 +179,8 @@ class CampaignScenario:
         Check name -> tolerance.
     settles : bool
         Whether closed_loop expects the controller to hold the plant at its set-point.
+    derivation : DerivationFile or None
+        The document the audit reads (audit scenarios only).
     """
 
     group: str
@@ -182,6 +204,7 @@ class CampaignScenario:
     steps: tuple = ()
     tolerances: dict = field(default_factory=dict)
     settles: bool = True
+    derivation: DerivationFile | None = None
 
     def definition(self) -> dict:
         """The canonical, JSON-serialisable definition: what the id is the hash of.
@@ -192,7 +215,7 @@ class CampaignScenario:
         def fmu(file: FmuFile | None) -> dict | None:
             return None if file is None else {"name": file.name, "sha256": file.sha256}
 
-        return {
+        definition = {
             "group": self.group, "label": self.label, "checks": list(self.checks),
             "plant": fmu(self.plant), "controller": fmu(self.controller),
             "configuration": self.configuration, "name_map": self.name_map,
@@ -203,6 +226,9 @@ class CampaignScenario:
             "order": self.order, "steps": list(self.steps), "tolerances": self.tolerances,
             "settles": self.settles,
         }
+        if self.derivation is not None:  # only audit scenarios: the others keep their ids
+            definition["derivation"] = {"sha256": self.derivation.sha256, "map_sha256": self.derivation.map_sha256}
+        return definition
 
     @property
     def id(self) -> str:
@@ -375,7 +401,7 @@ def _fmu_entry(name: str, data: Any, where: str, base: Path, known: tuple[str, .
 # loading
 
 
-CAMPAIGN_KEYS = ("name", "fmu_directory", "time_limit", "trajectory_format")
+CAMPAIGN_KEYS = ("name", "fmu_directory", "time_limit", "trajectory_format", "derivation")
 TOP_LEVEL_KEYS = ("campaign", "plants", "controllers", "tolerances", "scenarios")
 PLANT_KEYS = ("fmu", "configuration", "name_map")
 CONTROLLER_KEYS = ("fmu", "parameters", "settles")
@@ -430,6 +456,7 @@ def load_campaign(path: Path | str) -> Campaign:
                          positive=True) or DEFAULT_TIME_LIMIT
     trajectory_format = _string(settings.get("trajectory_format", "csv"), "campaign.trajectory_format",
                                 problems, TRAJECTORY_FORMATS) or "csv"
+    derivation = _derivation(settings, path.parent, problems)
 
     plants = _fmu_tables(data.get("plants", {}), "plants", base, PLANT_KEYS, problems, path.parent)
     controllers = _fmu_tables(data.get("controllers", {}), "controllers", base, CONTROLLER_KEYS, problems,
@@ -449,12 +476,27 @@ def load_campaign(path: Path | str) -> Campaign:
                                    problems)
     if problems.items:
         raise CampaignError(problems.items)
+    scenarios = [replace(s, derivation=derivation) if "audit" in s.checks else s for s in scenarios]
     labels = [s.label for s in scenarios]
     duplicates = sorted({label for label in labels if labels.count(label) > 1})
     if duplicates:
         raise CampaignError([f"{path.name}: scenarios: the same scenario is listed twice: {label}"
                              for label in duplicates])
     return Campaign(path, name, time_limit, trajectory_format, tuple(scenarios))
+
+
+def _derivation(settings: dict, folder: Path, problems: _Problems) -> DerivationFile | None:
+    """``[campaign] derivation`` (relative to the campaign's folder; default: the suite's document)."""
+    path = DEFAULT_DOCUMENT
+    if "derivation" in settings:
+        given = _string(settings["derivation"], "campaign.derivation", problems)
+        if given is None:
+            return None
+        path = (folder / given).resolve()
+        if not path.is_file():
+            problems.add("campaign.derivation", f"file not found: {path}")
+            return None
+    return DerivationFile(path, sha256_of(path), sha256_of(map_path_for(path)))
 
 
 def _fmu_tables(data: Any, where: str, base: Path, known: tuple[str, ...], problems: _Problems,

@@ -57,6 +57,9 @@ TABLES: dict[str, tuple[str, dict[str, Key]]] = {
                           "wall time a scenario may run; a scenario running longer is killed and recorded as an error"),
         "trajectory_format": Key("string", "", f'"{campaign.TRAJECTORY_FORMATS[0]}"',
                                  f"format of the stored trajectories: {_names(campaign.TRAJECTORY_FORMATS)}"),
+        "derivation": Key("string (path)", "", f"`{campaign.DEFAULT_DOCUMENT.relative_to(REFERENCE_FILE.parents[1])}`",
+                          "the hand derivation the audit checks (Markdown), relative to the campaign file; its map "
+                          "is the FILE.toml beside it, else the suite's; an edited document or map reruns the audit"),
     }),
     "[plants.NAME]": (f'[plants.probe]\nfmu = "absent.fmu"\n{PROBE_KEY} = 1\n', {
         "fmu": Key("string (path)", "", "required", "the plant FMU, relative to fmu_directory"),

@@ -229,7 +229,8 @@ def _tagged(records: Iterable[CheckRecord], scenario: CampaignScenario) -> list[
 def _audit(outcome: ScenarioOutcome) -> None:
     from validation.audit import audit_derivation
 
-    outcome.records += _tagged(audit_derivation(), outcome.scenario)
+    derivation = outcome.scenario.derivation
+    outcome.records += _tagged(audit_derivation(derivation.path if derivation else None), outcome.scenario)
 
 
 def _truth_checks(outcome: ScenarioOutcome, plant: Path) -> None:

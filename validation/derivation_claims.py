@@ -38,10 +38,10 @@ from typing import Any, Mapping
 import sympy as sp
 
 from validation import truth
-from validation.derivation_document import (DEFAULT_DOCUMENT, Display, Document, MatlabOutput, MatrixProduct,
-                                            MatrixSum, PartialDerivative, Prose, Relation, TimeDerivative)
+from validation.conventions import DEFAULT_MAP, map_path_for  # noqa: F401 (re-exported)
+from validation.derivation_document import (Display, Document, MatlabOutput, MatrixProduct, MatrixSum,
+                                            PartialDerivative, Prose, Relation, TimeDerivative)
 
-DEFAULT_MAP = DEFAULT_DOCUMENT.with_suffix(".toml")
 
 
 class Quantity(str, Enum):
@@ -202,12 +202,6 @@ _NOTATION_KEYS = {"coordinates": list, "inputs": list, "horizontal": str, "verti
                   "lengths": list, "gravity": str, "sine": str, "cosine": str, "kinetic_energy": str,
                   "potential_energy": str, "lagrangian": str}
 _MATLAB_VARIABLES = {"linearised_mass_matrix", "gravity_stiffness_per_g", "state_matrix", "force_input_matrix"}
-
-
-def map_path_for(document_path: Path | str) -> Path:
-    """The map of a document: ``FILE.toml`` beside ``FILE.md`` when it exists, else the suite's map."""
-    own = Path(document_path).with_suffix(".toml")
-    return own if own.is_file() else DEFAULT_MAP
 
 
 def load_map(path: Path | str = DEFAULT_MAP) -> DerivationMap:

@@ -28,8 +28,8 @@ from pathlib import Path
 import lark
 import sympy as sp
 
-#: The suite's hand derivation (an unchanged copy of ../shared/hand-derivation.md).
-DEFAULT_DOCUMENT = Path(__file__).resolve().parent / "derivations" / "hand-derivation.md"
+from validation.conventions import DEFAULT_DOCUMENT
+
 _GRAMMAR_FOLDER = Path(__file__).resolve().parent
 
 #: ``\\frac{d}{dt}(expr)``: the total time derivative of ``expr``, evaluated later (chain rule).
