@@ -149,6 +149,26 @@ def test_failing_assertion_rejects_the_step_with_its_message(compiler_fmus, vers
     assert any("assertion failed" in line and "x exceeded its limit" in line for line in log), log
 
 
+def test_failing_assertion_asks_the_master_to_terminate(compiler_fmus):
+    """After the Discard of a failed assertion, fmi2GetBooleanStatus(fmi2Terminated) is true, so
+    fmpy's simulate_fmu stops at the last accepted time: with false it retried the same step
+    forever, recording a row each time. Run in a child process with a time limit: the defect hangs."""
+    script = ("import sys; from fmpy import simulate_fmu; "
+              "r = simulate_fmu(sys.argv[1], fmi_type='CoSimulation', stop_time=3.0, output_interval=0.2); "
+              "print(len(r), r['time'][-1], r['x'][-1])")
+    try:
+        result = subprocess.run([sys.executable, "-c", script, str(compiler_fmus[("Assertion", 2)])],
+                                capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail("fmpy's simulate_fmu kept retrying the step the assertion rejected")
+    assert result.returncode == 0, result.stderr
+    rows, last_time, last_x = result.stdout.splitlines()[-1].split()  # after the FMU's log lines
+    # der(x) = 1 from 0 and assert(x < 1.5): rows at 0, 0.2, ..., 1.4, then the last accepted time again
+    assert float(last_time) == pytest.approx(1.4, abs=1e-12)
+    assert float(last_x) == pytest.approx(1.4, abs=1e-9)
+    assert int(rows) <= 10
+
+
 @pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
 def test_failing_assertion_stops_model_exchange_with_its_message(compiler_fmus, version):
     log = []

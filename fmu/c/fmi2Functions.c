@@ -366,7 +366,7 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
     ENTER("fmi2GetBooleanStatus", STATUS_STATES);
     NOT_NULL("fmi2GetBooleanStatus", value);
     if (s == fmi2Terminated) {
-        *value = fmi2False;
+        *value = INSTANCE->assertion_failed ? fmi2True : fmi2False;
         return fmi2OK;
     }
     return status_unavailable(c, "fmi2GetBooleanStatus", s);

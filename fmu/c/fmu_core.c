@@ -90,6 +90,7 @@ void instance_reset(Instance *instance) {
     instance->s.tolerance = DEFAULT_TOLERANCE;
     instance->s.stop_time = 0.0;
     instance->s.stop_time_defined = 0;
+    instance->assertion_failed = 0;
 }
 
 static Status fail(Instance *instance, Status status) {
@@ -484,6 +485,7 @@ Status do_step(Instance *instance, double current_time, double step_size) {
     double h;
     long steps = 0;
 
+    instance->assertion_failed = 0;
     if (!(step_size > 0.0) || !isfinite(step_size)) {
         log_error(instance, "doStep: communicationStepSize = %g; expected a positive number", step_size);
         return fail(instance, STATUS_ERROR);
@@ -528,7 +530,12 @@ Status do_step(Instance *instance, double current_time, double step_size) {
                     event = 1;
                 }
             }
-            if (!assertions_hold(instance, reached, x_new)) return STATUS_DISCARD;
+            if (!assertions_hold(instance, reached, x_new)) {
+                /* the model leaves its domain here: a retry of the same step fails again, so the FMU
+                   asks to terminate (fmpy's simulate_fmu retries a Discard forever otherwise) */
+                instance->assertion_failed = 1;
+                return STATUS_DISCARD;
+            }
             time = reached;
             memcpy(x, x_new, sizeof x);
             if (event) {

@@ -60,6 +60,7 @@ typedef struct {
     Memory memory;
     double stages[RK_STAGES][N_STATES_ALLOC];
     int step_rejected;         /* the model refused the step (algebraic loop unsolved): Discard, logged */
+    int assertion_failed;      /* the last doStep ended at a failed assertion: the FMU asks to terminate */
 } Instance;
 
 /* memory may be NULL (calloc and free), or have NULL members (each replaced by its standard one). */
