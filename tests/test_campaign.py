@@ -109,6 +109,26 @@ frobnicate = 1
     assert isinstance(raised.value, ValueError) and all(p in str(raised.value) for p in problems)
 
 
+def test_a_tolerance_that_is_not_positive_is_refused_at_load(fmu_folder, tmp_path):
+    """|difference| <= -1 (or <= 0 for a tube) no run can meet: every check would fail, so the file
+    is refused, naming each such tolerance, campaign-wide and per group."""
+    path = campaign_file(tmp_path, fmu_folder, """
+[tolerances]
+closed_loop = -1e-3
+
+[[scenarios]]
+name = "tube"
+checks = ["trajectory"]
+plants = ["inverted"]
+tolerances = { trajectory = 0 }
+""", name="tolerances.toml")
+    with pytest.raises(CampaignError) as raised:
+        load_campaign(path)
+    assert sorted(raised.value.problems) == [
+        "tolerances.toml: scenarios[0].tolerances.trajectory: expected a positive number, got 0.0",
+        "tolerances.toml: tolerances.closed_loop: expected a positive number, got -0.001"]
+
+
 def test_what_the_truth_or_the_master_cannot_run_and_unused_settings_are_reported_at_load(fmu_folder, tmp_path):
     path = campaign_file(tmp_path, fmu_folder, """
 [[scenarios]]

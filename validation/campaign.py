@@ -550,7 +550,9 @@ def _tolerances(data: Any, where: str, problems: _Problems) -> dict[str, float]:
         if name not in TOLERANCES:
             problems.add(_join(where, name), f"no tolerance to set (settable: {', '.join(TOLERANCES)}; the "
                                              "other checks use validation.fmu_checks' documented ones)")
-    return {name: value[0] for name, value in values.items() if name in TOLERANCES}
+        elif not values[name][0] > 0:  # a bound no difference can be below: every check would fail
+            problems.add(_join(where, name), f"expected a positive number, got {values[name][0]!r}")
+    return {name: value[0] for name, value in values.items() if name in TOLERANCES and value[0] > 0}
 
 
 def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], controllers: dict[str, _FmuEntry],

@@ -78,10 +78,10 @@ TABLES: dict[str, tuple[str, dict[str, Key]]] = {
                        "whether closed_loop expects every state at its set-point at stop time"),
     }),
     "[tolerances] and a group's tolerances": (f"[tolerances]\n{PROBE_KEY} = 1\n", {
-        "trajectory": Key("number", "1 (relative)", "validation.fmu_checks' TRAJECTORY_TOLERANCE",
+        "trajectory": Key("number > 0", "1 (relative)", "validation.fmu_checks' TRAJECTORY_TOLERANCE",
                           "tube of the trajectory check: half-height relative to each signal's range, and its "
                           "floor (validation/tubes.py)"),
-        "closed_loop": Key("number", "SI units of each state", f"{campaign.DEFAULT_SETTLING_TOLERANCE:g}",
+        "closed_loop": Key("number > 0", "SI units of each state", f"{campaign.DEFAULT_SETTLING_TOLERANCE:g}",
                            "largest |state - set-point| at stop time for closed_loop"),
     }),
     "[[scenarios]] (a group)": (f'[[scenarios]]\nname = "probe"\nchecks = ["audit"]\n{PROBE_KEY} = 1\n', {
