@@ -97,10 +97,12 @@ def _children(pid: int) -> list[str]:
     return Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
 
 
-def _interrupted(argv: list[str], tmp_path: Path, isolated: bool) -> subprocess.CompletedProcess:
+def _interrupted(argv: list[str], tmp_path: Path, isolated: bool, at_work: Path | None = None
+                 ) -> subprocess.CompletedProcess:
     """Run ``dipc argv`` as a program, send it SIGINT (Ctrl-C) while it works, and return how it
     ended. A command that runs FMUs is interrupted once its isolated child runs (the handler is
-    at work); the others, which take ten seconds and more here, after 2.5 s."""
+    at work); the others once ``at_work`` exists (a file the command writes before its slow
+    part), else after 2.5 s."""
     process = subprocess.Popen([sys.executable, "-m", "reports.cli", *argv], cwd=tmp_path, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env={**os.environ, "PYTHONPATH": str(REPO)})
@@ -109,6 +111,10 @@ def _interrupted(argv: list[str], tmp_path: Path, isolated: bool) -> subprocess.
         while not _children(process.pid) and process.poll() is None and time.monotonic() < deadline:
             time.sleep(0.02)
         time.sleep(0.2)  # into the handler's work
+    elif at_work is not None:
+        deadline = time.monotonic() + 60
+        while not at_work.exists() and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
     else:
         time.sleep(2.5)
     assert process.poll() is None, f"dipc {argv[0]} ended before it could be interrupted"
@@ -140,7 +146,12 @@ def test_ctrl_c_exits_130_without_a_traceback(command, plant_fmus, controllers, 
         "equiv": ["equiv", str(GOLDEN), str(plant_fmus["inverted", 2]), "--junit", str(tmp_path / "j.xml")],
         "reference": ["reference", str(plant_fmus["inverted", 2]), "--out", str(tmp_path / "reference")],
     }[command]
-    ended = _interrupted(argv, tmp_path, isolated=command in ("simulate", "validate", "equiv", "reference"))
+    # The report writes its HTML before the PDF, which takes seconds: Ctrl-C lands in the PDF.
+    at_work = results_directory / "report.html" if command == "report" else None
+    if at_work is not None:
+        at_work.unlink(missing_ok=True)
+    ended = _interrupted(argv, tmp_path, isolated=command in ("simulate", "validate", "equiv", "reference"),
+                         at_work=at_work)
     assert ended.returncode == 130, ended.stderr
     assert "interrupted" in ended.stderr and "Traceback" not in ended.stderr
 
