@@ -160,6 +160,23 @@ def test_a_controller_refusing_its_parameters_fails_its_first_step_with_the_reas
     assert (healthy["controller.F"] == 0.0).all()  # mode 0: zero force, exactly
 
 
+@pytest.mark.parametrize("controller, start_values, reason", [
+    ("LqrController", {"q_x": -1.0}, r"LQR weights: expected q_<state> >= 0 and r_F > 0, got q_x = -1"),
+    ("LqrController", {"r_F": 0.0}, r"LQR weights: expected q_<state> >= 0 and r_F > 0, got r_F = 0"),
+    ("PolePlacementController", {"pole1": 2.0}, r"closed-loop poles must be negative \(a stable loop\), got pole1 = 2"),
+])
+def test_a_design_that_cannot_stabilise_is_refused_with_the_parameter(plant_fmus, controllers, controller,
+                                                                       start_values, reason):
+    """A negative LQR weight or a zero force weight makes the cost unbounded, and a pole at +2 /s
+    asks for an unstable loop: each ran before, exit 0, to x = -4644 m (q_x = -1, theta1 = 0.1)."""
+    from cosim.errors import FmuCallError
+
+    system = SystemConfig((Component("controller", controllers[controller], start_values=start_values),
+                           Component("plant", plant_fmus[("inverted", 2)], start_values={"theta1": 0.1})))
+    with pytest.raises(FmuCallError, match=f"leaving initialisation failed: ValueError: {reason}"):
+        simulate(system, Scenario(stop_time=0.1))
+
+
 @pytest.fixture(scope="module")
 def raising_controller(tmp_path_factory) -> Path:
     """The test controller of tests/data/controllers, built like the suite's (pythonfmu imports

@@ -60,7 +60,15 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, state_weights, force_weight: float) -
     """
     from scipy.linalg import solve_continuous_are  # here: importing scipy costs the dipc command line 0.5 s
 
-    q, r = np.diag(np.asarray(state_weights, dtype=float)), np.array([[float(force_weight)]])
+    weights = np.asarray(state_weights, dtype=float)
+    # Q >= 0 and R > 0 make the cost bounded below; otherwise the Riccati solution, when scipy
+    # finds one, gives a gain that need not stabilise anything
+    refused = [f"q_{name} = {weight:g}" for name, weight in zip(STATE_NAMES, weights) if not weight >= 0]
+    if not float(force_weight) > 0:
+        refused.append(f"r_F = {float(force_weight):g}")
+    if refused:
+        raise ValueError(f"LQR weights: expected q_<state> >= 0 and r_F > 0, got {', '.join(refused)}")
+    q, r = np.diag(weights), np.array([[float(force_weight)]])
     p = solve_continuous_are(a, b, q, r)
     return np.linalg.solve(r, b.T @ p)
 
@@ -69,6 +77,9 @@ def pole_placement_gain(a: np.ndarray, b: np.ndarray, poles) -> np.ndarray:
     """Gain ``K`` (1x6) placing the eigenvalues of ``A - bK`` at ``poles`` (1/s)."""
     from scipy.signal import place_poles  # here: importing scipy.signal costs the dipc command line 0.8 s
 
+    unstable = [f"pole{index} = {pole:g}" for index, pole in enumerate(poles, start=1) if not pole < 0]
+    if unstable:
+        raise ValueError(f"closed-loop poles must be negative (a stable loop), got {', '.join(unstable)} [1/s]")
     return place_poles(a, b, np.asarray(poles, dtype=float)).gain_matrix
 
 
