@@ -16,7 +16,7 @@ from fmu.symbolic import explicit_model
 PACKAGE = Path(__file__).resolve().parent / "modelica" / "EventsAndIndex"
 # Built once, then reused while the source and the exporter are unchanged (content hash).
 FMU_DIR = Path(__file__).resolve().parents[1] / "build" / "test-fmus-events-and-index"
-MODELS = ["EventsAndIndex.TranslationalOscillator", "EventsAndIndex.BeadOnParabola"]
+MODELS = ["EventsAndIndex.TranslationalOscillator", "EventsAndIndex.BeadOnParabola", "EventsAndIndex.CartesianPendulum"]
 INTERFACES = [(2, "ModelExchange"), (2, "CoSimulation"), (3, "ModelExchange"), (3, "CoSimulation")]
 
 
@@ -100,6 +100,28 @@ def test_bead_on_a_wire_with_a_constraint_force_matches_the_generalised_coordina
     np.testing.assert_allclose(result["x"], reference.y[0], atol=1e-7)
     # the dummy y stays on the wire exactly: it is computed from the constraint, not integrated
     np.testing.assert_allclose(result["y"], a * result["x"] ** 2, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("version, interface", INTERFACES)
+def test_pendulum_in_cartesian_coordinates_matches_the_angle_formulation(fmus, version, interface):
+    """x^2 + y^2 = L^2 with the rod force as multiplier (index 3): x stays a state (stateSelect
+    prefer), y is a dummy found by Newton from the constraint (the lower branch, from its start
+    value); the reference is phi'' = -g/L sin(phi) from 30 degrees, x = L sin(phi), y = -L cos(phi)."""
+    path = fmus[("CartesianPendulum", version)]
+    assert validate_fmu(str(path)) == []
+    states = [v.name for v in read_model_description(str(path)).modelVariables if v.derivative is not None]
+    assert {s.replace("der(", "").rstrip(")") for s in states} == {"x", "vx"}
+    length, g = 1.5, 9.81
+
+    def angle(t, y):
+        return [y[1], -g / length * np.sin(y[0])]
+
+    result = simulate(path, interface, 5.0)
+    reference = solve_ivp(angle, (0, 5), [np.arcsin(0.75 / length), 0.0], t_eval=result["time"], rtol=1e-12,
+                          atol=1e-12)
+    # both integrators at rtol 1e-10 over two periods of a 0.75 m swing
+    np.testing.assert_allclose(result["x"], length * np.sin(reference.y[0]), atol=1e-7)
+    np.testing.assert_allclose(result["y"], -length * np.cos(reference.y[0]), atol=1e-7)
 
 
 def write_model(folder: Path, text: str) -> Path:
