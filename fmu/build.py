@@ -6,6 +6,7 @@ stored next to the FMU and is also the FMU's instantiation token.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import io
 import json
@@ -17,6 +18,7 @@ import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import casadi
 import fmpy
@@ -26,12 +28,12 @@ from .errors import (CompilationError, CompilerNotFoundError, MissingLibraryErro
                      ModelNotFoundError, UnsupportedModelError)
 from .archive import platform_folders
 from .files import write_atomically
-from .frontend import ModelicaPackage, explain_failure, load_package
+from .frontend import Experiment, ModelicaPackage, explain_failure, load_package
 from .model_description import (ModelHeader, dependency_map, fmi2_model_description, fmi3_model_description,
                                 initial_dependency_map)
-from .symbolic import explicit_model
+from .symbolic import ExplicitModel, explicit_model
 from .codegen import write_model_sources
-from .variables import variable_table, write_variable_attributes
+from .variables import VariableTable, variable_table, write_variable_attributes
 
 EXPORTER_FOLDER = Path(__file__).resolve().parent
 WRAPPER_FOLDER = EXPORTER_FOLDER / "c"
@@ -132,8 +134,9 @@ def build_models(modelica_folder: str | Path, out_dir: str | Path, model_names: 
     source_and_exporter = hashlib.sha256((package.source_hash() + exporter_hash()).encode()).hexdigest()
     built, failures = [], []
     for name in names:
+        translation = functools.cache(functools.partial(translate_model, package, name))  # once for both versions
         try:
-            built += [build_model(package, name, version, Path(out_dir), source_and_exporter, force)
+            built += [build_model(package, name, version, Path(out_dir), source_and_exporter, force, translation)
                       for version in FMI_VERSIONS]
         except (UnsupportedModelError, MissingLibraryError, ModelNotFoundError, ModelicaSyntaxError,
                 CompilationError, CompilerNotFoundError) as error:  # a library file's syntax: parsed on use
@@ -152,9 +155,39 @@ def build_package(modelica_folder: str | Path, out_dir: str | Path, model_names:
     return report.built
 
 
+@dataclass(frozen=True)
+class ModelTranslation:
+    """What every FMI version of a model's FMU is made from: the explicit model, its variable
+    table and the dependencies of its ModelStructure."""
+
+    model: ExplicitModel
+    table: VariableTable
+    dependencies: dict
+    initial_dependencies: dict
+    experiment: Experiment
+
+
+def translate_model(package: ModelicaPackage, model_name: str) -> ModelTranslation:
+    """Translate ``model_name`` (type checks, pymoca, the symbolic middle) for :func:`build_model`."""
+    try:
+        package.check_types(model_name)
+        model = explicit_model(package, model_name)
+    except Exception as error:  # pymoca and CasADi raise bare errors: say what they mean, no traceback
+        raise explain_failure(package, model_name, error) from error
+    table = variable_table(model)
+    dependencies = dependency_map(model, table)
+    return ModelTranslation(model, table, dependencies, initial_dependency_map(model, table, dependencies),
+                            package.experiment(model_name))
+
+
 def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out_dir: Path,
-                source_and_exporter_hash: str, force: bool = False) -> BuiltFmu:
-    """Build one FMU unless an up-to-date one exists; see :func:`build_package`."""
+                source_and_exporter_hash: str, force: bool = False,
+                translation: Callable[[], ModelTranslation] | None = None) -> BuiltFmu:
+    """Build one FMU unless an up-to-date one exists; see :func:`build_package`.
+
+    ``translation`` gives the model's :class:`ModelTranslation` (default: translate it now);
+    :func:`build_models` passes a cached one, so both FMI versions share one translation.
+    """
     identifier = model_name.split(".")[-1]
     fmu_path = out_dir / f"fmi{fmi_version}" / f"{identifier}.fmu"
     stamp_path = fmu_path.with_suffix(".build.json")
@@ -164,18 +197,12 @@ def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out
             return BuiltFmu(model_name, fmi_version, fmu_path, content_hash, rebuilt=False)
 
     compiler = find_compiler()
-    try:
-        package.check_types(model_name)
-        model = explicit_model(package, model_name)
-    except Exception as error:  # pymoca and CasADi raise bare errors: say what they mean, no traceback
-        raise explain_failure(package, model_name, error) from error
-    table = variable_table(model)
-    experiment = package.experiment(model_name)
+    translated = (translation or functools.partial(translate_model, package, model_name))()
+    model, table, experiment = translated.model, translated.table, translated.experiment
     token = "{" + str(uuid.UUID(content_hash[:32])) + "}"
     header = ModelHeader(model_name, identifier, token, model.description, GENERATION_TOOL, experiment)
-    dependencies = dependency_map(model, table)
     writer = fmi2_model_description if fmi_version == 2 else fmi3_model_description
-    xml = writer(header, table, dependencies, initial_dependency_map(model, table, dependencies))
+    xml = writer(header, table, translated.dependencies, translated.initial_dependencies)
 
     fmu_path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"dipc-{identifier}-") as work:

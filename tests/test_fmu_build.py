@@ -71,6 +71,17 @@ def test_second_build_is_skipped_until_the_source_changes(tmp_path):
     assert {b.content_hash for b in rebuilt}.isdisjoint({b.content_hash for b in first})
 
 
+def test_both_fmi_versions_are_made_from_one_translation(tmp_path, monkeypatch):
+    import fmu.build
+
+    translations = []
+    original = fmu.build.explicit_model
+    monkeypatch.setattr(fmu.build, "explicit_model", lambda *args: translations.append(args) or original(*args))
+    built = build_package(DATA / "Oscillator", tmp_path / "out", force=True)
+    assert sorted(b.fmi_version for b in built) == [2, 3] and all(b.rebuilt for b in built)
+    assert len(translations) == 1
+
+
 def test_syntax_error_names_file_and_line(tmp_path):
     path = write_model(tmp_path, "model Broken\n  Real x(start = 1);\nequation\n  der(x) = -x\nend Broken;\n")
     with pytest.raises(ModelicaSyntaxError, match=r"Broken\.mo:5: Modelica syntax error") as error:
