@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from reports.cli import main as dipc
-from validation.equivalence import REFERENCE_FILE, compare_sides, load_side
+from validation.equivalence import REFERENCE_FILE, compare_sides, equivalence_scenarios, load_side
 from validation.fmu_checks import TRAJECTORY_TOLERANCE, reference_signals
 from validation.records import Verdict
 from validation.scenarios import scenario_from_json
@@ -81,6 +81,32 @@ def test_dropped_velocity_term_keeps_the_linearisation_invariants(defective_plan
     records = compare_sides(load_side(GOLDEN), load_side(variant))
     failing_stages = {r.stage for r in records if r.verdict is not Verdict.PASS}
     assert failing_stages == {"equivalence:trajectory"}
+
+
+def test_a_side_whose_fmu_fails_a_scenario_is_not_equivalent(plant_fmus):
+    """A model with a sign slipped (axm2's centripetal term) stops with 'step size underflow' in
+    the scenarios with large motions: that side fails those scenarios and the comparison goes on
+    (dipc equiv ended in 'internal error' before). Here every run of the second side raises
+    fmpy's exception for a failed doStep."""
+    from dataclasses import replace
+
+    from fmpy.fmi1 import FMICallException
+
+    reference = load_side(plant_fmus["inverted", 2])
+
+    def failing_signals(scenario):
+        raise FMICallException(function="fmi2DoStep", status=3)
+
+    broken = replace(load_side(plant_fmus["inverted", 3]), label="broken.fmu", signals=failing_signals)
+    records = compare_sides(reference, broken)
+    runs = [r for r in records if r.element == "run"]
+    assert runs and all(r.verdict is Verdict.FAIL for r in runs)
+    assert len(runs) == len(equivalence_scenarios("inverted"))
+    assert "broken.fmu failed to run scenario" in runs[0].message and "fmi2DoStep failed" in runs[0].message
+    assert any(r.stage != "equivalence:trajectory" and r.verdict is Verdict.PASS for r in records)  # invariants still compared
+
+    records = compare_sides(broken, reference)
+    assert {r.verdict for r in records if r.element == "run"} == {Verdict.ERROR}
 
 
 def test_unusable_inputs_exit_2(tmp_path, plant_fmus, capsys):

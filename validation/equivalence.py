@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
+from fmpy.fmi1 import FMICallException
 
 from cosim.name_map import NameMap
 from fmu.archive import check_fmu
@@ -130,8 +131,16 @@ def compare_sides(first: Side, second: Side, tube: TubeTolerance | None = None,
     tube = tube or first.tube or second.tube or DEFAULT_TUBE
     records: list[CheckRecord] = []
     for scenario in scenarios:
-        times, expected = first.signals(scenario)
-        measured_times, measured = second.signals(scenario)
+        try:
+            times, expected = first.signals(scenario)
+        except (FMICallException, RuntimeError) as error:  # an FMU call failed, or fmpy's CVode gave up
+            records.append(_run_failed(first, scenario, error, Verdict.ERROR, "the reference side cannot be compared"))
+            continue
+        try:
+            measured_times, measured = second.signals(scenario)
+        except (FMICallException, RuntimeError) as error:  # the first side ran it: not the same system
+            records.append(_run_failed(second, scenario, error, Verdict.FAIL, f"{first.label} runs it"))
+            continue
         if measured_times.shape != times.shape or np.abs(measured_times - times).max() > 1e-9:
             records.append(CheckRecord("trajectory", "equivalence:trajectory", "time", len(times),
                                        len(measured_times), 1e-9, Verdict.ERROR,
@@ -144,6 +153,13 @@ def compare_sides(first: Side, second: Side, tube: TubeTolerance | None = None,
             records.append(comparison.record)
     records += compare_invariants(first.invariants, second.invariants, invariant_rtol)
     return records
+
+
+def _run_failed(side: Side, scenario: Scenario, error: Exception, verdict: Verdict, consequence: str) -> CheckRecord:
+    """The record of a side whose FMU failed to run ``scenario`` (its log went to the console)."""
+    return CheckRecord("trajectory", "equivalence:trajectory", "run", "completes", "failed", "-", verdict,
+                       f"{side.label} failed to run scenario {scenario.name!r} ({error}); {consequence}",
+                       scenario.name)
 
 
 def write_reference(fmu_path: str | Path, out_dir: str | Path, scenarios: Sequence[Scenario] | None = None,
