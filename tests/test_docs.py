@@ -27,3 +27,20 @@ def test_the_figure_puts_the_masses_where_the_truth_does(configuration):
     expected = [(pivot[0] + L1_PX * positions[f"xm{k}"], pivot[1] - L1_PX * positions[f"zm{k}"]) for k in (1, 2, 3)]
     # coordinates are written to 0.1 px, m3 drawn from the rounded m2: off by at most 0.1 px
     np.testing.assert_allclose(drawn, expected, atol=0.1)
+
+
+def test_the_readme_model_names_for_dipc_build_are_what_dipc_build_accepts():
+    """Every `--model DIPC.…` of the README names one model of the suite's package, and the short
+    name the README says is ambiguous is (a short name it once gave as an example was refused)."""
+    from fmu.errors import ModelNotFoundError
+    from fmu.frontend import load_package
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    package = load_package(Path(__file__).resolve().parents[1] / "modelica")
+    names = re.findall(r"--model\s+(DIPC\.[\w.]+)", readme)
+    assert "DIPC.InvertedDoublePendulum" in names
+    for name in names:
+        assert package.resolve_model_name(name) == name
+    assert "`InvertedDoublePendulum` is not" in " ".join(readme.split())
+    with pytest.raises(ModelNotFoundError, match="ambiguous: DIPC.Components.InvertedDoublePendulum"):
+        package.resolve_model_name("InvertedDoublePendulum")
