@@ -262,7 +262,14 @@ def run_simulate(args: argparse.Namespace) -> int:
                 return refuse(str(error))
             except (FmuCallError, DivergenceError) as error:
                 print(f"dipc simulate: {error}", file=sys.stderr)
-                _write_partial(cosimulation.partial_result(), args.out)
+                partial = cosimulation.partial_result()
+                _write_partial(partial, args.out)
+                if args.plot is not None and partial is not None and len(partial):  # a failure is where a plot helps most
+                    try:
+                        plot = plot_run(partial, run_signals(cosimulation, partial), args.plot)
+                        print(f"dipc simulate: the plot up to the failure is {plot}", file=sys.stderr)
+                    except OSError as plot_error:
+                        print(f"dipc simulate: cannot write the plot: {plot_error}", file=sys.stderr)
                 return exit_status.FAILED
             signals = run_signals(cosimulation, result)
         try:

@@ -161,9 +161,11 @@ def test_a_run_failing_part_way_writes_the_trajectory_up_to_the_failure(faulty_f
     out = tmp_path / "run.csv"
     status = dipc(["simulate", "--plant", str(faulty_fmu), "--controller", str(controllers["OpenLoopController"]),
                    "--set", f"plant.behaviour={BEHAVIOURS[behaviour]}", "--set", "plant.fault_time=0.05",
-                   "--stop", "0.1", "--step", "0.01", "--out", str(out)])
+                   "--stop", "0.1", "--step", "0.01", "--out", str(out), "--plot", str(tmp_path / "run.svg")])
     assert status == 1
     error = capsys.readouterr().err
+    assert f"the plot up to the failure is {tmp_path / 'run.svg'}" in error
+    assert "plant.x" in (tmp_path / "run.svg").read_text()
     assert message in error
     result = pd.read_csv(out)
     # The probe integrates dx/dt = -k x (k = 1) by explicit Euler with h = 0.01, so x_k = 0.99^k
