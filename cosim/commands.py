@@ -236,7 +236,10 @@ def run_simulate(args: argparse.Namespace) -> int:
             system, scenario_on_grid = build_system(args, Path(fmu_directory))
             from .controllers.native import with_designed_gains
 
-            system = with_designed_gains(system, PLANT)  # a native controller given no gains
+            try:
+                system = with_designed_gains(system, PLANT)  # a native controller given no gains
+            except ValueError as error:  # the design refuses its tuning (a negative weight, an unstable pole)
+                return refuse(f"the native controller's gain cannot be designed: {error}")
             scenario = build_scenario(args, scenario_on_grid)
             if not scenario.extra_outputs:
                 scenario = replace(scenario, extra_outputs=every_output(system))

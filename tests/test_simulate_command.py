@@ -175,3 +175,14 @@ def test_a_run_failing_part_way_writes_the_trajectory_up_to_the_failure(faulty_f
     last = result["time"].iloc[-1]
     assert f"the trajectory up to the failure (t = 0 .. {last:g} s, {len(result)} rows) is written to {out}" in error
     assert last == pytest.approx(0.05)
+
+
+def test_a_native_controller_whose_design_refuses_its_tuning_is_unusable_input(plant_fmus, native_controllers,
+                                                                               tmp_path, capsys):
+    """q_x = -1 makes the LQR cost unbounded: refused before running (exit 2), not an internal error."""
+    status = dipc(_simulate(plant_fmus["inverted", 2], native_controllers["LqrController", 2], tmp_path,
+                            "--set", "controller.q_x=-1", "--stop", "0.1"))
+    assert status == 2
+    assert ("the native controller's gain cannot be designed: LQR weights: expected q_<state> >= 0 and r_F > 0, "
+            "got q_x = -1") in capsys.readouterr().err
+    assert not (tmp_path / "run.csv").exists()
