@@ -5,7 +5,7 @@ around it: file-and-line syntax errors, libraries (``--library``, like MODELICAP
 of buildable (non-partial) models, declaration descriptions and units, ``final`` modifications,
 and the ``experiment`` annotation.
 
-Five pymoca 0.12 defects are worked around here, each with a test in
+Six pymoca 0.12 defects are worked around here, each with a test in
 ``tests/test_modelica_packaging.py``:
 
 - merging a ``within P;`` file before ``P/package.mo`` keeps only P's classes (its constants,
@@ -17,7 +17,9 @@ Five pymoca 0.12 defects are worked around here, each with a test in
 - a variable of a derived type (``output SI.Length h "Height"``) loses ``input``/``output``
   and its description: :func:`_keep_declarations_of_typed_variables`;
 - a syntax error in a lazily parsed library file does not name the file:
-  :func:`_name_library_syntax_errors`.
+  :func:`_name_library_syntax_errors`;
+- a modifier's right-hand side is taken in the modified component's scope (``sub(g = g)``
+  binds ``sub.g`` to itself, not to the enclosing ``g``): :func:`_keep_flat_modifier_names`.
 """
 from __future__ import annotations
 
@@ -502,10 +504,53 @@ def _keep_declarations_of_typed_variables() -> None:
     _flattening._flatten_instance = flatten_instance
 
 
+def _keep_flat_modifier_names() -> None:
+    """Patch pymoca's flattening so that a name in a modifier keeps the flat name it was resolved to.
+
+    pymoca resolves ``g`` in ``Sub sub(g = g)`` in the scope the modification is written in, to
+    the flat ``g`` (MLS 7.2.4), but ``flatten_to_tree`` then walks every binding once more and
+    prefixes its names with the component's own prefix, so the binding becomes ``sub.g = sub.g``.
+    The names pymoca already resolved are marked here and left alone by that walk; the names it
+    did not resolve (a declaration's own binding inside an array, say) still get the prefix.
+    """
+    original_to_ast_value = _flattening._to_ast_value
+    if getattr(original_to_ast_value, "dipc_patched", False):
+        return
+    original_rewrite = _flattening._rewrite_expression_crefs
+    original_enter = _flattening.ComponentRefFlattener.enterComponentRef
+
+    def to_ast_value(value):
+        result = original_to_ast_value(value)
+        if isinstance(value, pymoca.tree.InstanceSymbol) and isinstance(result, pymoca.ast.ComponentRef):
+            result.dipc_flat_name = True  # a fresh node holding the resolved flat name
+        return result
+
+    def rewrite_expression_crefs(expression, *args):
+        references = [operand for operand in expression.operands if isinstance(operand, pymoca.ast.ComponentRef)]
+        children = [id(reference.child) for reference in references]
+        original_rewrite(expression, *args)
+        for reference, child in zip(references, children):
+            if id(reference.child) != child:  # pymoca gives a resolved name a new (empty) child list
+                reference.dipc_flat_name = True
+
+    def enter_component_ref(self, tree) -> None:
+        if getattr(tree, "dipc_flat_name", False):
+            self.depth += 1
+            self.cutoff_depth = min(self.cutoff_depth, self.depth)  # skip the name and its parts
+            return
+        original_enter(self, tree)
+
+    to_ast_value.dipc_patched = True
+    _flattening._to_ast_value = to_ast_value
+    _flattening._rewrite_expression_crefs = rewrite_expression_crefs
+    _flattening.ComponentRefFlattener.enterComponentRef = enter_component_ref
+
+
 _record_final_modifications()
 _name_library_syntax_errors()
 _resolve_package_constants()
 _keep_declarations_of_typed_variables()
+_keep_flat_modifier_names()
 pymoca_compat.apply()  # expressions, assert, functions: fmu/pymoca_compat.py
 
 
