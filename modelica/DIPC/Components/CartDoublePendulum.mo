@@ -40,20 +40,18 @@ public
 
   World world "Inertial frame; the rail lies along its x axis";
   Prismatic rail "The cart's rail";
-  // (PointMass names its gravity "gravity": pymoca 0.12 resolves a modifier g = g inside the
-  // component, to itself, not to this model's g)
-  PointMass cart(m = m1, gravity = g) "The cart";
+  PointMass cart(m = m1, g = g) "The cart";
   WorldForce push "The force F on the cart";
   // The links point along +z of their frame when up = +1 (the joint angles then turn clockwise
   // in the x-z plane) and along -z when up = -1 (counterclockwise).
   Revolute joint1(n = -up) "Joint of link 1 on the cart";
   Torque torque1(n = -up) "The torque T1 from the cart on link 1";
   FixedTranslation link1(final rx = 0, rz = up*l1) "Link 1";
-  PointMass mass2(m = m2, gravity = g) "Mass m2 at the tip of link 1";
+  PointMass mass2(m = m2, g = g) "Mass m2 at the tip of link 1";
   Revolute joint2(n = -up) "Joint of link 2 on link 1";
   Torque torque2(n = -up) "The torque T2 from link 1 on link 2";
   FixedTranslation link2(final rx = 0, rz = up*l2) "Link 2";
-  PointMass mass3(m = m3, gravity = g) "Mass m3 at the tip of link 2";
+  PointMass mass3(m = m3, g = g) "Mass m3 at the tip of link 2";
 equation
   connect(world.frame, rail.frame_a);
   connect(rail.frame_b, cart.frame);

@@ -1,7 +1,7 @@
 within DIPC.Components;
 model PointMass "Point mass under gravity along -z; carries no torque"
   parameter Real m(unit = "kg", min = 0) = 1 "Mass";
-  parameter Real gravity(unit = "m/s2", min = 0) = 9.8 "Gravitational acceleration, pointing down";
+  parameter Real g(unit = "m/s2", min = 0) = 9.8 "Gravitational acceleration, pointing down";
   Frame frame "Frame at the mass";
   Real x(unit = "m", start = 0) "Horizontal position";
   Real z(unit = "m", start = 0) "Vertical position";
@@ -15,8 +15,8 @@ equation
   vx = der(x);
   vz = der(z);
   m*der(vx) = frame.fx;
-  m*der(vz) = frame.fz - m*gravity;
+  m*der(vz) = frame.fz - m*g;
   frame.tau = 0;
   kineticEnergy = 0.5*m*(vx^2 + vz^2);
-  potentialEnergy = m*gravity*z;
+  potentialEnergy = m*g*z;
 end PointMass;
