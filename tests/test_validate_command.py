@@ -165,8 +165,11 @@ def test_an_unreadable_fmu_exits_2_with_the_reason(tmp_path, capsys):
 
 def test_an_fmu_without_the_plants_variables_exits_2_and_says_which(quick_defaults, faulty_fmu, tmp_path, capsys):
     assert main(["validate", "--fmu", str(faulty_fmu), "--out", str(tmp_path / "out")]) == 2
-    error = capsys.readouterr().err
-    assert f"dipc validate: {faulty_fmu}:" in error and "theta1" in error
+    printed = capsys.readouterr()
+    assert f"dipc validate: {faulty_fmu}:" in printed.err and "theta1" in printed.err
+    # it was not checked, so no check of it failed: the last line says so (it said "FAILED: 1 failing FMU check(s)")
+    assert f"UNUSABLE: 1 FMU(s) could not be checked ({faulty_fmu}); 0 failing check(s) of the others" in printed.out
+    assert "FAILED" not in printed.out
 
 
 def test_a_plant_checked_as_the_other_configuration_gets_a_hint(quick_defaults, plant_fmus, tmp_path, capsys):

@@ -180,7 +180,7 @@ def run_validate(args: argparse.Namespace) -> int:
                        else record for record in result.records]
         records += fmu_records
         if result.configuration is None or result.interface is None:  # not even set up: the record says why
-            unusable.append(fmu_path)
+            unusable.append((fmu_path, len(fmu_failures(fmu_records))))
             print(f"dipc validate: {fmu_path}: {fmu_records[0].message}", file=sys.stderr)
             continue
         print(_summary_line(f"{fmu_path} ({result.configuration}, {result.interface})", fmu_records))
@@ -203,7 +203,10 @@ def run_validate(args: argparse.Namespace) -> int:
         "trajectories": trajectories,
     }, indent=1))
     failures = fmu_failures(records)
-    print(f"{'FAILED' if failures else 'passed'}: {len(failures)} failing FMU check(s); results in {results_path}")
-    if unusable:
+    if unusable:  # its set-up record is no failing check of a model: say it could not be checked
+        checked_failures = len(failures) - sum(count for _, count in unusable)
+        print(f"UNUSABLE: {len(unusable)} FMU(s) could not be checked ({', '.join(str(p) for p, _ in unusable)}); "
+              f"{checked_failures} failing check(s) of the others; results in {results_path}")
         return exit_status.UNUSABLE_INPUT
+    print(f"{'FAILED' if failures else 'passed'}: {len(failures)} failing FMU check(s); results in {results_path}")
     return exit_status.FAILED if failures else exit_status.SUCCESS
