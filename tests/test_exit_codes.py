@@ -167,3 +167,4 @@ def test_equiv_and_reference_exit_2_for_an_fmu_that_is_no_plant(command, faulty_
         assert dipc(argv) == 2
         error = capsys.readouterr().err
         assert f"dipc {command}: unusable input: " in error and message in error and "Traceback" not in error
+        assert str(fmu) in error  # which FMU: for equiv, one of two

@@ -30,7 +30,7 @@ from fmu.files import sha256_of, write_atomically
 from fmu.linearise import linearise
 
 from .conventions import EQUIVALENCE_INVARIANT_RTOL, EQUIVALENCE_TUBE_ABS_FLOOR, EQUIVALENCE_TUBE_REL
-from .fmu_checks import TRAJECTORY_SIGNALS, detect_configuration, simulate_scenario
+from .fmu_checks import TRAJECTORY_SIGNALS, FmuSetupError, detect_configuration, simulate_scenario
 from .invariants import Invariants, compare_invariants, invariants
 from .provenance import tool_versions
 from .records import CheckRecord, Verdict
@@ -63,8 +63,11 @@ class Side:
 
 def _fmu_side(path: Path, name_map: NameMap | None) -> Side:
     description = check_fmu(path)  # unusable FMU files fail here with the specific reason
-    configuration = detect_configuration(path, name_map)
-    lin = linearise(path)
+    try:
+        configuration = detect_configuration(path, name_map)
+        lin = linearise(path)
+    except FmuSetupError as error:  # which of the two sides, when it does not say
+        raise error if str(path) in str(error) else FmuSetupError(f"{path}: {error}") from None
     rename = {fmu_name: suite_name for suite_name, fmu_name in name_map.variables.items()} if name_map else None
     return Side(label=str(path), configuration=configuration, scenarios=None,
                 invariants=invariants(lin, rename=rename),
