@@ -195,6 +195,53 @@ def test_a_value_outside_its_range_is_refused_naming_variable_value_and_range(pa
     assert "n = 5 is outside its range [1, 4]" in answer and "REFUSED" in answer
 
 
+# The Integer input boost of Switched set through fmi3SetInt32 in each mode of a Model Exchange
+# instance, in a child process (as SET_ONCE); prints "<mode> ACCEPTED" or "<mode> REFUSED".
+SET_DISCRETE_INPUT_BY_MODE = """
+import sys, tempfile
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Model
+fmu = sys.argv[1]
+description = read_model_description(fmu)
+model = FMU3Model(guid=description.instantiationToken, instanceName="instance",
+                  unzipDirectory=extract(fmu, tempfile.mkdtemp()),
+                  modelIdentifier=description.modelExchange.modelIdentifier)
+model.instantiate()
+boost = {v.name: v.valueReference for v in description.modelVariables}["boost"]
+def set_boost(mode, value):
+    try:
+        model.setInt32([boost], [value])
+        print(mode, "ACCEPTED", flush=True)
+    except Exception as error:
+        print(mode, "REFUSED", error, flush=True)
+set_boost("Instantiated", 1)
+model.enterInitializationMode()
+set_boost("InitializationMode", 1)
+model.exitInitializationMode()
+set_boost("EventMode", 2)
+model.enterContinuousTimeMode()
+set_boost("ContinuousTimeMode", 0)
+model.enterEventMode()
+set_boost("EventModeAgain", 0)
+"""
+
+
+def test_a_discrete_input_is_refused_in_continuous_time_mode_naming_it(packaging_fmus):
+    """FMI 3.0, 3.1: Int32 and Boolean inputs change only at events, never in Continuous-Time Mode."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", SET_DISCRETE_INPUT_BY_MODE, str(packaging_fmus[("Switched", 3)])],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    answers = dict(line.split(" ", 1) for line in done.stdout.splitlines() if line.split(" ")[0] in (
+        "Instantiated", "InitializationMode", "EventMode", "ContinuousTimeMode", "EventModeAgain"))
+    for mode in ("Instantiated", "InitializationMode", "EventMode", "EventModeAgain"):
+        assert answers[mode].startswith("ACCEPTED"), (mode, done.stdout)
+    assert answers["ContinuousTimeMode"].startswith("REFUSED"), done.stdout
+    assert "fmi3SetInt32: variable boost" in done.stdout and "cannot be set in Continuous-Time Mode" in done.stdout
+
+
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
 def test_a_value_of_the_wrong_type_is_refused(packaging_fmus, version):
     answer = set_once(packaging_fmus[("Switched", version)], "n", 3.0)
