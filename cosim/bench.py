@@ -22,7 +22,6 @@ side, with its spread.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -33,7 +32,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
-from fmu.files import write_atomically
+from fmu.files import write_figures
 
 from .config import Component, Scenario, SystemConfig
 from .controllers import build_controllers, find_plant_fmu
@@ -236,11 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, RuntimeError, ValueError) as error:
         print(f"cosim.bench: {error}", file=sys.stderr)
         return 1
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_atomically(args.out / "cosim.json", json.dumps(figures, indent=2))
-    table = format_table(figures)
-    write_atomically(args.out / "cosim.txt", table + "\n")
-    print(table)
+    write_figures(args.out, "cosim", figures, format_table(figures))
     return 0
 
 

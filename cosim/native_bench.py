@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu.files import write_atomically
+from fmu.files import write_figures
 
 from . import native_loop
 from .config import Component, Scenario, SystemConfig
@@ -270,11 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, RuntimeError, ValueError) as error:
         print(f"cosim.native_bench: {error}", file=sys.stderr)
         return 1
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_atomically(args.out / "native.json", json.dumps(figures, indent=2))
-    table = format_table(figures)
-    write_atomically(args.out / "native.txt", table + "\n")
-    print(table)
+    write_figures(args.out, "native", figures, format_table(figures))
     return 0
 
 

@@ -14,7 +14,6 @@ the heap memory an initialised instance and a saved FMU state hold. Figures are 
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import tempfile
 import time
@@ -25,7 +24,7 @@ import numpy as np
 from fmpy import read_model_description
 
 from .build import FMI_HEADERS, build_model, exporter_hash, find_compiler
-from .files import write_atomically
+from .files import write_figures
 from .frontend import load_package
 
 MODELICA = Path(__file__).resolve().parent.parent / "modelica"
@@ -179,7 +178,6 @@ def run(out: Path) -> dict:
         "heap_bytes_per_instance": instance_bytes, "heap_bytes_per_fmu_state": state_bytes,
         "conditions": {"theta1_rad": THETA1, "stop_s": STOP, "tolerance": TOLERANCE, "repeats_interleaved": REPEATS},
     }
-    write_atomically(out / "fmu.json", json.dumps(figures, indent=2))
     lines = ["Plant FMU benchmark (inverted, theta1 = 0.5 rad, 3 s, tolerance 1e-8)"]
     lines += [f"  build {name}: {seconds:.2f} s" for name, seconds in build_times.items()]
     lines.append(f"  right-hand side: {rhs_seconds * 1e9:.0f} ns per evaluation generated, "
@@ -193,8 +191,7 @@ def run(out: Path) -> dict:
     lines += _co_simulation_lines(cs)
     lines.append(f"  memory: {instance_bytes:.0f} heap bytes per initialised instance, {state_bytes:.0f} per "
                  f"FMU state (glibc's bytes in use, over {MEMORY_INSTANCES} instances)")
-    write_atomically(out / "fmu.txt", "\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_figures(out, "fmu", figures, "\n".join(lines))
     return figures
 
 

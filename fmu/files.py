@@ -8,6 +8,7 @@ target, which POSIX makes atomic.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -57,3 +58,13 @@ class ProblemsError(ValueError):
         self.problems = list(problems)
         super().__init__(f"{subject}: {len(self.problems)} problem(s):\n"
                          + "\n".join(f"  - {problem}" for problem in self.problems))
+
+
+def write_figures(folder: str | Path, name: str, figures: dict, table: str) -> None:
+    """Write a benchmark's ``figures`` to ``folder/NAME.json`` and its ``table`` (text) to
+    ``folder/NAME.txt``, and print the table."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_atomically(folder / f"{name}.json", json.dumps(figures, indent=1))
+    write_atomically(folder / f"{name}.txt", table + "\n")
+    print(table)

@@ -14,7 +14,6 @@ Writes ``DIR/startup.json`` and ``DIR/startup.txt``.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import subprocess
 import sys
@@ -22,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from fmu.files import write_atomically
+from fmu.files import write_figures
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 HEAVY = ("sympy", "pymoca", "casadi")
@@ -98,10 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     lines += ["", f"target dipc --help <= {HELP_TARGET:g} s: {help_median:.3f} s "
                   f"({'met' if help_median <= HELP_TARGET else 'MISSED'}); sympy/pymoca/CasADi loaded by: "
                   f"{', '.join(heavy) or 'none'}"]
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_atomically(args.out / "startup.json", json.dumps({"cases": figures, "targets_met": met}, indent=1))
-    write_atomically(args.out / "startup.txt", "\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_figures(args.out, "startup", {"cases": figures, "targets_met": met}, "\n".join(lines))
     return 0 if met else 1
 
 

@@ -37,6 +37,7 @@ from pathlib import Path
 import psutil
 
 from cosim.controllers import build_controllers, find_plant_fmu
+from fmu.files import write_figures
 from validation import campaign_runner
 from validation.campaign import load_campaign
 from validation.campaign_runner import LOG_FILE, load_stored, run_campaign
@@ -252,7 +253,6 @@ def main(argv: list[str] | None = None) -> int:
         "demo PDF <= 15 pages": figures["demo_pdf_pages"] <= DEMO_PDF_PAGE_LIMIT,
     }
     figures["targets"] = checks
-    (args.out / "report.json").write_text(json.dumps(figures, indent=1))
     mib = 2 ** 20
     campaign_figures = figures["campaign"]
     lines = [
@@ -273,9 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         f"  demo campaign and report {figures['demo_seconds']:.1f} s, report.pdf {figures['demo_pdf_pages']} pages",
         "  targets: " + "; ".join(f"{name}: {'met' if met else 'NOT met'}" for name, met in checks.items()),
     ]
-    text = "\n".join(lines)
-    (args.out / "report.txt").write_text(text + "\n")
-    print(text)
+    write_figures(args.out, "report", figures, "\n".join(lines))
     return 0
 
 

@@ -31,7 +31,6 @@ Writes ``DIR/campaign.json`` and ``DIR/campaign.txt``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -42,7 +41,7 @@ import numpy as np
 
 from cosim.controllers import build_controllers, find_plant_fmu
 from cosim.controllers.native import NATIVE_SUBFOLDER, build_native_controllers
-from fmu.files import write_atomically
+from fmu.files import write_figures
 from validation.campaign import load_campaign
 from validation.campaign_runner import COSIM_PHASES, load_stored, run_campaign
 
@@ -189,7 +188,6 @@ def main(argv: list[str] | None = None) -> int:
                "targets_met": {"speed_up": speed_up >= TARGET_SPEED_UP,
                                "native_speed_up": native_speed_up >= TARGET_NATIVE_SPEED_UP,
                                "overhead": overhead <= TARGET_OVERHEAD_SECONDS}}
-    write_atomically(args.out / "campaign.json", json.dumps(figures, indent=1))
     verdict = {True: "met", False: "NOT met"}
     met = figures["targets_met"]
     lines = [f"campaign benchmark: closed-loop scenarios (LQR, {STOP_TIME:g} s at {STEP_SIZE:g} s, Parquet), "
@@ -205,9 +203,7 @@ def main(argv: list[str] | None = None) -> int:
                  f"{args.scenarios / two['scenarios_per_minute'] * 60:.1f} s on 2 workers")
     lines.append(f"  overhead per scenario outside the stepping (native, 1 worker): {overhead * 1e3:.1f} ms (target "
                  f"<= {TARGET_OVERHEAD_SECONDS * 1e3:g} ms: {verdict[met['overhead']]})")
-    text = "\n".join(lines)
-    write_atomically(args.out / "campaign.txt", text + "\n")
-    print(text)
+    write_figures(args.out, "campaign", figures, "\n".join(lines))
     return 0
 
 
