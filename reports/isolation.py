@@ -139,10 +139,8 @@ def run_isolated(command: str, handler: Handler, args: argparse.Namespace, time_
             if stream == "status":
                 status = payload
             else:
-                target = sys.stdout if stream == "stdout" else sys.stderr
-                target.write(payload)
-                target.flush()
-    except BaseException:  # Ctrl-C, or this end failing (a closed pipe downstream): the child goes too
+                _relay(sys.stdout if stream == "stdout" else sys.stderr, payload)
+    except BaseException:  # Ctrl-C, or this end failing: the child goes too
         _stop(process)
         raise
     finally:
@@ -155,6 +153,19 @@ def run_isolated(command: str, handler: Handler, args: argparse.Namespace, time_
         print(f"dipc {command}: the command's process {cause}; no file is half-written", file=sys.stderr)
         return exit_status.FAILED
     return status
+
+
+def _relay(target, text: str) -> None:
+    """Write the child's output; when its reader has gone (``dipc validate | head``), drop the
+    rest of that stream instead of stopping the child, which still writes its files."""
+    try:
+        target.write(text)
+        target.flush()
+    except BrokenPipeError:
+        # fd 1 or 2 onto /dev/null: later writes, and the flush at exit, succeed and go nowhere
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, target.fileno())
+        os.close(devnull)
 
 
 def _stop(process) -> None:

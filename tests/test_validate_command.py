@@ -177,3 +177,21 @@ def test_a_plant_checked_as_the_other_configuration_gets_a_hint(quick_defaults, 
     assert main(["validate", "--fmu", str(gantry), "--configuration", "inverted", "--out", str(tmp_path)]) == 1
     assert (f"hint: {gantry.name} was checked as inverted, but its linearisation has purely oscillating modes, "
             "as the gantry configuration has; try --configuration gantry") in capsys.readouterr().out
+
+
+def test_a_reader_that_goes_away_loses_no_result(faulty_fmu, tmp_path):
+    """`dipc validate | head -1`: the pipe closes after the first line; the checks still finish
+    and write results.json, and no 'internal error' is reported (the relay stopped the check and
+    blamed a BrokenPipeError on the suite)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    process = subprocess.Popen([sys.executable, "-m", "reports.cli", "validate", "--fmu", str(faulty_fmu),
+                                "--out", str(out)], cwd=Path(__file__).resolve().parents[1],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process.stdout.close()  # before the first line: every write to it fails
+    _, error = process.communicate(timeout=300)
+    assert process.returncode == 2, error  # the FMU is no plant: unusable input, as without the pipe
+    assert "internal error" not in error and "Broken pipe" not in error, error
+    assert json.loads((out / "results.json").read_text())["records"]
