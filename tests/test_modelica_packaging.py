@@ -195,22 +195,32 @@ def test_a_value_outside_its_range_is_refused_naming_variable_value_and_range(pa
     assert "n = 5 is outside its range [1, 4]" in answer and "REFUSED" in answer
 
 
-# The Integer input boost of Switched set through fmi3SetInt32 in each mode of a Model Exchange
-# instance, in a child process (as SET_ONCE); prints "<mode> ACCEPTED" or "<mode> REFUSED".
+# The Integer input boost of Switched set through fmi2SetInteger / fmi3SetInt32 in each mode of a
+# Model Exchange instance, in a child process (as SET_ONCE); prints "<mode> ACCEPTED" or "<mode> REFUSED".
 SET_DISCRETE_INPUT_BY_MODE = """
 import sys, tempfile
 from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Model
 from fmpy.fmi3 import FMU3Model
-fmu = sys.argv[1]
+fmu, version = sys.argv[1], sys.argv[2]
 description = read_model_description(fmu)
-model = FMU3Model(guid=description.instantiationToken, instanceName="instance",
-                  unzipDirectory=extract(fmu, tempfile.mkdtemp()),
-                  modelIdentifier=description.modelExchange.modelIdentifier)
-model.instantiate()
+directory = extract(fmu, tempfile.mkdtemp())
+identifier = description.modelExchange.modelIdentifier
+if version == "2":
+    model = FMU2Model(guid=description.guid, instanceName="instance", unzipDirectory=directory,
+                      modelIdentifier=identifier)
+    model.instantiate()
+    model.setupExperiment()
+    set_integer = model.setInteger
+else:
+    model = FMU3Model(guid=description.instantiationToken, instanceName="instance", unzipDirectory=directory,
+                      modelIdentifier=identifier)
+    model.instantiate()
+    set_integer = model.setInt32
 boost = {v.name: v.valueReference for v in description.modelVariables}["boost"]
 def set_boost(mode, value):
     try:
-        model.setInt32([boost], [value])
+        set_integer([boost], [value])
         print(mode, "ACCEPTED", flush=True)
     except Exception as error:
         print(mode, "REFUSED", error, flush=True)
@@ -226,20 +236,22 @@ set_boost("EventModeAgain", 0)
 """
 
 
-def test_a_discrete_input_is_refused_in_continuous_time_mode_naming_it(packaging_fmus):
-    """FMI 3.0, 3.1: Int32 and Boolean inputs change only at events, never in Continuous-Time Mode."""
+@pytest.mark.parametrize("version, setter", [(2, "fmi2SetInteger"), (3, "fmi3SetInt32")], ids=["fmi2", "fmi3"])
+def test_a_discrete_input_is_refused_in_continuous_time_mode_naming_it(packaging_fmus, version, setter):
+    """FMI 2.0 (3.2.3) and 3.0 (3.1): Integer/Int32 and Boolean inputs change only at events,
+    never in Continuous-Time Mode."""
     import subprocess
     import sys
 
-    done = subprocess.run([sys.executable, "-c", SET_DISCRETE_INPUT_BY_MODE, str(packaging_fmus[("Switched", 3)])],
-                          capture_output=True, text=True, timeout=60)
+    done = subprocess.run([sys.executable, "-c", SET_DISCRETE_INPUT_BY_MODE, str(packaging_fmus[("Switched", version)]),
+                           str(version)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     answers = dict(line.split(" ", 1) for line in done.stdout.splitlines() if line.split(" ")[0] in (
         "Instantiated", "InitializationMode", "EventMode", "ContinuousTimeMode", "EventModeAgain"))
     for mode in ("Instantiated", "InitializationMode", "EventMode", "EventModeAgain"):
         assert answers[mode].startswith("ACCEPTED"), (mode, done.stdout)
     assert answers["ContinuousTimeMode"].startswith("REFUSED"), done.stdout
-    assert "fmi3SetInt32: variable boost" in done.stdout and "cannot be set in Continuous-Time Mode" in done.stdout
+    assert f"{setter}: variable boost" in done.stdout and "cannot be set in Continuous-Time Mode" in done.stdout
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])

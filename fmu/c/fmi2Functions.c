@@ -158,6 +158,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     }                                                                                                        \
     fmi2Status SET(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const TYPE value[]) {        \
         ENTER(#SET, ANY_STATE_BUT_FAILED & ~STATE_TERMINATED);                                              \
+        if (discrete_input_in_continuous_time(INSTANCE, #SET, VARIABLE_TYPE, vr, nvr, "fmi2EnterEventMode"))    \
+            return fmi2Error;                                                                                \
         for (size_t i = 0; i < nvr; i++) {                                                                   \
             double stored = VARIABLE_TYPE == VARIABLE_BOOLEAN ? (value[i] != 0) : (double)value[i];          \
             fmi2Status status = (fmi2Status)set_values(INSTANCE, #SET, VARIABLE_TYPE, &vr[i], 1, &stored);  \

@@ -181,21 +181,6 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     return (fmi3Status)set_float64(INSTANCE, "fmi3SetFloat64", valueReferences, nValueReferences, values);
 }
 
-/* FMI 3.0 (section 3.1, Continuous-Time Mode): only continuous inputs change between events; an Int32 or
- * Boolean input may be set in Event Mode, Step Mode or before initialization ends. */
-static int discrete_input_in_continuous_time(fmi3Instance instance, const char *function, VariableType type,
-                                             const fmi3ValueReference vr[], size_t n) {
-    if (INSTANCE->s.state != STATE_CONTINUOUS_TIME_MODE || !vr) return 0; /* NULL: refused by the core */
-    for (size_t i = 0; i < n; i++) {
-        if (vr[i] >= FIRST_INPUT && vr[i] < FIRST_INPUT + N_INPUTS && MODEL_VARIABLE_ATTRIBUTES[vr[i]].type == type) {
-            log_error(INSTANCE, "%s: variable %s (vr %u) is a discrete input; it cannot be set in Continuous-Time "
-                      "Mode, only in Event Mode (fmi3EnterEventMode first)", function, MODEL_VARIABLE_NAMES[vr[i]], vr[i]);
-            return 1;
-        }
-    }
-    return 0;
-}
-
 /* Int32 and Boolean values are stored as doubles: converted one by one, checked by the core. */
 #define DISCRETE_ACCESSORS(GET, SET, TYPE, VARIABLE_TYPE)                                                          \
     fmi3Status GET(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,    \
@@ -215,7 +200,8 @@ static int discrete_input_in_continuous_time(fmi3Instance instance, const char *
                    const TYPE values[], size_t nValues) {                                                         \
         ENTER(#SET, ANY_STATE_BUT_FAILED & ~STATE_TERMINATED);                                                    \
         if (!value_count_matches(instance, #SET, nValueReferences, nValues)) return fmi3Error;                    \
-        if (discrete_input_in_continuous_time(instance, #SET, VARIABLE_TYPE, valueReferences, nValueReferences))  \
+        if (discrete_input_in_continuous_time(INSTANCE, #SET, VARIABLE_TYPE, valueReferences, nValueReferences,  \
+                                              "fmi3EnterEventMode"))                                        \
             return fmi3Error;                                                                                     \
         for (size_t i = 0; i < nValueReferences; i++) {                                                           \
             double stored = VARIABLE_TYPE == VARIABLE_BOOLEAN ? (values[i] != 0) : (double)values[i];             \

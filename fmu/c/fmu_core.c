@@ -206,6 +206,20 @@ Status set_float64(Instance *instance, const char *function, const unsigned int 
     return set_values(instance, function, VARIABLE_REAL, vr, n, value);
 }
 
+int discrete_input_in_continuous_time(Instance *instance, const char *function, VariableType type,
+                                      const unsigned int vr[], size_t n, const char *how_to_event_mode) {
+    if (instance->s.state != STATE_CONTINUOUS_TIME_MODE || !vr) return 0; /* NULL: refused by set_values */
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] >= FIRST_INPUT && vr[i] < FIRST_INPUT + N_INPUTS && MODEL_VARIABLE_ATTRIBUTES[vr[i]].type == type) {
+            log_error(instance, "%s: variable %s (vr %u) is a discrete input; it cannot be set in Continuous-Time "
+                      "Mode, only in Event Mode (%s first)", function, MODEL_VARIABLE_NAMES[vr[i]], vr[i],
+                      how_to_event_mode);
+            return 1;
+        }
+    }
+    return 0;
+}
+
 Status set_values(Instance *instance, const char *function, VariableType type, const unsigned int vr[], size_t n,
                   const double value[]) {
     if (n > 0 && (!vr || !value)) {

@@ -85,6 +85,11 @@ Status get_values(Instance *instance, const char *function, VariableType type, c
                   double value[]);
 Status set_values(Instance *instance, const char *function, VariableType type, const unsigned int vr[], size_t n,
                   const double value[]);
+/* 1 (and logged) when vr holds an input of this discrete type while the instance is in Continuous-Time
+ * Mode, where FMI 2.0 and 3.0 let only continuous inputs change; how_to_event_mode names the call that
+ * leaves it, e.g. "fmi2EnterEventMode" */
+int discrete_input_in_continuous_time(Instance *instance, const char *function, VariableType type,
+                                      const unsigned int vr[], size_t n, const char *how_to_event_mode);
 Status enter_initialization(Instance *instance, double tolerance, int tolerance_defined, double start_time,
                             double stop_time, int stop_time_defined);
 Status exit_initialization(Instance *instance);
