@@ -3,12 +3,15 @@
 pymoca gives the model as implicit residual equations r(t, x, der(x), z, u, p) = 0 in CasADi MX.
 The unknowns are the state derivatives der(x) and the algebraic variables z. This module sorts
 the equations into block lower triangular form (CasADi's ``btf``), solves each block for its
-unknowns — every block must be linear in its own unknowns, which holds for mechanical models
-written in terms of accelerations — and gives the explicit form
+unknowns — symbolically when it is linear in them, which holds for mechanical models written in
+terms of accelerations; otherwise, after tearing, as an algebraic loop that the generated code
+solves by Newton — and gives the explicit form
 
-    der(x) = f(t, x, u, p),     z = h(t, x, u, p)
+    der(x) = f(t, x, u, p, w),     z = h(t, x, u, p, w),     0 = g(t, x, u, p, w)
 
-on SX symbols, so that CasADi can differentiate it exactly and generate self-contained C.
+on SX symbols (w: the unknowns of the algebraic loops, none for most models), so that CasADi
+can differentiate it exactly and generate self-contained C. Parameters bound to expressions,
+assertions and the initialisation problem are translated alongside.
 """
 from __future__ import annotations
 

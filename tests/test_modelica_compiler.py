@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
@@ -343,3 +344,21 @@ def test_unsolvable_loop_rejects_the_step_naming_the_equation(compiler_fmus, ver
     assert outcome == "discard"
     assert time == pytest.approx(1.0)
     assert any("nonlinear algebraic loop not solved" in line and "(1+sq(z))-x) = 0" in line for line in log), log
+
+
+def test_algebraic_loop_is_torn_to_its_nonlinear_core(tmp_path):
+    """In {a = 2 z + x, z + 0.3 sin(a) = x} the first equation is affine in both unknowns: one is
+    made explicit from it, and Newton iterates on the other alone."""
+    model = compile_source(tmp_path, "model M Real x(start = 1, fixed = true); Real z; Real a; "
+                                     "equation a = 2*z + x; z + 0.3*sin(a) = x; der(x) = -z; end M;")
+    [loop] = model.loops
+    assert loop.unknowns.numel() == 1 and loop.residual.numel() == 1
+    assert str(loop.unknowns) in ("z", "a")
+
+
+def test_a_model_without_algebraic_loops_has_no_newton(compiler_fmus):
+    """Linear blocks stay symbolic solves: no rootfinder in the generated code of the pendulum."""
+    import zipfile
+
+    with zipfile.ZipFile(compiler_fmus[("Division", 2)]) as archive:
+        assert "newton" not in archive.read("sources/model_casadi.c").decode()
