@@ -208,3 +208,13 @@ def test_a_control_law_that_raises_fails_its_step_with_the_reason(plant_fmus, co
         simulate(failing, Scenario(stop_time=0.1, step_size=1e-2))
     after = simulate(healthy, Scenario(stop_time=0.1, step_size=1e-2))
     pd.testing.assert_frame_equal(after, before, check_exact=True)
+
+
+def test_a_design_for_a_plant_that_is_no_pendulum_says_what_the_plant_lacks():
+    """A cart-pole driven by a motor voltage (states x, i, theta, v, omega; input u): dipc
+    simulate with a native controller printed "'theta1' is not in list"."""
+    from cosim.controllers.controller_base import force_model
+
+    with pytest.raises(ValueError, match=r"^the plant has no theta1, theta2, omega1, omega2, F \(states x, i, theta, "
+                                         r"v, omega; inputs u\): the gain is designed for the cart double pendulum$"):
+        force_model(np.zeros((5, 5)), np.zeros((5, 1)), ["x", "i", "theta", "v", "omega"], ["u"])

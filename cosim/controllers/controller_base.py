@@ -39,7 +39,19 @@ def load_linearisation(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def force_model(a, b, state_names, input_names) -> tuple[np.ndarray, np.ndarray]:
     """``A`` and the force column ``b`` of a linearisation with states ``state_names`` and
-    inputs ``input_names``, reordered to :data:`STATE_NAMES`."""
+    inputs ``input_names``, reordered to :data:`STATE_NAMES`.
+
+    Raises
+    ------
+    ValueError
+        When a state of :data:`STATE_NAMES` or the force input is missing: the controllers are
+        designed for the cart double pendulum.
+    """
+    missing = [name for name in STATE_NAMES if name not in state_names]
+    missing += [FORCE_INPUT] if FORCE_INPUT not in input_names else []
+    if missing:
+        raise ValueError(f"the plant has no {', '.join(missing)} (states {', '.join(state_names) or 'none'}; inputs "
+                         f"{', '.join(input_names) or 'none'}): the gain is designed for the cart double pendulum")
     order = [list(state_names).index(name) for name in STATE_NAMES]
     a = np.asarray(a, dtype=float)[np.ix_(order, order)]
     b = np.asarray(b, dtype=float)[order][:, [list(input_names).index(FORCE_INPUT)]]
