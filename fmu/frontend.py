@@ -559,6 +559,8 @@ _NOT_FOUND = re.compile(r"Type (\S+) of symbol (\S+) not found")
 _UNRESOLVED = re.compile(r"Unable to resolve (\S+) in scope")
 # CasADi's Python operators, as pymoca calls them:
 # "GenericExpressionCommon.sin() takes 1 positional argument but 2 were given"
+_INDEX_OUT_OF_BOUNDS = re.compile(r"Index (-?\d+) of symbol (\S+) is out of bounds\. Index should be in range "
+                                  r"\[(-?\d+),\s*(-?\d+)\]")
 _ARGUMENT_COUNT = re.compile(r"(?:\w+\.)?(\w+)\(\) takes (\d+) positional arguments? but (\d+) (?:was|were) given")
 # CasADi calling a Modelica function (its name with "_" for "."): "Error in Function::call for
 # 'Model_twice' ... Incorrect number of inputs: Expected 1, got 2"
@@ -595,6 +597,15 @@ def explain_failure(package: ModelicaPackage, model_name: str, error: Exception)
     if match:
         name = match.group(1)
         return UnsupportedModelError(f"{_where(package, model_name, name)}{model_name}: undeclared name {name!r}")
+    match = _INDEX_OUT_OF_BOUNDS.search(text)
+    if match:  # pymoca unrolled a for-equation: point at the subscript that can reach the index
+        index, symbol, first, last = match.groups()
+        name = re.escape(symbol.split(".")[-1])
+        subscript = re.compile(rf"(?<![\w.]){name}\s*\[\s*(?:{index}|[^\]]*[-+][^\]]*)\s*\]")
+        where = (_where(package, model_name, symbol, in_equations=True, token=subscript)
+                 or _where(package, model_name, symbol.split(".")[-1], in_equations=True))
+        return UnsupportedModelError(f"{where}{model_name}: index {index} of {symbol} is out of bounds: {symbol} "
+                                     f"has size {int(last) - int(first) + 1} (indices {first} to {last})")
     argument_count = _ARGUMENT_COUNT.search(text)
     function_call = _FUNCTION_INPUT_COUNT.search(text)
     if function_call:  # a Modelica function: its source name is the flat function whose mangled name this is
@@ -612,10 +623,12 @@ def explain_failure(package: ModelicaPackage, model_name: str, error: Exception)
     return UnsupportedModelError(f"{model_name}: the model could not be translated: {detail.strip()}")
 
 
-def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: bool = False) -> str:
-    """``file:line: `` of the first use of ``name`` in the model or its base classes (in an
-    equation section if ``in_equations``), else ``""``."""
-    token = re.compile(r"(?<![\w.])" + re.escape(name) + r"(?![\w])")
+def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: bool = False,
+           token: re.Pattern | None = None) -> str:
+    """``file:line: `` of the first use of ``name`` (or the first match of ``token``) in the model,
+    its base classes or a function of the package (in an equation section if ``in_equations``),
+    else ``""``."""
+    token = token or re.compile(r"(?<![\w.])" + re.escape(name) + r"(?![\w])")
     classes, seen = [model_name.split(".")[-1]], set()
     model = package.model_class(model_name)
     pending = [model]
@@ -627,6 +640,7 @@ def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: b
                 seen.add(base.name)
                 classes.append(base.name)
                 pending.append(base)
+    classes += [name for name in _function_names(package.tree) if name not in classes]  # pymoca flattens calls in
     for class_name in classes:
         header = re.compile(rf"^\s*(?:\w+\s+)*{_CLASS_KEYWORDS}\s+{re.escape(class_name)}\b")
         for path in package.files + package.library_files:
@@ -643,6 +657,16 @@ def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: b
                 if in_section and token.search(code) and not re.match(r"^\s*end\s+\w+\s*;", code):
                     return f"{path}:{number}: "
     return ""
+
+
+def _function_names(scope) -> list[str]:
+    """The names of the functions declared anywhere in ``scope`` (a pymoca tree or class)."""
+    names = []
+    for cls in scope.classes.values():
+        if cls.type == "function":
+            names.append(cls.name)
+        names += _function_names(cls)
+    return names
 
 
 class _TypeMismatch(Exception):

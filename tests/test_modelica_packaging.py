@@ -447,6 +447,12 @@ def test_vendor_annotations_are_ignored():
     ("model E\n  parameter Real m(min = 0) = -1;\n  Real x(start = 1, fixed = true);\nequation\n"
      "  der(x) = -m*x;\nend E;\n",
      r"E: m = -1 is outside its range \[0, inf\]"),
+    ("package P\n  function f\n    input Real x;\n    output Real y;\n  algorithm\n    y := k3*x;\n  end f;\n"
+     "  model E\n    Real x(start = 1, fixed = true);\n  equation\n    der(x) = -f(x);\n  end E;\nend P;\n",
+     r"E\.mo:6: P\.E: undeclared name 'k3'$"),  # in a function of the package, not of the model
+    ("model E\n  Real q[4](each start = 1, each fixed = true);\n  Real v[4];\nequation\n  for i in 1:4 loop\n"
+     "    der(q[i]) = v[i];\n    v[i] = -q[i + 1];\n  end for;\nend E;\n",
+     r"E\.mo:7: E: index 5 of q is out of bounds: q has size 4 \(indices 1 to 4\)$"),
 ])
 def test_semantic_errors_are_named(tmp_path, source, message):
     write_package(tmp_path / "src", {"E.mo": source})
