@@ -117,6 +117,48 @@ controller_parameters = {{ x_ref = 0.3 }}
     np.testing.assert_allclose(np.sort_complex(reported), np.sort_complex(expected), rtol=1e-9)
 
 
+def test_a_campaign_sets_the_design_weights_of_a_native_controller(plant_fmus, native_controllers, tmp_path):
+    """q_x and r_F are no variables of the FMU but weights of its design, as for dipc simulate
+    --set controller.q_x=...: the campaign accepts them and the loop has the gain they design."""
+    from design import LQR_DEFAULT_STATE_WEIGHTS
+    from validation.campaign import load_campaign
+    from validation.campaign_runner import execute_scenario
+
+    campaign_file = tmp_path / "weights.toml"
+    campaign_file.write_text(f"""
+[campaign]
+name = "weights"
+
+[plants.inverted]
+fmu = "{plant_fmus['inverted', 2]}"
+configuration = "inverted"
+
+[controllers.lqr_native]
+fmu = "{native_controllers['LqrController', 2]}"
+parameters = {{ q_x = 50.0 }}
+
+[[scenarios]]
+name = "weights"
+checks = ["closed_loop"]
+plants = ["inverted"]
+controllers = ["lqr_native"]
+stop_time = 10.0
+step_size = 0.001
+initial = {{ theta1 = 0.05 }}
+controller_parameters = {{ r_F = 0.5 }}
+""")
+    (scenario,) = load_campaign(campaign_file).scenarios
+    outcome = execute_scenario(scenario)
+    assert [r.verdict.name for r in outcome.records] == ["PASS"] * 6, [r.message for r in outcome.records]
+    a, b = force_model(plant_fmus["inverted", 2])
+    expected = np.linalg.eigvals(a - b @ lqr_gain(a, b, (50.0, *LQR_DEFAULT_STATE_WEIGHTS[1:]), 0.5))
+    default = np.linalg.eigvals(a - b @ lqr_gain(a, b))
+    reported = np.array([complex(*pair) for pair in outcome.eigenvalues[scenario.label]["closed_loop"]])
+    # the same design from the same linearisation; eigenvalues of a well-conditioned closed loop
+    np.testing.assert_allclose(np.sort_complex(reported), np.sort_complex(expected), rtol=1e-9)
+    assert not np.allclose(np.sort_complex(reported), np.sort_complex(default), rtol=1e-3)  # the weights were used
+
+
 def test_dipc_simulate_designs_a_native_controller_given_no_gains_for_the_plant_it_runs(
         plant_fmus, native_controllers, tmp_path):
     """Without --set controller.K_..., the gains are designed for the plant's parameters given on

@@ -72,6 +72,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from cosim.config import CouplingOrder, Disturbance, DisturbanceKind, Saturation, SensorNoise
+from cosim.controllers.native import native_design
 from fmu.archive import FmuFileError, check_fmu
 from fmu.files import sha256_of
 from fmu.files import ProblemsError
@@ -394,6 +395,9 @@ def _fmu_entry(name: str, data: Any, where: str, base: Path, known: tuple[str, .
         return entry
     entry.file = FmuFile(name, path, sha256_of(path))
     entry.variables = {v.name for v in description.modelVariables}
+    design = native_design(path)
+    if design is not None:  # the runner designs its gains from these, as dipc simulate --set does
+        entry.variables |= {parameter for parameter, _ in design.defaults}
     return entry
 
 
