@@ -73,6 +73,36 @@ def test_lqr_gain_is_optimal_for_the_weight_parameters(controllers, upright, tmp
     np.testing.assert_allclose(gain.ravel(), lqr_gain(a, b, np.diag(q), r[0, 0]).ravel(), rtol=1e-7)
 
 
+@pytest.mark.parametrize("state_weights, force_weight", [
+    (LQR_DEFAULT_STATE_WEIGHTS, LQR_DEFAULT_FORCE_WEIGHT), ((10.0, 400.0, 100.0, 1.0, 1.0, 1.0), 0.5),
+    ((1.0,) * 6, 1.0)])
+def test_the_numpy_riccati_solve_equals_scipys(upright, state_weights, force_weight):
+    """The controllers solve the Riccati equation with numpy alone (no scipy import in the FMU);
+    scipy's solve_continuous_are (QZ on the extended pencil) is the truth. 1e-12 relative to the
+    largest entry: both are backward stable, and the Newton refinement leaves P at round-off times
+    the conditioning of this 6-state problem (~1e-13 seen for these weights; weights spread over
+    six decades or more leave both solvers ~1e-11 apart, as far as their conditioning allows)."""
+    from scipy.linalg import solve_continuous_are
+
+    from cosim.controllers.controller_base import stabilising_riccati_solution
+
+    a, b = upright
+    q, r = np.diag(state_weights), np.array([[force_weight]])
+    expected = solve_continuous_are(a, b, q, r)
+    np.testing.assert_allclose(stabilising_riccati_solution(a, b, q, r), expected, rtol=0,
+                               atol=1e-12 * np.abs(expected).max())
+
+
+def test_a_riccati_equation_without_a_stabilising_solution_is_refused(upright):
+    """No weight on the cart's position or speed: the cart's double integrator is a mode Q does
+    not see, the Hamiltonian has eigenvalues at 0 and no gain is optimal (scipy refuses it too)."""
+    from cosim.controllers.controller_base import stabilising_riccati_solution
+
+    a, b = upright
+    with pytest.raises(ValueError, match="no stabilising solution"):
+        stabilising_riccati_solution(a, b, np.diag([0.0, 100.0, 100.0, 0.0, 0.0, 0.0]), np.array([[0.01]]))
+
+
 @pytest.mark.parametrize("poles", [(-1.5, -2.0, -2.5, -3.0, -3.5, -4.0), (-1.0, -2.0, -3.0, -4.0, -5.0, -6.0)])
 def test_pole_placement_puts_the_closed_loop_poles_at_the_parameters(controllers, upright, tmp_path, poles):
     # Eigenvalues of A - bK, sorted, within 1e-6 relative: place_poles is exact up to the

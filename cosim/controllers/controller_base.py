@@ -6,7 +6,7 @@ rad, m/s, rad/s, rad/s), takes a cart set-point ``x_ref`` (m) and commands the c
 start of the step and held over it (zero-order hold).
 
 Inside a controller FMU this module sits top-level in ``resources/`` next to the controller's
-module, so it depends only on numpy and scipy, never on the ``cosim`` package.
+module, so it depends only on numpy (and scipy for pole placement), never on the ``cosim`` package.
 """
 from __future__ import annotations
 
@@ -70,8 +70,6 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, state_weights, force_weight: float) -
     force_weight : float
         ``R`` in 1/N².
     """
-    from scipy.linalg import solve_continuous_are  # here: importing scipy costs the dipc command line 0.5 s
-
     weights = np.asarray(state_weights, dtype=float)
     # Q >= 0 and R > 0 make the cost bounded below; otherwise the Riccati solution, when scipy
     # finds one, gives a gain that need not stabilise anything
@@ -81,8 +79,58 @@ def lqr_gain(a: np.ndarray, b: np.ndarray, state_weights, force_weight: float) -
     if refused:
         raise ValueError(f"LQR weights: expected q_<state> >= 0 and r_F > 0, got {', '.join(refused)}")
     q, r = np.diag(weights), np.array([[float(force_weight)]])
-    p = solve_continuous_are(a, b, q, r)
+    p = stabilising_riccati_solution(a, b, q, r)
     return np.linalg.solve(r, b.T @ p)
+
+
+def stabilising_riccati_solution(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``P`` solving ``A'P + PA - P b R^-1 b' P + Q = 0`` with ``A - b R^-1 b' P`` stable, with
+    numpy alone.
+
+    Importing scipy costs a controller FMU, and with it every ``dipc simulate``, 0.2 s, against
+    2 ms for this solve. The sign function of the Hamiltonian (Newton's iteration with
+    determinant scaling) gives ``P`` from its stable invariant subspace; Newton-Kleinman steps
+    (one Lyapunov equation each, solved as a Kronecker system: 36 unknowns) then refine it to
+    round-off. Agrees with ``scipy.linalg.solve_continuous_are`` to 1e-12 (tests).
+
+    Raises
+    ------
+    ValueError
+        When the Hamiltonian has eigenvalues on (or too near) the imaginary axis: no stabilising
+        solution exists for these weights (an unweighted, unstabilisable or undetectable mode).
+    """
+    n = a.shape[0]
+    hamiltonian = np.block([[a, -b @ np.linalg.solve(r, b.T)], [-q, -a.T]])
+    sign, converged = hamiltonian, False
+    for _ in range(100):
+        try:
+            inverse = np.linalg.inv(sign)
+        except np.linalg.LinAlgError:
+            break
+        scale = abs(np.linalg.det(sign)) ** (-1.0 / (2 * n))
+        following = (scale * sign + inverse / scale) / 2
+        converged = np.linalg.norm(following - sign, 1) <= 1e-13 * np.linalg.norm(following, 1)
+        sign = following
+        if converged:
+            break
+    if not converged:
+        raise ValueError("the Riccati equation has no stabilising solution: the Hamiltonian has eigenvalues on "
+                         "the imaginary axis (a mode neither weighted in Q nor stabilised by the force?)")
+    identity = np.eye(n)
+    p = np.linalg.lstsq(np.vstack([sign[:n, n:], sign[n:, n:] + identity]),
+                        -np.vstack([sign[:n, :n] + identity, sign[n:, :n]]), rcond=None)[0]
+    p = (p + p.T) / 2
+    for _ in range(10):
+        gain = np.linalg.solve(r, b.T @ p)
+        closed_loop = a - b @ gain
+        lyapunov = np.kron(identity, closed_loop.T) + np.kron(closed_loop.T, identity)
+        refined = np.linalg.solve(lyapunov, -(q + gain.T @ r @ gain).reshape(-1)).reshape(n, n)
+        refined = (refined + refined.T) / 2
+        settled = np.abs(refined - p).max() <= 1e-15 * np.abs(refined).max()
+        p = refined
+        if settled:
+            break
+    return p
 
 
 def pole_placement_gain(a: np.ndarray, b: np.ndarray, poles) -> np.ndarray:
