@@ -1,8 +1,8 @@
 """``dipc simulate``: close the loop around a plant FMU with a controller FMU, one scenario.
 
-Every output of every component is recorded (``--record`` narrows that); after the run the
-command prints a summary (final states, peak input magnitudes, whether the states settled, wall
-time, where the result went) and, with ``--plot``, draws the states and inputs. Exit status: 0
+Every output and every continuous state of every component is recorded (``--record`` narrows
+that); after the run the command prints a summary (final states, peak input magnitudes, whether
+the states settled, wall time, where the result went) and, with ``--plot``, draws the states and inputs. Exit status: 0
 the result was written; 1 the run failed (an FMU call, a divergence: the trajectory up to the
 failure is written all the same); 2 a system or scenario that cannot be simulated as given.
 
@@ -92,8 +92,8 @@ def register(subparsers) -> None:
     run.add_argument("--delay", action="append", default=[], metavar="SIGNAL",
                      help="input receiving its value one step late, e.g. plant.F (repeatable; default: none)")
     run.add_argument("--record", action="append", default=[], metavar="SIGNAL",
-                     help="output to record, e.g. plant.totalEnergy (repeatable; default: every output of every "
-                          "component; given, only these and the connected ones)")
+                     help="output or state to record, e.g. plant.totalEnergy (repeatable; default: every output and "
+                          "every state of every component; given, only these and the connected ones)")
     output = parser.add_argument_group("output")
     output.add_argument("--out", type=Path, default=DEFAULT_RESULT,
                         help=f"result file, .csv or .parquet (default: {DEFAULT_RESULT})")
@@ -201,15 +201,20 @@ def build_scenario(args: argparse.Namespace, scenario_on_grid: Callable[..., Sce
                    extra_outputs=base.extra_outputs + tuple(args.record))
 
 
-def every_output(system: SystemConfig) -> tuple[str, ...]:
-    """Every real output of every component, as signals: what ``dipc simulate`` records by default."""
+def every_output_and_state(system: SystemConfig) -> tuple[str, ...]:
+    """Every real output and every continuous state of every component, as signals: what
+    ``dipc simulate`` records by default (a state need not be an output, e.g. a motor current)."""
     from fmu.archive import check_fmu
 
-    from .instance import REAL_TYPES
+    from .instance import REAL_TYPES, continuous_state_names
 
-    return tuple(f"{component.name}.{variable.name}" for component in system.components
-                 for variable in check_fmu(component.path).modelVariables
-                 if variable.causality == "output" and variable.type in REAL_TYPES)
+    signals = []
+    for component in system.components:
+        description = check_fmu(component.path)
+        states = continuous_state_names(description)
+        signals += [f"{component.name}.{variable.name}" for variable in description.modelVariables
+                    if (variable.causality == "output" or variable.name in states) and variable.type in REAL_TYPES]
+    return tuple(signals)
 
 
 def run_simulate(args: argparse.Namespace) -> int:
@@ -242,7 +247,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 return refuse(f"the native controller's gain cannot be designed: {error}")
             scenario = build_scenario(args, scenario_on_grid)
             if not scenario.extra_outputs:
-                scenario = replace(scenario, extra_outputs=every_output(system))
+                scenario = replace(scenario, extra_outputs=every_output_and_state(system))
             cosimulation = CoSimulation(system, scenario)
         except (CosimConfigError, FmuFileError, NameMapError, FileNotFoundError) as error:
             return refuse(str(error))

@@ -129,6 +129,11 @@ class _NoInput:
         del time
 
 
+def continuous_state_names(model_description) -> set[str]:
+    """Names of an FMU's continuous states: the variables of its ModelStructure derivatives."""
+    return {d.variable.derivative.name for d in model_description.derivatives if d.variable.derivative is not None}
+
+
 class FmuInstance:
     """An FMU instance: model description, fmpy object and the raw calls of the loop.
 
@@ -224,6 +229,12 @@ class FmuInstance:
         if causality is not None and variable.causality != causality:
             raise VariableKindError(self.path, name, f"is {variable.causality}, not {causality}")
         return variable.valueReference
+
+    def recorded_reference(self, name: str) -> int:
+        """Value reference of the real variable ``name`` to record: an output or a continuous
+        state (a state need not be an output, and it is what a run's settling is judged on)."""
+        states = continuous_state_names(self.model_description)
+        return self.real_reference(name, None if self.variable(name).name in states else "output")
 
     def names_with_causality(self, causality: str) -> list[str]:
         """Names of the real variables with ``causality`` (``"input"`` or ``"output"``)."""

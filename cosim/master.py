@@ -128,7 +128,7 @@ class CoSimulation:
             first_target[connection.source] = min(order, first_target.get(connection.source, order))
         for signal in self.scenario.extra_outputs:
             component, variable = split_signal(signal)
-            self._instance(component, signal).real_reference(variable, "output")
+            self._instance(component, signal).recorded_reference(variable)
             first_target.setdefault(signal, len(component_order))  # recorded only: slice end
         self.bus_signals: list[str] = []
         self._getters: dict[str, tuple[int, np.ndarray]] = {}  # component -> (offset, vrs)
@@ -137,7 +137,7 @@ class CoSimulation:
                          key=lambda s: first_target[s])
             if own:
                 instance = self.instances[component.name]
-                vrs = [instance.real_reference(split_signal(s)[1], "output") for s in own]
+                vrs = [instance.recorded_reference(split_signal(s)[1]) for s in own]
                 self._getters[component.name] = (len(self.bus_signals), value_references(vrs))
                 self.bus_signals.extend(own)
         self.bus_index = {signal: i for i, signal in enumerate(self.bus_signals)}

@@ -324,6 +324,27 @@ def test_models_without_outputs_or_states_run_in_dipc_simulate(packaging_fmus, t
         assert np.all(np.diff(run["plant.y"]) < 0)
 
 
+@pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
+def test_dipc_simulate_records_and_summarises_a_state_that_is_no_output(packaging_fmus, tmp_path, capsys, version):
+    import pandas as pd
+
+    out = tmp_path / "run.csv"
+    # NoOutputs' x is a plain Real state; Switched's output x = exp(-2 t) drives its input y
+    status = dipc(["simulate", "--plant", str(packaging_fmus[("NoOutputs", version)]), "--controller",
+                   str(packaging_fmus[("Switched", 3)]), "--connect", "controller.x=plant.y",
+                   "--stop", "1", "--step", "0.01", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert status == 0
+    run = pd.read_csv(out)
+    t = run["time"].to_numpy()
+    # x' = exp(-2 t) - x, x(0) = 1: x = 2 exp(-t) - exp(-2 t); the coupling holds y over each
+    # 0.01 s step, an error of the order of h |y'| / 2 = 0.01
+    np.testing.assert_allclose(run["plant.x"], 2 * np.exp(-t) - np.exp(-2 * t), atol=5e-3)
+    assert f"plant.x = {run['plant.x'].iloc[-1]:.4g}" in printed.split("final state: ")[1].splitlines()[0]
+    # at t = 1 s x still falls by 7 % of its range over the last 0.1 s: not settled
+    assert "plant.x" in printed.split("settled: no, still moving: ")[1].split(" (rule")[0]
+
+
 def test_a_package_constant_is_lost_no_more_when_package_mo_sorts_last():
     # Units.mo sorts before package.mo: parsed first, pymoca would keep only PackagingLib's classes
     assert "g_n" in load_package(LIBRARY).tree.classes["PackagingLib"].symbols
