@@ -73,7 +73,10 @@ TABLES: dict[str, tuple[str, dict[str, Key]]] = {
     "[controllers.NAME]": (f'[controllers.probe]\nfmu = "absent.fmu"\n{PROBE_KEY} = 1\n', {
         "fmu": Key("string (path)", "", "required", "the controller FMU, relative to fmu_directory"),
         "parameters": Key("table of numbers", "the FMU's", "the FMU's start values",
-                          "start values of the controller FMU's parameters, e.g. { r_F = 0.1 }"),
+                          "start values of the controller FMU's parameters, e.g. { r_F = 0.1 }; for a native "
+                          "controller (modelica/DIPC/Controllers) also its design weights q_<state>, r_F "
+                          "(1/N²) or poles pole1 ... pole6 (1/s), from which its gains are designed, as with "
+                          "`dipc simulate --set controller.q_x=...`"),
         "settles": Key("boolean", "", "true",
                        "whether closed_loop expects every state at its set-point at stop time"),
     }),
