@@ -24,7 +24,7 @@ from pathlib import Path
 
 from fmu import exit_status
 
-# config and errors load nothing heavy; the master (numpy, pandas, fmpy) loads in the handler
+# config and errors load nothing heavy; the master (numpy, fmpy) loads in the handler, pandas never
 from .config import (Component, Connection, CouplingOrder, Disturbance, DisturbanceKind, Interface, Saturation,
                      Scenario, SensorNoise, SystemConfig, split_signal)
 from .errors import CosimConfigError, DivergenceError, FmuCallError
@@ -264,13 +264,13 @@ def run_simulate(args: argparse.Namespace) -> int:
                 if args.write_ssp is not None:
                     print(f"scenario written to {write_ssp(system, scenario, args.write_ssp)}")
                 started = time.perf_counter()
-                result = cosimulation.run()
+                result = cosimulation.run_recording()
                 wall_seconds = time.perf_counter() - started
             except CosimConfigError as error:
                 return refuse(str(error))
             except (FmuCallError, DivergenceError) as error:
                 print(f"dipc simulate: {error}", file=sys.stderr)
-                partial = cosimulation.partial_result()
+                partial = cosimulation.partial_recording()
                 _write_partial(partial, args.out)
                 if args.plot is not None and partial is not None and len(partial):  # a failure is where a plot helps most
                     try:
@@ -305,5 +305,5 @@ def _write_partial(partial, out: Path) -> None:
     except OSError as error:
         print(f"dipc simulate: cannot write the partial result: {error}", file=sys.stderr)
         return
-    print(f"dipc simulate: the trajectory up to the failure (t = {partial['time'].iloc[0]:g} .. "
-          f"{partial['time'].iloc[-1]:g} s, {len(partial)} rows) is written to {path}", file=sys.stderr)
+    print(f"dipc simulate: the trajectory up to the failure (t = {partial['time'][0]:g} .. "
+          f"{partial['time'][-1]:g} s, {len(partial)} rows) is written to {path}", file=sys.stderr)

@@ -18,8 +18,9 @@ from ctypes import c_double
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from .config import Connection, CouplingOrder, DisturbanceKind, Scenario, SystemConfig, split_signal
 from fmu.files import write_atomically
@@ -29,6 +30,9 @@ from .errors import CosimConfigError, DivergenceError, FmuCallError
 from .instance import WARNING_STATUS, FmuInstance, LoopCall, value_references
 from .pool import InstancePool
 from .wiring import resolve_connections
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TIME_COLUMN = "time"
 
@@ -309,6 +313,11 @@ class CoSimulation:
             Column ``time`` (s), one column per output in the bus (``"plant.x"``,
             ``"controller.F"``, ...) and one per modified input (``"plant.F"`` as applied).
         """
+        return self.run_recording().to_frame()
+
+    def run_recording(self) -> Recording:
+        """:meth:`run`, returning the same columns as a :class:`Recording` (no pandas: importing
+        it costs ``dipc simulate`` a quarter of a second)."""
         if self.loop_seconds is not None:
             raise RuntimeError("a CoSimulation runs once; create a new one (or call simulate) for another run")
         scenario = self.scenario
@@ -368,7 +377,7 @@ class CoSimulation:
             self._partial = (record, applied, finite_rows)
             self._raise_divergence(record, finite_rows)
         self._completed = True
-        return self._frame(record, applied)
+        return self._recording(record, applied)
 
     def _runs_natively(self, loop_calls: list[LoopCall]) -> bool:
         """Whether the loop runs in C: as asked, where every call has a native form."""
@@ -414,19 +423,25 @@ class CoSimulation:
     def partial_result(self) -> pd.DataFrame | None:
         """After :meth:`run` failed part-way: the rows recorded up to the failure (a diverged
         run: up to the last finite row), as :meth:`run` would return them; else None."""
+        partial = self.partial_recording()
+        return None if partial is None else partial.to_frame()
+
+    def partial_recording(self) -> Recording | None:
+        """:meth:`partial_result` as a :class:`Recording`."""
         if self._completed or self._partial is None:
             return None
         record, applied, rows = self._partial
-        return self._frame(record, applied).iloc[:rows]
+        recording = self._recording(record, applied)
+        return Recording(recording.columns, recording.values[:rows])
 
-    def _frame(self, record: np.ndarray, applied: dict[str, np.ndarray]) -> pd.DataFrame:
+    def _recording(self, record: np.ndarray, applied: dict[str, np.ndarray]) -> Recording:
         scenario = self.scenario
         names = [TIME_COLUMN, *self.bus_signals]
         for plan in self._inputs:
             if plan.component in applied:
                 names += [f"{plan.component}.{v}" for v in plan.variables]
-        # One column-major block, filled in place and handed to pandas as it is: the frame's own
-        # layout, so building it copies each value once.
+        # One column-major block, filled in place and handed to pandas as it is (Recording.to_frame):
+        # the frame's own layout, so building it copies each value once.
         values = np.empty((scenario.step_count + 1, len(names)), order="F")
         values[:, 0] = scenario.start_time + np.arange(scenario.step_count + 1) * scenario.step_size
         values[:, 1:1 + len(self.bus_signals)] = record
@@ -435,7 +450,7 @@ class CoSimulation:
             if plan.component in applied:
                 values[:, column:column + len(plan.variables)] = applied[plan.component]
                 column += len(plan.variables)
-        return pd.DataFrame(values, columns=names, copy=False)
+        return Recording(names, values)
 
     def close(self) -> None:
         """Free every FMU instance and delete the extracted files, or give them back to the pool."""
@@ -501,6 +516,27 @@ def _modifying_feeder(plan: _InputPlan, bus, buffer, record, set_inputs: LoopCal
                     keep_alive=(set_inputs, additive, lower, upper, held))
 
 
+@dataclass(frozen=True)
+class Recording:
+    """The signals of a run as one array: ``values[:, j]`` is the column named ``columns[j]``
+    (``time`` in s first, then as :meth:`CoSimulation.run` names them)."""
+
+    columns: list[str]
+    values: np.ndarray  # rows x columns, column-major
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        return self.values[:, self.columns.index(column)]
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def to_frame(self) -> pd.DataFrame:
+        """The recording as a frame sharing its memory."""
+        import pandas as pd
+
+        return pd.DataFrame(self.values, columns=self.columns, copy=False)
+
+
 def simulate(system: SystemConfig, scenario: Scenario, pool: InstancePool | None = None,
              native: bool | None = None) -> pd.DataFrame:
     """Run ``scenario`` on ``system`` and return the recorded signals (see :meth:`CoSimulation.run`);
@@ -509,7 +545,7 @@ def simulate(system: SystemConfig, scenario: Scenario, pool: InstancePool | None
         return cosimulation.run()
 
 
-def encode_result(frame: pd.DataFrame, file_format: str) -> bytes:
+def encode_result(frame: pd.DataFrame | Recording, file_format: str) -> bytes:
     """``frame`` as the content of a ``"csv"`` or ``"parquet"`` file (no index column).
 
     Both go through Arrow. CSV: ten times faster than pandas' writer for a 10 s run at 1 ms,
@@ -520,7 +556,15 @@ def encode_result(frame: pd.DataFrame, file_format: str) -> bytes:
     """
     import pyarrow  # here: the command line needs it only to write a result
 
-    table = pyarrow.table({name: frame[name].to_numpy() for name in frame.columns})
+    if isinstance(frame, Recording):
+        # Its float columns handed over as buffers: pyarrow.array and pyarrow.table import pandas
+        # (to recognise its types), which costs dipc simulate a quarter of a second
+        table = pyarrow.Table.from_arrays(
+            [pyarrow.Array.from_buffers(pyarrow.float64(), len(frame),
+                                        [None, pyarrow.py_buffer(np.ascontiguousarray(frame[name], dtype=np.float64))])
+             for name in frame.columns], names=frame.columns)
+    else:
+        table = pyarrow.table({name: frame[name].to_numpy() for name in frame.columns})
     buffer = pyarrow.BufferOutputStream()
     if file_format == "parquet":
         import pyarrow.parquet
@@ -535,7 +579,7 @@ def encode_result(frame: pd.DataFrame, file_format: str) -> bytes:
     return buffer.getvalue().to_pybytes()
 
 
-def write_result(frame: pd.DataFrame, path: Path | str) -> Path:
+def write_result(frame: pd.DataFrame | Recording, path: Path | str) -> Path:
     """Write a result as CSV or Parquet, chosen by the suffix of ``path``; return the path."""
     path = Path(path)
     formats = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}

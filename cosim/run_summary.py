@@ -11,11 +11,15 @@ import io
 from dataclasses import dataclass
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import pandas as pd
 
 from .config import split_signal
-from .master import TIME_COLUMN, CoSimulation
+from .master import TIME_COLUMN, CoSimulation, Recording
+
+if TYPE_CHECKING:
+    import pandas as pd
 from .system_checks import unit_of
 
 #: Settling rule: over the last SETTLING_FRACTION of the run, every state stays within
@@ -37,7 +41,7 @@ class RunSignals:
     labels: dict[str, str]  # column -> how to name it: an input fed unmodified by an output is shown as both
 
 
-def run_signals(cosimulation: CoSimulation, frame: pd.DataFrame) -> RunSignals:
+def run_signals(cosimulation: CoSimulation, frame: pd.DataFrame | Recording) -> RunSignals:
     """The columns of ``frame`` that are states of a component, and the inputs the loop drives
     into the components with states (the plant's force, not the controller's measurements): as
     applied when a modifier changes them, else the output feeding them."""
@@ -70,30 +74,30 @@ def run_signals(cosimulation: CoSimulation, frame: pd.DataFrame) -> RunSignals:
     return RunSignals(states, inputs, units, labels)
 
 
-def settled(frame: pd.DataFrame, states: list[str]) -> tuple[bool, list[str]]:
+def settled(frame: pd.DataFrame | Recording, states: list[str]) -> tuple[bool, list[str]]:
     """Whether every state settled (see :data:`SETTLING_BAND`), and those that did not."""
-    tail = frame.iloc[-max(2, int(round(len(frame) * SETTLING_FRACTION))):]
+    tail_rows = max(2, int(round(len(frame) * SETTLING_FRACTION)))
     moving = []
     for column in states:
-        values = frame[column].to_numpy()
+        values = np.asarray(frame[column])
         band = max(SETTLING_BAND * float(np.ptp(values)), SETTLING_FLOOR)
-        if np.abs(tail[column].to_numpy() - values[-1]).max() > band:
+        if np.abs(values[-tail_rows:] - values[-1]).max() > band:
             moving.append(column)
     return not moving, moving
 
 
-def summary_lines(frame: pd.DataFrame, signals: RunSignals, wall_seconds: float, result_path: Path) -> list[str]:
+def summary_lines(frame: pd.DataFrame | Recording, signals: RunSignals, wall_seconds: float, result_path: Path) -> list[str]:
     """The lines ``dipc simulate`` prints after a run."""
     def value(column: str, number: float) -> str:
         unit = signals.units.get(column, "")
         return f"{column} = {number:.4g}{' ' + unit if unit else ''}"
 
-    times = frame[TIME_COLUMN].to_numpy()
+    times = np.asarray(frame[TIME_COLUMN])
     lines = [f"simulated t = {times[0]:g} .. {times[-1]:g} s ({len(frame) - 1} steps) in {wall_seconds:.2f} s wall time"]
     if signals.states:
-        lines.append("final state: " + ", ".join(value(c, frame[c].iloc[-1]) for c in signals.states))
+        lines.append("final state: " + ", ".join(value(c, np.asarray(frame[c])[-1]) for c in signals.states))
     for column in signals.inputs:
-        magnitudes = frame[column].abs().to_numpy()
+        magnitudes = np.abs(np.asarray(frame[column]))
         if np.isfinite(magnitudes).any():
             peak = int(np.nanargmax(magnitudes))
             unit = signals.units.get(column, "")
@@ -109,7 +113,7 @@ def summary_lines(frame: pd.DataFrame, signals: RunSignals, wall_seconds: float,
     return lines
 
 
-def plot_run(frame: pd.DataFrame, signals: RunSignals, path: Path) -> Path:
+def plot_run(frame: pd.DataFrame | Recording, signals: RunSignals, path: Path) -> Path:
     """Plot the states (one axis each) and the driven inputs (one axis) against time into
     ``path`` (.png, .svg or .pdf, by its suffix); return the path."""
     import matplotlib

@@ -137,6 +137,20 @@ def test_result_files_round_trip(gantry_open_loop, tmp_path):
         write_result(result, tmp_path / "result.xlsx")
 
 
+def test_a_recording_writes_the_same_files_as_its_frame(gantry_open_loop, tmp_path):
+    """dipc simulate writes the run's Recording (no pandas loaded); the file is byte for byte the
+    one its frame gives, and the frame is CoSimulation.run's."""
+    from cosim.master import CoSimulation
+
+    scenario = Scenario(stop_time=0.5, step_size=STEP, extra_outputs=("plant.totalEnergy",))
+    with CoSimulation(gantry_open_loop(mode=1), scenario) as cosimulation:
+        recording = cosimulation.run_recording()
+    pd.testing.assert_frame_equal(recording.to_frame(), simulate(gantry_open_loop(mode=1), scenario), check_exact=True)
+    for suffix in (".csv", ".parquet"):
+        from_recording = write_result(recording, tmp_path / f"recording{suffix}").read_bytes()
+        assert from_recording == write_result(recording.to_frame(), tmp_path / f"frame{suffix}").read_bytes()
+
+
 def test_ssp_round_trip_runs_the_same(plant_fmus, controllers, tmp_path):
     # The written package must pass the SSP 1.0 schema (fmpy validates on reading) and give the
     # identical simulation, pythonfmu controller included; a bare .ssd reads the same way.
