@@ -103,7 +103,9 @@ def eigenvalue_tables(records: Iterable[CheckRecord], fmus: dict[str, FmuInfo]) 
     hand derivation prints (where it prints them for that parameter set)."""
     tables: dict[tuple[str, str], dict] = {}
     for record in records:
-        if record.stage != "fmu:eigenvalues":
+        # The comparisons with printed values are findings about the derivation, in its stage
+        # ("line N"), not the FMU's: every eigenvalue record is picked by its name.
+        if record.name != "eigenvalues":
             continue
         match = PARAMETER_SET.search(record.scenario)
         path = str(record.extra.get("fmu", ""))

@@ -652,3 +652,26 @@ def test_trajectory_axes_carry_the_model_descriptions_units():
                           "theta1__lower": time - 0.1, "theta1__upper": time + 0.1})
     svg = figures.trajectory_figure(frame, "units", {"theta1": "rad"})
     assert "theta1 − truth [rad]" in svg and "time [s]" in svg
+
+
+@pytest.mark.parametrize("configuration", ["inverted", "gantry"])
+def test_the_eigenvalue_table_puts_the_printed_values_beside_truth_and_fmu(plant_fmus, configuration):
+    # From the real checks, not synthetic records: the comparisons with printed values are
+    # derivation findings (stage "line N"), and the table must still find them.
+    from reports.overview import eigenvalue_tables
+    from validation.audit import printed_eigenvalues
+    from validation.fmu_checks import run_fmu_checks
+    from validation.truth import PlantParameters
+
+    fmu = plant_fmus[(configuration, 2)]
+    records = run_fmu_checks(fmu, scenarios=[], configuration=configuration).records
+    table = next(t for t in eigenvalue_tables(records, {}) if t.parameter_set == "default_parameters")
+    assert table.columns[-1] == "printed"
+    printed = next(p for p in printed_eigenvalues() if p.plant == PlantParameters(configuration=configuration))
+    # Each printed value lands on the row of the truth it rounds to (half a unit of its last digit).
+    column = [row[-1] for row in table.rows]
+    assert "—" not in column
+    for row in table.rows:
+        assert abs(complex(row[-1]) - complex(row[0])) <= 0.5 * 10.0 ** -printed.decimals + 1e-9
+    by_parts = lambda value: (value.real, value.imag)  # noqa: E731
+    assert sorted(map(complex, column), key=by_parts) == pytest.approx(sorted(printed.values, key=by_parts))
