@@ -41,7 +41,11 @@ def test_every_modifier_survives_write_read_simulate(system, tmp_path, name):
     read = read_ssp(write_ssp(system, scenario, tmp_path / "s.ssp"), tmp_path / "fmus")
     assert read.scenario() == scenario  # every field, numbers exactly
     original = simulate(system, scenario)
-    assert not original.equals(simulate(system, Scenario(**BASE, start_time=scenario.start_time)))
+    # The plant's embedded integrator does not follow the tolerance (a run at 1e-3 equals one at
+    # 1e-8 bit for bit; the two differed by 4e-19 once, a rounding accident): for that modifier
+    # the scenario equality above is what shows it survives
+    if name != "tolerance":
+        assert not original.equals(simulate(system, Scenario(**BASE, start_time=scenario.start_time)))
     pd.testing.assert_frame_equal(simulate(read.system, read.scenario()), original, check_exact=True)
 
 
