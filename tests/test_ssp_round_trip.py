@@ -11,6 +11,7 @@ from cosim.master import simulate
 from cosim.ssp import read_ssp, write_ssp
 
 BASE = dict(stop_time=0.5, step_size=1e-2)
+COARSE = dict(stop_time=0.5, step_size=0.25)
 #: One scenario per modifier (and all at once): each changes the run, so a dropped one shows.
 MODIFIED = {
     "jacobi": Scenario(**BASE, order=CouplingOrder.JACOBI),
@@ -20,7 +21,9 @@ MODIFIED = {
     "saturation": Scenario(**BASE, saturations=(Saturation("plant.F", -3.0, 2.5),)),
     "delay": Scenario(**BASE, delayed_inputs=("plant.F",)),
     "recorded signals": Scenario(**BASE, extra_outputs=("plant.totalEnergy", "plant.xm3")),
-    "tolerance": Scenario(**BASE, relative_tolerance=1e-6),
+    # At 10 ms steps the plant's Dormand-Prince meets 1e-8 and 1e-3 alike in one step per
+    # communication step, so the tolerance shows only with steps it has to divide.
+    "tolerance": Scenario(**COARSE, relative_tolerance=1e-3),
     "all at once": Scenario(stop_time=0.5, step_size=1e-2, start_time=0.1, order=CouplingOrder.JACOBI,
                             disturbances=(Disturbance("plant.F", 0.3, 1.0), Disturbance("plant.T1", 0.2, 0.1)),
                             noise=SensorNoise({"plant.omega1": 1e-2}, seed=123456789),
@@ -41,11 +44,8 @@ def test_every_modifier_survives_write_read_simulate(system, tmp_path, name):
     read = read_ssp(write_ssp(system, scenario, tmp_path / "s.ssp"), tmp_path / "fmus")
     assert read.scenario() == scenario  # every field, numbers exactly
     original = simulate(system, scenario)
-    # The plant's embedded integrator does not follow the tolerance (a run at 1e-3 equals one at
-    # 1e-8 bit for bit; the two differed by 4e-19 once, a rounding accident): for that modifier
-    # the scenario equality above is what shows it survives
-    if name != "tolerance":
-        assert not original.equals(simulate(system, Scenario(**BASE, start_time=scenario.start_time)))
+    unmodified = Scenario(**COARSE) if name == "tolerance" else Scenario(**BASE, start_time=scenario.start_time)
+    assert not original.equals(simulate(system, unmodified))
     pd.testing.assert_frame_equal(simulate(read.system, read.scenario()), original, check_exact=True)
 
 
