@@ -76,14 +76,18 @@ def test_a_native_closed_loop_with_noise_and_saturation_matches_the_python_loop_
     assert frames[0]["plant.F"].abs().max() == 10.0  # the saturation acted
 
 
-def test_a_campaign_naming_a_native_controller_designs_it_for_each_scenarios_plant(
-        plant_fmus, native_controllers, tmp_path):
-    """The runner sets the gains designed for the scenario's plant parameters: the loop settles
-    and the closed-loop eigenvalues it reports are those of that design."""
+def _toml_table(values: dict) -> str:
+    return "{ " + ", ".join(f"{name} = {value!r}" for name, value in values.items()) + " }"
+
+
+def _run_native_lqr_scenario(tmp_path, plant_fmus, native_controllers, plant_parameters=None, weights=None,
+                             controller_parameters=None):
+    """Run one 10 s closed loop of the inverted plant with the native LQR through a campaign file:
+    ``weights`` on the controller, ``plant_parameters`` and ``controller_parameters`` on the
+    scenario. Returns (scenario, outcome); its six closed-loop checks must pass."""
     from validation.campaign import load_campaign
     from validation.campaign_runner import execute_scenario
 
-    parameters = {"m1": 2.0, "m2": 0.5, "m3": 0.8, "l1": 0.7, "l2": 1.3}
     campaign_file = tmp_path / "native.toml"
     campaign_file.write_text(f"""
 [campaign]
@@ -95,6 +99,7 @@ configuration = "inverted"
 
 [controllers.lqr_native]
 fmu = "{native_controllers['LqrController', 2]}"
+parameters = {_toml_table(weights or {})}
 
 [[scenarios]]
 name = "native"
@@ -103,13 +108,23 @@ plants = ["inverted"]
 controllers = ["lqr_native"]
 stop_time = 10.0
 step_size = 0.001
-parameters = {{ m1 = 2.0, m2 = 0.5, m3 = 0.8, l1 = 0.7, l2 = 1.3 }}
+parameters = {_toml_table(plant_parameters or {})}
 initial = {{ theta1 = 0.05 }}
-controller_parameters = {{ x_ref = 0.3 }}
+controller_parameters = {_toml_table(controller_parameters or {})}
 """)
     (scenario,) = load_campaign(campaign_file).scenarios
     outcome = execute_scenario(scenario)
     assert [r.verdict.name for r in outcome.records] == ["PASS"] * 6, [r.message for r in outcome.records]
+    return scenario, outcome
+
+
+def test_a_campaign_naming_a_native_controller_designs_it_for_each_scenarios_plant(
+        plant_fmus, native_controllers, tmp_path):
+    """The runner sets the gains designed for the scenario's plant parameters: the loop settles
+    and the closed-loop eigenvalues it reports are those of that design."""
+    parameters = {"m1": 2.0, "m2": 0.5, "m3": 0.8, "l1": 0.7, "l2": 1.3}
+    scenario, outcome = _run_native_lqr_scenario(tmp_path, plant_fmus, native_controllers, plant_parameters=parameters,
+                                                 controller_parameters={"x_ref": 0.3})
     a, b = force_model(plant_fmus["inverted", 2], parameters)
     expected = np.linalg.eigvals(a - b @ lqr_gain(a, b))
     reported = np.array([complex(*pair) for pair in outcome.eigenvalues[scenario.label]["closed_loop"]])
@@ -121,35 +136,9 @@ def test_a_campaign_sets_the_design_weights_of_a_native_controller(plant_fmus, n
     """q_x and r_F are no variables of the FMU but weights of its design, as for dipc simulate
     --set controller.q_x=...: the campaign accepts them and the loop has the gain they design."""
     from design import LQR_DEFAULT_STATE_WEIGHTS
-    from validation.campaign import load_campaign
-    from validation.campaign_runner import execute_scenario
 
-    campaign_file = tmp_path / "weights.toml"
-    campaign_file.write_text(f"""
-[campaign]
-name = "weights"
-
-[plants.inverted]
-fmu = "{plant_fmus['inverted', 2]}"
-configuration = "inverted"
-
-[controllers.lqr_native]
-fmu = "{native_controllers['LqrController', 2]}"
-parameters = {{ q_x = 50.0 }}
-
-[[scenarios]]
-name = "weights"
-checks = ["closed_loop"]
-plants = ["inverted"]
-controllers = ["lqr_native"]
-stop_time = 10.0
-step_size = 0.001
-initial = {{ theta1 = 0.05 }}
-controller_parameters = {{ r_F = 0.5 }}
-""")
-    (scenario,) = load_campaign(campaign_file).scenarios
-    outcome = execute_scenario(scenario)
-    assert [r.verdict.name for r in outcome.records] == ["PASS"] * 6, [r.message for r in outcome.records]
+    scenario, outcome = _run_native_lqr_scenario(tmp_path, plant_fmus, native_controllers, weights={"q_x": 50.0},
+                                                 controller_parameters={"r_F": 0.5})
     a, b = force_model(plant_fmus["inverted", 2])
     expected = np.linalg.eigvals(a - b @ lqr_gain(a, b, (50.0, *LQR_DEFAULT_STATE_WEIGHTS[1:]), 0.5))
     default = np.linalg.eigvals(a - b @ lqr_gain(a, b))
