@@ -11,6 +11,7 @@ from fmu.build import build_package
 from fmu.errors import UnsupportedModelError
 from fmu.frontend import load_package
 from fmu.symbolic import explicit_model
+from model_files import write_model
 
 PACKAGE = Path(__file__).resolve().parent / "modelica" / "EventsAndIndex"
 # Built once, then reused while the source and the exporter are unchanged (content hash).
@@ -154,12 +155,6 @@ def test_event_indicators_and_discrete_variables_are_declared(fmus):
         assert variables["heating"].variability == "discrete"
         assert variables["switchOns"].variability == "discrete"
         assert not any(name.startswith(("pre[", "relation[")) for name in variables)  # the machinery stays inside
-
-
-def write_model(folder: Path, text: str) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "Broken.mo").write_text(text)
-    return folder
 
 
 def test_reinit_of_a_variable_that_is_not_a_state_is_refused(tmp_path):

@@ -10,6 +10,7 @@ from fmpy.validation import validate_fmu
 from fmu.build import build_package
 from fmu.errors import CompilerNotFoundError, ModelicaSyntaxError, UnsupportedModelError
 from reports.cli import main as dipc
+from model_files import MODEL_FILE, write_model
 
 DATA = Path(__file__).resolve().parent / "data" / "modelica"
 OSCILLATOR_SOURCE = DATA / "Oscillator" / "DampedOscillator.mo"
@@ -19,13 +20,6 @@ OSCILLATOR_SOURCE = DATA / "Oscillator" / "DampedOscillator.mo"
 def oscillator_fmus(tmp_path_factory):
     out = tmp_path_factory.mktemp("oscillator")
     return {b.fmi_version: b.path for b in build_package(DATA / "Oscillator", out)}
-
-
-def write_model(folder: Path, text: str) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "Broken.mo"
-    path.write_text(text)
-    return path
 
 
 @pytest.mark.parametrize("version", [2, 3], ids=["fmi2", "fmi3"])
@@ -83,7 +77,7 @@ def test_both_fmi_versions_are_made_from_one_translation(tmp_path, monkeypatch):
 
 
 def test_syntax_error_names_file_and_line(tmp_path):
-    path = write_model(tmp_path, "model Broken\n  Real x(start = 1);\nequation\n  der(x) = -x\nend Broken;\n")
+    path = write_model(tmp_path, "model Broken\n  Real x(start = 1);\nequation\n  der(x) = -x\nend Broken;\n") / MODEL_FILE
     with pytest.raises(ModelicaSyntaxError, match=r"Broken\.mo:5: Modelica syntax error") as error:
         build_package(tmp_path, tmp_path / "out")
     assert error.value.path == str(path) and error.value.line == 5

@@ -12,6 +12,7 @@ from fmu.build import build_package
 from fmu.errors import UnsupportedModelError
 from fmu.frontend import load_package
 from fmu.symbolic import explicit_model
+from model_files import write_model
 
 PACKAGE = Path(__file__).resolve().parent / "modelica" / "EventsAndIndex"
 # Built once, then reused while the source and the exporter are unchanged (content hash).
@@ -122,12 +123,6 @@ def test_pendulum_in_cartesian_coordinates_matches_the_angle_formulation(fmus, v
     # both integrators at rtol 1e-10 over two periods of a 0.75 m swing
     np.testing.assert_allclose(result["x"], length * np.sin(reference.y[0]), atol=1e-7)
     np.testing.assert_allclose(result["y"], -length * np.cos(reference.y[0]), atol=1e-7)
-
-
-def write_model(folder: Path, text: str) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "Broken.mo").write_text(text)
-    return folder
 
 
 def test_structurally_singular_names_the_over_and_under_determined_variables(tmp_path):
