@@ -8,6 +8,7 @@ initialisation) go through fmpy's methods, where their cost does not matter.
 from __future__ import annotations
 
 import ctypes
+import os
 from collections import deque
 from collections.abc import Callable, Mapping
 from contextlib import contextmanager, suppress
@@ -472,7 +473,7 @@ class FmuInstance:
         ``component`` must differ from the loaded one in its start values only. Returns False
         when the FMU refuses the reset; the instance must then be closed.
         """
-        same_file = Path(component.path).resolve() == Path(self.component.path).resolve()  # as the pool keys
+        same_file = os.path.abspath(component.path) == os.path.abspath(self.component.path)  # as the pool keys
         if not same_file or component.aliases != self.component.aliases:
             raise ValueError(f"{self.path.name}: an instance is reused only for the same FMU and aliases")
         self.finish_run()

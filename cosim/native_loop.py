@@ -112,7 +112,8 @@ def run(calls: list[NativeCall], step_count: int, start_time: float, step_size: 
     outputs : numpy.ndarray
         The bus's outputs (a contiguous float64 view the calls write into).
     record : numpy.ndarray
-        ``(step_count + 1, len(outputs))`` float64, row 0 already filled.
+        ``(step_count + 1, len(outputs))`` float64 in any memory layout (a column-major view
+        of the final recording is written in place), row 0 already filled.
 
     Returns
     -------
@@ -120,12 +121,16 @@ def run(calls: list[NativeCall], step_count: int, start_time: float, step_size: 
         None when every step succeeded; else ``(call index, step index, FMI status,
         terminate requested)`` of the first failing call.
     """
-    if record.shape != (step_count + 1, len(outputs)) or not record.flags.c_contiguous or not outputs.flags.c_contiguous:
-        raise ValueError("the record must be a contiguous (step_count + 1, outputs) array")
+    item = np.dtype(np.float64).itemsize
+    if (record.dtype != np.float64 or record.shape != (step_count + 1, len(outputs))
+            or any(stride % item for stride in record.strides) or not outputs.flags.c_contiguous):
+        raise ValueError("the record must be a float64 (step_count + 1, outputs) array of whole-value strides")
     array = (NativeCall * len(calls))(*calls)
     failure = _Failure()
+    row_stride, column_stride = (stride // item for stride in record.strides)
     failed = library().dipc_run_loop(array, len(calls), step_count, start_time, step_size, _address(outputs),
-                                      len(outputs), _address(record), ctypes.byref(failure))
+                                      len(outputs), _address(record), row_stride, column_stride,
+                                      ctypes.byref(failure))
     if not failed:
         return None
     return failure.call, failure.step, failure.status, bool(failure.terminate)
@@ -145,7 +150,7 @@ def library() -> ctypes.CDLL:
     library = ctypes.CDLL(str(compiled_library()))
     library.dipc_run_loop.restype = ctypes.c_int
     library.dipc_run_loop.argtypes = (c_void_p, c_int32, c_int64, c_double, c_double, c_void_p, c_size_t,
-                                      c_void_p, c_void_p)
+                                      c_void_p, c_int64, c_int64, c_void_p)
     library.dipc_calls_only.restype = ctypes.c_int
     library.dipc_calls_only.argtypes = (c_void_p, c_int32, c_int64, c_double, c_double)
     return library

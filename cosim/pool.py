@@ -7,6 +7,7 @@ handed out again with the next scenario's start values, where the FMU allows the
 """
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
@@ -15,7 +16,9 @@ from .instance import FmuInstance
 
 
 def _key(component: Component) -> tuple:
-    return (str(Path(component.path).resolve()), component.interface, component.name,
+    # The absolute path, not the resolved one: resolving walks every folder of the path (a
+    # quarter of a millisecond per scenario); two links to one FMU only load it twice.
+    return (os.path.abspath(component.path), component.interface, component.name,
             tuple(sorted(component.aliases.items())))
 
 

@@ -46,7 +46,7 @@ from tqdm import tqdm
 
 from cosim.config import Component, Scenario as CosimScenario, SystemConfig
 from cosim.controllers.native import plant_force_model, with_designed_gains
-from cosim.master import TIME_COLUMN, CoSimulation, encode_result
+from cosim.master import TIME_COLUMN, CoSimulation, Recording, encode_result
 from cosim.pool import InstancePool
 from fmu.files import write_atomically
 from fmu.processes import die_with_parent
@@ -98,7 +98,7 @@ class ScenarioOutcome:
         The scenario.
     records : list of CheckRecord
         Every verdict; an ERROR record when the scenario failed, crashed or hung.
-    frames : dict of str to pandas.DataFrame
+    frames : dict of str to pandas.DataFrame or cosim.master.Recording
         Name -> signals to store: ``"trajectory:<name>"`` (tube columns, for the report) and
         ``"closed_loop"``; emptied by :meth:`encode`.
     encoded : dict of str to (str, bytes)
@@ -125,7 +125,7 @@ class ScenarioOutcome:
 
     scenario: CampaignScenario
     records: list[CheckRecord]
-    frames: dict[str, pd.DataFrame] = field(default_factory=dict)
+    frames: dict[str, pd.DataFrame | Recording] = field(default_factory=dict)
     encoded: dict[str, tuple[str, bytes]] = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict)
     eigenvalues: dict = field(default_factory=dict)
@@ -304,13 +304,16 @@ def _instance_pool() -> InstancePool:
 
 
 def _cosimulate(outcome: ScenarioOutcome, system: SystemConfig, cosim_scenario: CosimScenario,
-                inspect: Callable[[CoSimulation], None] | None = None) -> pd.DataFrame:
+                inspect: Callable[[CoSimulation], None] | None = None) -> Recording:
     """Run one co-simulation and add its start-up and stepping seconds to the outcome;
-    ``inspect`` sees the co-simulation after the run, before its FMUs are freed."""
+    ``inspect`` sees the co-simulation after the run, before its FMUs are freed.
+
+    The signals stay one numpy block (no pandas frame: building one and reading its columns
+    cost a closed-loop scenario more than a millisecond, a tenth of its native stepping)."""
     times = [time.perf_counter()]
     with CoSimulation(system, cosim_scenario, _instance_pool()) as cosimulation:
         times.append(time.perf_counter())
-        frame = cosimulation.run()
+        recording = cosimulation.run_recording()
         times.append(time.perf_counter())
         if inspect is not None:
             inspect(cosimulation)
@@ -322,7 +325,7 @@ def _cosimulate(outcome: ScenarioOutcome, system: SystemConfig, cosim_scenario: 
     for phase, seconds in phases.items():
         outcome.timings[phase] += float(seconds)
     outcome.timings["startup"] += float(load + phases["initialise"] + release)
-    return frame
+    return recording
 
 
 def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None) -> None:
@@ -335,9 +338,9 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
     scenario = outcome.scenario
     cosim_scenario = _cosim_scenario(scenario, plant, scenario.step_size, scenario.order)
     gains: dict[str, float] = {}
-    frame = _cosimulate(outcome, _system(scenario, plant, controller), cosim_scenario,
-                        lambda cosimulation: gains.update(_feedback_gain(cosimulation)))
-    outcome.frames["closed_loop"] = frame
+    recording = _cosimulate(outcome, _system(scenario, plant, controller), cosim_scenario,
+                            lambda cosimulation: gains.update(_feedback_gain(cosimulation)))
+    outcome.frames["closed_loop"] = recording
     if gains:
         outcome.eigenvalues[scenario.label] = _eigenvalues(scenario, plant, gains)
     tolerance = scenario.tolerances.get("closed_loop", DEFAULT_SETTLING_TOLERANCE)
@@ -347,27 +350,26 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
                            measured=measured, tolerance=rule, verdict=verdict, message=message,
                            scenario=scenario.label)
 
-    final = frame.iloc[-1]
+    final_time = float(recording[TIME_COLUMN][-1])
     # Plant outputs only: a modified input's last row is NaN by design (nothing is applied after it).
-    outputs = list(cosim_scenario.extra_outputs)
-    not_finite = [s for s, finite in zip(outputs, np.isfinite(frame[outputs].to_numpy()).all(axis=0)) if not finite]
+    not_finite = [s for s in cosim_scenario.extra_outputs if not np.isfinite(recording[s]).all()]
     if not_finite:
         outcome.records += _tagged([record("finite", "finite signals", not_finite, Verdict.FAIL,
                                            f"signals become NaN or infinite: {not_finite}", None)], scenario)
         return
     set_point = {name: 0.0 for name in STATE_NAMES} | {"x": scenario.controller_parameters.get("x_ref", 0.0)}
-    outcome.metrics = closed_loop_metrics(frame[TIME_COLUMN].to_numpy(),
-                                          {name: frame[f"plant.{name}"].to_numpy() for name in STATE_NAMES
-                                           if f"plant.{name}" in frame},
-                                          set_point, _applied_force(frame), tolerance)
+    outcome.metrics = closed_loop_metrics(recording[TIME_COLUMN],
+                                          {name: recording[f"plant.{name}"] for name in STATE_NAMES
+                                           if f"plant.{name}" in recording.columns},
+                                          set_point, _applied_force(recording), tolerance)
     if controller is None or not scenario.settles:
         outcome.records += _tagged([record(
-            "stop_time", scenario.stop_time, float(final[TIME_COLUMN]), Verdict.PASS,
-            f"ran to {final[TIME_COLUMN]:g} s with finite signals", None)], scenario)
+            "stop_time", scenario.stop_time, final_time, Verdict.PASS,
+            f"ran to {final_time:g} s with finite signals", None)], scenario)
         return
     records = []
     for name, target in set_point.items():
-        value = float(final[f"plant.{name}"])
+        value = float(recording[f"plant.{name}"][-1])
         settled = abs(value - target) <= tolerance
         records.append(record(name, target, value, Verdict.PASS if settled else Verdict.FAIL,
                               f"{name} at {scenario.stop_time:g} s is {value:.3g}, set-point {target:g} "
@@ -375,13 +377,13 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
     outcome.records += _tagged(records, scenario)
 
 
-def _applied_force(frame: pd.DataFrame) -> np.ndarray:
+def _applied_force(recording: Recording) -> np.ndarray:
     """The force on the cart [N] as applied: the plant's input when it is recorded (modified by
     disturbances or saturation), else the controller's output wired to it, else zero."""
     for column in ("plant.F", "controller.F"):
-        if column in frame:
-            return frame[column].to_numpy(dtype=float)
-    return np.zeros(len(frame))
+        if column in recording.columns:
+            return recording[column]
+    return np.zeros(len(recording))
 
 
 def _feedback_gain(cosimulation: CoSimulation) -> dict[str, float]:
@@ -426,8 +428,8 @@ def _step_size_study(outcome: ScenarioOutcome, plant: Path, controller: Path) ->
         scenario, plant, steps[0] * REFERENCE_STEP_FRACTION, "gauss-seidel"))
     grid = np.arange(round(scenario.stop_time / steps[-1]) + 1) * steps[-1]
 
-    def on_grid(frame: pd.DataFrame) -> np.ndarray:
-        return np.column_stack([np.interp(grid, frame[TIME_COLUMN], frame[s]) for s in states])
+    def on_grid(recording: Recording) -> np.ndarray:
+        return np.column_stack([np.interp(grid, recording[TIME_COLUMN], recording[s]) for s in states])
 
     expected = on_grid(reference)
     errors = {}

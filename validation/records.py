@@ -6,7 +6,7 @@ of records, so every check states what it expected, what it measured and within 
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from enum import Enum
 from typing import Any
 
@@ -62,15 +62,21 @@ class CheckRecord:
     extra: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        """Return the record as a JSON-serialisable dict."""
-        data = asdict(self)
+        """Return the record as a JSON-serialisable dict (its values as they are, not copied:
+        ``dataclasses.asdict`` deep-copies them, which took a campaign process half a
+        millisecond per scenario)."""
+        data = {name: getattr(self, name) for name in _FIELD_NAMES}
         data["verdict"] = self.verdict.value
+        data["extra"] = dict(self.extra)
         return data
 
     @classmethod
     def from_json(cls, data: dict) -> "CheckRecord":
         """Rebuild a record written by :meth:`to_json`."""
         return cls(**{**data, "verdict": Verdict(data["verdict"])})
+
+
+_FIELD_NAMES = tuple(f.name for f in fields(CheckRecord))
 
 
 def fmu_failures(records: list[CheckRecord]) -> list[CheckRecord]:

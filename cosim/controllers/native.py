@@ -10,6 +10,7 @@ and given to the FMU as start values. The Python controllers stay the Python pat
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -130,10 +131,10 @@ def plant_force_model(plant_fmu: Path | str, parameters: dict[str, float] | None
 
 
 def _file_identity(path: Path | str) -> tuple[str, int, int]:
-    """Resolved path, modification time (ns) and size: a rebuilt FMU is read again."""
-    resolved = Path(path).resolve()
-    status = resolved.stat()
-    return str(resolved), status.st_mtime_ns, status.st_size
+    """Absolute path, modification time (ns) and size: a rebuilt FMU is read again."""
+    absolute = os.path.abspath(path)
+    status = os.stat(absolute)
+    return absolute, status.st_mtime_ns, status.st_size
 
 
 def _parameter_key(parameters: dict[str, float]) -> tuple:

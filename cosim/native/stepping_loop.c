@@ -106,12 +106,15 @@ static int make_call(const Call *call, double time, int32_t *terminate) {
 
 /* Step from start_time through step_count communication steps of step_size (s), making the
  * calls in order in each, and copy the outputs (the bus's first output_count values) into
- * row step + 1 of record after each step. Returns 0, or 1 with *failure filled in. */
+ * row step + 1 of record after each step; record's rows and columns are row_stride and
+ * column_stride doubles apart (a column-major record is the caller's final layout, so it is
+ * never copied again). Returns 0, or 1 with *failure filled in. */
 EXPORT int dipc_run_loop(Call *calls, int32_t call_count, int64_t step_count, double start_time,
                          double step_size, const double *outputs, size_t output_count, double *record,
-                         Failure *failure) {
+                         int64_t row_stride, int64_t column_stride, Failure *failure) {
     int64_t step;
     int32_t index;
+    size_t output;
     for (step = 0; step < step_count; step++) {
         double time = start_time + (double)step * step_size; /* no accumulated rounding */
         for (index = 0; index < call_count; index++) {
@@ -131,7 +134,13 @@ EXPORT int dipc_run_loop(Call *calls, int32_t call_count, int64_t step_count, do
                 return 1;
             }
         }
-        memcpy(record + (step + 1) * output_count, outputs, output_count * sizeof(double));
+        if (column_stride == 1) {
+            memcpy(record + (step + 1) * row_stride, outputs, output_count * sizeof(double));
+        } else {
+            for (output = 0; output < output_count; output++) {
+                record[(step + 1) * row_stride + (int64_t)output * column_stride] = outputs[output];
+            }
+        }
     }
     return 0;
 }
