@@ -556,10 +556,13 @@ def encode_result(frame: pd.DataFrame | Recording, file_format: str) -> bytes:
 
     Both go through Arrow. CSV: ten times faster than pandas' writer for a 10 s run at 1 ms,
     and every float written exactly (shortest round-trip form; a whole number without a decimal
-    point, so a reader should read every column as float). Parquet: plain and uncompressed.
-    Dictionary encoding finds nothing to share in sampled signals and costs ten times the rest
-    of the writing; snappy saves 15 % of the size of float64 signals (measured on a 10 s closed
-    loop at 1 ms) and doubles the encoding, a tenth of a native closed-loop scenario.
+    point, so a reader should read every column as float). Parquet: each column's bytes split
+    into streams (BYTE_STREAM_SPLIT: the sign-and-exponent bytes of a sampled signal repeat)
+    and LZ4-compressed, without statistics or dictionary, so the file is 61 % of the raw
+    values at the encoding cost of writing them plainly. Measured on a 10 s closed loop at
+    1 ms: snappy alone saves 15 % at twice the cost, a dictionary finds nothing to share and
+    costs ten times the rest; and writing a megabyte into a file costs this machine about
+    2.4 ms of CPU (the kernel's page cache), more than encoding it.
     """
     import pyarrow  # here: the command line needs it only to write a result
 
@@ -576,7 +579,8 @@ def encode_result(frame: pd.DataFrame | Recording, file_format: str) -> bytes:
     if file_format == "parquet":
         import pyarrow.parquet
 
-        pyarrow.parquet.write_table(table, buffer, use_dictionary=False, compression="none")
+        pyarrow.parquet.write_table(table, buffer, use_dictionary=False, column_encoding="BYTE_STREAM_SPLIT",
+                                    compression="lz4", write_statistics=False)
     elif file_format == "csv":
         import pyarrow.csv
 

@@ -18,7 +18,8 @@ from pathlib import Path
 import pytest
 
 from validation.campaign import load_campaign
-from validation.campaign_runner import LOG_FILE, RECORDS_FILE, SCENARIOS_FOLDER, load_stored, run_campaign
+from validation.campaign_runner import (LOG_FILE, RECORDS_FILE, SCENARIOS_FOLDER, WORKER_QUEUE_DEPTH, load_stored,
+                                        run_campaign)
 from validation.records import Verdict
 
 DIPC = Path(sys.executable).parent / "dipc"
@@ -87,6 +88,52 @@ def session_processes(session: int) -> list[int]:
         if int(fields[3]) == session and fields[0] != "Z":  # fields: state, ppid, pgrp, session
             found.append(int(stat.parent.name))
     return found
+
+
+def test_the_scenario_a_worker_holds_behind_a_crash_or_a_hang_runs_elsewhere_and_passes(faulty_fmu, tmp_path):
+    # One worker holds two scenarios at a time (WORKER_QUEUE_DEPTH): the crashing and the hanging
+    # scenario each have a normal one queued behind them on the same worker.
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
+[[scenarios]]
+name = "crash"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 1.0
+step_size = 0.01
+parameters = { behaviour = [1, 0] }
+
+[[scenarios]]
+name = "hang"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 1.0
+step_size = 0.01
+parameters = { behaviour = [2, 0] }
+""", time_limit=3.0))
+    assert WORKER_QUEUE_DEPTH == 2
+    assert [s.parameters["behaviour"] for s in campaign.scenarios] == [1, 0, 2, 0]
+    run = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    assert run.verdicts == {"error": 2, "pass": 2}
+    messages = {label: records[0]["message"] for label, records in scenario_records(tmp_path / "out", campaign).items()}
+    for scenario in campaign.scenarios:
+        expected = {1: "SIGABRT", 2: "time limit of 3 s", 0: "ran to 1 s"}[scenario.parameters["behaviour"]]
+        assert expected in messages[scenario.label], messages
+
+
+def test_a_scenario_held_behind_another_gets_its_whole_time_limit(faulty_fmu, tmp_path):
+    # Two scenarios of 1.5 s each (15 steps sleeping 0.1 s) on one worker under a 2.5 s limit:
+    # the second is handed over when the first starts, but its clock starts only when it does.
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
+[[scenarios]]
+name = "slow"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 0.15
+step_size = 0.01
+parameters = { step_delay = 0.1, k = [1.0, 2.0] }
+""", time_limit=2.5))
+    run = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    assert run.verdicts == {"pass": 2}, scenario_records(tmp_path / "out", campaign)
 
 
 def test_killed_campaign_resumes_and_runs_every_scenario_exactly_once(faulty_fmu, tmp_path):

@@ -48,7 +48,7 @@ from cosim.config import Component, Scenario as CosimScenario, SystemConfig
 from cosim.controllers.native import plant_force_model, with_designed_gains
 from cosim.master import TIME_COLUMN, CoSimulation, Recording, encode_result
 from cosim.pool import InstancePool
-from fmu.files import write_atomically
+from fmu.files import FILE_MODE, write_atomically
 from fmu.processes import die_with_parent
 from validation.campaign import (DEFAULT_SETTLING_TOLERANCE, STATE_NAMES, TRUTH_CHECKS, Campaign,
                                  CampaignScenario, signal_modifiers, truth_scenario)
@@ -84,8 +84,12 @@ MAX_FAILED_STARTS = 3
 #: A worker's first message: it has imported everything and waits for scenarios.
 READY = "ready"
 
-#: Receives each scenario's outcome as soon as it is stored (progress bars, logs).
-OutcomeCallback = Callable[["ScenarioOutcome"], None]
+#: Scenarios a local worker holds at once: the one it runs and the next, handed over ahead so
+#: the worker never waits for the campaign process between two scenarios.
+WORKER_QUEUE_DEPTH = 2
+
+#: Told of each scenario as soon as its ``records.json`` is written (progress bar, log).
+StoredCallback = Callable[["CampaignScenario", "Verdict"], None]
 
 
 @dataclass
@@ -463,9 +467,7 @@ def write_frames(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str
     """Write the scenario's frames into its folder and note them in ``outcome.files``; return
     ``outcome``, its frames and their encoded contents dropped.
 
-    A local worker calls it itself, so the frames (megabytes for a 10 s run at 1 ms) are not
-    sent through its pipe and written by the campaign process, the one process every scenario
-    waits for. Only :func:`store_outcome` writes ``records.json``, the done marker, after them.
+    Called by :func:`store_outcome`, before it writes ``records.json``, the done marker.
     """
     folder = scenario_folder(out_dir, outcome.scenario)
     folder.mkdir(parents=True, exist_ok=True)
@@ -478,11 +480,15 @@ def write_frames(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str
 
 
 def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str) -> Path:
-    """Write a scenario's frames (unless a worker did, :func:`write_frames`), then its
-    ``records.json`` (the done marker); return the latter.
+    """Write a scenario's frames, then its ``records.json`` (the done marker), then its line
+    of ``campaign.log``; return the path of ``records.json``.
 
-    Every file is written to a temporary name and renamed, so a kill at any point leaves either
-    no ``records.json`` (the scenario reruns) or a complete one.
+    A local worker stores its own scenarios, so neither the frames (megabytes for a 10 s run
+    at 1 ms) nor the records pass through its pipe to the campaign process; the campaign
+    process stores what a Dask worker sends back and the ERROR outcome of a worker that crashed
+    or hung. Every file is written to a temporary name and renamed, so a kill at any point
+    leaves either no ``records.json`` (the scenario reruns) or a complete one; the log line is
+    one append, whole even when workers append at the same time.
     """
     folder = scenario_folder(out_dir, outcome.scenario)
     files = write_frames(out_dir, outcome, trajectory_format).files
@@ -493,9 +499,15 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
         "records": [r.to_json() for r in outcome.records], "files": files,
         "eigenvalues": outcome.eigenvalues, "step_size_study": outcome.step_size_study,
         "metrics": outcome.metrics, "timings": outcome.timings, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")})
-    with open(Path(out_dir) / LOG_FILE, "a", encoding="utf-8") as log:
-        log.write(f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} done {outcome.scenario.id} "
-                  f"{outcome.verdict.value} {outcome.scenario.label}\n")
+    line = (f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} done {outcome.scenario.id} "
+            f"{outcome.verdict.value} {outcome.scenario.label}\n")
+    # One write to a file opened for appending: the kernel moves to the end and writes under the
+    # file's lock, so lines that workers append at the same time never mix.
+    log = os.open(Path(out_dir) / LOG_FILE, os.O_WRONLY | os.O_APPEND | os.O_CREAT, FILE_MODE)
+    try:
+        os.write(log, line.encode("utf-8"))
+    finally:
+        os.close(log)
     return records_path
 
 
@@ -518,11 +530,21 @@ def load_stored(out_dir: Path, scenario: CampaignScenario) -> dict | None:
 # local worker processes
 
 
-def _worker_main(connection, temporary_folder: str, trajectory_format: str, out_dir: str) -> None:
-    """Worker loop: receive a scenario, write its frames into ``out_dir`` and send its outcome,
-    until told to stop (None).
+@dataclass(frozen=True)
+class _Stored:
+    """A local worker's report: it has stored scenario ``scenario_id`` with ``verdict``."""
 
-    Everything the scenario extracts goes into the worker's own temporary folder.
+    scenario_id: str
+    verdict: Verdict
+
+
+def _worker_main(connection, temporary_folder: str, trajectory_format: str, out_dir: str) -> None:
+    """Worker loop: receive a scenario, run it, store it into ``out_dir`` and report it (a
+    :class:`_Stored`), until told to stop (None).
+
+    An outcome it cannot store (a full disk, say) is reported as an ERROR outcome instead, for
+    the campaign process to store (or to stop on, when it cannot either). Everything the
+    scenario extracts goes into the worker's own temporary folder.
     """
     tempfile.tempdir = temporary_folder
     # The parent handles Ctrl-C; a worker interrupted mid-scenario would only lose its result.
@@ -535,19 +557,29 @@ def _worker_main(connection, temporary_folder: str, trajectory_format: str, out_
             if scenario is None:
                 return
             try:
-                outcome = write_frames(Path(out_dir), execute_scenario(scenario), trajectory_format)
+                outcome = execute_scenario(scenario)
             except Exception as error:  # whatever escapes execute_scenario is still reported
                 outcome = error_outcome(scenario, f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
-            connection.send(outcome)
+            try:
+                store_outcome(Path(out_dir), outcome, trajectory_format)
+                report: _Stored | ScenarioOutcome = _Stored(scenario.id, outcome.verdict)
+            except Exception as error:
+                report = error_outcome(scenario, f"storing the scenario failed: {type(error).__name__}: {error}",
+                                       "store")
+            connection.send(report)
     except (EOFError, BrokenPipeError, ConnectionResetError):
         return  # the campaign process is gone (interrupted): nothing to report to
 
 
 class _Worker:
-    """One worker process, its pipe, its temporary folder and the scenario it runs.
+    """One worker process, its pipe, its temporary folder and the scenarios it holds: the one it
+    runs, then those handed over ahead of time (:data:`WORKER_QUEUE_DEPTH` in all).
 
-    A scenario is handed over at once; its time limit starts counting when the worker is
-    ready (has imported everything), so a slow start is not mistaken for a hang.
+    The worker runs them in order and reports each, so the first one not yet reported is the
+    one it is running: a crash or a hang is that scenario's, and the others go back to the
+    queue. A scenario's time limit starts when the worker starts it: when the worker is ready
+    (has imported everything, so a slow start is not mistaken for a hang) or has reported the
+    scenario before it.
     """
 
     def __init__(self, context, time_limit: float, trajectory_format: str, out_dir: Path):
@@ -559,24 +591,32 @@ class _Worker:
         child_connection.close()
         self.time_limit = time_limit
         self.ready = False
-        self.scenario: CampaignScenario | None = None
+        self.held: deque[CampaignScenario] = deque()
         self.deadline = float("inf")
 
     def assign(self, scenario: CampaignScenario) -> bool:
-        """Hand ``scenario`` over; False when the pipe is closed (the process died after its last
-        outcome), and the worker then holds no scenario."""
+        """Hand ``scenario`` over; False when the pipe is closed (the process died)."""
         try:
             self.connection.send(scenario)
         except OSError:
             return False
-        self.scenario = scenario
-        self.deadline = time.monotonic() + self.time_limit if self.ready else float("inf")
+        self.held.append(scenario)
+        if len(self.held) == 1:
+            self._start_clock()
         return True
 
     def mark_ready(self) -> None:
         self.ready = True
-        if self.scenario is not None:
-            self.deadline = time.monotonic() + self.time_limit
+        self._start_clock()
+
+    def finished(self) -> CampaignScenario:
+        """The running scenario, reported; the worker starts the next one it holds."""
+        scenario = self.held.popleft()
+        self._start_clock()
+        return scenario
+
+    def _start_clock(self) -> None:
+        self.deadline = time.monotonic() + self.time_limit if self.ready and self.held else float("inf")
 
     def stop(self, kill: bool = False) -> None:
         """End the process (asking first unless ``kill``) and delete its folder."""
@@ -629,85 +669,112 @@ def _death_message(exit_code: int | None) -> str:
 
 
 def run_local(scenarios: list[CampaignScenario], workers: int, time_limit: float, trajectory_format: str,
-              on_outcome: OutcomeCallback, out_dir: Path) -> None:
-    """Run ``scenarios`` on ``workers`` local processes; hand each outcome to ``on_outcome``.
-    The workers write the scenarios' frames into the results directory ``out_dir`` themselves.
+              on_stored: StoredCallback, out_dir: Path) -> None:
+    """Run ``scenarios`` on ``workers`` local processes, which store each into the results
+    directory ``out_dir`` themselves; tell ``on_stored`` of each.
 
-    A worker is given one scenario at a time, so a crash or a hang is tied to its scenario:
-    the worker is killed (at ``time_limit`` s for a hang), replaced, and the scenario's outcome
-    is an ERROR record.
+    A worker holds its next scenario while it runs one, so it never waits for this process.
+    A crash or a hang stays tied to its scenario (see :class:`_Worker`): the worker is killed
+    (at ``time_limit`` s for a hang) and replaced, the scenario it ran is stored as an ERROR
+    record, and the one it held next runs on another worker.
     """
     context = _worker_context()
     pending = deque(scenarios)
     pool = [_Worker(context, time_limit, trajectory_format, out_dir) for _ in range(min(workers, len(scenarios)))]
     failed_starts = 0  # in a row
+
+    def failed_start(worker: _Worker) -> None:
+        nonlocal failed_starts
+        failed_starts += 1
+        if failed_starts >= MAX_FAILED_STARTS:
+            raise WorkerStartError(f"{failed_starts} worker processes in a row died while starting "
+                                   f"({_death_message(worker.process.exitcode)})")
+
     try:
-        while pending or any(w.scenario is not None for w in pool):
+        while pending or any(w.held for w in pool):
             for index, worker in enumerate(pool):
-                if worker.scenario is None and pending:
-                    if worker.assign(pending[0]):
-                        pending.popleft()
-                        continue
-                    failed_starts += 1  # a dead idle worker: replaced, its scenario still pending
-                    if failed_starts >= MAX_FAILED_STARTS:
-                        raise WorkerStartError(f"{failed_starts} worker processes in a row died "
-                                               f"({_death_message(worker.process.exitcode)})")
+                while pending and len(worker.held) < WORKER_QUEUE_DEPTH and worker.assign(pending[0]):
+                    pending.popleft()
+                if pending and not worker.held:  # it died idle, its pipe closed: replace it
+                    failed_start(worker)
                     worker.stop(kill=True)
                     pool[index] = _Worker(context, time_limit, trajectory_format, out_dir)
-            busy = [w for w in pool if w.scenario is not None]
+            busy = [w for w in pool if w.held]
             if not busy:
                 continue
             timeout = max(0.0, min(w.deadline for w in busy) - time.monotonic())
             wait([w.connection for w in busy] + [w.process.sentinel for w in busy],
                  None if timeout == float("inf") else timeout)
             for index, worker in enumerate(pool):
-                if worker.scenario is None:
+                if not worker.held:
                     continue
-                was_ready = worker.ready
-                outcome, replace_worker = _collect(worker)
-                if outcome is None:
+                reports, failure = _collect(worker)
+                for scenario, report in reports:
+                    failed_starts = 0
+                    _take_report(out_dir, scenario, report, trajectory_format, on_stored)
+                if failure is None:
                     continue
-                if replace_worker:
-                    worker.stop(kill=True)
-                    pool[index] = _Worker(context, time_limit, trajectory_format, out_dir)
-                if replace_worker and not was_ready and not worker.ready:
-                    # It died before it could run anything: not the scenario's fault, run it again.
-                    failed_starts += 1
-                    if failed_starts >= MAX_FAILED_STARTS:
-                        raise WorkerStartError(f"{failed_starts} worker processes in a row died while starting "
-                                               f"({_death_message(worker.process.exitcode)})")
-                    pending.appendleft(worker.scenario)
+                worker.stop(kill=True)
+                pool[index] = _Worker(context, time_limit, trajectory_format, out_dir)
+                if not worker.held:
+                    continue  # it died after reporting everything it held
+                if not worker.ready:
+                    # It died before it could run anything: not the scenarios' fault, run them again.
+                    pending.extendleft(reversed(worker.held))
+                    failed_start(worker)
                     continue
                 failed_starts = 0
-                worker.scenario = None
-                # Before storing, so the worker does not wait for the disk (a refusal: see above).
-                if pending and not replace_worker and worker.assign(pending[0]):
-                    pending.popleft()
-                on_outcome(outcome)
+                crashed = worker.held.popleft()
+                pending.extendleft(reversed(worker.held))
+                _take_report(out_dir, crashed, _crash_report(out_dir, crashed, *failure), trajectory_format,
+                             on_stored)
     finally:
         for worker in pool:
-            worker.stop(kill=worker.scenario is not None)
+            worker.stop(kill=bool(worker.held))
 
 
-def _collect(worker: _Worker) -> tuple[ScenarioOutcome | None, bool]:
-    """The worker's outcome if it has one (and whether the worker must be replaced)."""
-    scenario = worker.scenario
-    if worker.connection.poll():
+def _collect(worker: _Worker) -> tuple[list[tuple[CampaignScenario, "_Stored | ScenarioOutcome"]],
+                                       tuple[str, str] | None]:
+    """Every report the worker has sent, each with its scenario, and why the worker must be
+    replaced (None: it goes on) as ``(element, message)`` of the ERROR record of the scenario it
+    was running: it died, or that scenario ran past its time limit."""
+    reports = []
+    while worker.connection.poll():
         try:
             message = worker.connection.recv()
         except (EOFError, OSError):
             worker.process.join(WORKER_EXIT_GRACE)
-            return error_outcome(scenario, _death_message(worker.process.exitcode), "worker"), True
+            return reports, ("worker", _death_message(worker.process.exitcode))
         if message == READY:
             worker.mark_ready()
-            return _collect(worker)  # the outcome may be queued behind it
-        return message, False
+            continue
+        scenario = worker.finished()
+        if isinstance(message, _Stored) and message.scenario_id != scenario.id:
+            raise RuntimeError(f"worker {worker.process.pid} reported scenario {message.scenario_id} while "
+                               f"running {scenario.id}")
+        reports.append((scenario, message))
     if not worker.process.is_alive():
-        return error_outcome(scenario, _death_message(worker.process.exitcode), "worker"), True
-    if time.monotonic() > worker.deadline:
-        return error_outcome(scenario, f"exceeded the time limit of {worker.time_limit:g} s; the worker was "
-                             "killed", "time_limit"), True
-    return None, False
+        return reports, ("worker", _death_message(worker.process.exitcode))
+    if worker.held and time.monotonic() > worker.deadline:
+        return reports, ("time_limit", f"exceeded the time limit of {worker.time_limit:g} s; the worker was killed")
+    return reports, None
+
+
+def _crash_report(out_dir: Path, scenario: CampaignScenario, element: str, message: str) -> "_Stored | ScenarioOutcome":
+    """What a worker that died or hung running ``scenario`` leaves: the scenario as it stored it,
+    when it died after that but before reporting it, else an ERROR outcome to store."""
+    stored = load_stored(out_dir, scenario)
+    if stored is not None:
+        return _Stored(scenario.id, Verdict(stored["verdict"]))
+    return error_outcome(scenario, message, element)
+
+
+def _take_report(out_dir: Path, scenario: CampaignScenario, report: "_Stored | ScenarioOutcome",
+                 trajectory_format: str, on_stored: StoredCallback) -> None:
+    """Pass a stored scenario on to ``on_stored``, storing it first when it is an outcome."""
+    if isinstance(report, ScenarioOutcome):
+        store_outcome(out_dir, report, trajectory_format)
+    on_stored(scenario, report.verdict)
 
 
 # -------------------------------------------------------------------------------------------
@@ -764,8 +831,9 @@ def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_
 
 
 def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float, trajectory_format: str,
-             on_outcome: OutcomeCallback) -> None:
-    """Run ``scenarios`` on the Dask cluster at ``address``; hand each outcome to ``on_outcome``.
+             on_stored: StoredCallback, out_dir: Path) -> None:
+    """Run ``scenarios`` on the Dask cluster at ``address``, store each outcome into the
+    results directory ``out_dir`` as it comes back and tell ``on_stored`` of it.
 
     A scenario whose worker dies every time it is tried (Dask retries a task whose worker died,
     then gives up with ``KilledWorker``) is stored as an ERROR record. Configure the scheduler
@@ -805,7 +873,7 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
                     # A worker that does not come back in time is left to its nanny; the others go on.
                     client.restart_workers([outcome.restart_worker], timeout=DASK_RESTART_TIMEOUT,
                                            raise_for_error=False)
-                on_outcome(outcome)
+                _take_report(out_dir, scenario, outcome, trajectory_format, on_stored)
             if done or client.scheduler_info()["workers"]:
                 workerless_since = None
             elif workerless_since is None:
@@ -870,15 +938,14 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
     bar = tqdm(total=len(campaign.scenarios), initial=resumed, unit="scenario", desc=campaign.name,
                disable=not progress, dynamic_ncols=True)
 
-    def stored(outcome: ScenarioOutcome) -> None:
-        store_outcome(out_dir, outcome, campaign.trajectory_format)
-        counts[outcome.verdict.value] += 1
+    def stored(scenario: CampaignScenario, verdict: Verdict) -> None:
+        counts[verdict.value] += 1
         bar.set_postfix({verdict.value: counts[verdict.value] for verdict in Verdict}, refresh=False)
         bar.update(1)
 
     try:
         if to_run and scheduler:
-            run_dask(to_run, scheduler, campaign.time_limit, campaign.trajectory_format, stored)
+            run_dask(to_run, scheduler, campaign.time_limit, campaign.trajectory_format, stored, out_dir)
         elif to_run:
             run_local(to_run, workers or os.cpu_count() or 1, campaign.time_limit, campaign.trajectory_format,
                       stored, out_dir)
