@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -170,10 +171,16 @@ def main(argv: list[str] | None = None) -> int:
         # Interleaved repeats, the fastest counting: other load on the machine slows a run down,
         # never speeds it up, so the fastest is the closest to the code's own figure.
         repeats = {label: [] for label in configurations}
+        os.sync()  # whatever ran before the bench is not written back during its first run
         for repeat in range(args.repeats):
             for label, (kind, workers, run) in configurations.items():
-                repeats[label].append(run(campaigns[kind], workers, Path(folder) / f"out-{len(repeats[label])}-"
-                                                                                   f"{label.replace(' ', '_')}"))
+                out_dir = Path(folder) / f"out-{repeat}-{label.replace(' ', '_')}"
+                repeats[label].append(run(campaigns[kind], workers, out_dir))
+                # A run leaves gigabytes of trajectories in the page cache, which the kernel
+                # writes to disk over the next half minute: deleted and flushed before the next
+                # run, so each run pays for its own writing only (and the disk is not filled).
+                shutil.rmtree(out_dir)
+                os.sync()
     runs = {label: max(runs, key=lambda r: r["scenarios_per_minute"]) for label, runs in repeats.items()}
     one, two = runs["native, 1 worker"], runs["native, 2 workers"]
     python = runs["Python controllers, 2 workers"]

@@ -77,8 +77,9 @@ DASK_RESTART_TIMEOUT = 30.0
 #: Seconds a Dask cluster may have no worker at all (nannies restarting crashed ones take a few)
 #: before the campaign stops instead of waiting forever for scenarios nothing can run.
 DASK_WORKERLESS_LIMIT = 120.0
-#: Seconds between checks for finished scenarios and for the cluster's workers.
-DASK_POLL_INTERVAL = 1.0
+#: Seconds between checks for finished scenarios, and for the cluster's workers while none finish.
+DASK_POLL_INTERVAL = 0.05
+DASK_WORKER_CHECK_INTERVAL = 1.0
 #: Workers in a row that may die while starting before the campaign gives up.
 MAX_FAILED_STARTS = 3
 #: A worker's first message: it has imported everything and waits for scenarios.
@@ -841,7 +842,7 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
     runs, so a crashing FMU takes down no queued scenario with it (each death counts against
     every task on the worker, and an innocent one blamed four times is given up too).
     """
-    from distributed import Client, wait as wait_for_futures  # distributed loads only for a cluster run
+    from distributed import Client, as_completed  # distributed loads only for a cluster run
 
     with Client(address) as client:
         fmus = {f.sha256: f for scenario in scenarios for f in scenario.fmus}
@@ -854,12 +855,13 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
                                  time_limit, trajectory_format, key=f"dipc-scenario-{scenario.id}",
                                  pure=False): scenario
                    for scenario in scenarios}
-        pending, workerless_since = set(futures), None
-        while pending:
-            try:
-                done, pending = wait_for_futures(pending, timeout=DASK_POLL_INTERVAL, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                done = set()
+        # as_completed hands over each finished task once; waiting on the set of pending futures
+        # costs the client a pass over all of them per finished task (seconds of CPU per thousand).
+        completed, workerless_since, workers_checked = as_completed(futures), None, time.monotonic()
+        while futures:
+            done = completed.next_batch(block=False)
+            if not done:
+                time.sleep(DASK_POLL_INTERVAL)
             for future in done:
                 # Dropped once collected: a future held keeps its result (megabytes of frames) in
                 # its worker's memory until the campaign ends.
@@ -874,14 +876,20 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
                     client.restart_workers([outcome.restart_worker], timeout=DASK_RESTART_TIMEOUT,
                                            raise_for_error=False)
                 _take_report(out_dir, scenario, outcome, trajectory_format, on_stored)
-            if done or client.scheduler_info()["workers"]:
+            if done:
+                workerless_since = None
+                continue
+            if time.monotonic() - workers_checked < DASK_WORKER_CHECK_INTERVAL:
+                continue
+            workers_checked = time.monotonic()
+            if client.scheduler_info()["workers"]:
                 workerless_since = None
             elif workerless_since is None:
                 workerless_since = time.monotonic()
             elif time.monotonic() - workerless_since > DASK_WORKERLESS_LIMIT:
                 raise ClusterLostError(
                     f"the Dask cluster at {address} has had no worker for {DASK_WORKERLESS_LIMIT:g} s; "
-                    f"{len(pending)} scenarios were not run (start workers and run the campaign again to resume them)")
+                    f"{len(futures)} scenarios were not run (start workers and run the campaign again to resume them)")
 
 
 # -------------------------------------------------------------------------------------------
