@@ -26,7 +26,10 @@ native loop. Figures:
 - the largest peak resident memory of a worker process (numpy, scipy and pandas loaded, a
   plant and a Python controller FMU instantiated, a 60 s result at 1 ms held).
 
-Writes ``DIR/campaign.json`` and ``DIR/campaign.txt``.
+Each configuration runs ``--repeats`` times, interleaved, and its fastest run counts (other
+load only ever slows a run down); an untimed run comes first, and each run's results are
+deleted and flushed to disk before the next starts. Writes ``DIR/campaign.json`` and
+``DIR/campaign.txt``.
 """
 from __future__ import annotations
 
@@ -154,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenarios", type=int, default=SCENARIO_COUNT, help="scenarios in the campaign")
     parser.add_argument("--python-scenarios", type=int, help="scenarios of the Python controllers' campaign "
                         "(default: as many; fewer keep the bench short, its rate is per scenario)")
-    parser.add_argument("--repeats", type=int, default=1, help="runs per configuration; the fastest counts")
+    parser.add_argument("--repeats", type=int, default=2, help="runs per configuration, interleaved; the fastest "
+                        "counts")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     plant = find_plant_fmu(args.fmus, "InvertedDoublePendulum").resolve()
@@ -171,16 +175,25 @@ def main(argv: list[str] | None = None) -> int:
         # Interleaved repeats, the fastest counting: other load on the machine slows a run down,
         # never speeds it up, so the fastest is the closest to the code's own figure.
         repeats = {label: [] for label in configurations}
-        os.sync()  # whatever ran before the bench is not written back during its first run
+
+        def run_once(kind: str, workers: int, run, out_dir: Path) -> dict:
+            figures = run(campaigns[kind], workers, out_dir)
+            # A run leaves gigabytes of trajectories in the page cache, which the kernel writes
+            # to disk over the next half minute: deleted and flushed before the next run, so
+            # each run pays for its own writing only (and the disk is not filled).
+            shutil.rmtree(out_dir)
+            os.sync()
+            return figures
+
+        # Untimed first: the first campaign after start-up also pays for touching memory the
+        # machine never used (a virtual machine's host backs a guest page at its first use,
+        # doubling the cost of the page cache a run writes), which would slow only the first run.
+        os.sync()
+        run_once("native", 2, measure, Path(folder) / "warm-up")
         for repeat in range(args.repeats):
             for label, (kind, workers, run) in configurations.items():
-                out_dir = Path(folder) / f"out-{repeat}-{label.replace(' ', '_')}"
-                repeats[label].append(run(campaigns[kind], workers, out_dir))
-                # A run leaves gigabytes of trajectories in the page cache, which the kernel
-                # writes to disk over the next half minute: deleted and flushed before the next
-                # run, so each run pays for its own writing only (and the disk is not filled).
-                shutil.rmtree(out_dir)
-                os.sync()
+                repeats[label].append(run_once(kind, workers, run, Path(folder) / f"out-{repeat}-"
+                                                                                 f"{label.replace(' ', '_')}"))
     runs = {label: max(runs, key=lambda r: r["scenarios_per_minute"]) for label, runs in repeats.items()}
     one, two = runs["native, 1 worker"], runs["native, 2 workers"]
     python = runs["Python controllers, 2 workers"]
