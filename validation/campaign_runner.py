@@ -13,10 +13,14 @@ A scenario whose ``records.json`` exists is not run again, so a campaign interru
 point resumes where it stopped. Scenarios run in long-lived worker processes forked from a fork
 server that imported this module once, so a worker starts at once, and the truth's compiled
 model and the controller FMUs' embedded Python are loaded once per worker, not per scenario.
-A worker that dies (a segfault or ``abort()`` in an FMU) or runs past the time limit is killed
-and replaced; its scenario is stored as an ERROR record and the others go on.
+Each local worker stores its own scenarios (trajectories, then ``records.json``, then the log
+line) and holds the next scenario while it runs one, so it never waits for the campaign process,
+whose work per scenario is a few bytes through a pipe. A worker that dies (a segfault or
+``abort()`` in an FMU) or runs past the time limit is killed and replaced; the scenario it was
+running is stored as an ERROR record, the one it held runs on another worker, and the others go on.
 With a Dask scheduler the FMUs are shipped to the workers as bytes and written into a
-temporary folder of each worker, which also holds everything the scenario extracts.
+temporary folder of each worker, which also holds everything the scenario extracts; the
+outcomes come back to the campaign process, which stores them.
 """
 from __future__ import annotations
 
