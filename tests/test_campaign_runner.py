@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 from validation.campaign import load_campaign
-from validation.campaign_runner import (LOG_FILE, RECORDS_FILE, SCENARIOS_FOLDER, WORKER_QUEUE_DEPTH, load_stored,
-                                        run_campaign)
+from validation.campaign_runner import (LOG_FILE, RECORDS_FILE, SCENARIOS_FOLDER, WORKER_QUEUE_DEPTH, _crash_report,
+                                        _Stored, execute_scenario, load_stored, run_campaign, store_outcome)
 from validation.records import Verdict
 
 DIPC = Path(sys.executable).parent / "dipc"
@@ -118,6 +118,17 @@ parameters = { behaviour = [2, 0] }
     for scenario in campaign.scenarios:
         expected = {1: "SIGABRT", 2: "time limit of 3 s", 0: "ran to 1 s"}[scenario.parameters["behaviour"]]
         assert expected in messages[scenario.label], messages
+
+
+def test_a_worker_that_dies_after_storing_its_scenario_leaves_it_as_stored(faulty_fmu, tmp_path):
+    # The window between a worker's records.json and its report: the stored verdict stands, and
+    # only a scenario with nothing stored becomes an ERROR.
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS))
+    stored, unstored = [s for s in campaign.scenarios if s.parameters["behaviour"] == 0]
+    store_outcome(tmp_path / "out", execute_scenario(stored), "csv")
+    assert _crash_report(tmp_path / "out", stored, "worker", "died") == _Stored(stored.id, Verdict.PASS)
+    lost = _crash_report(tmp_path / "out", unstored, "worker", "the worker process died")
+    assert lost.verdict is Verdict.ERROR and lost.records[0].message == "the worker process died"
 
 
 def test_a_scenario_held_behind_another_gets_its_whole_time_limit(faulty_fmu, tmp_path):
