@@ -9,6 +9,8 @@ sleeps in every step, so a test can make a scenario last long enough to interrup
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
 import subprocess
 import sys
 import time
@@ -17,9 +19,11 @@ from pathlib import Path
 
 import pytest
 
+from validation import campaign_runner
 from validation.campaign import load_campaign
 from validation.campaign_runner import (LOG_FILE, RECORDS_FILE, SCENARIOS_FOLDER, WORKER_QUEUE_DEPTH, _crash_report,
-                                        _Stored, execute_scenario, load_stored, run_campaign, store_outcome)
+                                        _Stored, WorkerStartError, execute_scenario, load_stored, run_campaign,
+                                        store_outcome)
 from validation.records import Verdict
 
 DIPC = Path(sys.executable).parent / "dipc"
@@ -129,6 +133,18 @@ def test_a_worker_that_dies_after_storing_its_scenario_leaves_it_as_stored(fault
     assert _crash_report(tmp_path / "out", stored, "worker", "died") == _Stored(stored.id, Verdict.PASS)
     lost = _crash_report(tmp_path / "out", unstored, "worker", "the worker process died")
     assert lost.verdict is Verdict.ERROR and lost.records[0].message == "the worker process died"
+
+
+def test_workers_that_die_while_starting_stop_the_campaign_and_blame_no_scenario(faulty_fmu, tmp_path, monkeypatch):
+    # Forked from this process (not the fork server) so that the worker is this stand-in: a broken
+    # installation, where every worker dies before it is ready.
+    monkeypatch.setattr(campaign_runner, "_worker_context", lambda: multiprocessing.get_context("fork"))
+    monkeypatch.setattr(campaign_runner, "_worker_main", lambda *arguments: os._exit(3))
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS))
+    with pytest.raises(WorkerStartError, match=r"3 worker processes in a row died while starting \(the worker "
+                                               r"process exited with code 3\)"):
+        run_campaign(campaign, tmp_path / "out", workers=2, progress=False)
+    assert not list((tmp_path / "out" / SCENARIOS_FOLDER).glob(f"*/{RECORDS_FILE}"))
 
 
 def test_a_scenario_held_behind_another_gets_its_whole_time_limit(faulty_fmu, tmp_path):
