@@ -2,6 +2,19 @@
 from __future__ import annotations
 
 
+def describe_equations(rows, equation_texts) -> str:
+    """Name residual equations in a message: ``#3 [x - y = 0]; #5 [...]``.
+
+    Parameters
+    ----------
+    rows : iterable of int
+        Zero-based indices of the equations (shown one-based).
+    equation_texts : sequence of str
+        The text of each residual, by index.
+    """
+    return "; ".join(f"#{r + 1} [{equation_texts[r]} = 0]" for r in rows)
+
+
 class ModelicaSyntaxError(ValueError):
     """A Modelica file does not parse; carries the file and line."""
 

@@ -27,7 +27,7 @@ import pymoca.ast
 import pymoca.tree
 import pymoca.tree._flattening as _pymoca_flattening
 
-from .errors import UnsupportedModelError
+from .errors import UnsupportedModelError, describe_equations
 
 #: Ordinals of Modelica's StateSelect enumeration (never = 1 … always = 5).
 STATE_SELECT_NEVER, STATE_SELECT_AVOID, STATE_SELECT_DEFAULT, STATE_SELECT_PREFER, STATE_SELECT_ALWAYS = 1, 2, 3, 4, 5
@@ -306,11 +306,11 @@ def _check_structurally_nonsingular(model_name: str, incidence, unknowns: _Unkno
                     frontier_variables.append(matching[e])
     parts = []
     if over_equations:
-        parts.append(f"equations {_describe(sorted(over_equations), texts)} over-determine "
+        parts.append(f"equations {describe_equations(sorted(over_equations), texts)} over-determine "
                      f"{_names(over_variables, unknowns)} ({len(over_equations)} equations for "
                      f"{len(over_variables)} unknowns)")
     if under_variables:
-        where = (f"in {len(under_equations)} equations: {_describe(sorted(under_equations), texts)}"
+        where = (f"in {len(under_equations)} equations: {describe_equations(sorted(under_equations), texts)}"
                  if under_equations else "in no equation")
         parts.append(f"{_names(under_variables, unknowns)} under-determined ({len(under_variables)} unknowns {where})")
     raise UnsupportedModelError(f"{model_name}: structurally singular: " + "; ".join(parts))
@@ -318,10 +318,6 @@ def _check_structurally_nonsingular(model_name: str, incidence, unknowns: _Unkno
 
 def _names(bases, unknowns: _Unknowns) -> str:
     return ", ".join(sorted(unknowns.names[b] for b in bases))
-
-
-def _describe(rows, texts) -> str:
-    return "; ".join(f"#{r + 1} [{texts[r]} = 0]" for r in rows)
 
 
 def _select_dummies(model_name, equations, texts, parent, child, unknowns: _Unknowns,

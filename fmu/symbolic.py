@@ -23,7 +23,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from . import pymoca_compat
-from .errors import UnsupportedModelError
+from .errors import UnsupportedModelError, describe_equations
 from .events import EventSystem, build_event_system, event_symbols, generate_model
 from .frontend import ModelicaPackage
 from .index_reduction import reduce_index
@@ -603,7 +603,7 @@ def _solve_block(model_name, residual: ca.SX, unknowns: ca.SX, rows, cols, unkno
     coefficients = ca.jacobian(residual, unknowns)
     if ca.depends_on(coefficients, unknowns) and loops is None:
         raise UnsupportedModelError(
-            f"{model_name}: equations {_describe(rows, equation_texts)} are nonlinear in "
+            f"{model_name}: equations {describe_equations(rows, equation_texts)} are nonlinear in "
             f"{', '.join(unknown_names[c] for c in cols)}; only blocks linear in their unknowns are supported"
         )
     equations = [residual[i] for i in range(residual.numel())]
@@ -657,11 +657,7 @@ def _check_structurally_regular(model_name, incidence: ca.Sparsity, unknown_name
     matched_cols = {c for c in match_of_row if c >= 0}
     unmatched_cols = [c for c in range(incidence.shape[1]) if c not in matched_cols]
     raise UnsupportedModelError(
-        f"{model_name}: structurally singular: equations {_describe(unmatched_rows, equation_texts)} "
+        f"{model_name}: structurally singular: equations {describe_equations(unmatched_rows, equation_texts)} "
         f"cannot be matched to an unknown; unmatched unknowns: "
         f"{', '.join(unknown_names[c] for c in unmatched_cols)}"
     )
-
-
-def _describe(rows, equation_texts) -> str:
-    return "; ".join(f"#{r + 1} [{equation_texts[r]} = 0]" for r in rows)
