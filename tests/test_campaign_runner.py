@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 from collections import Counter
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -130,7 +131,7 @@ def test_a_worker_that_dies_after_storing_its_scenario_leaves_it_as_stored(fault
     campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS))
     stored, unstored = [s for s in campaign.scenarios if s.parameters["behaviour"] == 0]
     store_outcome(tmp_path / "out", execute_scenario(stored), "csv")
-    assert _crash_report(tmp_path / "out", stored, "worker", "died") == _Stored(stored.id, Verdict.PASS)
+    assert _crash_report(tmp_path / "out", stored, "worker", "died") == _Stored(stored.id, Verdict.PASS, logged=False)
     lost = _crash_report(tmp_path / "out", unstored, "worker", "the worker process died")
     assert lost.verdict is Verdict.ERROR and lost.records[0].message == "the worker process died"
 
@@ -208,8 +209,25 @@ initial = { x = [1.0, 2.0] }
         assert (out / name).is_file(), name
 
 
-def test_dask_cluster_gives_the_same_records_as_the_local_pool(faulty_fmu, tmp_path):
+@contextmanager
+def _token_no_worker_sees(out_dir, results_token=campaign_runner._results_token):
+    """As campaign_runner._results_token, but the token handed to the workers is not the file's:
+    every worker then behaves as one on another machine, without the results directory."""
+    with results_token(out_dir) as token:
+        yield token[::-1]
+
+
+@pytest.mark.parametrize("workers_see_the_results", [True, False], ids=["shared-directory", "remote-workers"])
+def test_dask_cluster_gives_the_same_records_as_the_local_pool(faulty_fmu, tmp_path, monkeypatch,
+                                                                workers_see_the_results):
     distributed = pytest.importorskip("distributed")
+    if not workers_see_the_results:
+        monkeypatch.setattr(campaign_runner, "_results_token", _token_no_worker_sees)
+    stored_here = []  # scenarios this (the campaign) process stores; Dask workers are other processes
+
+    def counted_store(out_dir, outcome, trajectory_format, store=campaign_runner.store_outcome):
+        stored_here.append(outcome.scenario.id)
+        return store(out_dir, outcome, trajectory_format)
     campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
 [[scenarios]]
 name = "decay"
@@ -221,9 +239,11 @@ parameters = { k = [0.5, 1.0, 2.0] }
 initial = { x = [1.0, -1.0] }
 """))
     run_campaign(campaign, tmp_path / "local", workers=2, progress=False)
+    monkeypatch.setattr(campaign_runner, "store_outcome", counted_store)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         run_campaign(campaign, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
+    assert len(stored_here) == (0 if workers_see_the_results else len(campaign.scenarios))
     local, dask = scenario_records(tmp_path / "local", campaign), scenario_records(tmp_path / "dask", campaign)
     assert local == dask and len(local) == 6
     for scenario in campaign.scenarios:  # the trajectories too, to the last bit
@@ -232,6 +252,9 @@ initial = { x = [1.0, -1.0] }
         for relative in files.values():
             assert (tmp_path / "local" / relative).read_bytes() == (tmp_path / "dask" / relative).read_bytes()
     assert all(r["verdict"] == Verdict.PASS.value for records in local.values() for r in records)
+    logged = Counter(line.split()[2] for line in (tmp_path / "dask" / LOG_FILE).read_text().splitlines())
+    assert logged == Counter({s.id: 1 for s in campaign.scenarios})
+    assert not (tmp_path / "dask" / campaign_runner.RESULTS_TOKEN_FILE).exists()
 
 
 def test_closed_loop_runs_are_stored_as_parquet_when_asked(faulty_fmu, tmp_path):

@@ -29,6 +29,7 @@ import multiprocessing
 import multiprocessing.forkserver
 import os
 import resource
+import secrets
 import shutil
 import signal
 import tempfile
@@ -36,6 +37,7 @@ import threading
 import time
 import traceback
 from collections import Counter, deque
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from datetime import datetime, timezone
@@ -65,6 +67,9 @@ SCENARIOS_FOLDER = "scenarios"
 RECORDS_FILE = "records.json"
 LOG_FILE = "campaign.log"
 RESULTS_FILE = "results.json"
+#: Written by a Dask campaign into its results directory: a worker that reads the campaign's
+#: token there shares the directory and stores its scenarios itself.
+RESULTS_TOKEN_FILE = ".dipc-results-token"
 #: Where the records go when there are more than INLINE_RECORDS of them.
 RECORDS_TABLE = "records.parquet"
 INLINE_RECORDS = 20_000
@@ -485,15 +490,15 @@ def write_frames(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str
 
 
 def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str) -> Path:
-    """Write a scenario's frames, then its ``records.json`` (the done marker), then its line
-    of ``campaign.log``; return the path of ``records.json``.
+    """Write a scenario's frames, then its ``records.json`` (the done marker); return the
+    path of the latter. :func:`log_stored` adds its line to ``campaign.log`` after it.
 
-    A local worker stores its own scenarios, so neither the frames (megabytes for a 10 s run
-    at 1 ms) nor the records pass through its pipe to the campaign process; the campaign
-    process stores what a Dask worker sends back and the ERROR outcome of a worker that crashed
-    or hung. Every file is written to a temporary name and renamed, so a kill at any point
-    leaves either no ``records.json`` (the scenario reruns) or a complete one; the log line is
-    one append, whole even when workers append at the same time.
+    Workers store their own scenarios (a local worker always, a Dask worker when it sees the
+    results directory), so neither the frames (megabytes for a 10 s run at 1 ms) nor the
+    records pass to the campaign process; that process stores what a Dask worker sends back and
+    the ERROR outcome of a worker that crashed or hung. Every file is written to a temporary
+    name and renamed, so a kill at any point leaves either no ``records.json`` (the scenario
+    reruns) or a complete one.
     """
     folder = scenario_folder(out_dir, outcome.scenario)
     files = write_frames(out_dir, outcome, trajectory_format).files
@@ -504,16 +509,24 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
         "records": [r.to_json() for r in outcome.records], "files": files,
         "eigenvalues": outcome.eigenvalues, "step_size_study": outcome.step_size_study,
         "metrics": outcome.metrics, "timings": outcome.timings, "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")})
-    line = (f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} done {outcome.scenario.id} "
-            f"{outcome.verdict.value} {outcome.scenario.label}\n")
-    # One write to a file opened for appending: the kernel moves to the end and writes under the
-    # file's lock, so lines that workers append at the same time never mix.
+    return records_path
+
+
+def log_stored(out_dir: Path, scenario: CampaignScenario, verdict: Verdict) -> None:
+    """Append the line of a stored scenario to ``campaign.log``, by local processes only.
+
+    One write to a file opened for appending: the kernel moves to the end and writes under the
+    file's lock, so lines that local workers append at the same time never mix (a network file
+    system gives no such promise, so the lines of Dask workers are written by the campaign
+    process).
+    """
+    line = (f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} done {scenario.id} "
+            f"{verdict.value} {scenario.label}\n")
     log = os.open(Path(out_dir) / LOG_FILE, os.O_WRONLY | os.O_APPEND | os.O_CREAT, FILE_MODE)
     try:
         os.write(log, line.encode("utf-8"))
     finally:
         os.close(log)
-    return records_path
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -537,10 +550,12 @@ def load_stored(out_dir: Path, scenario: CampaignScenario) -> dict | None:
 
 @dataclass(frozen=True)
 class _Stored:
-    """A local worker's report: it has stored scenario ``scenario_id`` with ``verdict``."""
+    """A worker's report: it has stored scenario ``scenario_id`` with ``verdict``, and written
+    its log line when ``logged``."""
 
     scenario_id: str
     verdict: Verdict
+    logged: bool = True
 
 
 def _worker_main(connection, temporary_folder: str, trajectory_format: str, out_dir: str) -> None:
@@ -567,6 +582,7 @@ def _worker_main(connection, temporary_folder: str, trajectory_format: str, out_
                 outcome = error_outcome(scenario, f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
             try:
                 store_outcome(Path(out_dir), outcome, trajectory_format)
+                log_stored(Path(out_dir), scenario, outcome.verdict)
                 report: _Stored | ScenarioOutcome = _Stored(scenario.id, outcome.verdict)
             except Exception as error:
                 report = error_outcome(scenario, f"storing the scenario failed: {type(error).__name__}: {error}",
@@ -770,15 +786,18 @@ def _crash_report(out_dir: Path, scenario: CampaignScenario, element: str, messa
     when it died after that but before reporting it, else an ERROR outcome to store."""
     stored = load_stored(out_dir, scenario)
     if stored is not None:
-        return _Stored(scenario.id, Verdict(stored["verdict"]))
+        return _Stored(scenario.id, Verdict(stored["verdict"]), logged=False)
     return error_outcome(scenario, message, element)
 
 
 def _take_report(out_dir: Path, scenario: CampaignScenario, report: "_Stored | ScenarioOutcome",
                  trajectory_format: str, on_stored: StoredCallback) -> None:
-    """Pass a stored scenario on to ``on_stored``, storing it first when it is an outcome."""
+    """Pass a stored scenario on to ``on_stored``, storing it first when it is an outcome and
+    logging it when its worker did not."""
     if isinstance(report, ScenarioOutcome):
         store_outcome(out_dir, report, trajectory_format)
+    if isinstance(report, ScenarioOutcome) or not report.logged:
+        log_stored(out_dir, scenario, report.verdict)
     on_stored(scenario, report.verdict)
 
 
@@ -797,14 +816,18 @@ def _fmu_bytes(content: bytes) -> bytes:
 
 
 def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_limit: float,
-                  trajectory_format: str) -> ScenarioOutcome:
+                  trajectory_format: str, out_dir: str, token: str) -> "ScenarioOutcome | _Stored":
     """Run ``scenario`` on a Dask worker from the FMUs' bytes; a hang returns an ERROR outcome.
 
     The FMUs are written into the worker's own temporary folder (inside its local directory),
     once per worker, and the scenario runs with that folder as the temporary directory, so
-    nothing is extracted outside it. A scenario running past ``time_limit`` s is abandoned
-    with :attr:`ScenarioOutcome.restart_worker` set: the client then restarts the worker,
-    which ends the stuck thread.
+    nothing is extracted outside it. A worker that sees the campaign's results directory
+    ``out_dir`` (its file :data:`RESULTS_TOKEN_FILE` holds ``token``: the same directory, not
+    one of the same name on another machine) stores the scenario there itself and returns a
+    :class:`_Stored`; any other returns the outcome, encoded, for the client to store. A
+    scenario running past ``time_limit`` s is abandoned with
+    :attr:`ScenarioOutcome.restart_worker` set (its thread never stores anything): the client
+    then restarts the worker, which ends the stuck thread.
     """
     from distributed import get_worker  # distributed loads only for a cluster run
 
@@ -823,22 +846,44 @@ def _dask_execute(scenario: CampaignScenario, fmu_bytes: dict[str, bytes], time_
                 write_atomically(path, fmu_bytes[fmu.sha256])
             locations[fmu.sha256] = path
     result: list[ScenarioOutcome] = []
-    thread = threading.Thread(target=lambda: result.append(execute_scenario(scenario, locations).encode(
-        trajectory_format)), daemon=True)
+    thread = threading.Thread(target=lambda: result.append(execute_scenario(scenario, locations)), daemon=True)
     thread.start()
     thread.join(time_limit)
-    if result:
-        return result[0]
-    outcome = error_outcome(scenario, f"exceeded the time limit of {time_limit:g} s; the worker is restarted",
-                            "time_limit")
-    outcome.restart_worker = worker.address
-    return outcome
+    if not result:
+        outcome = error_outcome(scenario, f"exceeded the time limit of {time_limit:g} s; the worker is restarted",
+                                "time_limit")
+        outcome.restart_worker = worker.address
+        return outcome
+    if _sees_results_directory(out_dir, token):
+        store_outcome(Path(out_dir), result[0], trajectory_format)
+        return _Stored(scenario.id, result[0].verdict, logged=False)
+    return result[0].encode(trajectory_format)
+
+
+@lru_cache(maxsize=8)
+def _sees_results_directory(out_dir: str, token: str) -> bool:
+    """Whether this process sees the campaign's results directory (read once per campaign)."""
+    try:
+        return (Path(out_dir) / RESULTS_TOKEN_FILE).read_text(encoding="utf-8") == token
+    except OSError:
+        return False
+
+
+@contextmanager
+def _results_token(out_dir: Path):
+    """A fresh token in the results directory while a Dask campaign runs (see :func:`_dask_execute`)."""
+    path = write_atomically(Path(out_dir) / RESULTS_TOKEN_FILE, secrets.token_hex(16))
+    try:
+        yield path.read_text(encoding="utf-8")
+    finally:
+        path.unlink(missing_ok=True)
 
 
 def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float, trajectory_format: str,
              on_stored: StoredCallback, out_dir: Path) -> None:
-    """Run ``scenarios`` on the Dask cluster at ``address``, store each outcome into the
-    results directory ``out_dir`` as it comes back and tell ``on_stored`` of it.
+    """Run ``scenarios`` on the Dask cluster at ``address``, each stored into the results
+    directory ``out_dir`` (by its worker when the worker sees that directory, else here when its
+    outcome comes back), and tell ``on_stored`` of each.
 
     A scenario whose worker dies every time it is tried (Dask retries a task whose worker died,
     then gives up with ``KilledWorker``) is stored as an ERROR record. Configure the scheduler
@@ -848,7 +893,7 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
     """
     from distributed import Client, as_completed  # distributed loads only for a cluster run
 
-    with Client(address) as client:
+    with _results_token(out_dir) as token, Client(address) as client:
         fmus = {f.sha256: f for scenario in scenarios for f in scenario.fmus}
         # One task per FMU returning its bytes rather than scatter: the scheduler keeps a task's
         # input, so the bytes are recomputed when a worker holding them dies (a crashing FMU
@@ -856,8 +901,8 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
         shipped = {sha: client.submit(_fmu_bytes, fmu.path.read_bytes(), key=f"dipc-fmu-{sha}", pure=False)
                    for sha, fmu in fmus.items()}
         futures = {client.submit(_dask_execute, scenario, {f.sha256: shipped[f.sha256] for f in scenario.fmus},
-                                 time_limit, trajectory_format, key=f"dipc-scenario-{scenario.id}",
-                                 pure=False): scenario
+                                 time_limit, trajectory_format, str(Path(out_dir).resolve()), token,
+                                 key=f"dipc-scenario-{scenario.id}", pure=False): scenario
                    for scenario in scenarios}
         # as_completed hands over each finished task once; waiting on the set of pending futures
         # costs the client a pass over all of them per finished task (seconds of CPU per thousand).
@@ -873,9 +918,9 @@ def run_dask(scenarios: list[CampaignScenario], address: str, time_limit: float,
                 try:
                     outcome = future.result()
                 except Exception as error:  # KilledWorker after crashes, or a serialisation failure
-                    outcome = error_outcome(scenario, f"{type(error).__name__}: {error} (the worker died running it)",
-                                            "worker")
-                if outcome.restart_worker:
+                    outcome = _crash_report(out_dir, scenario, "worker",
+                                            f"{type(error).__name__}: {error} (the worker died running it)")
+                if isinstance(outcome, ScenarioOutcome) and outcome.restart_worker:
                     # A worker that does not come back in time is left to its nanny; the others go on.
                     client.restart_workers([outcome.restart_worker], timeout=DASK_RESTART_TIMEOUT,
                                            raise_for_error=False)
