@@ -14,10 +14,11 @@ native loop. Figures:
   the 1-worker wall time per scenario less its stepping, everything else of the campaign
   included (checks, encoding, sending and storing the results);
   wall-clock time of the whole :func:`~validation.campaign_runner.run_campaign` call, worker
-  start-up included, and the workers' occupancy (time in scenarios over workers x wall time:
-  below 1 is the runner's overhead; a low speed-up at high occupancy means the cores are
-  shared with other load, shown by the load average and by the workers' CPU time falling below
-  their wall time), and the rate once the workers run (first scenario start to last end);
+  start-up included, the time of storing a trajectory (encoding and writing), and the workers'
+  occupancy (time running and storing scenarios over workers x wall time: below 1 is the
+  runner's overhead; a low speed-up at high occupancy means the cores are shared with other
+  load, shown by the load average and by the workers' CPU time falling below their wall
+  time), and the rate once the workers run (first scenario start to last end);
 - the share of a scenario's time spent on start-up (loading the FMUs: extraction and their
   libraries; instantiation and initialisation; freeing them and deleting the extracted files)
   against stepping, for the first scenario of each worker (cold: the controller FMU's
@@ -107,17 +108,19 @@ def measure(campaign_path: Path, workers: int, out_dir: Path, scheduler: str | N
                 **{f"{phase}_share": sum(t[phase] for t in group) / total if total else None
                    for phase in ("startup", *COSIM_PHASES)}}
 
-    busy = sum(t["total"] for t in timings)
-    running = max(t["started"] + t["total"] for t in timings) - min(t["started"] for t in timings)
+    busy = sum(t["total"] + t["store"] for t in timings)  # the workers store their scenarios themselves
+    running = max(t["started"] + t["total"] + t["store"] for t in timings) - min(t["started"] for t in timings)
     stepping = sum(t["stepping"] for t in timings)
     return {"workers": workers, "dask": scheduler is not None, "scenarios": len(campaign.scenarios),
             "verdicts": run.verdicts,
             "overhead_seconds_per_scenario": (workers * seconds - stepping) / len(campaign.scenarios),
             "stepping_seconds_per_scenario": stepping / len(campaign.scenarios),
+            "store_seconds_per_scenario": sum(t["store"] for t in timings) / len(campaign.scenarios),
             "load_average": os.getloadavg()[0], "wall_seconds": seconds,
             "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
             "running_scenarios_per_minute": 60.0 * len(campaign.scenarios) / running,
-            "occupancy": busy / (workers * seconds), "cpu_share": sum(t["cpu"] for t in timings) / busy,
+            "occupancy": busy / (workers * seconds),
+            "cpu_share": sum(t["cpu"] for t in timings) / sum(t["total"] for t in timings),
             "runner_cpu_seconds": runner_cpu,
             "worker_peak_rss_bytes": max(t["peak_rss_bytes"] for t in timings),
             "cold": shares(cold), "warm": shares(warm)}
@@ -137,7 +140,8 @@ def measure_dask(campaign_path: Path, workers: int, out_dir: Path) -> dict:
 def _describe(label: str, run: dict) -> list[str]:
     lines = [f"  {label}: {run['scenarios_per_minute']:.0f} scenarios/min ({run['wall_seconds']:.1f} s wall; "
              f"stepping {1e3 * run['stepping_seconds_per_scenario']:.1f} ms and everything else "
-             f"{1e3 * run['overhead_seconds_per_scenario']:.1f} ms per scenario and worker; workers busy "
+             f"{1e3 * run['overhead_seconds_per_scenario']:.1f} ms per scenario and worker, of which storing the "
+             f"trajectory {1e3 * run['store_seconds_per_scenario']:.1f} ms; workers busy "
              f"{100 * run['occupancy']:.0f} % of the wall time, on a core {100 * run['cpu_share']:.0f} % of that; "
              f"load average {run['load_average']:.2f}); the runner's own CPU {run['runner_cpu_seconds']:.2f} s; "
              f"a worker's peak memory {run['worker_peak_rss_bytes'] / 2**20:.0f} MiB; verdicts {run['verdicts']}"]

@@ -134,7 +134,8 @@ class ScenarioOutcome:
         delete the extracted files) and ``"startup"`` (load + initialise + release: what
         reusing instances would save); ``"cpu"``: the worker's CPU time over the scenario (below
         ``"total"`` when it waited for a core); ``"started"`` (s since the epoch) and
-        ``"worker_pid"``: when and in which worker process it ran.
+        ``"worker_pid"``: when and in which worker process it ran; ``"store"``, once stored:
+        encoding and writing its trajectories (after ``"total"``).
     """
 
     scenario: CampaignScenario
@@ -501,7 +502,9 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
     reruns) or a complete one.
     """
     folder = scenario_folder(out_dir, outcome.scenario)
+    started = time.perf_counter()
     files = write_frames(out_dir, outcome, trajectory_format).files
+    outcome.timings["store"] = time.perf_counter() - started
     records_path = folder / RECORDS_FILE
     _write_json(records_path, {
         "id": outcome.scenario.id, "label": outcome.scenario.label, "verdict": outcome.verdict.value,
