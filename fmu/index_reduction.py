@@ -431,7 +431,8 @@ def _partition(equations, texts, unknowns: _Unknowns, dummies: set[int], variabl
         if rate is not None and rate not in dummies:
             base = variables[unknowns.base[j]]
             state_variables.append(base if unknowns.level[j] == 0 else dataclasses.replace(
-                base, name=symbol.name(), start=0.0, fixed=False, description=f"Time derivative of {base.name}"))
+                base, name=symbol.name(), start=0.0, fixed=False,
+                attributes=dataclasses.replace(base.attributes, description=f"Time derivative of {base.name}")))
             states.append(symbol)
             derivatives.append(unknowns.symbols[rate])
     taken = {s.name() for s in states} | {d.name() for d in derivatives}

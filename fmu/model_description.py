@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from .frontend import Experiment
-from .symbolic import ExplicitModel
+from .symbolic import ExplicitModel, VariableAttributes
 from .variables import Kind, TableEntry, VariableTable
 
 
@@ -173,11 +173,11 @@ def base_unit(unit: str) -> tuple[tuple[int, ...], float, float] | None:
 
 def _unit_definitions(root: ET.Element, table: VariableTable) -> None:
     display_units: dict[str, set[str]] = {}
-    for entry in table.entries:
-        if entry.unit:
-            display_units.setdefault(entry.unit, set())
-            if entry.display_unit and entry.display_unit != entry.unit:
-                display_units[entry.unit].add(entry.display_unit)
+    for attributes in (entry.attributes for entry in table.entries):
+        if attributes.unit:
+            display_units.setdefault(attributes.unit, set())
+            if attributes.display_unit and attributes.display_unit != attributes.unit:
+                display_units[attributes.unit].add(attributes.display_unit)
     if not display_units:
         return
     units = ET.SubElement(root, "UnitDefinitions")
@@ -216,8 +216,8 @@ def _default_experiment(root: ET.Element, experiment: Experiment) -> None:
 
 def _variable_attributes(entry: TableEntry, fmi_version: int) -> dict[str, str]:
     attributes = {"name": entry.name, "valueReference": str(entry.value_reference)}
-    if entry.description:
-        attributes["description"] = entry.description
+    if entry.attributes.description:
+        attributes["description"] = entry.attributes.description
     attributes["causality"] = entry.causality
     attributes["variability"] = entry.variability
     if entry.initial and not (fmi_version == 3 and entry.kind is Kind.TIME):
@@ -226,29 +226,29 @@ def _variable_attributes(entry: TableEntry, fmi_version: int) -> dict[str, str]:
 
 
 def _start_text(entry: TableEntry) -> str:
-    if entry.type_name == "Boolean":
+    if entry.attributes.type_name == "Boolean":
         return "true" if entry.start else "false"
-    if entry.type_name == "Integer":
+    if entry.attributes.type_name == "Integer":
         return str(int(entry.start))
     return _number(entry.start)
 
 
-def _type_attributes(entry: TableEntry) -> dict[str, str]:
+def _type_attributes(variable: VariableAttributes) -> dict[str, str]:
     """quantity, unit, displayUnit, min, max, nominal as the type allows (in schema order)."""
-    if entry.type_name == "Boolean":
+    if variable.type_name == "Boolean":
         return {}
-    as_text = _number if entry.type_name == "Real" else (lambda value: str(int(value)))
-    attributes = {"quantity": entry.quantity} if entry.quantity else {}
-    if entry.type_name == "Real":
-        if entry.unit:
-            attributes["unit"] = entry.unit
-        if entry.display_unit and entry.unit and entry.display_unit != entry.unit:
-            attributes["displayUnit"] = entry.display_unit
-    for name, value in (("min", entry.minimum), ("max", entry.maximum)):
+    as_text = _number if variable.type_name == "Real" else (lambda value: str(int(value)))
+    attributes = {"quantity": variable.quantity} if variable.quantity else {}
+    if variable.type_name == "Real":
+        if variable.unit:
+            attributes["unit"] = variable.unit
+        if variable.display_unit and variable.unit and variable.display_unit != variable.unit:
+            attributes["displayUnit"] = variable.display_unit
+    for name, value in (("min", variable.minimum), ("max", variable.maximum)):
         if value is not None:
             attributes[name] = as_text(value)
-    if entry.type_name == "Real" and entry.nominal is not None:
-        attributes["nominal"] = _number(entry.nominal)
+    if variable.type_name == "Real" and variable.nominal is not None:
+        attributes["nominal"] = _number(variable.nominal)
     return attributes
 
 
@@ -267,12 +267,12 @@ def fmi2_model_description(header: ModelHeader, table: VariableTable, dependenci
     index_of = {e.value_reference: position + 1 for position, e in enumerate(listed)}
     for entry in listed:
         scalar = ET.SubElement(variables, "ScalarVariable", _variable_attributes(entry, 2))
-        typed = _type_attributes(entry)
+        typed = _type_attributes(entry.attributes)
         if entry.has_start:
             typed["start"] = _start_text(entry)
         if entry.derivative_of is not None:
             typed["derivative"] = str(index_of[entry.derivative_of])
-        ET.SubElement(scalar, entry.type_name, typed)
+        ET.SubElement(scalar, entry.attributes.type_name, typed)
 
     structure = ET.SubElement(root, "ModelStructure")
     continuous_knowns = _continuous_knowns(table)
@@ -309,12 +309,12 @@ def fmi3_model_description(header: ModelHeader, table: VariableTable, dependenci
     exported = [e for e in table.entries if e.exported]
     for entry in exported:
         attributes = _variable_attributes(entry, 3)
-        attributes.update(_type_attributes(entry))
+        attributes.update(_type_attributes(entry.attributes))
         if entry.has_start:
             attributes["start"] = _start_text(entry)
         if entry.derivative_of is not None:
             attributes["derivative"] = str(entry.derivative_of)
-        ET.SubElement(variables, _FMI3_TYPES[entry.type_name], attributes)
+        ET.SubElement(variables, _FMI3_TYPES[entry.attributes.type_name], attributes)
 
     structure = ET.SubElement(root, "ModelStructure")
     continuous_knowns = _continuous_knowns(table)

@@ -32,14 +32,13 @@ pymoca_compat.apply()
 
 
 @dataclass(frozen=True)
-class Variable:
-    """A scalar model variable with the metadata the FMU carries."""
+class VariableAttributes:
+    """What the model description says of a variable besides its name, start value and group:
+    declared once here for the model's :class:`Variable` and the FMU's variable table
+    (:class:`fmu.variables.TableEntry`)."""
 
-    name: str
-    start: float
     unit: str = ""
     description: str = ""
-    fixed: bool = False
     type_name: str = "Real"  # Real, Integer or Boolean
     minimum: float | None = None
     maximum: float | None = None
@@ -47,6 +46,16 @@ class Variable:
     quantity: str = ""
     display_unit: str = ""
     final: bool = False  # final parameter: fixed at build time, not settable
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A scalar model variable with the metadata the FMU carries."""
+
+    name: str
+    start: float
+    attributes: VariableAttributes = VariableAttributes()
+    fixed: bool = False  # the start value holds at initialisation (Modelica's fixed)
 
 
 @dataclass
@@ -271,16 +280,18 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
                 Variable(
                     name=name,
                     start=translation.default_value(value, name),
-                    unit=getattr(variable, "unit", None) or "",  # absent when undeclared
-                    description=descriptions.get(name, ""),
+                    attributes=VariableAttributes(
+                        unit=getattr(variable, "unit", None) or "",  # absent when undeclared
+                        description=descriptions.get(name, ""),
+                        type_name=_TYPE_NAMES.get(variable.python_type, "Real"),
+                        minimum=_finite_or_none(variable.min),
+                        maximum=_finite_or_none(variable.max),
+                        nominal=_finite_or_none(variable.nominal) or None,  # pymoca's 0 means none given
+                        quantity=getattr(variable, "quantity", None) or "",
+                        display_unit=getattr(variable, "displayUnit", None) or "",
+                        final=name in finals,
+                    ),
                     fixed=_is_true(variable.fixed),
-                    type_name=_TYPE_NAMES.get(variable.python_type, "Real"),
-                    minimum=_finite_or_none(variable.min),
-                    maximum=_finite_or_none(variable.max),
-                    nominal=_finite_or_none(variable.nominal) or None,  # pymoca's 0 means none given
-                    quantity=getattr(variable, "quantity", None) or "",
-                    display_unit=getattr(variable, "displayUnit", None) or "",
-                    final=name in finals,
                 )
             )
         return result
@@ -289,7 +300,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     algebraics = variables(dae.alg_states)
     inputs = variables([v for v in dae.inputs if v.symbol.name() not in hybrid.event_input_names])
     parameters = variables(translation.tunable, [v.value for v in translation.tunable])
-    calculated = [replace(v, final=True) for v in
+    calculated = [replace(v, attributes=replace(v.attributes, final=True)) for v in
                   variables(translation.calculated, [v.value for v in translation.calculated])]
 
     time, x_symbols, dx_symbols = translation.time, translation.x, translation.dx
@@ -324,7 +335,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
         # the indicators as variables too: FMI 3 names each event indicator by a value reference
         indicators = [events.indicators[i] for i in range(events.indicators.numel())]
         algebraics = algebraics + [Variable(name=f"eventIndicator[{i + 1}]", start=0.0,
-                                            description=f"Event indicator: {indicator}")
+                                            attributes=VariableAttributes(description=f"Event indicator: {indicator}"))
                                    for i, indicator in enumerate(indicators)]
         algebraic_values = algebraic_values + indicators
     model = ExplicitModel(

@@ -15,7 +15,7 @@ from enum import Enum
 from pathlib import Path
 
 from .errors import UnsupportedModelError
-from .symbolic import ExplicitModel, Variable
+from .symbolic import ExplicitModel, Variable, VariableAttributes
 
 
 class Kind(str, Enum):
@@ -39,17 +39,9 @@ class TableEntry:
     name: str
     kind: Kind
     start: float
-    unit: str
-    description: str
     is_output: bool
+    attributes: VariableAttributes = VariableAttributes()  # a final parameter is a calculatedParameter
     derivative_of: int | None = None  # value reference of the state, for derivatives
-    type_name: str = "Real"  # Real, Integer or Boolean
-    minimum: float | None = None
-    maximum: float | None = None
-    nominal: float | None = None
-    quantity: str = ""
-    display_unit: str = ""
-    final: bool = False  # a final parameter: calculatedParameter, never settable
     exported: bool = True  # False for the event machinery's own memories, kept out of the XML
     event_indicator: bool = False  # an algebraic variable that is one of the model's event indicators
     # states the initialisation solves for ("approx": start is Newton's guess) or computes from
@@ -61,7 +53,7 @@ class TableEntry:
         if self.kind is Kind.TIME:
             return "independent"
         if self.kind is Kind.PARAMETER:
-            return "calculatedParameter" if self.final else "parameter"
+            return "calculatedParameter" if self.attributes.final else "parameter"
         if self.kind is Kind.CALCULATED_PARAMETER:
             return "calculatedParameter"
         if self.kind is Kind.INPUT:
@@ -72,7 +64,7 @@ class TableEntry:
     def variability(self) -> str:
         if self.kind in (Kind.PARAMETER, Kind.CALCULATED_PARAMETER):
             return "fixed"
-        return "continuous" if self.type_name == "Real" and self.kind is not Kind.DISCRETE else "discrete"
+        return "continuous" if self.attributes.type_name == "Real" and self.kind is not Kind.DISCRETE else "discrete"
 
     @property
     def initial(self) -> str | None:
@@ -80,7 +72,7 @@ class TableEntry:
         if self.initial_override:
             return self.initial_override
         if self.kind is Kind.PARAMETER:
-            return "calculated" if self.final else "exact"
+            return "calculated" if self.attributes.final else "exact"
         if self.kind in (Kind.STATE, Kind.DISCRETE):
             return "exact"
         if self.kind in (Kind.DERIVATIVE, Kind.ALGEBRAIC, Kind.CALCULATED_PARAMETER):
@@ -90,11 +82,11 @@ class TableEntry:
     @property
     def has_start(self) -> bool:
         return (self.kind in (Kind.STATE, Kind.DISCRETE, Kind.INPUT) and self.initial != "calculated") or (
-            self.kind is Kind.PARAMETER and not self.final)
+            self.kind is Kind.PARAMETER and not self.attributes.final)
 
     @property
     def is_calculated_parameter(self) -> bool:
-        return (self.kind is Kind.PARAMETER and self.final) or self.kind is Kind.CALCULATED_PARAMETER
+        return (self.kind is Kind.PARAMETER and self.attributes.final) or self.kind is Kind.CALCULATED_PARAMETER
 
     @property
     def c_identifier(self) -> str:
@@ -131,24 +123,24 @@ def variable_table(model: ExplicitModel) -> VariableTable:
 
     def add(kind: Kind, variable: Variable, is_output: bool, event_indicator: bool = False,
             initial_override: str | None = None) -> None:
-        low = -math.inf if variable.minimum is None else variable.minimum
-        high = math.inf if variable.maximum is None else variable.maximum
+        attributes = variable.attributes
+        low = -math.inf if attributes.minimum is None else attributes.minimum
+        high = math.inf if attributes.maximum is None else attributes.maximum
         if not low <= variable.start <= high:  # the FMU would refuse its own start value
             raise UnsupportedModelError(f"{model.name}: {variable.name} = {variable.start:g} is outside its range "
                                         f"[{low:g}, {high:g}]")
-        rows.append(TableEntry(len(rows), variable.name, kind, variable.start, variable.unit, variable.description,
-                               is_output, None, variable.type_name, variable.minimum, variable.maximum,
-                               variable.nominal, variable.quantity, variable.display_unit, variable.final,
+        rows.append(TableEntry(len(rows), variable.name, kind, variable.start, is_output, attributes,
                                event_indicator=event_indicator, initial_override=initial_override))
 
-    rows.append(TableEntry(0, "time", Kind.TIME, 0.0, "s", "Simulation time", False, quantity="Time"))
+    rows.append(TableEntry(0, "time", Kind.TIME, 0.0, False,
+                           VariableAttributes(unit="s", description="Simulation time", quantity="Time")))
     for v in model.parameters:
         add(Kind.PARAMETER, v, False)
     if model.events:
         for v in model.events.discrete:
             add(Kind.DISCRETE, v, v.name in model.outputs)
         for name, start in zip(model.events.hidden_names, model.events.hidden_starts):
-            rows.append(TableEntry(len(rows), name, Kind.DISCRETE, start, "", "", False, exported=False))
+            rows.append(TableEntry(len(rows), name, Kind.DISCRETE, start, False, exported=False))
     for v in model.calculated_parameters:
         add(Kind.CALCULATED_PARAMETER, v, False)
     state_refs = {}
@@ -162,8 +154,10 @@ def variable_table(model: ExplicitModel) -> VariableTable:
             initial = "calculated"
         add(Kind.STATE, v, v.name in model.outputs, initial_override=initial)
     for v in model.states:
-        rows.append(TableEntry(len(rows), f"der({v.name})", Kind.DERIVATIVE, 0.0, _derivative_unit(v.unit),
-                               f"Time derivative of {v.name}", False, state_refs[v.name]))
+        attributes = VariableAttributes(unit=_derivative_unit(v.attributes.unit),
+                                        description=f"Time derivative of {v.name}")
+        rows.append(TableEntry(len(rows), f"der({v.name})", Kind.DERIVATIVE, 0.0, False, attributes,
+                               state_refs[v.name]))
     for v in model.inputs:
         add(Kind.INPUT, v, False)
     first_indicator = len(model.algebraics) - (model.events.indicators.numel() if model.events else 0)
@@ -179,11 +173,17 @@ def _c_number(value: float | None, default: str) -> str:
     return default if value is None else repr(float(value))
 
 
+def _c_attributes(attributes: VariableAttributes) -> str:
+    """The ``VariableAttributes`` initialiser (fmu_core.h) of one variable."""
+    return (f"{{{_C_TYPES[attributes.type_name]}, {_c_number(attributes.minimum, '-INFINITY')}, "
+            f"{_c_number(attributes.maximum, 'INFINITY')}, {_c_number(attributes.nominal, '1.0')}, "
+            f"{int(attributes.final)}}}")
+
+
 def write_variable_attributes(table: VariableTable, folder: Path) -> Path:
     """Write ``model_variables.c``: each variable's type, range, nominal and finality, by value
     reference, for the wrapper's checks (``MODEL_VARIABLE_ATTRIBUTES`` in fmu_core.h)."""
-    rows = [f"    {{{_C_TYPES[e.type_name]}, {_c_number(e.minimum, '-INFINITY')}, {_c_number(e.maximum, 'INFINITY')}, "
-            f"{_c_number(e.nominal, '1.0')}, {int(e.final)}}}, /* {e.name} */" for e in table.entries]
+    rows = [f"    {_c_attributes(entry.attributes)}, /* {entry.name} */" for entry in table.entries]
     path = folder / "model_variables.c"
     path.write_text("/* Generated by dipc-suite from the variable table; do not edit. */\n"
                     "#include <math.h>\n#include \"fmu_core.h\"\n\n"
