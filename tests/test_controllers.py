@@ -7,7 +7,10 @@ and chirp signals.
 """
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -101,6 +104,50 @@ def test_a_riccati_equation_without_a_stabilising_solution_is_refused(upright):
     a, b = upright
     with pytest.raises(ValueError, match="no stabilising solution"):
         stabilising_riccati_solution(a, b, np.diag([0.0, 100.0, 100.0, 0.0, 0.0, 0.0]), np.array([[0.01]]))
+
+
+@pytest.mark.parametrize("poles", [(-1.5, -2.0, -2.5, -3.0, -3.5, -4.0), (-0.5, -0.6, -0.7, -0.8, -0.9, -1.0),
+                                   (-0.1, -1.0, -3.0, -10.0, -30.0, -100.0)])
+def test_the_numpy_pole_placement_equals_scipys(upright, poles):
+    """The controllers place poles with numpy alone (no scipy.signal import in the FMU);
+    scipy.signal.place_poles is the truth. With one input the gain is unique, so both differ by
+    round-off times the conditioning of the eigenvector matrix: 1e-10 relative per entry holds
+    with margin (~3e-11 seen for the clustered poles, ~1e-13 for the defaults)."""
+    from scipy.signal import place_poles
+
+    from cosim.controllers.controller_base import pole_placement_gain
+
+    a, b = upright
+    np.testing.assert_allclose(pole_placement_gain(a, b, poles), place_poles(a, b, np.array(poles)).gain_matrix,
+                               rtol=1e-10, atol=0)
+
+
+#: Designs the gain from the modules and linearisation of a controller FMU's resources/, imported
+#: top-level as inside the FMU, then prints the scipy modules that were loaded, as JSON.
+RESOURCES_DESIGN_SCRIPT = """
+import json, sys
+from controller_base import LINEARISATION_FILE, load_linearisation
+from pole_placement import DEFAULT_POLES, pole_placement_gain
+pole_placement_gain(*load_linearisation(LINEARISATION_FILE), DEFAULT_POLES)
+print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] == "scipy")))
+"""
+
+
+def test_the_pole_placement_fmu_designs_its_gain_without_scipy(controllers, tmp_path):
+    """Importing scipy.signal would cost every start of the FMU more than its whole simulation."""
+    resources = Path(extract(str(controllers["PolePlacementController"]), str(tmp_path / "unzipped"))) / "resources"
+    run = subprocess.run([sys.executable, "-c", RESOURCES_DESIGN_SCRIPT], cwd=resources, capture_output=True,
+                         text=True, timeout=60, env={"PYTHONPATH": str(resources), "PATH": "/usr/bin:/bin"})
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout) == []
+
+
+def test_a_repeated_pole_is_refused(upright):
+    """One input places each closed-loop pole once (the eigenvectors of a repeated pole coincide)."""
+    from cosim.controllers.controller_base import pole_placement_gain
+
+    with pytest.raises(ValueError, match=r"poles must be distinct .*got -2 \[1/s\] more than once"):
+        pole_placement_gain(*upright, (-1.0, -2.0, -2.0, -3.0, -4.0, -5.0))
 
 
 @pytest.mark.parametrize("poles", [(-1.5, -2.0, -2.5, -3.0, -3.5, -4.0), (-1.0, -2.0, -3.0, -4.0, -5.0, -6.0)])

@@ -6,7 +6,8 @@ rad, m/s, rad/s, rad/s), takes a cart set-point ``x_ref`` (m) and commands the c
 start of the step and held over it (zero-order hold).
 
 Inside a controller FMU this module sits top-level in ``resources/`` next to the controller's
-module, so it depends only on numpy (and scipy for pole placement), never on the ``cosim`` package.
+module, so it depends only on numpy (no scipy: its import would cost every start), never on the
+``cosim`` package.
 """
 from __future__ import annotations
 
@@ -134,13 +135,44 @@ def stabilising_riccati_solution(a: np.ndarray, b: np.ndarray, q: np.ndarray, r:
 
 
 def pole_placement_gain(a: np.ndarray, b: np.ndarray, poles) -> np.ndarray:
-    """Gain ``K`` (1x6) placing the eigenvalues of ``A - bK`` at ``poles`` (1/s)."""
-    from scipy.signal import place_poles  # here: importing scipy.signal costs the dipc command line 0.8 s
+    """Gain ``K`` (1xn) placing the eigenvalues of ``A - bK`` at the distinct real ``poles`` (1/s),
+    with numpy alone.
 
+    Importing scipy.signal costs a controller FMU, and with it every ``dipc simulate``, 0.6 s.
+    With one input the gain is unique, and this is how ``scipy.signal.place_poles`` computes it
+    for one input (Kautsky, Nichols and Van Dooren 1985, whose iteration only acts with several
+    inputs): with ``b = [U0 U1] [z; 0]``, the closed-loop eigenvector of pole ``p`` spans the
+    kernel of ``U1'(A - pI)``; from the eigenvectors ``X``, ``A - bK = X diag(poles) X^-1``
+    gives ``K``. Agrees with ``place_poles`` to 1e-10 relative (tests).
+
+    Raises
+    ------
+    ValueError
+        When a pole is not negative or repeats (one input places each pole once), or the poles
+        cannot be placed (the eigenvectors are dependent: a mode the force does not reach).
+    """
+    poles = np.asarray(poles, dtype=float)
     unstable = [f"pole{index} = {pole:g}" for index, pole in enumerate(poles, start=1) if not pole < 0]
     if unstable:
         raise ValueError(f"closed-loop poles must be negative (a stable loop), got {', '.join(unstable)} [1/s]")
-    return place_poles(a, b, np.asarray(poles, dtype=float)).gain_matrix
+    repeated = sorted({f"{pole:g}" for pole in poles if np.count_nonzero(poles == pole) > 1})
+    if repeated:
+        raise ValueError(f"closed-loop poles must be distinct (one input places each once), got "
+                         f"{', '.join(repeated)} [1/s] more than once")
+    basis, triangle = np.linalg.qr(b, mode="complete")
+    complement = basis[:, 1:]
+    eigenvectors = []
+    for pole in poles:
+        # the last column of the complete QR of M' spans the kernel of M (n-1 rows)
+        kernel = np.linalg.qr((complement.T @ (a - pole * np.eye(a.shape[0]))).T, mode="complete")[0][:, -1]
+        eigenvectors.append(kernel)
+    eigenvectors = np.column_stack(eigenvectors)
+    try:
+        closed_loop = np.linalg.solve(eigenvectors.T, np.diag(poles) @ eigenvectors.T).T
+    except np.linalg.LinAlgError as error:
+        raise ValueError("the poles cannot be placed: their closed-loop eigenvectors are dependent "
+                         "(a mode the force does not reach?)") from error
+    return np.linalg.solve(triangle[:1, :], basis[:, :1].T @ (a - closed_loop))
 
 
 class PendulumController(Fmi2Slave):

@@ -1,8 +1,9 @@
 """Pole-placement controller FMU: closed-loop eigenvalues as parameters.
 
-The gain comes from scipy.signal.place_poles on the plant linearisation shipped in the FMU's
-resources; the six poles must be real, negative and distinct (a real gain needs conjugate
-pairs, and the parameters are scalars).
+The gain comes from :func:`controller_base.pole_placement_gain` (numpy; equal to
+scipy.signal.place_poles) on the plant linearisation shipped in the FMU's resources; the six
+poles must be real, negative and distinct (a real gain needs conjugate pairs, and the
+parameters are scalars).
 """
 from __future__ import annotations
 
