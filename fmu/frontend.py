@@ -19,10 +19,13 @@ Six pymoca 0.12 defects are worked around here, each with a test in
 - a syntax error in a lazily parsed library file does not name the file:
   :func:`_name_library_syntax_errors`;
 - a modifier's right-hand side is taken in the modified component's scope (``sub(g = g)``
-  binds ``sub.g`` to itself, not to the enclosing ``g``): :func:`_keep_flat_modifier_names`.
+  binds ``sub.g`` to itself, not to the enclosing ``g``; ``sub(v = {g, 2*g})`` likewise), and a
+  binding's subscripts are dropped (``q = p[2]`` becomes ``q = p``):
+  :func:`_keep_flat_modifier_names` (tests in ``tests/test_modifier_scope.py``).
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import re
 import sys
@@ -511,13 +514,18 @@ def _keep_flat_modifier_names() -> None:
     the flat ``g`` (MLS 7.2.4), but ``flatten_to_tree`` then walks every binding once more and
     prefixes its names with the component's own prefix, so the binding becomes ``sub.g = sub.g``.
     The names pymoca already resolved are marked here and left alone by that walk; the names it
-    did not resolve (a declaration's own binding inside an array, say) still get the prefix.
+    did not resolve (``time``, a loop index) still get the prefix. pymoca resolves no name in an
+    array (``sub(v = {g, 2*g})``, ``sub(v = 2*{g, g})``) and drops the subscripts of the names it
+    resolves (``q = p[2]`` and ``y = 2*s.x[2]`` become ``q = p`` and ``y = 2*s.x``): the names of
+    arrays and subscripted names are resolved here the same way, in the modification's scope,
+    their subscripts kept.
     """
     original_to_ast_value = _flattening._to_ast_value
     if getattr(original_to_ast_value, "dipc_patched", False):
         return
     original_rewrite = _flattening._rewrite_expression_crefs
     original_enter = _flattening.ComponentRefFlattener.enterComponentRef
+    original_resolve_attribute = _flattening._resolve_modification_attribute
 
     def to_ast_value(value):
         result = original_to_ast_value(value)
@@ -526,12 +534,36 @@ def _keep_flat_modifier_names() -> None:
         return result
 
     def rewrite_expression_crefs(expression, *args):
+        """pymoca's renaming of an expression's names to flat ones, into arrays and subscripts too
+        (``expression`` may be an ``Array``); pymoca recurses through this module attribute, so
+        nested expressions come here as well."""
+        if isinstance(expression, pymoca.ast.Array):  # pymoca renames an expression's operands in place
+            expression = pymoca.ast.Expression(operator="{}", operands=expression.values)
         references = [operand for operand in expression.operands if isinstance(operand, pymoca.ast.ComponentRef)]
         children = [id(reference.child) for reference in references]
+        subscripts = [_merged_subscripts(reference) for reference in references]
         original_rewrite(expression, *args)
-        for reference, child in zip(references, children):
+        for reference, child, merged in zip(references, children, subscripts):
             if id(reference.child) != child:  # pymoca gives a resolved name a new (empty) child list
                 reference.dipc_flat_name = True
+            if id(reference.child) != child and merged:
+                reference.indices = merged
+                for subscript in merged:  # p[n]: n in the same scope as p
+                    rewrite_expression_crefs(pymoca.ast.Expression(operator="[]", operands=subscript), *args)
+        for operand in expression.operands:
+            if isinstance(operand, pymoca.ast.Array):
+                rewrite_expression_crefs(operand, *args)
+
+    def resolve_modification_attribute(symbol, arg, *, flat_class, guard, opts) -> None:
+        original_resolve_attribute(symbol, arg, flat_class=flat_class, guard=guard, opts=opts)
+        written = arg.value.modifications[0]
+        if isinstance(written, pymoca.ast.Array) or (
+                isinstance(written, pymoca.ast.ComponentRef) and _merged_subscripts(written)):
+            scope = arg.scope if isinstance(arg.scope, pymoca.tree.InstanceClass) else symbol.parent_instance
+            value = copy.deepcopy(written)  # the parsed tree's own node: other models flatten it again
+            rewrite_expression_crefs(pymoca.ast.Expression(operator="()", operands=[value]),  # pymoca's scope,
+                                     scope, symbol.parent_instance, flat_class, guard, opts)  # as for an expression
+            setattr(symbol, arg.value.component.name, value)
 
     def enter_component_ref(self, tree) -> None:
         if getattr(tree, "dipc_flat_name", False):
@@ -543,7 +575,20 @@ def _keep_flat_modifier_names() -> None:
     to_ast_value.dipc_patched = True
     _flattening._to_ast_value = to_ast_value
     _flattening._rewrite_expression_crefs = rewrite_expression_crefs
+    _flattening._resolve_modification_attribute = resolve_modification_attribute
     _flattening.ComponentRefFlattener.enterComponentRef = enter_component_ref
+
+
+def _merged_subscripts(reference) -> list:
+    """The subscripts of ``s.x[2]`` as its flat name ``s.x`` takes them: the parts' subscript lists
+    in order (``[[None], [2]]``, as pymoca merges them in equations); ``[]`` for none."""
+    merged, part = [], reference
+    while True:
+        merged += [list(subscripts) for subscripts in part.indices]
+        if not part.child:
+            break
+        part = part.child[0]
+    return merged if any(index is not None for subscripts in merged for index in subscripts) else []
 
 
 _record_final_modifications()

@@ -15,6 +15,8 @@ Each patch is small and wraps pymoca's own code rather than replacing it; each h
 - an ``assert(condition, message)`` equation stops the generator: assertions are collected into
   ``model.assertions`` as (condition, message) pairs for the FMU to check;
 - a function of a package (``P.f``) gives CasADi a dotted Function name, which it refuses;
+- a name in an array (``{g, 2*g}``, in an equation or a binding) is a bare ``KeyError``: pymoca
+  looks an array's elements up among the nodes already translated, where names are not;
 - nested ``for`` equations are not supported (and every loop becomes a CasADi map that the
   SX expansion has to undo): for-equations with ranges known at translation time are unrolled
   in the flattened tree, the index replaced by its value.
@@ -53,6 +55,7 @@ def apply() -> None:
     _wrap_exit_expression()
     _wrap_exit_class()
     _wrap_get_function()
+    _wrap_exit_array()
     _unroll_for_equations()
     _applied = True
 
@@ -157,6 +160,27 @@ def _wrap_get_function() -> None:
         return original(self, function_name)
 
     generator.Generator.get_function = get_function
+
+
+def _wrap_exit_array() -> None:
+    """An array's names translated on demand, as pymoca does for an expression's operands; an
+    array of symbolic elements is a CasADi vector (matrix for an array of vectors), which
+    arithmetic and equations take, where pymoca's Python list would not be."""
+    def exit_array(self, tree):
+        elements = [self.get_mx(value) if isinstance(value, ast.ComponentRef) else self.src[value]
+                    for value in tree.values]
+        if not any(isinstance(element, ca.MX) for element in elements):
+            self.src[tree] = elements  # numbers (or lists of them): pymoca's own list
+            return
+        columns = [ca.MX(element if isinstance(element, ca.MX) else ca.DM(element)) for element in elements]
+        if all(column.is_scalar() for column in columns):
+            self.src[tree] = ca.vertcat(*columns)
+        elif all(column.is_column() for column in columns):  # {{a, b}, {c, d}}: rows
+            self.src[tree] = ca.horzcat(*columns).T
+        else:
+            self.src[tree] = elements
+
+    generator.Generator.exitArray = exit_array
 
 
 def _unroll_for_equations() -> None:

@@ -107,3 +107,15 @@ def test_vector_products(declaration, product, expected):
     residual = ca.Function("r", y + constants, [ca.vertcat(*dae.equations)])
     solution = -residual(*[0.0] * len(y), *[c.value for c in dae.constants])
     assert [float(value) for value in ca.vertsplit(solution)] == expected
+
+
+@pytest.mark.parametrize("right_hand_side, expected", [
+    ("{g, 2*g}", [3.0, 6.0]),
+    ("2*{g, -1}", [6.0, -2.0]),  # an array in arithmetic: a CasADi vector, not a Python list
+    ("{{g, 1}, {2, 2*g}}*{1, 10}", [3.0 + 10.0, 2.0 + 60.0]),  # rows of names: a matrix
+])
+def test_names_in_an_array(right_hand_side, expected):
+    """pymoca looked an array's elements up among the nodes it had translated, where names are not
+    (a bare KeyError 'g')."""
+    source = f"model M parameter Real g; Real w[2]; equation der(w) = {right_hand_side}; end M;"
+    assert residual_at(source, w=[0.0, 0.0], g=3.0, **{"der(w)": [0.0, 0.0]}) == [-e for e in expected]
