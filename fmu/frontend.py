@@ -200,16 +200,22 @@ class ModelicaPackage:
 
     def check_types(self, qualified_name: str) -> None:
         """Refuse a dotted name that names nothing, a Boolean in arithmetic, a number where a
-        Boolean belongs, and an equation between a Boolean and a number (pymoca checks none).
+        Boolean belongs, an equation between a Boolean and a number, and a parameter or constant
+        whose binding depends on itself (pymoca checks none).
 
         Raises
         ------
         UnsupportedModelError
-            ``file:line: model: type mismatch: ...``, at the first use of the offending name.
+            ``file:line: model: type mismatch: ...``, at the first use of the offending name;
+            ``file:line: model: the binding of ... depends on itself: k -> k``, at the binding.
         """
         from .errors import UnsupportedModelError
 
         flat = self._flat_class(qualified_name)
+        cycle = _binding_cycle(flat.symbols)
+        if cycle:  # pymoca takes k = k (extends Base(k = k)) as a binding, a = b, b = a too
+            raise UnsupportedModelError(f"{_where_bound(self, qualified_name, cycle)}{qualified_name}: "
+                                        f"{_cycle_text(cycle, flat.symbols)}")
         equations = list(_equations(flat.equations + flat.initial_equations))
         for reference in _unresolved_references(equations):  # pymoca would read x.z as x
             where = _where(self, qualified_name, reference, in_equations=True)
@@ -669,22 +675,20 @@ def explain_failure(package: ModelicaPackage, model_name: str, error: Exception)
 
 
 def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: bool = False,
-           token: re.Pattern | None = None) -> str:
+           token: re.Pattern | None = None, component: str = "") -> str:
     """``file:line: `` of the first use of ``name`` (or the first match of ``token``) in the model,
-    its base classes or a function of the package (in an equation section if ``in_equations``),
-    else ``""``."""
+    its base classes, the classes of the components along the flat name ``component``
+    (``middle.body``: Middle's, then Falling's) or a function of the package (in an equation
+    section if ``in_equations``), else ``""``."""
     token = token or re.compile(r"(?<![\w.])" + re.escape(name) + r"(?![\w])")
-    classes, seen = [model_name.split(".")[-1]], set()
     model = package.model_class(model_name)
-    pending = [model]
-    while pending:  # the model, then its base classes, by name (where their text is searched)
-        cls = pending.pop()
-        for extends in cls.extends:
-            base = _lookup_class(cls, str(extends.component))
-            if base is not None and base.name not in seen:
-                seen.add(base.name)
-                classes.append(base.name)
-                pending.append(base)
+    classes = [model_name.split(".")[-1]] + [base.name for base in _base_classes(model)]
+    scope = model
+    for part in component.split(".") if component else []:  # where a component's bindings are written
+        scope = _component_class(scope, part)
+        if scope is None:
+            break
+        classes += [cls.name for cls in [scope, *_base_classes(scope)] if cls.name not in classes]
     classes += [name for name in _function_names(package.tree) if name not in classes]  # pymoca flattens calls in
     for class_name in classes:
         header = re.compile(rf"^\s*(?:\w+\s+)*{_CLASS_KEYWORDS}\s+{re.escape(class_name)}\b")
@@ -702,6 +706,85 @@ def _where(package: ModelicaPackage, model_name: str, name: str, in_equations: b
                 if in_section and token.search(code) and not re.match(r"^\s*end\s+\w+\s*;", code):
                     return f"{path}:{number}: "
     return ""
+
+
+def _base_classes(cls) -> list:
+    """The classes ``cls`` extends, directly or through others, each once."""
+    found, pending = [], [cls]
+    while pending:
+        current = pending.pop()
+        for extends in current.extends:
+            base = _lookup_class(current, str(extends.component))
+            if base is not None and all(base is not known for known in found):
+                found.append(base)
+                pending.append(base)
+    return found
+
+
+def _component_class(cls, name: str):
+    """The class of the component ``name`` declared in ``cls`` or a class it extends, or None."""
+    for declaring in [cls, *_base_classes(cls)]:
+        symbol = declaring.symbols.get(name)
+        if symbol is not None:
+            return _lookup_class(declaring, str(symbol.type))
+    return None
+
+
+def _where_bound(package: ModelicaPackage, model_name: str, cycle: list[str]) -> str:
+    """``file:line: `` of the binding of ``cycle[0]`` that names ``cycle[1]`` (``k = k`` in
+    ``extends Base(k = k)``, ``a = 2*b``), else of its declaration, else ``""``."""
+    bound, named = cycle[0], cycle[1 % len(cycle)]
+    component, _, short = bound.rpartition(".")
+    binding = re.compile(rf"(?<![\w.]){re.escape(short)}\s*=(?!=)[^;]*?(?<!\w){re.escape(named.split('.')[-1])}"
+                         r"(?!\w)")
+    return (_where(package, model_name, short, token=binding, component=component)
+            or _where(package, model_name, short, component=component))
+
+
+def _binding_cycle(symbols: dict) -> list[str]:
+    """Flat names of parameters and constants whose bindings depend on each other in a cycle,
+    in dependency order (``[a, b]`` for a = b, b = 2*a; ``[k]`` for k = k), the first found in
+    declaration order; ``[]`` when there is none."""
+    bound = {name for name, symbol in symbols.items()
+             if {"parameter", "constant"} & set(symbol.prefixes) and isinstance(symbol.value, pymoca.ast.Node)}
+    depends_on = {name: [reference for reference in _names_in(symbols[name].value) if reference in bound]
+                  for name in bound}
+    done: set[str] = set()
+    for root in (name for name in symbols if name in bound and name not in done):
+        path, successors = [root], [iter(depends_on[root])]
+        while path:  # depth first; a name met again on the path closes a cycle
+            successor = next(successors[-1], None)
+            if successor is None:
+                done.add(path.pop())
+                successors.pop()
+            elif successor in path:
+                return path[path.index(successor):]
+            elif successor not in done:
+                path.append(successor)
+                successors.append(iter(depends_on[successor]))
+    return []
+
+
+def _names_in(node) -> list[str]:
+    """The flat names an expression uses, those in subscripts included."""
+    names = []
+    for reference in _references(node):
+        names.append(reference.name)
+        for subscript in (index for indices in reference.indices for index in indices):
+            if isinstance(subscript, pymoca.ast.Node):
+                names += _names_in(subscript)
+    return names
+
+
+def _cycle_text(cycle: list[str], symbols: dict) -> str:
+    """``the binding of parameter k depends on itself: k -> k``, or ``the bindings of parameters
+    a, b depend on each other in a cycle: a -> b -> a``."""
+    kinds = {"constant" if "constant" in symbols[name].prefixes else "parameter" for name in cycle}
+    kind = kinds.pop() if len(kinds) == 1 else "parameter and constant"
+    arrow = " -> ".join(cycle + cycle[:1])
+    if len(cycle) == 1:
+        return f"the binding of {kind} {cycle[0]} depends on itself: {arrow}"
+    return f"the bindings of {kind}s {', '.join(cycle)} depend on each other in a cycle: {arrow}"
 
 
 def _function_names(scope) -> list[str]:
@@ -742,19 +825,20 @@ def _equations(equations):
 def _unresolved_references(equations):
     """Dotted names left in the flat equations: pymoca resolves every name it knows to one flat
     name, so a ``ComponentRef`` that still has a child names nothing."""
-    def visit(node):
-        if isinstance(node, pymoca.ast.ComponentRef):
-            if node.child:
-                yield str(node)
-            return
-        for attribute in ("left", "right", "operands", "conditions", "expressions", "values"):
-            value = getattr(node, attribute, None)
-            for item in value if isinstance(value, list) else [value]:
-                if isinstance(item, pymoca.ast.Node):
-                    yield from visit(item)
-
     for equation in equations:
-        yield from visit(equation)
+        yield from (str(reference) for reference in _references(equation) if reference.child)
+
+
+def _references(node):
+    """The names (``ComponentRef``) in an equation or expression, a dotted name as one."""
+    if isinstance(node, pymoca.ast.ComponentRef):
+        yield node
+        return
+    for attribute in ("left", "right", "operands", "conditions", "expressions", "values"):
+        value = getattr(node, attribute, None)
+        for item in value if isinstance(value, list) else [value]:
+            if isinstance(item, pymoca.ast.Node):
+                yield from _references(item)
 
 
 def _binding_types(name: str, symbol) -> None:

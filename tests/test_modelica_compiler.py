@@ -15,10 +15,12 @@ from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from fmu.build import build_models
 from fmu.errors import UnsupportedModelError
 from fmu.frontend import load_package
 from fmu.linearise import linearise
 from fmu.symbolic import explicit_model
+from model_files import write_model
 
 REPO = Path(__file__).resolve().parents[1]
 COMPILER_TESTS = Path(__file__).resolve().parent / "modelica" / "CompilerTests"
@@ -255,6 +257,62 @@ def test_a_start_value_depending_on_a_variable_is_refused(tmp_path):
     with pytest.raises(UnsupportedModelError, match=r"variable 'x': start or binding value .* depends on variables"):
         compile_source(tmp_path, "model M Real x(start = v); Real v(start = 1, fixed = true); "
                                  "equation der(x) = v; der(v) = -x; end M;")
+
+
+# A base class, and a class with a parameter cycle of its own, for the models that bind a
+# parameter to itself (lines 1 to 13 of Broken.mo; the model under test starts on line 14).
+CYCLE_PACKAGE = """package P
+  model Base "Moves at rate k"
+    parameter Real k = 1 "Rate, in m/s";
+    Real x(start = 0, fixed = true) "Position, in m";
+  equation
+    der(x) = k;
+  end Base;
+  model Pair "a = b, b = 2*a"
+    parameter Real a = b;
+    parameter Real b = 2*a;
+  equation
+  end Pair;
+  // the model under test:
+{model}
+end P;
+"""
+
+
+@pytest.mark.parametrize("model, message", [
+    ("  model M\n    parameter Real k;\n    extends Base(k = k);\n  end M;",  # k of M is the k of Base
+     r"Broken\.mo:16: P\.M: the binding of parameter k depends on itself: k -> k$"),
+    ("  model M\n    extends Base(k = k);\n  end M;",
+     r"Broken\.mo:15: P\.M: the binding of parameter k depends on itself: k -> k$"),
+    ("  model M\n    Base sub(k = sub.k);\n  end M;",
+     r"Broken\.mo:15: P\.M: the binding of parameter sub\.k depends on itself: sub\.k -> sub\.k$"),
+    ("  model M\n    parameter Real a = 1;\n    parameter Real b = 2 + c;\n    parameter Real c = 3*b;\n"
+     "    Base sub(k = a + b);\n  end M;",  # a and sub.k depend on the cycle but are not in it
+     r"Broken\.mo:16: P\.M: the bindings of parameters b, c depend on each other in a cycle: b -> c -> b$"),
+    ("  model M\n    constant Real a = b + 1;\n    constant Real b = a - 1;\n    Base sub(k = a);\n  end M;",
+     r"Broken\.mo:15: P\.M: the bindings of constants a, b depend on each other in a cycle: a -> b -> a$"),
+    ("  model M\n    Pair pair;\n    Base sub(k = pair.a);\n  end M;",  # written in Pair, line 9
+     r"Broken\.mo:9: P\.M: the bindings of parameters pair\.a, pair\.b depend on each other in a cycle: "
+     r"pair\.a -> pair\.b -> pair\.a$"),
+])
+def test_a_parameter_binding_that_depends_on_itself_is_refused(tmp_path, model, message):
+    """pymoca takes k = k and a = b, b = 2*a as bindings; Modelica forbids a parameter or
+    constant whose binding depends on itself. The error names the file, the line of the binding
+    and the variables of the cycle."""
+    folder = write_model(tmp_path / "src", CYCLE_PACKAGE.format(model=model))
+    report = build_models(folder, tmp_path / "out", ["P.M"])
+    assert not report.built
+    with pytest.raises(UnsupportedModelError, match=message):
+        raise report.failures[0].error
+
+
+def test_a_parameter_bound_to_the_enclosing_parameter_of_the_same_name_is_no_cycle(tmp_path):
+    """sub(k = k) binds sub.k to the enclosing k (MLS 7.2.4): a binding, not a cycle (the built
+    FMU's motion is checked in tests/test_modifier_scope.py)."""
+    model = "  model M\n    parameter Real k = 3;\n    Base sub(k = k);\n  end M;"
+    package = load_package(write_model(tmp_path, CYCLE_PACKAGE.format(model=model)))
+    package.check_types("P.M")
+    assert package._flat_class("P.M").symbols["sub.k"].value.name == "k"
 
 
 @pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
