@@ -26,6 +26,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
+from collections.abc import Callable
 from ctypes import c_double
 from pathlib import Path
 
@@ -219,6 +220,26 @@ def format_table(figures: dict) -> str:
     return "\n".join(lines)
 
 
+def measure_and_write(program: str, measure: Callable[[], dict], format_table: Callable[[dict], str],
+                      folder: Path, name: str) -> int:
+    """The tail of a co-simulation benchmark's command line: run ``measure``, then write its
+    figures and their table to ``folder/NAME.json`` and ``folder/NAME.txt`` (and print the table).
+
+    Returns
+    -------
+    int
+        Exit status: 0 when it ran (targets are reported, not enforced); 1 when an FMU is
+        missing or a run failed, the reason printed on stderr after ``program``.
+    """
+    try:
+        figures = measure()
+    except (FileNotFoundError, RuntimeError, ValueError) as error:
+        print(f"{program}: {error}", file=sys.stderr)
+        return 1
+    write_figures(folder, name, figures, format_table(figures))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; exit 0 when it ran (targets are reported, not enforced), 1 on error."""
     parser = argparse.ArgumentParser(prog="python -m cosim.bench", description=__doc__.splitlines()[0])
@@ -226,17 +247,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plants", type=Path, default=Path("build/fmus"), help="plant FMU folder (dipc build)")
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args(argv)
-    try:
+
+    def measure() -> dict:
         plant = find_plant_fmu(args.plants, "InvertedDoublePendulum")
         controller = args.plants / "controllers" / "LqrController.fmu"
         if not controller.is_file():
             controller = next(p for p in build_controllers(args.plants, args.out / "build") if p.stem == "LqrController")
-        figures = run_benchmark(plant, controller, args.repeats)
-    except (FileNotFoundError, RuntimeError, ValueError) as error:
-        print(f"cosim.bench: {error}", file=sys.stderr)
-        return 1
-    write_figures(args.out, "cosim", figures, format_table(figures))
-    return 0
+        return run_benchmark(plant, controller, args.repeats)
+
+    return measure_and_write("cosim.bench", measure, format_table, args.out, "cosim")
 
 
 if __name__ == "__main__":

@@ -33,9 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu.files import write_figures
-
 from . import native_loop
+from .bench import measure_and_write
 from .config import Component, Scenario, SystemConfig
 from .controllers import find_plant_fmu
 from .controllers.native import NATIVE_SUBFOLDER, build_native_controllers, native_design, native_start_values
@@ -260,18 +259,16 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.out is None:
         parser.error("--out is required")
-    try:
+
+    def measure() -> dict:
         plant = find_plant_fmu(args.fmus, "InvertedDoublePendulum").resolve()
         build_native_controllers(args.fmus)
         controller = (args.fmus / NATIVE_SUBFOLDER / "fmi2" / "LqrController.fmu").resolve()
         python_controller = args.fmus / "controllers" / "LqrController.fmu"
-        figures = run_benchmark(plant, controller, python_controller if python_controller.is_file() else None,
-                                args.repeats)
-    except (FileNotFoundError, RuntimeError, ValueError) as error:
-        print(f"cosim.native_bench: {error}", file=sys.stderr)
-        return 1
-    write_figures(args.out, "native", figures, format_table(figures))
-    return 0
+        return run_benchmark(plant, controller, python_controller if python_controller.is_file() else None,
+                             args.repeats)
+
+    return measure_and_write("cosim.native_bench", measure, format_table, args.out, "native")
 
 
 if __name__ == "__main__":
