@@ -12,7 +12,8 @@ process, cases interleaved, the fastest of ``--repeats`` counting:
 - ``libcosim``: OSP libcosim (libcosimpy) on the same pair, Jacobi (its fixed-step algorithm),
   in a child process (native code that may crash), its ``simulate_until`` alone timed;
 
-then, as whole processes, ``dipc simulate`` of a 60 s native closed loop writing CSV against a
+the writing of the native run's recording as CSV and as Parquet against its stepping; then, as
+whole processes, ``dipc simulate`` of a 60 s native closed loop writing CSV against a
 Python script driving libcosim through the same 60 s and writing the same signals as CSV.
 
 Ratios (targets): ``native_loop / fmi_floor`` <= 1.5; ``libcosim / native_loop`` >= 5;
@@ -39,7 +40,7 @@ from .config import Component, Scenario, SystemConfig
 from .controllers import find_plant_fmu
 from .controllers.native import NATIVE_SUBFOLDER, build_native_controllers, native_design, native_start_values
 from .instance import FmuInstance, value_references
-from .master import CoSimulation
+from .master import CoSimulation, write_result
 
 STOP_TIME, STEP_SIZE, WHOLE_RUN_STOP_TIME = 10.0, 1e-3, 60.0  # s
 STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
@@ -60,6 +61,20 @@ def time_loop(system: SystemConfig, scenario: Scenario, native: bool) -> float:
         cosimulation.run()
         assert cosimulation.ran_natively is native
         return cosimulation.loop_seconds
+
+
+def time_writing(system: SystemConfig, scenario: Scenario, folder: Path) -> dict[str, float]:
+    """Seconds of writing the pair's native run (as ``dipc simulate --out`` does: encoded
+    through Arrow, written atomically), as CSV and as Parquet, each to a new file."""
+    with CoSimulation(system, scenario, native=True) as cosimulation:
+        recording = cosimulation.run_recording()
+    seconds = {}
+    for suffix in ("csv", "parquet"):
+        path = folder / f"run-{len(list(folder.iterdir()))}.{suffix}"
+        start = time.perf_counter()
+        write_result(recording, path)
+        seconds[suffix] = time.perf_counter() - start
+    return seconds
 
 
 def time_fmi_floor(system: SystemConfig, scenario: Scenario) -> float:
@@ -197,10 +212,15 @@ def run_benchmark(plant: Path, controller: Path, python_controller: Path | None,
         python_pair = SystemConfig((Component("controller", python_controller), plant_component))
         cases["python_lqr"] = lambda: time_loop(python_pair, scenario, native=False)
     seconds = {name: [] for name in cases}
-    for _ in range(repeats):
-        for name, case in cases.items():
-            seconds[name].append(case())
+    writing = {"csv": [], "parquet": []}
+    with tempfile.TemporaryDirectory() as folder:
+        for _ in range(repeats):
+            for name, case in cases.items():
+                seconds[name].append(case())
+            for suffix, taken in time_writing(native_pair, scenario, Path(folder)).items():
+                writing[suffix].append(taken)
     per_step = {name: min(runs) / scenario.step_count * 1e6 for name, runs in seconds.items()}
+    writing_seconds = {suffix: min(runs) for suffix, runs in writing.items()}
     with tempfile.TemporaryDirectory() as folder:
         whole = {"dipc_simulate": [], "libcosim": []}
         for _ in range(repeats):
@@ -217,7 +237,9 @@ def run_benchmark(plant: Path, controller: Path, python_controller: Path | None,
     return {"stop_time_s": STOP_TIME, "step_size_s": STEP_SIZE, "steps": scenario.step_count, "repeats": repeats,
             "whole_run_stop_time_s": WHOLE_RUN_STOP_TIME, "plant": str(plant), "controller": str(controller),
             "load_average": os.getloadavg(), "microseconds_per_step": per_step,
-            "whole_run_seconds": whole_seconds, "ratios": ratios,
+            "whole_run_seconds": whole_seconds, "ratios": ratios, "writing_seconds": writing_seconds,
+            "writing_over_native_stepping": {suffix: taken / (per_step["native_loop"] * scenario.step_count * 1e-6)
+                                             for suffix, taken in writing_seconds.items()},
             "targets_met": {"floor": ratios["native_over_floor"] <= TARGET_FLOOR_RATIO,
                             "libcosim": ratios["libcosim_over_native"] >= TARGET_LIBCOSIM_SPEED_UP,
                             "whole_run": ratios["dipc_simulate_over_libcosim_whole_run"] < 1.0}}
@@ -239,6 +261,10 @@ def format_table(figures: dict) -> str:
     lines.append(f"python loop / native loop = {ratios['python_loop_over_native']:.2f}"
                  + (f"; python LQR / native loop = {ratios['python_lqr_over_native']:.2f}"
                     if "python_lqr_over_native" in ratios else ""))
+    writing, over = figures["writing_seconds"], figures["writing_over_native_stepping"]
+    lines.append("writing the run (" + ", ".join(
+        f"{suffix} {writing[suffix] * 1e3:.1f} ms, {over[suffix]:.2f}x its native stepping" for suffix in writing)
+        + ")")
     whole = figures["whole_run_seconds"]
     lines.append(f"whole {figures['whole_run_stop_time_s']:g} s run writing CSV: dipc simulate {whole['dipc_simulate']:.2f} s, "
                  f"libcosim from a Python script {whole['libcosim']:.2f} s (dipc faster: {verdict[met['whole_run']]})")
