@@ -200,18 +200,26 @@ class ModelicaPackage:
 
     def check_types(self, qualified_name: str) -> None:
         """Refuse a dotted name that names nothing, a Boolean in arithmetic, a number where a
-        Boolean belongs, an equation between a Boolean and a number, and a parameter or constant
-        whose binding depends on itself (pymoca checks none).
+        Boolean belongs, an equation between a Boolean and a number, a parameter or constant
+        whose binding depends on itself (pymoca checks none), and an array of components (which
+        pymoca flattens into arrays that its CasADi translation cannot index).
 
         Raises
         ------
         UnsupportedModelError
             ``file:line: model: type mismatch: ...``, at the first use of the offending name;
-            ``file:line: model: the binding of ... depends on itself: k -> k``, at the binding.
+            ``file:line: model: the binding of ... depends on itself: k -> k``, at the binding;
+            ``file:line: model: sub is an array of components ...``, at its declaration.
         """
         from .errors import UnsupportedModelError
 
         flat = self._flat_class(qualified_name)
+        component_array = _component_array(flat.symbols)
+        if component_array:
+            component, _, short = component_array.rpartition(".")
+            raise UnsupportedModelError(
+                f"{_where(self, qualified_name, short, component=component)}{qualified_name}: {component_array} is "
+                "an array of components, which is not supported; declare the components one by one")
         cycle = _binding_cycle(flat.symbols)
         if cycle:  # pymoca takes k = k (extends Base(k = k)) as a binding, a = b, b = a too
             raise UnsupportedModelError(f"{_where_bound(self, qualified_name, cycle)}{qualified_name}: "
@@ -763,6 +771,16 @@ def _binding_cycle(symbols: dict) -> list[str]:
                 path.append(successor)
                 successors.append(iter(depends_on[successor]))
     return []
+
+
+def _component_array(symbols: dict) -> str | None:
+    """The flat name of the first array of components (``sub`` of ``Sub sub[2]``), or None:
+    pymoca gives a flat variable one dimension list per level of its name."""
+    for name, symbol in symbols.items():
+        for level, dimensions in enumerate(symbol.dimensions[:-1]):
+            if any(getattr(dimension, "value", dimension) is not None for dimension in dimensions):
+                return ".".join(name.split(".")[:level + 1])
+    return None
 
 
 def _names_in(node) -> list[str]:

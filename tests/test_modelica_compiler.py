@@ -259,8 +259,9 @@ def test_a_start_value_depending_on_a_variable_is_refused(tmp_path):
                                  "equation der(x) = v; der(v) = -x; end M;")
 
 
-# A base class, and a class with a parameter cycle of its own, for the models that bind a
-# parameter to itself (lines 1 to 13 of Broken.mo; the model under test starts on line 14).
+# A base class, and a class with a parameter cycle of its own, for the models below that bind a
+# parameter to itself or use an array of components (lines 1 to 13 of Broken.mo; the model under
+# test starts on line 14).
 CYCLE_PACKAGE = """package P
   model Base "Moves at rate k"
     parameter Real k = 1 "Rate, in m/s";
@@ -304,6 +305,16 @@ def test_a_parameter_binding_that_depends_on_itself_is_refused(tmp_path, model, 
     assert not report.built
     with pytest.raises(UnsupportedModelError, match=message):
         raise report.failures[0].error
+
+
+def test_an_array_of_components_is_a_clear_error(tmp_path):
+    """pymoca flattens Base sub[2] into arrays that its CasADi translation indexes out of bounds
+    (a bare CasADi assertion): refused, naming the declaration."""
+    model = "  model M\n    parameter Real g = 3;\n    Base sub[2](each k = g);\n  end M;"
+    folder = write_model(tmp_path / "src", CYCLE_PACKAGE.format(model=model))
+    with pytest.raises(UnsupportedModelError, match=r"Broken\.mo:16: P\.M: sub is an array of components, which "
+                                                    r"is not supported; declare the components one by one$"):
+        raise build_models(folder, tmp_path / "out", ["P.M"]).failures[0].error
 
 
 def test_a_parameter_bound_to_the_enclosing_parameter_of_the_same_name_is_no_cycle(tmp_path):
