@@ -415,6 +415,8 @@ class CoSimulation:
         """How many leading rows hold only finite values (one vectorised pass after the loop,
         rather than a check per step: an FMU that keeps stepping with non-finite outputs is
         caught all the same, with the time)."""
+        if np.isfinite(record.sum()):  # a NaN or an infinity makes the sum so: one cheap pass for the usual run
+            return len(record)
         finite = np.isfinite(record).all(axis=1)
         return len(record) if finite.all() else int(np.argmin(finite))
 

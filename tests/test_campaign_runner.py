@@ -125,6 +125,25 @@ parameters = { behaviour = [2, 0] }
         assert expected in messages[scenario.label], messages
 
 
+def test_a_diverging_closed_loop_fails_with_the_time_it_diverged(faulty_fmu, tmp_path):
+    # Euler on dx/dt = -k x with k = -1000 and h = 0.01: x_n = 11^n, the largest double is passed
+    # between n = 296 (11^296 = 1.79e308 * e^-0.006) and n = 297: infinite at t = 2.97 s.
+    campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
+[[scenarios]]
+name = "unstable"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 5.0
+step_size = 0.01
+parameters = { k = -1000.0 }
+"""))
+    run = run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    assert run.verdicts == {"fail": 1}
+    [record] = load_stored(tmp_path / "out", campaign.scenarios[0])["records"]
+    assert (record["element"], record["verdict"], record["measured"]) == ("finite", "fail", ["plant.x"])
+    assert "diverged at t = 2.97 s" in record["message"], record
+
+
 def test_a_worker_that_dies_after_storing_its_scenario_leaves_it_as_stored(faulty_fmu, tmp_path):
     # The window between a worker's records.json and its report: the stored verdict stands, and
     # only a scenario with nothing stored becomes an ERROR.

@@ -52,6 +52,7 @@ from tqdm import tqdm
 
 from cosim.config import Component, Scenario as CosimScenario, SystemConfig
 from cosim.controllers.native import plant_force_model, with_designed_gains
+from cosim.errors import DivergenceError
 from cosim.master import TIME_COLUMN, CoSimulation, Recording, encode_result
 from cosim.pool import InstancePool
 from fmu.files import FILE_MODE, write_atomically
@@ -348,16 +349,12 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
 
     With a controller that ``settles``, every plant state must end within the closed_loop
     tolerance (SI units) of the set-point: the cart at ``x_ref``, everything else 0. Otherwise
-    the run only has to reach the stop time with finite signals.
+    the run only has to reach the stop time. Either way a run whose signals become NaN or
+    infinite fails (the loop diverged: a result of the scenario, not an error of the suite).
     """
     scenario = outcome.scenario
     cosim_scenario = _cosim_scenario(scenario, plant, scenario.step_size, scenario.order)
     gains: dict[str, float] = {}
-    recording = _cosimulate(outcome, _system(scenario, plant, controller), cosim_scenario,
-                            lambda cosimulation: gains.update(_feedback_gain(cosimulation)))
-    outcome.frames["closed_loop"] = recording
-    if gains:
-        outcome.eigenvalues[scenario.label] = _eigenvalues(scenario, plant, gains)
     tolerance = scenario.tolerances.get("closed_loop", DEFAULT_SETTLING_TOLERANCE)
 
     def record(element, expected, measured, verdict, message, rule=tolerance) -> CheckRecord:
@@ -365,13 +362,17 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
                            measured=measured, tolerance=rule, verdict=verdict, message=message,
                            scenario=scenario.label)
 
-    final_time = float(recording[TIME_COLUMN][-1])
-    # Plant outputs only: a modified input's last row is NaN by design (nothing is applied after it).
-    not_finite = [s for s in cosim_scenario.extra_outputs if not np.isfinite(recording[s]).all()]
-    if not_finite:
-        outcome.records += _tagged([record("finite", "finite signals", not_finite, Verdict.FAIL,
-                                           f"signals become NaN or infinite: {not_finite}", None)], scenario)
+    try:
+        recording = _cosimulate(outcome, _system(scenario, plant, controller), cosim_scenario,
+                                lambda cosimulation: gains.update(_feedback_gain(cosimulation)))
+    except DivergenceError as diverged:
+        outcome.records += _tagged([record("finite", "finite signals", diverged.signals, Verdict.FAIL,
+                                           str(diverged), None)], scenario)
         return
+    outcome.frames["closed_loop"] = recording
+    if gains:
+        outcome.eigenvalues[scenario.label] = _eigenvalues(scenario, plant, gains)
+    final_time = float(recording[TIME_COLUMN][-1])
     set_point = {name: 0.0 for name in STATE_NAMES} | {"x": scenario.controller_parameters.get("x_ref", 0.0)}
     outcome.metrics = closed_loop_metrics(recording[TIME_COLUMN],
                                           {name: recording[f"plant.{name}"] for name in STATE_NAMES
