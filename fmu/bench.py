@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
-from .build import FMI_HEADERS, build_model, exporter_hash, find_compiler
+from .build import FMI_HEADERS, build_model, exporter_hash, find_compiler, select_models
 from .files import write_figures
 from .frontend import load_package
 
@@ -63,7 +63,7 @@ def _build_times(work: Path) -> dict[str, float]:
     package = load_package(MODELICA)
     seed = exporter_hash()
     times = {}
-    for name in package.model_names():
+    for name in select_models(package):  # what `dipc build` builds: components are not models to export
         for version in (2, 3):
             start = time.perf_counter()
             build_model(package, name, version, work / "fmus", seed, force=True)
