@@ -118,9 +118,6 @@ class ScenarioOutcome:
         ``"closed_loop"``; emptied by :meth:`encode`.
     encoded : dict of str to (str, bytes)
         Name -> (file suffix, content) of the frames, filled by :meth:`encode`.
-    files : dict of str to str
-        Name -> file (relative to the results directory) of the frames already written
-        there, by :func:`write_frames` in a local worker.
     eigenvalues : dict
         Label -> ``{"open_loop": [[re, im], ...], "closed_loop": [...]}`` (1/s).
     step_size_study : dict or None
@@ -143,7 +140,6 @@ class ScenarioOutcome:
     records: list[CheckRecord]
     frames: dict[str, pd.DataFrame | Recording] = field(default_factory=dict)
     encoded: dict[str, tuple[str, bytes]] = field(default_factory=dict)
-    files: dict[str, str] = field(default_factory=dict)
     eigenvalues: dict = field(default_factory=dict)
     step_size_study: dict | None = None
     metrics: dict = field(default_factory=dict)
@@ -152,8 +148,9 @@ class ScenarioOutcome:
     restart_worker: str | None = None
 
     def encode(self, trajectory_format: str) -> "ScenarioOutcome":
-        """Encode the frames into file contents (in the worker: the encoding is the costly part
-        of storing, and the main process, the only writer, then just writes bytes).
+        """Encode the frames into file contents, as :func:`store_outcome` does first (a Dask
+        worker that cannot see the results directory encodes them itself, the costly part of
+        storing, and the campaign process then only writes the bytes).
 
         Tubes are CSV, which the report reads; closed-loop runs take ``trajectory_format``.
         """
@@ -475,22 +472,6 @@ def _file_name(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_=." else "_" for c in name)
 
 
-def write_frames(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str) -> ScenarioOutcome:
-    """Write the scenario's frames into its folder and note them in ``outcome.files``; return
-    ``outcome``, its frames and their encoded contents dropped.
-
-    Called by :func:`store_outcome`, before it writes ``records.json``, the done marker.
-    """
-    folder = scenario_folder(out_dir, outcome.scenario)
-    folder.mkdir(parents=True, exist_ok=True)
-    for name, (file_format, content) in outcome.encode(trajectory_format).encoded.items():
-        path = folder / f"{_file_name(name.replace(':', '__'))}.{file_format}"
-        write_atomically(path, content)
-        outcome.files[name] = path.relative_to(out_dir).as_posix()
-    outcome.encoded = {}
-    return outcome
-
-
 def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: str) -> Path:
     """Write a scenario's frames, then its ``records.json`` (the done marker); return the
     path of the latter. :func:`log_stored` adds its line to ``campaign.log`` after it.
@@ -503,8 +484,13 @@ def store_outcome(out_dir: Path, outcome: ScenarioOutcome, trajectory_format: st
     reruns) or a complete one.
     """
     folder = scenario_folder(out_dir, outcome.scenario)
-    started = time.perf_counter()
-    files = write_frames(out_dir, outcome, trajectory_format).files
+    folder.mkdir(parents=True, exist_ok=True)
+    started, files = time.perf_counter(), {}
+    for name, (file_format, content) in outcome.encode(trajectory_format).encoded.items():
+        path = folder / f"{_file_name(name.replace(':', '__'))}.{file_format}"
+        write_atomically(path, content)
+        files[name] = path.relative_to(out_dir).as_posix()
+    outcome.encoded = {}
     outcome.timings["store"] = time.perf_counter() - started
     records_path = folder / RECORDS_FILE
     _write_json(records_path, {
@@ -1001,7 +987,7 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
 
     def stored(scenario: CampaignScenario, verdict: Verdict) -> None:
         counts[verdict.value] += 1
-        bar.set_postfix({verdict.value: counts[verdict.value] for verdict in Verdict}, refresh=False)
+        bar.set_postfix({kind.value: counts[kind.value] for kind in Verdict}, refresh=False)
         bar.update(1)
 
     try:
