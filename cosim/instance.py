@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping
 from contextlib import contextmanager, suppress
 from ctypes import byref, c_double, c_size_t, c_void_p
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -231,11 +232,14 @@ class FmuInstance:
             raise VariableKindError(self.path, name, f"is {variable.causality}, not {causality}")
         return variable.valueReference
 
+    @cached_property
+    def _continuous_states(self) -> set[str]:
+        return continuous_state_names(self.model_description)
+
     def recorded_reference(self, name: str) -> int:
         """Value reference of the real variable ``name`` to record: an output or a continuous
         state (a state need not be an output, and it is what a run's settling is judged on)."""
-        states = continuous_state_names(self.model_description)
-        return self.real_reference(name, None if self.variable(name).name in states else "output")
+        return self.real_reference(name, None if self.variable(name).name in self._continuous_states else "output")
 
     def names_with_causality(self, causality: str) -> list[str]:
         """Names of the real variables with ``causality`` (``"input"`` or ``"output"``)."""
