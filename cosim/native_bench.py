@@ -40,7 +40,7 @@ from .config import Component, Scenario, SystemConfig
 from .controllers import find_plant_fmu
 from .controllers.native import NATIVE_SUBFOLDER, build_native_controllers, native_design, native_start_values
 from .instance import FmuInstance, value_references
-from .master import CoSimulation, write_result
+from .master import CoSimulation, encode_result, write_result
 
 STOP_TIME, STEP_SIZE, WHOLE_RUN_STOP_TIME = 10.0, 1e-3, 60.0  # s
 STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
@@ -63,17 +63,18 @@ def time_loop(system: SystemConfig, scenario: Scenario, native: bool) -> float:
         return cosimulation.loop_seconds
 
 
-def time_writing(system: SystemConfig, scenario: Scenario, folder: Path) -> dict[str, float]:
+def time_writing(system: SystemConfig, scenario: Scenario) -> dict[str, float]:
     """Seconds of writing the pair's native run (as ``dipc simulate --out`` does: encoded
     through Arrow, written atomically), as CSV and as Parquet, each to a new file."""
     with CoSimulation(system, scenario, native=True) as cosimulation:
         recording = cosimulation.run_recording()
     seconds = {}
-    for suffix in ("csv", "parquet"):
-        path = folder / f"run-{len(list(folder.iterdir()))}.{suffix}"
-        start = time.perf_counter()
-        write_result(recording, path)
-        seconds[suffix] = time.perf_counter() - start
+    with tempfile.TemporaryDirectory() as folder:
+        for suffix in ("csv", "parquet"):
+            encode_result(recording, suffix)  # untimed: the first one imports the format's writer
+            start = time.perf_counter()
+            write_result(recording, Path(folder) / f"run.{suffix}")
+            seconds[suffix] = time.perf_counter() - start
     return seconds
 
 
@@ -213,12 +214,11 @@ def run_benchmark(plant: Path, controller: Path, python_controller: Path | None,
         cases["python_lqr"] = lambda: time_loop(python_pair, scenario, native=False)
     seconds = {name: [] for name in cases}
     writing = {"csv": [], "parquet": []}
-    with tempfile.TemporaryDirectory() as folder:
-        for _ in range(repeats):
-            for name, case in cases.items():
-                seconds[name].append(case())
-            for suffix, taken in time_writing(native_pair, scenario, Path(folder)).items():
-                writing[suffix].append(taken)
+    for _ in range(repeats):
+        for name, case in cases.items():
+            seconds[name].append(case())
+        for suffix, taken in time_writing(native_pair, scenario).items():
+            writing[suffix].append(taken)
     per_step = {name: min(runs) / scenario.step_count * 1e6 for name, runs in seconds.items()}
     writing_seconds = {suffix: min(runs) for suffix, runs in writing.items()}
     with tempfile.TemporaryDirectory() as folder:

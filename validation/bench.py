@@ -108,14 +108,14 @@ def measure(campaign_path: Path, workers: int, out_dir: Path, scheduler: str | N
                 **{f"{phase}_share": sum(t[phase] for t in group) / total if total else None
                    for phase in ("startup", *COSIM_PHASES)}}
 
-    busy = sum(t["total"] + t["store"] for t in timings)  # the workers store their scenarios themselves
+    stepping, storing = sum(t["stepping"] for t in timings), sum(t["store"] for t in timings)
+    busy = sum(t["total"] for t in timings) + storing  # the workers store their scenarios themselves
     running = max(t["started"] + t["total"] + t["store"] for t in timings) - min(t["started"] for t in timings)
-    stepping = sum(t["stepping"] for t in timings)
     return {"workers": workers, "dask": scheduler is not None, "scenarios": len(campaign.scenarios),
             "verdicts": run.verdicts,
             "overhead_seconds_per_scenario": (workers * seconds - stepping) / len(campaign.scenarios),
             "stepping_seconds_per_scenario": stepping / len(campaign.scenarios),
-            "store_seconds_per_scenario": sum(t["store"] for t in timings) / len(campaign.scenarios),
+            "store_seconds_per_scenario": storing / len(campaign.scenarios),
             "load_average": os.getloadavg()[0], "wall_seconds": seconds,
             "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
             "running_scenarios_per_minute": 60.0 * len(campaign.scenarios) / running,
