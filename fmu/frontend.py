@@ -26,6 +26,7 @@ Six pymoca 0.12 defects are worked around here, each with a test in
 from __future__ import annotations
 
 import copy
+import graphlib
 import hashlib
 import re
 import sys
@@ -751,25 +752,20 @@ def _where_bound(package: ModelicaPackage, model_name: str, cycle: list[str]) ->
 
 def _binding_cycle(symbols: dict) -> list[str]:
     """Flat names of parameters and constants whose bindings depend on each other in a cycle,
-    in dependency order (``[a, b]`` for a = b, b = 2*a; ``[k]`` for k = k), the first found in
-    declaration order; ``[]`` when there is none."""
-    bound = {name for name, symbol in symbols.items()
-             if {"parameter", "constant"} & set(symbol.prefixes) and isinstance(symbol.value, pymoca.ast.Node)}
+    each depending on the next and the last on the first, from the one declared first (``[a, b]``
+    for a = b, b = 2*a; ``[k]`` for k = k); ``[]`` when there is none."""
+    bound = [name for name, symbol in symbols.items()
+             if {"parameter", "constant"} & set(symbol.prefixes) and isinstance(symbol.value, pymoca.ast.Node)]
     depends_on = {name: [reference for reference in _names_in(symbols[name].value) if reference in bound]
                   for name in bound}
-    done: set[str] = set()
-    for root in (name for name in symbols if name in bound and name not in done):
-        path, successors = [root], [iter(depends_on[root])]
-        while path:  # depth first; a name met again on the path closes a cycle
-            successor = next(successors[-1], None)
-            if successor is None:
-                done.add(path.pop())
-                successors.pop()
-            elif successor in path:
-                return path[path.index(successor):]
-            elif successor not in done:
-                path.append(successor)
-                successors.append(iter(depends_on[successor]))
+    try:
+        graphlib.TopologicalSorter(depends_on).prepare()
+    except graphlib.CycleError as error:
+        # error.args[1] is [n0, n1, ..., n0], each name a dependency of the next: reversed, each
+        # depends on the next
+        cycle = error.args[1][:0:-1]
+        first = min(range(len(cycle)), key=lambda i: bound.index(cycle[i]))
+        return cycle[first:] + cycle[:first]
     return []
 
 

@@ -292,6 +292,9 @@ end P;
      r"Broken\.mo:16: P\.M: the bindings of parameters b, c depend on each other in a cycle: b -> c -> b$"),
     ("  model M\n    constant Real a = b + 1;\n    constant Real b = a - 1;\n    Base sub(k = a);\n  end M;",
      r"Broken\.mo:15: P\.M: the bindings of constants a, b depend on each other in a cycle: a -> b -> a$"),
+    ("  model M\n    parameter Real c = 2*a;\n    parameter Real a = b;\n    parameter Real b = c + 1;\n"
+     "    Base sub(k = a);\n  end M;",  # three: from the one declared first, each on the next
+     r"Broken\.mo:15: P\.M: the bindings of parameters c, a, b depend on each other in a cycle: c -> a -> b -> c$"),
     ("  model M\n    Pair pair;\n    Base sub(k = pair.a);\n  end M;",  # written in Pair, line 9
      r"Broken\.mo:9: P\.M: the bindings of parameters pair\.a, pair\.b depend on each other in a cycle: "
      r"pair\.a -> pair\.b -> pair\.a$"),
