@@ -21,6 +21,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from typing import Callable
+
 import casadi as ca
 import numpy as np
 import pymoca.ast
@@ -140,7 +142,7 @@ class _Unknowns:
         return self.symbols[index].name()
 
 
-def reduce_index(package, model_name: str, residual: ca.SX, equation_texts: list[str], time: ca.SX,
+def reduce_index(state_selects_of: Callable[[], dict[str, int]], model_name: str, residual: ca.SX, equation_texts: list[str], time: ca.SX,
                  state_variables: list, states: list[ca.SX], derivatives: list[ca.SX],
                  algebraic_variables: list, algebraics: list[ca.SX], inputs: list[ca.SX],
                  parameter_variables: list) -> ReducedSystem | None:
@@ -148,8 +150,9 @@ def reduce_index(package, model_name: str, residual: ca.SX, equation_texts: list
 
     Parameters
     ----------
-    package : fmu.frontend.ModelicaPackage
-        Where ``model_name`` is; read for the variables' ``stateSelect`` when needed.
+    state_selects_of : callable
+        Gives the ``stateSelect`` ordinal of every variable that declares one (by scalar name);
+        called only when a dummy derivative must be chosen.
     model_name : str
         Fully qualified name, also for messages.
     residual, equation_texts
@@ -224,7 +227,7 @@ def reduce_index(package, model_name: str, residual: ca.SX, equation_texts: list
 
     known_values = {v.name: v.start for v in state_variables + algebraic_variables + parameter_variables}
     dummies = _select_dummies(model_name, equations, texts, parent, child, unknowns, known_values,
-                              state_selects(package, model_name))
+                              state_selects_of())
     return _partition(equations, texts, unknowns, dummies, state_variables + algebraic_variables)
 
 

@@ -26,7 +26,7 @@ from . import pymoca_compat
 from .errors import UnsupportedModelError, describe_equations
 from .events import EventSystem, build_event_system, event_symbols, generate_model
 from .frontend import ModelicaPackage
-from .index_reduction import reduce_index
+from .index_reduction import reduce_index, state_selects
 
 pymoca_compat.apply()
 
@@ -307,7 +307,7 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
     residual = translation.call(dae.dae_residual_function)
     equation_texts = [str(e) for e in dae.equations]
     unknown_symbols = dx_symbols + translation.z
-    reduced = reduce_index(package, model_name, residual, equation_texts, time, states, x_symbols, dx_symbols,
+    reduced = reduce_index(lambda: state_selects(package, model_name), model_name, residual, equation_texts, time, states, x_symbols, dx_symbols,
                            algebraics, translation.z, translation.u, parameters)
     if reduced is not None:  # constraints between declared states: solve the index-1 system instead
         states, algebraics, x_symbols = reduced.state_variables, reduced.algebraic_variables, reduced.states
@@ -366,7 +366,12 @@ def explicit_model(package: ModelicaPackage, model_name: str) -> ExplicitModel:
                 f"{model_name}: initial equations and start values given by expressions are not supported in a "
                 "model with events or one that needs index reduction")
     else:
-        model.initialisation = _initialisation(model, dae, translation, to_explicit)
+        fixed_algebraics = [(index, translation.expression(variable.start), f"{variable.symbol.name()} = {variable.start}")
+                            for index, variable in enumerate(dae.alg_states) if _is_true(variable.fixed)]
+        model.initialisation = initialisation_problem(
+            model, ca.vertsplit(translation.call(dae.initial_residual_function)),
+            [f"{e} = 0" for e in dae.initial_equations], fixed_algebraics,
+            [translation.expression(value) for value in translation.state_starts], to_explicit)
     if loops and model.initialisation and ca.depends_on(
             model.initialisation.residual, ca.vertcat(*[loop.unknowns for loop in loops])):
         raise UnsupportedModelError(f"{model_name}: initial equations that involve the nonlinear algebraic loop "
@@ -386,25 +391,30 @@ def _finite_or_none(value) -> float | None:
     return number if np.isfinite(number) else None
 
 
-def _initialisation(model: ExplicitModel, dae, translation: "_SxTranslation", to_explicit) -> Initialisation | None:
+def initialisation_problem(model: ExplicitModel, initial_residuals: list[ca.SX], initial_texts: list[str],
+                           fixed_algebraics: list[tuple[int, ca.SX, str]], state_starts: list[ca.SX],
+                           to_explicit) -> Initialisation | None:
     """The initialisation problem of ``model``, or None when every state starts at a number.
+
+    ``initial_residuals`` (with ``initial_texts``) are the initial equations in (t, x, der(x), z,
+    u, p); ``fixed_algebraics`` (index into the algebraics, start value, text) the algebraic
+    variables with ``fixed = true``; ``state_starts`` the states' start values in p;
+    ``to_explicit`` takes an expression of (t, x, der(x), z, u, p) to one of (t, x, u, p).
 
     Without initial equations and fixed algebraics every state starts at its start value
     (``fixed=true`` or not, as tools do for an ODE). Otherwise the states without ``fixed=true``
     are the unknowns of the initial equations, and the counts must match exactly.
     """
     name = model.name
-    residuals = [to_explicit(e) for e in ca.vertsplit(translation.call(dae.initial_residual_function))]
-    texts = [f"{e} = 0" for e in dae.initial_equations]
-    for index, variable in enumerate(dae.alg_states):
-        if _is_true(variable.fixed):
-            start = to_explicit(translation.expression(variable.start))
-            residuals.append(model.algebraic_values[index] - start)
-            texts.append(f"{variable.symbol.name()} = {variable.start} (fixed = true)")
+    residuals = [to_explicit(e) for e in initial_residuals]
+    texts = list(initial_texts)
+    for index, start, text in fixed_algebraics:
+        residuals.append(model.algebraic_values[index] - to_explicit(start))
+        texts.append(f"{text} (fixed = true)")
     states = model.states
     free = [i for i, v in enumerate(states) if residuals and not v.fixed]
-    start_values = {i: to_explicit(translation.expression(value)) for i, value in enumerate(translation.state_starts)
-                    if i not in free and not _is_number(value)}
+    start_values = {i: to_explicit(value) for i, value in enumerate(state_starts)
+                    if i not in free and not value.is_constant()}
     if not residuals and not start_values:
         return None
     residual = ca.vertcat(*residuals)

@@ -1,0 +1,398 @@
+"""Modelica front end on rumoca: flatten with rumoca (isolated), translate its IR to the explicit model.
+
+rumoca parses, flattens and checks the source, the Modelica Standard Library included, and gives
+the flat DAE (``fmu.rumoca_ir``). It runs in a worker process of its own: it may crash on some
+models (a segmentation fault on some ``redeclare`` + class-extends models), and a crash must be
+that model's refusal, not the end of ``dipc build``. The worker keeps one rumoca Session per set
+of roots, so a library is parsed once for every model built from it.
+
+What rumoca does not give through its IR — the list of a package's models, their ``experiment``
+annotation and description — is read from the source files by :mod:`fmu.class_index`.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .errors import ModelNotFoundError, UnsupportedModelError
+from .frontend import Experiment
+from .index_reduction import reduce_index
+from .rumoca_ir import IrTranslator, IrVariable
+from .symbolic import (AlgebraicLoop, ExplicitModel, Variable, VariableAttributes, _column, _solve_sorted,
+                       initialisation_problem)
+
+#: A model's flattening may take this long (s) before the worker is deemed hung.
+FLATTEN_TIME_LIMIT = 300.0
+
+
+def _serve() -> None:
+    """The worker's loop: a request per line on stdin (JSON: roots, path, model), an answer on
+    stdout (a JSON header line with status and length, then the payload)."""
+    import rumoca  # only in the worker: a crash of its native code ends this process alone
+
+    sessions: dict[tuple[str, ...], object] = {}
+    for line in sys.stdin.buffer:
+        roots, path, model = json.loads(line)
+        try:
+            session = sessions.get(tuple(roots))
+            if session is None:
+                session = sessions[tuple(roots)] = rumoca.Session(roots=list(roots))
+            status, payload = "ok", session.load(path, model=model).to_json("dae").encode()
+        except Exception as error:  # rumoca's CompileError, ParseError …: the model's refusal, in its words
+            status, payload = "error", f"{type(error).__name__}: {error}".encode()
+        sys.stdout.buffer.write(json.dumps({"status": status, "length": len(payload)}).encode() + b"\n")
+        sys.stdout.buffer.write(payload)
+        sys.stdout.buffer.flush()
+
+
+class RumocaWorker:
+    """One rumoca process (``python -m fmu.rumoca_frontend``), restarted after a crash."""
+
+    def __init__(self):
+        self._process: subprocess.Popen | None = None
+
+    def flatten(self, roots: list[Path], path: Path, model: str) -> dict:
+        """rumoca's DAE IR of ``model`` (``to_dict("dae")``).
+
+        Raises
+        ------
+        UnsupportedModelError
+            rumoca's refusal (its message: file, line and what is wrong), its crash or a hang.
+        """
+        if self._process is None or self._process.poll() is not None:
+            self._process = subprocess.Popen([sys.executable, "-m", "fmu.rumoca_frontend"], stdin=subprocess.PIPE,
+                                             stdout=subprocess.PIPE, cwd=Path(__file__).resolve().parent.parent)
+        request = [[str(Path(r).resolve()) for r in roots], str(Path(path).resolve()), model]
+        process = self._process
+        timer = threading.Timer(FLATTEN_TIME_LIMIT, process.kill)
+        timer.start()
+        try:
+            process.stdin.write(json.dumps(request).encode() + b"\n")
+            process.stdin.flush()
+            header = process.stdout.readline()
+            answer = json.loads(header) if header else None
+            payload = process.stdout.read(answer["length"]) if answer else b""
+        except (BrokenPipeError, ValueError):
+            answer = None
+        finally:
+            timer.cancel()
+        if answer is None:
+            code = process.wait()
+            self._process = None
+            reason = (f"did not flatten the model within {FLATTEN_TIME_LIMIT:.0f} s" if code == -9
+                      else f"crashed while flattening the model (exit {code})")
+            raise UnsupportedModelError(f"{model}: rumoca {reason}; the model is refused")
+        if answer["status"] == "error":
+            raise UnsupportedModelError(f"{model}: rumoca refused the model: {payload.decode(errors='replace')}")
+        return json.loads(payload)
+
+
+_WORKER = RumocaWorker()
+
+
+def flatten(roots: list[Path], path: Path, model: str) -> dict:
+    """rumoca's DAE IR of ``model`` from the shared worker (see :class:`RumocaWorker`)."""
+    return _WORKER.flatten(roots, path, model)
+
+
+# ---------------------------------------------------------------------------------------------
+_TYPE_NAMES = {"real": "Real", "integer": "Integer", "boolean": "Boolean", "enumeration": "Integer"}
+
+
+def _attribute_number(translator: IrTranslator, node: int | None, position) -> float | None:
+    if node is None:
+        return None
+    value = translator.value(node)
+    element = value[position] if value.shape else value[()]
+    if not element.is_constant():
+        return None
+    number = float(element)
+    return number if np.isfinite(number) else None
+
+
+def _fixed(attributes: dict, position, count: int) -> bool:
+    fixed = attributes.get("fixed")
+    if not fixed:
+        return False
+    flat = np.broadcast_to(np.array(fixed, dtype=bool), (count,)) if len(fixed) in (1, count) else None
+    if flat is None:
+        return bool(fixed[0])
+    return bool(flat[position])
+
+
+@dataclass
+class _Scalars:
+    """The scalar elements of a group of IR variables, with their Variables."""
+
+    variables: list[Variable]
+    symbols: list[ca.SX]
+    starts: list[ca.SX]
+    sources: list[IrVariable]
+
+
+def explicit_model_from_ir(document: dict, model_name: str, description: str = "") -> ExplicitModel:
+    """Translate rumoca's DAE IR of ``model_name`` into an :class:`ExplicitModel`.
+
+    Raises
+    ------
+    UnsupportedModelError
+        For constructs outside the supported subset (naming the file and line), an unbalanced,
+        singular or under-/over-determined model (naming equations and variables).
+    """
+    translator = IrTranslator(document, model_name)
+    storage = translator.storage
+    by_role: dict[str, list[IrVariable]] = {}
+    for variable in translator.variables:
+        by_role.setdefault(variable.role, []).append(variable)
+    for role in by_role:
+        if role not in ("state", "algebraic", "output", "input", "parameter", "constant"):
+            variable = by_role[role][0]
+            raise translator.unsupported(f"variable {variable.name!r} ({role.replace('_', ' ')}): discrete variables "
+                                         "are not yet translated from rumoca's IR", span=variable.span)
+    for key in ("relations", "discrete_real_equations", "event_actions", "time_events", "clocks", "delays",
+                "discrete_value_owners"):
+        if storage.get(key):
+            entry = storage[key][0]
+            span = (entry.get("provenance") or {}).get("span") if isinstance(entry, dict) else None
+            raise translator.unsupported(f"{key.replace('_', ' ')} (events) are not yet translated from rumoca's IR",
+                                         span=span)
+
+    # constants and parameters that cannot be FMU parameters (enumerations, structural) are folded
+    folded = [v for v in by_role.get("parameter", []) + by_role.get("constant", [])
+              if v.role == "constant" or v.scalar_type not in ("real", "integer", "boolean")
+              or v.attributes.get("evaluable")]
+    _fold(translator, folded)
+
+    def scalars(variables: list[IrVariable], start_key: str = "start") -> _Scalars:
+        result = _Scalars([], [], [], [])
+        for variable in variables:
+            attributes = variable.attributes
+            start = translator.value(attributes[start_key]) if attributes.get(start_key) is not None else None
+            count = int(np.prod(variable.shape)) if variable.shape else 1
+            for k, (position, symbol) in enumerate(np.ndenumerate(variable.elements)):
+                start_value = ca.SX(0) if start is None else (start[position] if start.shape else start[()])
+                result.variables.append(Variable(
+                    name=symbol.name(),
+                    start=0.0,
+                    attributes=VariableAttributes(
+                        unit=attributes.get("unit") or "",
+                        description=attributes.get("description") or "",
+                        type_name=_TYPE_NAMES.get(variable.scalar_type, "Real"),
+                        minimum=_attribute_number(translator, attributes.get("min"), position),
+                        maximum=_attribute_number(translator, attributes.get("max"), position),
+                        nominal=_attribute_number(translator, attributes.get("nominal"), position),
+                        final=not attributes.get("is_tunable", True) and variable.role == "parameter",
+                    ),
+                    fixed=_fixed(attributes, k, count),
+                ))
+                result.symbols.append(symbol)
+                result.starts.append(start_value)
+                result.sources.append(variable)
+        return result
+
+    parameters = scalars([v for v in by_role.get("parameter", []) if v not in folded], "binding")
+    states = scalars(by_role.get("state", []))
+    algebraics = scalars(by_role.get("algebraic", []) + by_role.get("output", []))
+    inputs = scalars(by_role.get("input", []))
+    outputs = {v.name for group in (states, algebraics) for v, source in zip(group.variables, group.sources)
+               if source.attributes.get("causality") == "output"}
+
+    # a parameter whose binding is a number is tunable; one bound to an expression is calculated
+    tunable = [i for i, start in enumerate(parameters.starts)
+               if start.is_constant() and parameters.sources[i].attributes.get("is_tunable", True)]
+    calculated = [i for i in range(len(parameters.variables)) if i not in tunable]
+    p_tunable = [parameters.symbols[i] for i in tunable]
+    p_calculated = [parameters.symbols[i] for i in calculated]
+    calculated_values = _resolve(model_name, [parameters.starts[i] for i in calculated], p_calculated,
+                                 [parameters.variables[i].name for i in calculated])
+
+    def with_tunable_parameters(expression: ca.SX) -> ca.SX:
+        if not p_calculated:
+            return expression
+        return ca.substitute(expression, ca.vertcat(*p_calculated), ca.vertcat(*calculated_values))
+
+    defaults = ca.DM([float(parameters.starts[i]) for i in tunable])
+
+    def default_value(expression: ca.SX, name: str) -> float:
+        expression = with_tunable_parameters(ca.SX(expression))
+        moving = ca.vertcat(translator.time, *states.symbols, *algebraics.symbols, *inputs.symbols)
+        if ca.depends_on(expression, moving):
+            raise UnsupportedModelError(f"{model_name}: variable {name!r}: start or binding value {expression} "
+                                        "depends on variables; it may use parameters and constants only")
+        return float(ca.Function("default", [ca.vertcat(*p_tunable)], [expression])(defaults))
+
+    def with_defaults(group: _Scalars, values=None) -> list[Variable]:
+        values = group.starts if values is None else values
+        return [replace(v, start=default_value(value, v.name)) for v, value in zip(group.variables, values)]
+
+    residuals, texts = _equations(translator, storage["continuous_equation_operations"])
+    residual = with_tunable_parameters(_column(residuals))
+    state_variables = with_defaults(states)
+    algebraic_variables = with_defaults(algebraics)
+    parameter_variables = [replace(parameters.variables[i], start=float(parameters.starts[i])) for i in tunable]
+    calculated_variables = [replace(parameters.variables[i], start=default_value(value, parameters.variables[i].name),
+                                    attributes=replace(parameters.variables[i].attributes, final=True))
+                            for i, value in zip(calculated, calculated_values)]
+
+    x_symbols = list(states.symbols)
+    dx_symbols = [d for variable in by_role.get("state", []) for d in variable.derivatives.ravel()]
+    z_symbols = list(algebraics.symbols)
+    unknown_symbols = dx_symbols + z_symbols
+    state_selects = {name: _STATE_SELECT[source.attributes.get("state_select", "Default")]
+                     for group in (states, algebraics) for name, source in
+                     zip((v.name for v in group.variables), group.sources)}
+    reduced = reduce_index(lambda: state_selects, model_name, residual, texts, translator.time, state_variables,
+                           x_symbols, dx_symbols, algebraic_variables, z_symbols, inputs.symbols, parameter_variables)
+    if reduced is not None:
+        state_variables, algebraic_variables, x_symbols = (reduced.state_variables, reduced.algebraic_variables,
+                                                           reduced.states)
+        residual, texts, unknown_symbols = reduced.residual, reduced.equation_texts, reduced.unknowns()
+    unknown_names = [str(s) for s in unknown_symbols]
+    loops: list[AlgebraicLoop] = []
+    solution = _solve_sorted(model_name, residual, unknown_symbols, unknown_names, texts,
+                             {v.name: v.start for v in algebraic_variables}, loops)
+    unknown_column, solution_column = _column(unknown_symbols), _column(solution)
+
+    def to_explicit(expression: ca.SX) -> ca.SX:
+        expression = with_tunable_parameters(ca.SX(expression))
+        return ca.substitute(expression, unknown_column, solution_column) if unknown_column.numel() else expression
+
+    n_states = len(state_variables)
+    model = ExplicitModel(
+        name=model_name,
+        description=description,
+        time=translator.time,
+        states=state_variables,
+        inputs=with_defaults(inputs),
+        parameters=parameter_variables,
+        algebraics=algebraic_variables,
+        outputs=outputs,
+        x=_column(x_symbols),
+        u=_column(inputs.symbols),
+        p=_column(p_tunable),
+        state_derivatives=_column(solution[:n_states]),
+        algebraic_values=_column(solution[n_states:n_states + len(algebraic_variables)]),
+        equation_texts=texts,
+        calculated_parameters=calculated_variables,
+        calculated_parameter_values=_column(calculated_values),
+        loops=loops,
+    )
+    initial_residuals, initial_texts = _equations(translator, storage.get("initialization_equation_operations", []))
+    state_starts = [with_tunable_parameters(s) for s in states.starts]
+    if reduced is not None:
+        if initial_residuals or any(not s.is_constant() for s in state_starts):
+            raise UnsupportedModelError(
+                f"{model_name}: initial equations and start values given by expressions are not supported in a "
+                "model that needs index reduction")
+        return model
+    fixed_algebraics = [(index, algebraics.starts[index], f"{variable.name} = {algebraics.starts[index]}")
+                        for index, variable in enumerate(algebraics.variables) if variable.fixed]
+    model.initialisation = initialisation_problem(model, initial_residuals, initial_texts, fixed_algebraics,
+                                                  state_starts, to_explicit)
+    return model
+
+
+_STATE_SELECT = {"Never": 1, "Avoid": 2, "Default": 3, "Prefer": 4, "Always": 5}
+
+
+def _fold(translator: IrTranslator, variables: list[IrVariable]) -> None:
+    """Replace ``variables`` (constants, structural parameters) by their bindings' values."""
+    pending = list(variables)
+    for _ in range(len(pending) + 1):
+        progress = []
+        for variable in pending:
+            binding = variable.attributes.get("binding")
+            if binding is None:
+                binding = variable.attributes.get("start")
+            if binding is None:
+                raise translator.unsupported(f"constant or structural parameter {variable.name!r} has no value",
+                                             span=variable.span)
+            translator._memo.clear()
+            translator._calls.clear()
+            value = translator.value(binding)
+            if all(element.is_constant() for element in value.ravel()):
+                translator.substitutions[variable.index] = value
+                progress.append(variable)
+        pending = [v for v in pending if v not in progress]
+        if not pending:
+            break
+        if not progress:
+            raise translator.unsupported(
+                f"the values of {', '.join(v.name for v in pending)} are not known at translation "
+                "(constants and structural parameters must be)", span=pending[0].span)
+    translator._memo.clear()
+    translator._calls.clear()
+
+
+def _resolve(model_name: str, values: list[ca.SX], symbols: list[ca.SX], names: list[str]) -> list[ca.SX]:
+    """Calculated parameters' values in the tunable parameters only (bindings may chain)."""
+    if not values:
+        return []
+    calculated, resolved = ca.vertcat(*symbols), ca.vertcat(*values)
+    for _ in range(len(values) + 1):
+        if not ca.depends_on(resolved, calculated):
+            return [resolved[i] for i in range(len(values))]
+        resolved = ca.substitute(resolved, calculated, resolved)
+    raise UnsupportedModelError(f"{model_name}: the bindings of parameters {', '.join(names)} depend on each other "
+                                "in a cycle")
+
+
+def _equations(translator: IrTranslator, operations: list) -> tuple[list[ca.SX], list[str]]:
+    residuals, texts = [], []
+    for operation in operations:
+        (kind, body), = operation.items()
+        span = (body.get("provenance") or {}).get("span")
+        if kind != "residual":
+            raise translator.unsupported(f"equation form {kind!r} is not supported", span=span)
+        value = translator.value(body["residual"])
+        text = translator.sources.text(span) or f"equation {len(texts) + 1}"
+        where = translator.sources.where(span)
+        for position, element in np.ndenumerate(value):
+            residuals.append(element)
+            label = text if not value.shape else f"{text} [{','.join(str(i + 1) for i in position)}]"
+            texts.append(f"{label} ({where})" if where else label)
+    return residuals, texts
+
+
+def package_roots(folder: Path, libraries: list[Path]) -> list[Path]:
+    """rumoca's roots (MODELICAPATH entries) for a package folder and its libraries."""
+    roots = []
+    for entry in [Path(folder), *map(Path, libraries)]:
+        root = entry.parent if (entry / "package.mo").exists() else entry
+        if root.resolve() not in roots:
+            roots.append(root.resolve())
+    return roots
+
+
+def top_package_file(roots: list[Path], model_name: str) -> Path:
+    """The file rumoca loads for ``model_name``: its top-level package's package.mo (or P.mo)."""
+    top = model_name.split(".")[0]
+    for root in roots:
+        for candidate in (root / top / "package.mo", root / f"{top}.mo"):
+            if candidate.exists():
+                return candidate
+    raise ModelNotFoundError(f"no package {top!r} for model {model_name} in {', '.join(map(str, roots))}")
+
+
+def experiment_of(text: str) -> Experiment:
+    """The ``experiment`` annotation's values in a class's source text (defaults when absent)."""
+    import re
+
+    match = re.search(r"experiment\s*\(([^()]*)\)", text)
+    values = {}
+    if match:
+        for key, value in re.findall(r"(\w+)\s*=\s*([-+0-9.eE]+)", match.group(1)):
+            values[key] = float(value)
+    return Experiment(start_time=values.get("StartTime", 0.0), stop_time=values.get("StopTime", 1.0),
+                      tolerance=values.get("Tolerance", 1e-6), interval=values.get("Interval"))
+
+
+if __name__ == "__main__":
+    _serve()
