@@ -31,6 +31,7 @@ from .files import write_atomically
 from .frontend import Experiment, ModelicaPackage, explain_failure, load_package
 from .model_description import (ModelHeader, dependency_map, fmi2_model_description, fmi3_model_description,
                                 initial_dependency_map)
+from .rumoca_frontend import RumocaPackage
 from .symbolic import ExplicitModel, explicit_model
 from .codegen import write_model_sources
 from .variables import VariableTable, variable_table, write_variable_attributes
@@ -39,6 +40,7 @@ EXPORTER_FOLDER = Path(__file__).resolve().parent
 WRAPPER_FOLDER = EXPORTER_FOLDER / "c"
 FMI_HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
 FMI_VERSIONS = (2, 3)
+FRONT_ENDS = ("pymoca", "rumoca")
 GENERATION_TOOL = f"dipc-suite (pymoca {pymoca.__version__}, CasADi {casadi.__version__})"
 
 
@@ -105,7 +107,7 @@ def select_models(package: ModelicaPackage, model_names: list[str] | None = None
 
 
 def build_models(modelica_folder: str | Path, out_dir: str | Path, model_names: list[str] | None = None,
-                 force: bool = False, libraries: tuple | list = ()) -> BuildReport:
+                 force: bool = False, libraries: tuple | list = (), front_end: str = "pymoca") -> BuildReport:
     """Build the selected models of ``modelica_folder`` (:func:`select_models`) as FMI 2.0 and
     3.0 FMUs; a model that fails is reported and the others are still built.
 
@@ -115,6 +117,8 @@ def build_models(modelica_folder: str | Path, out_dir: str | Path, model_names: 
     ----------
     libraries : list of folders
         Packages the models use (like MODELICAPATH): each a package folder or a folder of packages.
+    front_end : {"pymoca", "rumoca"}
+        Which Modelica front end flattens the models (rumoca: the Standard Library too).
 
     Raises
     ------
@@ -122,7 +126,10 @@ def build_models(modelica_folder: str | Path, out_dir: str | Path, model_names: 
         For errors that concern every model: a file that does not parse, an unknown or ambiguous
         model name, two models that would share an FMU file, a missing folder.
     """
-    package = load_package(modelica_folder, libraries)
+    if front_end not in FRONT_ENDS:
+        raise ValueError(f"front end {front_end!r}: expected one of {', '.join(FRONT_ENDS)}")
+    package = (RumocaPackage(Path(modelica_folder), tuple(map(Path, libraries))) if front_end == "rumoca"
+               else load_package(modelica_folder, libraries))
     names = select_models(package, model_names)
     by_identifier: dict[str, list[str]] = {}
     for name in names:  # the FMU is named by the last part of the model name
@@ -142,6 +149,11 @@ def build_models(modelica_folder: str | Path, out_dir: str | Path, model_names: 
                 CompilationError, CompilerNotFoundError) as error:  # a library file's syntax: parsed on use
             failures.append(ModelFailure(name, error))
         except Exception as error:  # CasADi or pymoca past the translation: reported as this model's failure
+            if isinstance(package, RumocaPackage):  # a defect of the IR translation: this model's failure, named
+                failures.append(ModelFailure(name, UnsupportedModelError(
+                    f"{name}: the translation of rumoca's IR failed ({type(error).__name__}: {error}); this is a "
+                    "defect of dipc-suite's front end, not of the model")))
+                continue
             failures.append(ModelFailure(name, explain_failure(package, name, error)))
     return BuildReport(built, failures)
 
@@ -169,11 +181,14 @@ class ModelTranslation:
 
 def translate_model(package: ModelicaPackage, model_name: str) -> ModelTranslation:
     """Translate ``model_name`` (type checks, pymoca, the symbolic middle) for :func:`build_model`."""
-    try:
-        package.check_types(model_name)
-        model = explicit_model(package, model_name)
-    except Exception as error:  # pymoca and CasADi raise bare errors: say what they mean, no traceback
-        raise explain_failure(package, model_name, error) from error
+    if isinstance(package, RumocaPackage):
+        model = package.explicit_model(model_name)
+    else:
+        try:
+            package.check_types(model_name)
+            model = explicit_model(package, model_name)
+        except Exception as error:  # pymoca and CasADi raise bare errors: say what they mean, no traceback
+            raise explain_failure(package, model_name, error) from error
     table = variable_table(model)
     dependencies = dependency_map(model, table)
     return ModelTranslation(model, table, dependencies, initial_dependency_map(model, table, dependencies),

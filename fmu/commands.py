@@ -32,6 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="folder of a package the models use, or a folder of packages, like a MODELICAPATH "
                              "entry (repeatable)")
     parser.add_argument("--force", action="store_true", help="rebuild even when nothing changed")
+    parser.add_argument("--front-end", choices=("pymoca", "rumoca"), default="pymoca",
+                        help="Modelica front end: pymoca (default, being retired) or rumoca (the Modelica Standard "
+                             "Library; events not yet translated)")
     parser.set_defaults(handler=run_build)
 
 
@@ -42,7 +45,7 @@ def run_build(args: argparse.Namespace) -> int:
     from .build import build_models  # pymoca and CasADi load only for this command
 
     try:
-        report = build_models(args.modelica, args.out, args.model, args.force, args.library)
+        report = build_models(args.modelica, args.out, args.model, args.force, args.library, args.front_end)
     except (ModelicaSyntaxError, ModelNotFoundError, UnsupportedModelError, FileNotFoundError) as error:
         print(f"dipc build: {error}", file=sys.stderr)
         return exit_status.UNUSABLE_INPUT

@@ -11,6 +11,7 @@ annotation and description — is read from the source files by :mod:`fmu.class_
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -22,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import ModelNotFoundError, UnsupportedModelError
+from .class_index import ClassEntry, scan_file, scan_folder
 from .frontend import Experiment
 from .index_reduction import reduce_index
 from .rumoca_ir import IrTranslator, IrVariable
@@ -381,17 +383,92 @@ def top_package_file(roots: list[Path], model_name: str) -> Path:
     raise ModelNotFoundError(f"no package {top!r} for model {model_name} in {', '.join(map(str, roots))}")
 
 
-def experiment_of(text: str) -> Experiment:
-    """The ``experiment`` annotation's values in a class's source text (defaults when absent)."""
-    import re
+@dataclass
+class RumocaPackage:
+    """A package folder and its libraries, built through rumoca.
 
-    match = re.search(r"experiment\s*\(([^()]*)\)", text)
-    values = {}
-    if match:
-        for key, value in re.findall(r"(\w+)\s*=\s*([-+0-9.eE]+)", match.group(1)):
-            values[key] = float(value)
-    return Experiment(start_time=values.get("StartTime", 0.0), stop_time=values.get("StopTime", 1.0),
-                      tolerance=values.get("Tolerance", 1e-6), interval=values.get("Interval"))
+    The interface :mod:`fmu.build` uses (model names, experiments, source hash, translation) over
+    the class index of the package's own files (:mod:`fmu.class_index`); library classes are
+    looked up in the one file that holds them, on use.
+    """
+
+    folder: Path
+    libraries: tuple[Path, ...] = ()
+
+    def __post_init__(self):
+        self.folder = Path(self.folder)
+        if not self.folder.is_dir():
+            raise FileNotFoundError(f"Modelica folder {self.folder} does not exist")
+        for library in self.libraries:
+            if not Path(library).exists():
+                raise FileNotFoundError(f"library {library} does not exist")
+        self.roots = package_roots(self.folder, list(self.libraries))
+        self.own = {entry.name: entry for entry in scan_folder(self.folder)}
+        self._library_entries: dict[str, ClassEntry] = {}
+
+    def source_hash(self) -> str:
+        """SHA-256 over the package's files (names and contents) and the libraries' names."""
+        digest = hashlib.sha256()
+        for path in sorted(self.folder.rglob("*.mo")):
+            digest.update(str(path.relative_to(self.folder)).encode())
+            digest.update(path.read_bytes())
+        for library in self.libraries:
+            digest.update(str(Path(library).resolve()).encode())
+        return digest.hexdigest()
+
+    def model_names(self, kinds: tuple[str, ...] = ("model",)) -> list[str]:
+        """The package's own non-partial classes of ``kinds``, in file order."""
+        return [name for name, entry in self.own.items() if entry.kind in kinds and not entry.partial]
+
+    def models_with_experiment(self) -> list[str]:
+        """The package's own non-partial models with an ``experiment`` annotation."""
+        return [name for name in self.model_names() if self.own[name].experiment() is not None]
+
+    def entry(self, name: str) -> ClassEntry:
+        """The class ``name`` of the package or of a library."""
+        if name in self.own:
+            return self.own[name]
+        if name not in self._library_entries:
+            parts = name.split(".")
+            for root in self.roots:
+                for depth in range(len(parts), 0, -1):
+                    folder = root.joinpath(*parts[:depth - 1])
+                    for candidate in (folder / f"{parts[depth - 1]}.mo", folder / parts[depth - 1] / "package.mo"):
+                        if candidate.exists():
+                            self._library_entries.update({e.name: e for e in scan_file(candidate)})
+                if name in self._library_entries:
+                    break
+        if name not in self._library_entries:
+            raise ModelNotFoundError(f"model {name} not found in {self.folder} or its libraries "
+                                     f"({', '.join(map(str, self.libraries)) or 'none given'})")
+        return self._library_entries[name]
+
+    def resolve_model_name(self, name: str) -> str:
+        """``name`` itself (the package's or a library's), or the package's one model ending in ``.name``."""
+        own = self.model_names(("model", "block", "class"))
+        if name in own:
+            return name
+        matches = [model for model in own if model.endswith("." + name)]
+        if len(matches) == 1:
+            return matches[0]
+        if len(matches) > 1:
+            raise ModelNotFoundError(f"model name {name!r} is ambiguous: {', '.join(matches)}")
+        entry = self.entry(name)
+        if entry.kind not in ("model", "block", "class") or entry.partial:
+            raise ModelNotFoundError(f"{name} is a {'partial ' if entry.partial else ''}{entry.kind}, not a model")
+        return name
+
+    def experiment(self, name: str) -> Experiment:
+        """The model's ``experiment`` annotation, defaults when it has none."""
+        return self.entry(name).experiment() or Experiment()
+
+    def model_description_text(self, name: str) -> str:
+        return self.entry(name).description
+
+    def explicit_model(self, name: str) -> ExplicitModel:
+        """The model translated by rumoca and the symbolic middle."""
+        document = flatten(self.roots, top_package_file(self.roots, name), name)
+        return explicit_model_from_ir(document, name, self.model_description_text(name))
 
 
 if __name__ == "__main__":
