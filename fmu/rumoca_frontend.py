@@ -153,23 +153,27 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
     by_role: dict[str, list[IrVariable]] = {}
     for variable in translator.variables:
         by_role.setdefault(variable.role, []).append(variable)
-    for role in by_role:
-        if role not in ("state", "algebraic", "output", "input", "parameter", "constant"):
-            variable = by_role[role][0]
+    always_assigned = _always_assigned(translator)
+    for role, variables in by_role.items():
+        unassigned = [v for v in variables if v.index not in always_assigned]
+        if role not in ("state", "algebraic", "output", "input", "parameter", "constant") and unassigned:
+            variable = unassigned[0]
             raise translator.unsupported(f"variable {variable.name!r} ({role.replace('_', ' ')}): discrete variables "
-                                         "are not yet translated from rumoca's IR", span=variable.span)
-    for key in ("relations", "discrete_real_equations", "event_actions", "time_events", "clocks", "delays",
-                "discrete_value_owners"):
+                                         "changed at events are not yet translated from rumoca's IR", span=variable.span)
+    for key in ("relations", "discrete_real_equations", "time_events", "clocks", "delays"):
         if storage.get(key):
             entry = storage[key][0]
             span = (entry.get("provenance") or {}).get("span") if isinstance(entry, dict) else None
             raise translator.unsupported(f"{key.replace('_', ' ')} (events) are not yet translated from rumoca's IR",
                                          span=span)
+    assertions = _assertions(translator)
+    translator.substitutions.update(always_assigned)
 
     # constants and parameters that cannot be FMU parameters (enumerations, structural) are folded
     folded = [v for v in by_role.get("parameter", []) + by_role.get("constant", [])
-              if v.role == "constant" or v.scalar_type not in ("real", "integer", "boolean")
-              or v.attributes.get("evaluable")]
+              if v.scalar_type != "string"
+              and (v.role == "constant" or v.scalar_type not in ("real", "integer", "boolean")
+                   or v.attributes.get("evaluable"))]
     _fold(translator, folded)
 
     def scalars(variables: list[IrVariable], start_key: str = "start") -> _Scalars:
@@ -199,7 +203,9 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
                 result.sources.append(variable)
         return result
 
-    parameters = scalars([v for v in by_role.get("parameter", []) if v not in folded], "binding")
+    # String parameters (labels, file names) are neither FMU parameters nor in equations
+    parameters = scalars([v for v in by_role.get("parameter", []) if v not in folded and v.scalar_type != "string"],
+                         "binding")
     states = scalars(by_role.get("state", []))
     algebraics = scalars(by_role.get("algebraic", []) + by_role.get("output", []))
     inputs = scalars(by_role.get("input", []))
@@ -285,6 +291,8 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
         calculated_parameters=calculated_variables,
         calculated_parameter_values=_column(calculated_values),
         loops=loops,
+        assertions=[(to_explicit(condition), message)
+                    for condition, message in assertions + translator.function_assertions],
     )
     initial_residuals, initial_texts = _equations(translator, storage.get("initialization_equation_operations", []))
     state_starts = [with_tunable_parameters(s) for s in states.starts]
@@ -299,6 +307,34 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
     model.initialisation = initialisation_problem(model, initial_residuals, initial_texts, fixed_algebraics,
                                                   state_starts, to_explicit)
     return model
+
+
+def _always_assigned(translator: IrTranslator) -> dict[int, np.ndarray]:
+    """Discrete variables bound for all time (``discrete_value_owners`` with one ``always`` branch,
+    as a binding equation of an Integer or Boolean): variable index -> its value."""
+    values = {}
+    for owner in translator.storage.get("discrete_value_owners", []):
+        branches = owner["branches"]
+        if len(owner["targets"]) == 1 and len(branches) == 1 and branches[0]["activation"] == "always" \
+                and len(branches[0]["values"]) == 1:
+            values[owner["targets"][0]] = translator.value(branches[0]["values"][0]["value"])
+    return values
+
+
+def _assertions(translator: IrTranslator) -> list[tuple[ca.SX, str]]:
+    """The model's ``assert``s as (condition that must hold, message); other event actions are refused."""
+    assertions = []
+    for action in translator.storage.get("event_actions", []):
+        (kind, body), = action["kind"].items() if isinstance(action["kind"], dict) else ((action["kind"], None),)
+        span = (action.get("provenance") or {}).get("span")
+        always = translator.storage["conditions"][action["trigger"]]["node"] == "always"
+        if kind != "assert" or not always:
+            raise translator.unsupported(f"event action {kind!r} (events) is not yet translated from rumoca's IR",
+                                         span=span)
+        # the action fires while its guard holds: the guard is the negated assertion
+        holds = ca.logic_not(translator.condition(action["guard"]).reshape(())[()])
+        assertions.append((holds, f"assertion at {translator.sources.where(span)}: {translator.sources.text(span)}"))
+    return assertions
 
 
 _STATE_SELECT = {"Never": 1, "Avoid": 2, "Default": 3, "Prefer": 4, "Always": 5}

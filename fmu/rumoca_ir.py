@@ -123,6 +123,7 @@ class IrTranslator:
         self._memo: dict[int, np.ndarray] = {}
         self._binders: dict = {}  # (domain, ordinal) -> value of the loop variables bound now
         self._calls: dict = {}
+        self.function_assertions: list[tuple[ca.SX, str]] = []  # asserts inside inlined functions
         self.substitutions: dict[int, np.ndarray] = {}  # variable index -> value (constants, folded parameters)
         self.relation_values: dict[int, np.ndarray] = {}  # relation index -> its symbol (frozen relations)
         self.condition_values: dict[int, np.ndarray] = {}
@@ -356,9 +357,14 @@ class IrTranslator:
             return cache[key]
         body = self.nodes[node_index]["call"]
         function = self.functions[body["function"]]
-        if function.get("external"):
-            raise self.unsupported(f"external function {function['name']} is not supported", node_index=node_index)
         arguments = [self.value(o, frame) for o in self.operands(node_index, body["operand_count"])]
+        if function.get("external"):
+            # Modelica.Math's elementary functions are external C calls of the C library: CasADi's own
+            elementary = _BUILTINS.get(function["name"].removeprefix("Modelica.Math."))
+            if not function["name"].startswith("Modelica.Math.") or elementary is None:
+                raise self.unsupported(f"external function {function['name']} is not supported", node_index=node_index)
+            cache[key] = [elementary(*arguments)]
+            return cache[key]
         if len(arguments) < len(function["parameters"]):
             raise self.unsupported(f"{function['name']} called with {len(arguments)} arguments, it takes "
                                    f"{len(function['parameters'])}", node_index=node_index)
@@ -399,9 +405,29 @@ class IrTranslator:
                 for position in range(int(binder["lower"]), int(binder["upper"]) + 1, int(binder["step"])):
                     frame.binders[(body["domain"], 0)] = position
                     self._execute(body["statements"], frame, function)
+            elif kind == "assertion":
+                # checked where the call is evaluated, as the model's own asserts; a warning only logs
+                span = _provenance_span(body.get("provenance"))
+                if body.get("level", "error") == "error":
+                    condition = self.value(body["condition"], frame).reshape(())[()]
+                    self.function_assertions.append(
+                        (condition, f"assertion in {function['name']} ({self.sources.where(span)}): "
+                                    f"{self.sources.text(span)}"))
             else:
                 span = _provenance_span(body.get("provenance")) if isinstance(body, dict) else None
                 raise self.unsupported(f"{function['name']}: the statement {kind!r} is not supported", span=span)
+
+    def _node_record(self, node_index, body, frame):
+        fields = [self.value(o, frame) for o in self.operands(node_index, body["operand_count"])]
+        record = np.empty((), dtype=object)
+        record[()] = _Record(fields)
+        return record
+
+    def _node_field(self, node_index, body, frame):
+        record = self.value(body["base"], frame)
+        if record.shape != () or not isinstance(record[()], _Record):
+            raise self.unsupported("a field of something that is not a record", node_index=node_index)
+        return record[()].fields[body["field"]]
 
     def _node_function_fold_parameter(self, node_index, body, frame):
         raise self.unsupported("function fold parameters are not supported", node_index=node_index)
@@ -449,6 +475,13 @@ class IrTranslator:
         if index in self.relation_values:
             return self.relation_values[index]
         return self.value(self.storage["relations"][index]["relation"]["expression"])
+
+
+@dataclass
+class _Record:
+    """A record value: its fields' values in declaration order."""
+
+    fields: list
 
 
 _ELEMENTWISE = {
