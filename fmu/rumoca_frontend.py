@@ -162,10 +162,8 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
                                          "changed at events are not yet translated from rumoca's IR", span=variable.span)
     for key in ("relations", "discrete_real_equations", "time_events", "clocks", "delays"):
         if storage.get(key):
-            entry = storage[key][0]
-            span = (entry.get("provenance") or {}).get("span") if isinstance(entry, dict) else None
             raise translator.unsupported(f"{key.replace('_', ' ')} (events) are not yet translated from rumoca's IR",
-                                         span=span)
+                                         span=_first_span(storage[key][0]))
     assertions = _assertions(translator)
     translator.substitutions.update(always_assigned)
 
@@ -309,6 +307,19 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
     return model
 
 
+def _first_span(entry) -> dict | None:
+    """The first source span found in an IR entry (its own provenance or a nested one)."""
+    if isinstance(entry, dict):
+        if isinstance(entry.get("span"), dict) and "source" in entry["span"]:
+            return entry["span"]
+        values = entry.values()
+    elif isinstance(entry, list):
+        values = entry
+    else:
+        return None
+    return next((span for span in map(_first_span, values) if span), None)
+
+
 def _always_assigned(translator: IrTranslator) -> dict[int, np.ndarray]:
     """Discrete variables bound for all time (``discrete_value_owners`` with one ``always`` branch,
     as a binding equation of an Integer or Boolean): variable index -> its value."""
@@ -387,14 +398,18 @@ def _equations(translator: IrTranslator, operations: list) -> tuple[list[ca.SX],
     for operation in operations:
         (kind, body), = operation.items()
         span = (body.get("provenance") or {}).get("span")
-        if kind != "residual":
+        if kind == "residual":
+            values = [translator.value(body["residual"])]
+        elif kind == "structured" and body.get("scalar_view") == "BinderSubstitution":  # a for-equation
+            values = [value for point in translator.over_domain(
+                body["domain"], lambda: [translator.value(b) for b in body["bodies"]]) for value in point]
+        else:
             raise translator.unsupported(f"equation form {kind!r} is not supported", span=span)
-        value = translator.value(body["residual"])
         text = translator.sources.text(span) or f"equation {len(texts) + 1}"
         where = translator.sources.where(span)
-        for position, element in np.ndenumerate(value):
+        for number, (position, element) in enumerate((p, e) for value in values for p, e in np.ndenumerate(value)):
             residuals.append(element)
-            label = text if not value.shape else f"{text} [{','.join(str(i + 1) for i in position)}]"
+            label = text if len(values) == 1 and not position else f"{text} [{number + 1}]"
             texts.append(f"{label} ({where})" if where else label)
     return residuals, texts
 

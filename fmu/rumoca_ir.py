@@ -315,22 +315,30 @@ class IrTranslator:
         except IndexError as error:
             raise self.unsupported(f"subscript out of range ({error})", node_index=node_index) from None
 
-    def _node_comprehension(self, node_index, body, frame):
-        domain = self.domains[body["domain"]]["domain"]
-        binders = domain["binders"]
-        ranges = [range(int(b["lower"]), int(b["upper"]) + (1 if b["step"] > 0 else -1), int(b["step"]))
-                  for b in binders]
+    def _ranges(self, domain_index: int) -> list[range]:
+        return [range(int(b["lower"]), int(b["upper"]) + (1 if b["step"] > 0 else -1), int(b["step"]))
+                for b in self.domains[domain_index]["domain"]["binders"]]
+
+    def over_domain(self, domain_index: int, evaluate, frame: _FunctionFrame | None = None) -> list:
+        """``evaluate()`` once per point of a domain (for-equation, comprehension), its loop
+        variables bound, in row-major order."""
+        ranges = self._ranges(domain_index)
         values = []
         for combination in np.ndindex(*[len(r) for r in ranges]):
-            bound = {(body["domain"], b): ranges[b][k] for b, k in enumerate(combination)}
+            bound = {(domain_index, b): ranges[b][k] for b, k in enumerate(combination)}
             if frame is None:
                 saved = self._binders
                 self._binders = {**saved, **bound}
-                values.append(self.value(body["body"], None))
+                values.append(evaluate())
                 self._binders = saved
             else:
                 frame.binders.update(bound)
-                values.append(self.value(body["body"], frame))
+                values.append(evaluate())
+        return values
+
+    def _node_comprehension(self, node_index, body, frame):
+        ranges = self._ranges(body["domain"])
+        values = self.over_domain(body["domain"], lambda: self.value(body["body"], frame), frame)
         shape = tuple(len(r) for r in ranges)
         stacked = np.stack(values) if values else np.empty((0,), dtype=object)
         return stacked.reshape(shape + stacked.shape[1:])
