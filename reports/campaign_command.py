@@ -59,8 +59,11 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         print("dipc campaign: --workers must be at least 1", file=sys.stderr)
         return exit_status.UNUSABLE_INPUT
-    from validation.campaign import CampaignError, load_campaign
-    from validation.campaign_runner import ClusterLostError, WorkerStartError, run_campaign
+    from validation.campaign.dask_pool import ClusterLostError
+    from validation.campaign.definition import CampaignError
+    from validation.campaign.expansion import load_campaign
+    from validation.campaign.local_pool import WorkerStartError
+    from validation.campaign.runner import run_campaign
 
     try:
         campaign = load_campaign(args.file)

@@ -38,9 +38,10 @@ import psutil
 
 from cosim.controllers import build_controllers, find_plant_fmu
 from fmu.files import write_figures
-from validation import campaign_runner
-from validation.campaign import load_campaign
-from validation.campaign_runner import LOG_FILE, load_stored, run_campaign
+from validation.campaign import aggregation
+from validation.campaign.expansion import load_campaign
+from validation.campaign.runner import run_campaign
+from validation.campaign.storage import LOG_FILE, load_stored
 from validation.record_table import RecordTableWriter, read_record_table
 
 from .render import build_report
@@ -235,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
         build_report(demo)
         figures["demo_seconds"] = time.perf_counter() - started
         figures["demo_pdf_pages"] = _pdf_pages(demo / "report.pdf")
-        figures["inline_records_limit"] = campaign_runner.INLINE_RECORDS
+        figures["inline_records_limit"] = aggregation.INLINE_RECORDS
 
     small, large = figures["report"], figures["large_report"]
     checks = {

@@ -10,10 +10,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from validation.campaign import CampaignError, load_campaign
 from reports.render import build_report
-from validation import campaign_runner
-from validation.campaign_runner import load_stored, run_campaign
+from validation.campaign import aggregation
+from validation.campaign.definition import CampaignError
+from validation.campaign.expansion import load_campaign
+from validation.campaign.runner import run_campaign
+from validation.campaign.storage import load_stored
 from validation.records import Verdict
 
 DEFAULT_CAMPAIGN = Path(__file__).resolve().parents[1] / "validation" / "campaigns" / "default.toml"
@@ -315,7 +317,7 @@ plants = ["inverted"]
 def test_a_sweep_is_drawn_as_a_heat_map_marking_its_failing_scenarios(fmu_folder, tmp_path, monkeypatch):
     """The LQR on the upright plant over m2 x theta1(0). A handful of records is enough to make
     the runner store them as Parquet (the limit is lowered), which the report then reads."""
-    monkeypatch.setattr(campaign_runner, "INLINE_RECORDS", 10)
+    monkeypatch.setattr(aggregation, "INLINE_RECORDS", 10)
     campaign = load_campaign(campaign_file(tmp_path, fmu_folder, """
 [[scenarios]]
 name = "masses"

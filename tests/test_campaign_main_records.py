@@ -132,8 +132,8 @@ def snapshot(out_dir: Path, fmu_folder: Path) -> dict:
 
 def run_reference_campaign(folder: Path, fmu_folder: Path) -> dict:
     """Load and run :data:`REFERENCE_CAMPAIGN` in ``folder`` on two workers; its snapshot."""
-    from validation.campaign import load_campaign
-    from validation.campaign_runner import run_campaign
+    from validation.campaign.expansion import load_campaign
+    from validation.campaign.runner import run_campaign
 
     path = folder / "reference.toml"
     path.write_text(REFERENCE_CAMPAIGN.replace("{fmus}", str(fmu_folder)))

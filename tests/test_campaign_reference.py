@@ -19,9 +19,9 @@ def test_every_key_the_parser_accepts_is_documented_and_no_other(table):
 
 def test_the_parser_is_asked_not_a_copy_of_its_lists(monkeypatch):
     """A key the parser starts to accept shows up in the probe (and so fails the test above)."""
-    from validation import campaign
+    from validation.campaign import expansion
 
-    monkeypatch.setattr(campaign, "CAMPAIGN_KEYS", (*campaign.CAMPAIGN_KEYS, "new_setting"))
+    monkeypatch.setattr(expansion, "CAMPAIGN_KEYS", (*expansion.CAMPAIGN_KEYS, "new_setting"))
     assert "new_setting" in accepted_keys("[campaign]")
     with pytest.raises(KeyError, match="new_setting"):
         render()

@@ -20,11 +20,13 @@ from pathlib import Path
 
 import pytest
 
-from validation import campaign_runner
-from validation.campaign import load_campaign
-from validation.campaign_runner import (LOG_FILE, RECORDS_FILE, SCENARIOS_FOLDER, WORKER_QUEUE_DEPTH, _crash_report,
-                                        _Stored, WorkerStartError, execute_scenario, load_stored, run_campaign,
-                                        store_outcome)
+from validation.campaign import dask_pool, local_pool, storage
+from validation.campaign.execution import execute_scenario
+from validation.campaign.expansion import load_campaign
+from validation.campaign.local_pool import WORKER_QUEUE_DEPTH, WorkerStartError
+from validation.campaign.runner import run_campaign
+from validation.campaign.storage import (LOG_FILE, RECORDS_FILE, SCENARIOS_FOLDER, _crash_report, _Stored, load_stored,
+                                         store_outcome)
 from validation.records import Verdict
 
 DIPC = Path(sys.executable).parent / "dipc"
@@ -158,8 +160,8 @@ def test_a_worker_that_dies_after_storing_its_scenario_leaves_it_as_stored(fault
 def test_workers_that_die_while_starting_stop_the_campaign_and_blame_no_scenario(faulty_fmu, tmp_path, monkeypatch):
     # Forked from this process (not the fork server) so that the worker is this stand-in: a broken
     # installation, where every worker dies before it is ready.
-    monkeypatch.setattr(campaign_runner, "_worker_context", lambda: multiprocessing.get_context("fork"))
-    monkeypatch.setattr(campaign_runner, "_worker_main", lambda *arguments: os._exit(3))
+    monkeypatch.setattr(local_pool, "_worker_context", lambda: multiprocessing.get_context("fork"))
+    monkeypatch.setattr(local_pool, "_worker_main", lambda *arguments: os._exit(3))
     campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS))
     with pytest.raises(WorkerStartError, match=r"3 worker processes in a row died while starting \(the worker "
                                                r"process exited with code 3\)"):
@@ -229,8 +231,8 @@ initial = { x = [1.0, 2.0] }
 
 
 @contextmanager
-def _token_no_worker_sees(out_dir, results_token=campaign_runner._results_token):
-    """As campaign_runner._results_token, but the token handed to the workers is not the file's:
+def _token_no_worker_sees(out_dir, results_token=dask_pool._results_token):
+    """As dask_pool._results_token, but the token handed to the workers is not the file's:
     every worker then behaves as one on another machine, without the results directory."""
     with results_token(out_dir) as token:
         yield token[::-1]
@@ -241,10 +243,10 @@ def test_dask_cluster_gives_the_same_records_as_the_local_pool(faulty_fmu, tmp_p
                                                                 workers_see_the_results):
     distributed = pytest.importorskip("distributed")
     if not workers_see_the_results:
-        monkeypatch.setattr(campaign_runner, "_results_token", _token_no_worker_sees)
+        monkeypatch.setattr(dask_pool, "_results_token", _token_no_worker_sees)
     stored_here = []  # scenarios this (the campaign) process stores; Dask workers are other processes
 
-    def counted_store(out_dir, outcome, trajectory_format, store=campaign_runner.store_outcome):
+    def counted_store(out_dir, outcome, trajectory_format, store=storage.store_outcome):
         stored_here.append(outcome.scenario.id)
         return store(out_dir, outcome, trajectory_format)
     campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, """
@@ -258,7 +260,7 @@ parameters = { k = [0.5, 1.0, 2.0] }
 initial = { x = [1.0, -1.0] }
 """))
     run_campaign(campaign, tmp_path / "local", workers=2, progress=False)
-    monkeypatch.setattr(campaign_runner, "store_outcome", counted_store)
+    monkeypatch.setattr(storage, "store_outcome", counted_store)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         run_campaign(campaign, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
@@ -273,7 +275,7 @@ initial = { x = [1.0, -1.0] }
     assert all(r["verdict"] == Verdict.PASS.value for records in local.values() for r in records)
     logged = Counter(line.split()[2] for line in (tmp_path / "dask" / LOG_FILE).read_text().splitlines())
     assert logged == Counter({s.id: 1 for s in campaign.scenarios})
-    assert not (tmp_path / "dask" / campaign_runner.RESULTS_TOKEN_FILE).exists()
+    assert not (tmp_path / "dask" / dask_pool.RESULTS_TOKEN_FILE).exists()
 
 
 def test_closed_loop_runs_are_stored_as_parquet_when_asked(faulty_fmu, tmp_path):
@@ -318,11 +320,10 @@ def test_on_a_dask_cluster_without_workers_the_campaign_stops_and_stores_nothing
     # A cluster whose workers are all gone (here: never started) must end the campaign with a
     # message, not wait forever; the scenarios it could not run stay unstored, to be resumed.
     distributed = pytest.importorskip("distributed")
-    from validation import campaign_runner
-
-    monkeypatch.setattr(campaign_runner, "DASK_WORKERLESS_LIMIT", 1.0)
+    monkeypatch.setattr(dask_pool, "DASK_WORKERLESS_LIMIT", 1.0)
     campaign = load_campaign(write_campaign(tmp_path, faulty_fmu, CRASH_AND_HANG_SCENARIOS))
     with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
-        with pytest.raises(campaign_runner.ClusterLostError, match=r"no worker for 1 s; 6 scenarios were not run"):
+        with pytest.raises(dask_pool.ClusterLostError, match=r"no worker for 1 s; 6 scenarios were not run"):
             run_campaign(campaign, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
     assert all(load_stored(tmp_path / "out", scenario) is None for scenario in campaign.scenarios)
+

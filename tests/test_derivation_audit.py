@@ -21,8 +21,9 @@ import sympy as sp
 from reports.cli import main
 from reports.render import build_report
 from validation import audit, truth
-from validation.campaign import CampaignError, load_campaign
-from validation.campaign_runner import execute_scenario
+from validation.campaign.definition import CampaignError
+from validation.campaign.execution import execute_scenario
+from validation.campaign.expansion import load_campaign
 from validation.derivation_claims import (DEFAULT_MAP, DerivationMapError, Element, NotAudited, derivation_elements,
                                          load_map)
 from validation.derivation_document import DEFAULT_DOCUMENT, DerivationSyntaxError, read_document

@@ -85,8 +85,8 @@ def _run_native_lqr_scenario(tmp_path, plant_fmus, native_controllers, plant_par
     """Run one 10 s closed loop of the inverted plant with the native LQR through a campaign file:
     ``weights`` on the controller, ``plant_parameters`` and ``controller_parameters`` on the
     scenario. Returns (scenario, outcome); its six closed-loop checks must pass."""
-    from validation.campaign import load_campaign
-    from validation.campaign_runner import execute_scenario
+    from validation.campaign.execution import execute_scenario
+    from validation.campaign.expansion import load_campaign
 
     campaign_file = tmp_path / "native.toml"
     campaign_file.write_text(f"""

@@ -13,7 +13,7 @@ native loop. Figures:
 - the overhead per scenario outside the stepping (target :data:`TARGET_OVERHEAD_SECONDS`):
   the 1-worker wall time per scenario less its stepping, everything else of the campaign
   included (checks, encoding, sending and storing the results);
-  wall-clock time of the whole :func:`~validation.campaign_runner.run_campaign` call, worker
+  wall-clock time of the whole :func:`~validation.campaign.runner.run_campaign` call, worker
   start-up included, the time of storing a trajectory (encoding and writing), and the workers'
   occupancy (time running and storing scenarios over workers x wall time: below 1 is the
   runner's overhead; a low speed-up at high occupancy means the cores are shared with other
@@ -47,8 +47,10 @@ import numpy as np
 from cosim.controllers import build_controllers, find_plant_fmu
 from cosim.controllers.native import NATIVE_SUBFOLDER, build_native_controllers
 from fmu.files import write_figures
-from validation.campaign import load_campaign
-from validation.campaign_runner import COSIM_PHASES, load_stored, run_campaign
+from validation.campaign.expansion import load_campaign
+from validation.campaign.outcome import COSIM_PHASES
+from validation.campaign.runner import run_campaign
+from validation.campaign.storage import load_stored
 
 TARGET_SPEED_UP = 1.8  # 2 workers against 1, in scenarios per minute
 TARGET_NATIVE_SPEED_UP = 5.0  # native campaign against the Python controllers' campaign, 2 workers
