@@ -131,6 +131,30 @@ tolerances = { trajectory = 0 }
         "tolerances.toml: tolerances.closed_loop: expected a positive number, got -0.001"]
 
 
+def test_values_outside_the_fmus_range_are_refused_at_load_naming_key_variable_value_and_range(fmu_folder, tmp_path):
+    """m3 has min = 0 in modelica/DIPC/CartDoublePendulum.mo: a negative mass is refused when the
+    campaign loads (it used to run, recorded only as "fmi2SetReal failed"), in a list, in a case
+    and in a single value, each at its own key path."""
+    path = campaign_file(tmp_path, fmu_folder, """
+[[scenarios]]
+name = "masses"
+checks = ["closed_loop"]
+plants = ["inverted"]
+parameters = { m3 = [1.0, -2.0], m1 = -0.5 }
+[[scenarios.cases]]
+parameters = { m2 = -1.0 }
+""", name="ranges.toml")
+    with pytest.raises(CampaignError) as raised:
+        load_campaign(path)
+    assert sorted(raised.value.problems) == [
+        "ranges.toml: scenarios[0].cases[0].parameters.m2: the plant 'inverted' FMU's m2 = -1 is outside its "
+        "range [0, inf] kg (parameter)",
+        "ranges.toml: scenarios[0].parameters.m1: the plant 'inverted' FMU's m1 = -0.5 is outside its range "
+        "[0, inf] kg (parameter)",
+        "ranges.toml: scenarios[0].parameters.m3[1]: the plant 'inverted' FMU's m3 = -2 is outside its range "
+        "[0, inf] kg (parameter)"]
+
+
 def test_what_the_truth_or_the_master_cannot_run_and_unused_settings_are_reported_at_load(fmu_folder, tmp_path):
     path = campaign_file(tmp_path, fmu_folder, """
 [[scenarios]]

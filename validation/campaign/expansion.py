@@ -59,8 +59,8 @@ def load_campaign(path: Path | str) -> Campaign:
             problems.add("campaign.fmu_directory", f"folder not found: {base}")
     time_limit = _number(settings.get("time_limit", DEFAULT_TIME_LIMIT), "campaign.time_limit", problems,
                          positive=True) or DEFAULT_TIME_LIMIT
-    trajectory_format = _string(settings.get("trajectory_format", "csv"), "campaign.trajectory_format",
-                                problems, TRAJECTORY_FORMATS) or "csv"
+    trajectory_format = _string(settings.get("trajectory_format", TRAJECTORY_FORMATS[0]),
+                                "campaign.trajectory_format", problems, TRAJECTORY_FORMATS) or TRAJECTORY_FORMATS[0]
     derivation = _derivation(settings, path.parent, problems)
 
     plants = _fmu_tables(data.get("plants", {}), "plants", base, PLANT_KEYS, problems, path.parent)
@@ -126,15 +126,18 @@ def _expand_group(group: dict, where: str, plants: dict[str, _FmuEntry], control
     cases = _cases(group.get("cases", [{}]), _join(where, "cases"), problems)
     modifiers = _modifiers(group, where, problems)
     _require_applicable(group, checks, where, problems)
-    for plant in plant_names:
-        if plant in plants:
-            for key in ("parameters", "initial", "inputs"):
-                _check_names(axes.get(key, {}), _plant_variables(plants[plant]), _join(where, key),
-                             f"plant {plant!r}", problems)
-    for controller in controller_names:
-        if controller in controllers:
-            _check_names(axes.get("controller_parameters", {}), controllers[controller].variables,
-                         _join(where, "controller_parameters"), f"controller {controller!r}", problems)
+    # The group's values, then each case's: names and ranges against each FMU the group runs on.
+    value_tables = [(_join(where, key), key, table) for key, table in axes.items()]
+    value_tables += [(_join(_join(_join(where, "cases"), index), key), key, {k: [v] for k, v in case[key].items()})
+                     for index, case in enumerate(cases) for key in AXIS_KEYS if key in case]
+    for table_where, key, table in value_tables:
+        if key == "controller_parameters":
+            for controller in (c for c in controller_names if c in controllers):
+                _check_names(table, controllers[controller].variables, table_where, f"controller {controller!r}",
+                             problems)
+        else:
+            for plant in (p for p in plant_names if p in plants):
+                _check_names(table, _plant_variables(plants[plant]), table_where, f"plant {plant!r}", problems)
     tolerances = {**campaign_tolerances, **_tolerances(group.get("tolerances", {}), _join(where, "tolerances"),
                                                        problems)}
     unusable = [n for n in plant_names if n in plants and plants[n].file is None]

@@ -116,13 +116,27 @@ def _value_axes(value: Any, where: str, problems: _Problems, allow_lists: bool =
     return axes
 
 
-def _check_names(names, known_names: set[str] | None, where: str, what: str, problems: _Problems) -> None:
-    """Report names an FMU does not have (``known_names`` None: the FMU could not be read)."""
-    if known_names is None:
+def _check_names(values: Mapping[str, list[float]], variables: Mapping[str, Any] | None, where: str, what: str,
+                 problems: _Problems) -> None:
+    """Report names an FMU does not have, and values it cannot take: outside the variable's
+    ``[min, max]``, or a variable that cannot be set (a constant, a calculated parameter), as
+    ``dipc simulate --set`` does. ``variables`` maps each name the FMU accepts to its model
+    variable (None for a native controller's design parameter, which is not one); None when the
+    FMU could not be read. A list's values are reported by index."""
+    from cosim.system_checks import settable_problem
+
+    if variables is None:
         return
-    for name in names:
-        if name not in known_names:
+    for name, entries in values.items():
+        if name not in variables:
             problems.add(_join(where, name), f"the {what} FMU has no variable {name!r}")
+            continue
+        variable = variables[name]
+        for index, value in enumerate(entries if variable is not None else ()):
+            problem = settable_problem(variable, value)
+            if problem:
+                entry_where = _join(_join(where, name), index) if len(entries) > 1 else _join(where, name)
+                problems.add(entry_where, f"the {what} FMU's {name} {problem}")
 
 
 @dataclass
@@ -130,7 +144,9 @@ class _FmuEntry:
     """A plant or controller table, checked."""
 
     file: FmuFile | None  # None when the file is missing or unusable
-    variables: set[str] | None  # None when unknown
+    #: Name -> model variable of the FMU (None for a native controller's design parameter);
+    #: None when the FMU could not be read.
+    variables: dict[str, Any] | None
     settings: dict
 
 
@@ -152,10 +168,10 @@ def _fmu_entry(name: str, data: Any, where: str, base: Path, known: tuple[str, .
         problems.add(_join(where, "fmu"), error.problem)
         return entry
     entry.file = FmuFile(name, path, sha256_of(path))
-    entry.variables = {v.name for v in description.modelVariables}
+    entry.variables = {v.name: v for v in description.modelVariables}
     design = native_design(path)
     if design is not None:  # the runner designs its gains from these, as dipc simulate --set does
-        entry.variables |= {parameter for parameter, _ in design.defaults}
+        entry.variables |= {parameter: None for parameter, _ in design.defaults if parameter not in entry.variables}
     return entry
 
 
@@ -270,7 +286,7 @@ def _require_applicable(group: dict, checks: list[str], where: str, problems: _P
         problems.add(_join(where, "steps"), "applies to step_size_study only")
 
 
-def _plant_variables(entry: _FmuEntry) -> set[str] | None:
+def _plant_variables(entry: _FmuEntry) -> dict[str, Any] | None:
     """The names a plant accepts: its FMU variables, or the suite's names through a name map."""
     if entry.variables is None or "name_map" in entry.settings:
         return None  # a name map translates the suite's names; fmu_checks reports what is missing
