@@ -3,7 +3,8 @@
 Each scenario's result is stored as soon as it finishes, so rerunning the same command after
 an interruption runs only the unfinished scenarios. Exits 1 when an FMU check failed or a
 scenario errored (crashed, hung, could not run), 2 when the campaign file is unusable (every
-problem is listed with its location) or the scheduler cannot be reached, else 0.
+problem is listed with its location) or the scheduler cannot be reached, 130 on Ctrl-C (saying
+how many scenarios are stored, which the same command resumes from), else 0.
 
 Examples
 --------
@@ -63,7 +64,7 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     from validation.campaign.definition import CampaignError
     from validation.campaign.expansion import load_campaign
     from validation.campaign.local_pool import WorkerStartError
-    from validation.campaign.runner import run_campaign
+    from validation.campaign.runner import CampaignInterrupted, run_campaign
 
     try:
         campaign = load_campaign(args.file)
@@ -83,6 +84,9 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     print(f"campaign {campaign.name}: {len(campaign.scenarios)} scenarios -> {args.out}")
     try:
         run = run_campaign(campaign, args.out, args.workers, args.scheduler, command, progress=not args.no_progress)
+    except CampaignInterrupted as interrupted:
+        print(f"dipc campaign: interrupted: {interrupted}", file=sys.stderr)
+        return exit_status.INTERRUPTED
     except (WorkerStartError, ClusterLostError) as error:
         print(f"dipc campaign: {error}", file=sys.stderr)
         return exit_status.FAILED

@@ -327,3 +327,66 @@ def test_on_a_dask_cluster_without_workers_the_campaign_stops_and_stores_nothing
             run_campaign(campaign, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)
     assert all(load_stored(tmp_path / "out", scenario) is None for scenario in campaign.scenarios)
 
+
+def test_ctrl_c_says_how_many_scenarios_are_stored_and_how_to_resume(faulty_fmu, tmp_path):
+    """SIGINT to the command (as Ctrl-C sends it): exit 130 with the count of the scenarios
+    stored on disk, which the same command then resumes from."""
+    import signal
+
+    file = write_campaign(tmp_path, faulty_fmu, """
+[[scenarios]]
+name = "slow"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 0.2
+step_size = 0.01
+parameters = { step_delay = 0.01, k = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0] }
+initial = { x = [1.0, 2.0] }
+""")
+    out = tmp_path / "out"
+    command = [str(DIPC), "campaign", str(file), "--out", str(out), "--workers", "2", "--no-progress"]
+    first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while len(list((out / SCENARIOS_FOLDER).glob(f"*/{RECORDS_FILE}"))) < 2 and time.monotonic() < deadline:
+        assert first.poll() is None, f"dipc campaign exited early: {first.stderr.read()}"
+        time.sleep(0.02)
+    first.send_signal(signal.SIGINT)
+    _, stderr = first.communicate(timeout=30)
+    stored = len(list((out / SCENARIOS_FOLDER).glob(f"*/{RECORDS_FILE}")))
+    assert first.returncode == 130, stderr
+    assert f"interrupted: {stored}/12 scenarios stored; rerun the same command to resume" in stderr
+    assert 2 <= stored < 12, "the interruption should land mid-way"
+
+
+def test_a_resumed_progress_bar_counts_the_resumed_scenarios(faulty_fmu, tmp_path, capsys):
+    def campaign_of(rates: str):
+        return load_campaign(write_campaign(tmp_path, faulty_fmu, f"""
+[[scenarios]]
+name = "decay"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 0.1
+step_size = 0.01
+parameters = {{ k = {rates} }}
+"""))
+    run_campaign(campaign_of("[1.0, 2.0]"), tmp_path / "out", workers=1, progress=False)
+    run = run_campaign(campaign_of("[1.0, 2.0, 3.0]"), tmp_path / "out", workers=1, progress=True)
+    assert (run.ran, run.resumed) == (1, 2)
+    final_bar = capsys.readouterr().err.replace("\r", "\n").strip().splitlines()[-1]
+    assert "3/3" in final_bar and "pass=3" in final_bar, final_bar
+
+
+def test_closed_loop_runs_are_stored_as_parquet_by_default(faulty_fmu, tmp_path):
+    path = tmp_path / "default_format.toml"
+    path.write_text(write_campaign(tmp_path, faulty_fmu, """
+[[scenarios]]
+name = "decay"
+checks = ["closed_loop"]
+plants = ["probe"]
+stop_time = 0.1
+step_size = 0.1
+""").read_text().replace('trajectory_format = "csv"\n', ""))
+    campaign = load_campaign(path)
+    assert campaign.trajectory_format == "parquet"
+    run_campaign(campaign, tmp_path / "out", workers=1, progress=False)
+    assert load_stored(tmp_path / "out", campaign.scenarios[0])["files"]["closed_loop"].endswith(".parquet")

@@ -14,7 +14,7 @@ Schema (every key optional unless marked)::
     name = "default"                  # default: the file's stem
     fmu_directory = "../../build/fmus"  # base of the FMU paths, relative to this file
     time_limit = 300.0                # s per scenario; a scenario running longer is killed
-    trajectory_format = "csv"         # "csv" or "parquet"
+    trajectory_format = "parquet"     # "parquet" (default) or "csv" (closed-loop runs)
     derivation = "mine.md"            # the document the audit reads, relative to this file
                                       # (default: validation/derivations/hand-derivation.md)
 
@@ -90,7 +90,9 @@ TOLERANCES = {
 }
 
 
-TRAJECTORY_FORMATS = ("csv", "parquet")
+#: Formats of the stored closed-loop runs, the default first: Parquet is a quarter of CSV's size
+#: (3 MB per 10 s run at 1 ms in CSV) and a sixth of its writing time; CSV is on request.
+TRAJECTORY_FORMATS = ("parquet", "csv")
 DEFAULT_TIME_LIMIT = 300.0  # s
 DEFAULT_STOP_TIME = 3.0  # s
 DEFAULT_STEP_SIZE = 1e-2  # s

@@ -14,10 +14,20 @@ from tqdm import tqdm
 
 from validation.records import Verdict
 from validation.campaign.definition import Campaign, CampaignScenario
-from validation.campaign.storage import load_stored
+from validation.campaign.storage import is_stored, load_stored
 from validation.campaign.local_pool import run_local
 from validation.campaign.dask_pool import run_dask
 from validation.campaign.aggregation import aggregate
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a campaign: how many of its scenarios are stored, so that its user knows
+    what running the same command again will resume (a KeyboardInterrupt still, for callers that
+    only know that one)."""
+
+    def __init__(self, stored: int, total: int):
+        self.stored, self.total = stored, total
+        super().__init__(f"{stored}/{total} scenarios stored; rerun the same command to resume")
 
 
 @dataclass(frozen=True)
@@ -64,23 +74,37 @@ def run_campaign(campaign: Campaign, out_dir: Path | str, workers: int | None = 
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    to_run = [s for s in campaign.scenarios if load_stored(out_dir, s) is None]
+    counts: Counter = Counter()  # verdict value -> stored scenarios, the resumed ones included
+    to_run = []
+    for scenario in campaign.scenarios:
+        stored_before = load_stored(out_dir, scenario)
+        if stored_before is None:
+            to_run.append(scenario)
+        else:
+            counts[stored_before["verdict"]] += 1
     resumed = len(campaign.scenarios) - len(to_run)
-    counts: Counter = Counter()
     bar = tqdm(total=len(campaign.scenarios), initial=resumed, unit="scenario", desc=campaign.name,
                disable=not progress, dynamic_ncols=True)
 
+    def show_counts() -> None:
+        bar.set_postfix({kind.value: counts[kind.value] for kind in Verdict}, refresh=False)
+
     def stored(scenario: CampaignScenario, verdict: Verdict) -> None:
         counts[verdict.value] += 1
-        bar.set_postfix({kind.value: counts[kind.value] for kind in Verdict}, refresh=False)
+        show_counts()
         bar.update(1)
 
+    show_counts()
     try:
         if to_run and scheduler:
             run_dask(to_run, scheduler, campaign.time_limit, campaign.trajectory_format, stored, out_dir)
         elif to_run:
             run_local(to_run, workers or os.cpu_count() or 1, campaign.time_limit, campaign.trajectory_format,
                       stored, out_dir)
+    except KeyboardInterrupt:
+        # Counted on disk: a worker may have stored a scenario it had not reported yet.
+        raise CampaignInterrupted(sum(is_stored(out_dir, s) for s in campaign.scenarios),
+                                  len(campaign.scenarios)) from None
     finally:
         bar.close()
     results_path, verdicts = aggregate(campaign, out_dir, command or [])

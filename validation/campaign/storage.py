@@ -98,6 +98,11 @@ def _write_json(path: Path, data: dict) -> None:
     write_atomically(path, json.dumps(data))
 
 
+def is_stored(out_dir: Path, scenario: CampaignScenario) -> bool:
+    """Whether the scenario has finished: its ``records.json`` exists (see :func:`store_outcome`)."""
+    return (scenario_folder(out_dir, scenario) / RECORDS_FILE).is_file()
+
+
 def load_stored(out_dir: Path, scenario: CampaignScenario) -> dict | None:
     """The stored ``records.json`` of a finished scenario, or None when it has not finished."""
     path = scenario_folder(out_dir, scenario) / RECORDS_FILE
