@@ -27,16 +27,26 @@ native loop. Figures:
 - the largest peak resident memory of a worker process (numpy, scipy and pandas loaded, a
   plant and a Python controller FMU instantiated, a 60 s result at 1 ms held).
 
+- the bytes stored per scenario (its trajectory files and ``records.json``), in the campaign's
+  default trajectory format.
+
 Each configuration runs ``--repeats`` times, interleaved, and its fastest run counts (other
 load only ever slows a run down); an untimed run comes first, and each run's results are
 deleted and flushed to disk before the next starts. Writes ``DIR/campaign.json`` and
 ``DIR/campaign.txt``.
+
+The cost of loading campaign files is measured apart (``--loading-only`` runs it alone), with
+its spread over :data:`LOADING_REPEATS` runs (min, median, max): loading and expanding a file of
+:data:`LOADING_SCENARIOS` scenarios (target :data:`TARGET_LOAD_SECONDS`), and reporting a file of
+:data:`REPORTED_PROBLEMS` problems (target :data:`TARGET_REPORT_SECONDS`). Writes
+``DIR/campaign_loading.json`` and ``.txt``.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -47,21 +57,26 @@ import numpy as np
 from cosim.controllers import build_controllers, find_plant_fmu
 from cosim.controllers.native import NATIVE_SUBFOLDER, build_native_controllers
 from fmu.files import write_figures
+from validation.campaign.definition import CampaignError
 from validation.campaign.expansion import load_campaign
 from validation.campaign.outcome import COSIM_PHASES
 from validation.campaign.runner import run_campaign
-from validation.campaign.storage import load_stored
+from validation.campaign.storage import RECORDS_FILE, load_stored, scenario_folder
 
 TARGET_SPEED_UP = 1.8  # 2 workers against 1, in scenarios per minute
 TARGET_NATIVE_SPEED_UP = 5.0  # native campaign against the Python controllers' campaign, 2 workers
 TARGET_OVERHEAD_SECONDS = 0.010  # per scenario, outside the stepping
 SCENARIO_COUNT = 2000
 STOP_TIME, STEP_SIZE = 10.0, 1e-3  # s
+TARGET_LOAD_SECONDS = 0.3  # loading and expanding a campaign file of LOADING_SCENARIOS scenarios
+TARGET_REPORT_SECONDS = 0.1  # reporting the problems of a file of REPORTED_PROBLEMS problems
+LOADING_SCENARIOS = 10_000  # a 100 x 100 sweep
+REPORTED_PROBLEMS = 100
+LOADING_REPEATS = 7
 
 CAMPAIGN = """
 [campaign]
 name = "bench"
-trajectory_format = "parquet"
 
 [plants.inverted]
 fmu = "{plant}"
@@ -98,7 +113,10 @@ def measure(campaign_path: Path, workers: int, out_dir: Path, scheduler: str | N
     started, started_cpu = time.perf_counter(), time.process_time()
     run = run_campaign(campaign, out_dir, workers=workers, scheduler=scheduler, progress=False)
     seconds, runner_cpu = time.perf_counter() - started, time.process_time() - started_cpu
-    timings = [load_stored(out_dir, s)["timings"] for s in campaign.scenarios]
+    stored = [load_stored(out_dir, s) for s in campaign.scenarios]
+    timings = [record["timings"] for record in stored]
+    stored_bytes = sum((out_dir / relative).stat().st_size for record in stored for relative in record["files"].values())
+    stored_bytes += sum((scenario_folder(out_dir, s) / RECORDS_FILE).stat().st_size for s in campaign.scenarios)
     first_of_worker, cold, warm = set(), [], []
     for timing in sorted(timings, key=lambda t: t["started"]):
         (warm if timing["worker_pid"] in first_of_worker else cold).append(timing)
@@ -118,6 +136,8 @@ def measure(campaign_path: Path, workers: int, out_dir: Path, scheduler: str | N
             "overhead_seconds_per_scenario": (workers * seconds - stepping) / len(campaign.scenarios),
             "stepping_seconds_per_scenario": stepping / len(campaign.scenarios),
             "store_seconds_per_scenario": storing / len(campaign.scenarios),
+            "trajectory_format": campaign.trajectory_format,
+            "stored_bytes_per_scenario": stored_bytes / len(campaign.scenarios),
             "load_average": os.getloadavg()[0], "wall_seconds": seconds,
             "scenarios_per_minute": 60.0 * len(campaign.scenarios) / seconds,
             "running_scenarios_per_minute": 60.0 * len(campaign.scenarios) / running,
@@ -143,7 +163,8 @@ def _describe(label: str, run: dict) -> list[str]:
     lines = [f"  {label}: {run['scenarios_per_minute']:.0f} scenarios/min ({run['wall_seconds']:.1f} s wall; "
              f"stepping {1e3 * run['stepping_seconds_per_scenario']:.1f} ms and everything else "
              f"{1e3 * run['overhead_seconds_per_scenario']:.1f} ms per scenario and worker, of which storing the "
-             f"trajectory {1e3 * run['store_seconds_per_scenario']:.1f} ms; workers busy "
+             f"trajectory {1e3 * run['store_seconds_per_scenario']:.1f} ms; stored "
+             f"{run['stored_bytes_per_scenario'] / 2**20:.2f} MiB per scenario ({run['trajectory_format']}); workers busy "
              f"{100 * run['occupancy']:.0f} % of the wall time, on a core {100 * run['cpu_share']:.0f} % of that; "
              f"load average {run['load_average']:.2f}); the runner's own CPU {run['runner_cpu_seconds']:.2f} s; "
              f"a worker's peak memory {run['worker_peak_rss_bytes'] / 2**20:.0f} MiB; verdicts {run['verdicts']}"]
@@ -156,6 +177,89 @@ def _describe(label: str, run: dict) -> list[str]:
     return lines
 
 
+LOADING_CAMPAIGN = """
+[campaign]
+name = "loading"
+
+[plants.inverted]
+fmu = "{plant}"
+configuration = "inverted"
+
+[controllers.lqr]
+fmu = "{controller}"
+"""
+
+
+def _spread(seconds: list[float]) -> dict:
+    return {"min": min(seconds), "median": statistics.median(seconds), "max": max(seconds), "runs": seconds}
+
+
+def bench_loading(folder: Path, plant: Path, controller: Path) -> tuple[dict, list[str]]:
+    """Time :func:`load_campaign` on a sweep of :data:`LOADING_SCENARIOS` closed-loop scenarios
+    (100 masses x 100 angles) and on a file with :data:`REPORTED_PROBLEMS` problems (each of 50
+    groups with a value that is not a number and an unknown key), through the rendering of its
+    message; the figures and their lines of text."""
+    folder.mkdir(parents=True, exist_ok=True)
+    head = LOADING_CAMPAIGN.format(plant=plant, controller=controller)
+    side = round(LOADING_SCENARIOS ** 0.5)
+    masses = [round(0.5 + 0.01 * i, 6) for i in range(side)]
+    angles = [round(0.001 * (i + 1), 6) for i in range(side)]
+    sweep = folder / "sweep.toml"
+    sweep.write_text(head + f"""
+[[scenarios]]
+name = "sweep"
+checks = ["closed_loop"]
+plants = ["inverted"]
+controllers = ["lqr"]
+stop_time = 10.0
+step_size = 1e-3
+parameters = {{ m3 = {masses} }}
+initial = {{ theta1 = {angles} }}
+""")
+    faulty = folder / "problems.toml"
+    faulty.write_text(head + "".join(f"""
+[[scenarios]]
+name = "group{index}"
+checks = ["closed_loop"]
+plants = ["inverted"]
+parameters = {{ m3 = [1.0, "heavy"] }}
+stop_tme = 1.0
+""" for index in range(REPORTED_PROBLEMS // 2)))
+
+    def load_sweep() -> int:
+        return len(load_campaign(sweep).scenarios)
+
+    def report_problems() -> int:
+        try:
+            load_campaign(faulty)
+        except CampaignError as error:
+            str(error)
+            return len(error.problems)
+        raise AssertionError("the faulty file loaded")
+
+    figures = {}
+    for name, run, expected in (("load_and_expand", load_sweep, LOADING_SCENARIOS),
+                                ("report_problems", report_problems, REPORTED_PROBLEMS)):
+        run()  # untimed: imports, the FMUs' model descriptions in the page cache
+        seconds = []
+        for _ in range(LOADING_REPEATS):
+            started = time.perf_counter()
+            count = run()
+            seconds.append(time.perf_counter() - started)
+            assert count == expected, (name, count)
+        figures[name] = {"count": count, "seconds": _spread(seconds)}
+    figures["targets"] = {"load_and_expand": TARGET_LOAD_SECONDS, "report_problems": TARGET_REPORT_SECONDS}
+    figures["targets_met"] = {name: figures[name]["seconds"]["median"] <= target
+                              for name, target in figures["targets"].items()}
+    lines = [f"campaign files: loading (min / median / max of {LOADING_REPEATS})"]
+    for name, what in (("load_and_expand", f"load and expand {LOADING_SCENARIOS} scenarios (100 x 100 sweep)"),
+                       ("report_problems", f"report a file of {REPORTED_PROBLEMS} problems")):
+        spread, target = figures[name]["seconds"], figures["targets"][name]
+        lines.append(f"  {what}: {spread['min']:.3f} / {spread['median']:.3f} / {spread['max']:.3f} s (target "
+                     f"median <= {target:g} s: {'met' if figures['targets_met'][name] else 'NOT met'})")
+    return figures, lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validation.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for campaign.json and campaign.txt")
@@ -165,10 +269,17 @@ def main(argv: list[str] | None = None) -> int:
                         "(default: as many; fewer keep the bench short, its rate is per scenario)")
     parser.add_argument("--repeats", type=int, default=2, help="runs per configuration, interleaved; the fastest "
                         "counts")
+    parser.add_argument("--loading-only", action="store_true", help="only the loading of campaign files")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     plant = find_plant_fmu(args.fmus, "InvertedDoublePendulum").resolve()
     python_controller = next(p for p in build_controllers(args.fmus, args.fmus) if p.stem == "LqrController").resolve()
+    with tempfile.TemporaryDirectory(prefix="dipc-bench-loading-") as folder:
+        loading, loading_lines = bench_loading(Path(folder), plant, python_controller)
+    write_figures(args.out, "campaign_loading", loading, "\n".join(loading_lines))
+    print("\n".join(loading_lines))
+    if args.loading_only:
+        return 0
     build_native_controllers(args.fmus)
     native_controller = (args.fmus / NATIVE_SUBFOLDER / "fmi2" / "LqrController.fmu").resolve()
     configurations = {"native, 1 worker": ("native", 1, measure), "native, 2 workers": ("native", 2, measure),
