@@ -196,7 +196,7 @@ def _spread(seconds: list[float]) -> dict:
 
 def bench_loading(folder: Path, plant: Path, controller: Path) -> tuple[dict, list[str]]:
     """Time :func:`load_campaign` on a sweep of :data:`LOADING_SCENARIOS` closed-loop scenarios
-    (100 masses x 100 angles) and on a file with :data:`REPORTED_PROBLEMS` problems (each of 50
+    (100 masses x 100 angles), their ids included, and on a file with :data:`REPORTED_PROBLEMS` problems (each of 50
     groups with a value that is not a number and an unknown key), through the rendering of its
     message; the figures and their lines of text."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -227,7 +227,8 @@ stop_tme = 1.0
 """ for index in range(REPORTED_PROBLEMS // 2)))
 
     def load_sweep() -> int:
-        return len(load_campaign(sweep).scenarios)
+        # The ids too (hashes of each scenario's definition): the runner needs every one at its start.
+        return len({scenario.id for scenario in load_campaign(sweep).scenarios})
 
     def report_problems() -> int:
         try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import tomllib
+from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 
@@ -82,8 +83,8 @@ def load_campaign(path: Path | str) -> Campaign:
     if problems.items:
         raise CampaignError(problems.items)
     scenarios = [replace(s, derivation=derivation) if "audit" in s.checks else s for s in scenarios]
-    labels = [s.label for s in scenarios]
-    duplicates = sorted({label for label in labels if labels.count(label) > 1})
+    label_counts = Counter(s.label for s in scenarios)
+    duplicates = sorted(label for label, count in label_counts.items() if count > 1)
     if duplicates:
         raise CampaignError([f"{path.name}: scenarios: the same scenario is listed twice: {label}"
                              for label in duplicates])
@@ -159,18 +160,18 @@ def _scenarios_of_group(name: str, checks: tuple[str, ...], plant_choices: list,
     scenarios = []
     for plant, controller, order, case in itertools.product(plant_choices, controller_choices, order_choices,
                                                              cases):
+        # The same for every combination of the case: the label's first parts, the names in it.
+        parts = [name]
+        parts += [p.file.name for p in (plant, controller) if p is not None]
+        if len(order_choices) > 1:
+            parts.append(order)
+        parts += [case["name"]] if "name" in case else []
+        named = {k for key in AXIS_KEYS for k in (*axes.get(key, {}), *case.get(key, {})) if _varies(k, axes, case)}
+        controller_settings = controller.settings if controller else {}
         for values in _combinations(axes, case):
-            parts = [name]
-            parts += [p.file.name for p in (plant, controller) if p is not None]
-            if len(order_choices) > 1:
-                parts.append(order)
-            parts += [case["name"]] if "name" in case else []
-            varying = [f"{k}={v:g}" for table in values.values() for k, v in table.items()
-                       if _varies(k, axes, case)]
-            parts += [",".join(varying)] if varying else []
-            controller_settings = controller.settings if controller else {}
+            varying = [f"{k}={v:g}" for table in values.values() for k, v in table.items() if k in named]
             scenarios.append(CampaignScenario(
-                group=name, label="/".join(parts), checks=checks,
+                group=name, label="/".join(parts + [",".join(varying)] if varying else parts), checks=checks,
                 plant=plant.file if plant else None, controller=controller.file if controller else None,
                 configuration=plant.settings.get("configuration") if plant else None,
                 name_map=plant.settings.get("name_map") if plant else None,
