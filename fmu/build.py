@@ -54,7 +54,7 @@ class BuiltFmu:
 
 
 EXPORTER_MODULES = ("archive", "build", "codegen", "errors", "events", "files", "frontend", "index_reduction",
-                    "model_description", "pymoca_compat", "symbolic", "variables")
+                    "initial_unknowns", "model_description", "pymoca_compat", "symbolic", "variables")
 
 
 def exporter_hash() -> str:

@@ -3,7 +3,7 @@
 Everything model-specific that the generic wrapper (``fmu/c``) needs is written here from the
 variable table: ``model_config.h`` (counts, group offsets, the value-reference enum, the
 instantiation token) and ``model.c`` (names, start values, and the entry points ``model_derivatives``,
-``model_evaluate``, ``model_jacobian``, ``model_parameter_jacobian``, ``model_check`` and
+``model_evaluate``, ``model_jacobian``, ``model_initial_jacobian``, ``model_check`` and
 ``model_initialise`` over CasADi's code). The initialisation is solved by CasADi's
 ``fast_newton`` rootfinder, generated into the same C file.
 """
@@ -13,6 +13,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from .initial_unknowns import initial_jacobian, initial_knowns, initial_unknowns
 from .symbolic import NEWTON_ACCEPTED, NEWTON_ITERATIONS, NEWTON_TOLERANCE, ExplicitModel
 from .variables import Kind, VariableTable
 
@@ -23,10 +24,11 @@ def _c_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def _parameter_jacobian_function(model: ExplicitModel) -> ca.Function:
-    """CasADi Function (t, x, u, p) -> d[der(x); z]/dp (sparse; the glue scatters it dense): the
-    directional derivatives with respect to parameters that Initialization Mode allows."""
-    return model.function("casadi_parameter_jacobian", [model.jacobian_wrt(model.p)], ["J_p"])
+def _initial_jacobian_function(model: ExplicitModel) -> ca.Function:
+    """CasADi Function (t, x, u, p) -> d[pc; x0; der(x); z]/d[x; u; p] at the initialisation's
+    solution x (sparse; the glue scatters it dense): the directional derivatives of
+    Initialization Mode (:mod:`fmu.initial_unknowns`)."""
+    return model.function("casadi_initial_jacobian", [initial_jacobian(model)], ["J_initial"])
 
 
 def work_arrays(function: ca.Function) -> str:
@@ -41,7 +43,7 @@ def write_model_sources(model: ExplicitModel, table: VariableTable, identifier: 
                         default_tolerance: float, folder: Path) -> list[Path]:
     """Write model_config.h, model.c and the CasADi source into ``folder``; return the C files."""
     functions = [model.derivatives_function("casadi_derivatives"), model.evaluation_function("casadi_evaluate"),
-                 model.jacobian_function("casadi_jacobian"), _parameter_jacobian_function(model),
+                 model.jacobian_function("casadi_jacobian"), _initial_jacobian_function(model),
                  model.checks_function("casadi_checks"), initialisation_function(model, "casadi_initialise")]
     event_functions, event_config, event_glue = _event_sources(model, table)
 
@@ -67,7 +69,7 @@ def write_model_sources(model: ExplicitModel, table: VariableTable, identifier: 
         f"#define N_INPUTS {n_inputs}",
         f"#define N_ALGEBRAICS {n_algebraics}",
         f"#define JACOBIAN_SIZE {max((n_states + n_algebraics) * (n_states + n_inputs), 1)}",
-        f"#define PARAMETER_JACOBIAN_SIZE {max((n_states + n_algebraics) * len(model.parameters), 1)}",
+        f"#define INITIAL_JACOBIAN_SIZE {max(initial_unknowns(model).numel() * initial_knowns(model).numel(), 1)}",
         f"#define VR_TIME {table.first(Kind.TIME)}",
         f"#define FIRST_PARAMETER {table.first(Kind.TIME) + 1}",  # then the discrete variables: one slice
         *event_config,
@@ -83,7 +85,7 @@ def write_model_sources(model: ExplicitModel, table: VariableTable, identifier: 
     ]
     (folder / "model_config.h").write_text("\n".join(config))
 
-    derivatives_f, evaluate_f, jacobian_f, parameter_jacobian_f, checks_f, initialise_f = functions
+    derivatives_f, evaluate_f, jacobian_f, initial_jacobian_f, checks_f, initialise_f = functions
     check_messages = [message for _, message in model.assertions]
     initial_texts = model.initialisation.residual_texts if model.initialisation else []
     loop_texts = model.loop_equation_texts()
@@ -207,15 +209,15 @@ int model_jacobian(const double values[], double jacobian[]) {{
     return 0;
 }}
 
-int model_parameter_jacobian(const double values[], double jacobian[]) {{
-{work_arrays(parameter_jacobian_f)}    double nonzeros[PARAMETER_JACOBIAN_SIZE];
+int model_initial_jacobian(const double values[], double jacobian[]) {{
+{work_arrays(initial_jacobian_f)}    double nonzeros[INITIAL_JACOBIAN_SIZE];
     arg[0] = &values[VR_TIME];
     arg[1] = &values[FIRST_STATE];
     arg[2] = &values[FIRST_INPUT];
     arg[3] = &values[FIRST_PARAMETER];
     res[0] = nonzeros;
-    if (casadi_parameter_jacobian(arg, res, iw, w, 0)) return 1;
-    scatter(casadi_parameter_jacobian_sparsity_out(0), nonzeros, jacobian);
+    if (casadi_initial_jacobian(arg, res, iw, w, 0)) return 1;
+    scatter(casadi_initial_jacobian_sparsity_out(0), nonzeros, jacobian);
     return 0;
 }}
 """

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from .frontend import Experiment
+from .initial_unknowns import initial_jacobian
 from .symbolic import ExplicitModel, VariableAttributes
 from .variables import Kind, TableEntry, VariableTable
 
@@ -54,28 +55,22 @@ def dependency_map(model: ExplicitModel, table: VariableTable) -> dict[int, list
 
 def initial_dependency_map(model: ExplicitModel, table: VariableTable,
                            dependencies: dict[int, list[int]]) -> dict[int, list[int]]:
-    """Value references each initial unknown depends on, among the knowns at initialisation.
-
-    A parameter bound to an expression depends on the parameters the expression uses. When the
-    initialisation solves for or computes states, each initial unknown is listed as depending on
-    every known (inputs, parameters, exact states): conservative, as the standard allows, since
-    the dependencies through Newton's solution are not tracked.
+    """Value references each initial unknown depends on, among the knowns of Initialization Mode
+    (tunable parameters, inputs, states with ``initial = "exact"``): the exact sparsity of
+    :func:`fmu.initial_unknowns.initial_jacobian`, through the calculated parameters, start
+    expressions, initial equations and loops, as the FMU's directional derivatives compute it.
     """
-    parameters = table.of_kind(Kind.PARAMETER)
-    calculated = table.of_kind(Kind.CALCULATED_PARAMETER)
+    unknowns = (table.of_kind(Kind.CALCULATED_PARAMETER) + table.of_kind(Kind.STATE) + table.of_kind(Kind.DERIVATIVE)
+                + table.of_kind(Kind.ALGEBRAIC))
+    knowns = table.of_kind(Kind.STATE) + table.of_kind(Kind.INPUT) + table.of_kind(Kind.PARAMETER)
     initial = dict(dependencies)
-    bindings: dict[int, set[int]] = {e.value_reference: set() for e in calculated}
-    rows, cols = ca.jacobian(model.calculated_parameter_values, model.p).sparsity().get_triplet()
+    by_unknown: dict[int, set[int]] = {e.value_reference: set() for e in unknowns}
+    rows, cols = initial_jacobian(model).sparsity().get_triplet()
     for row, col in zip(rows, cols):
-        if not parameters[col].is_calculated_parameter:
-            bindings[calculated[row].value_reference].add(parameters[col].value_reference)
-    initial.update({vr: sorted(deps) for vr, deps in bindings.items()})
-    if model.initialisation is not None:
-        knowns = sorted(e.value_reference for e in table.entries
-                        if e.kind is Kind.INPUT or (e.kind is Kind.PARAMETER and not e.is_calculated_parameter)
-                        or (e.kind is Kind.STATE and e.initial == "exact"))
-        initial.update({e.value_reference: knowns for e in table.entries
-                        if _is_initial_unknown(e) and not e.is_calculated_parameter})
+        known = knowns[col]  # the start value of a state the initialisation computes or solves for is no known
+        if not known.is_calculated_parameter and not (known.kind is Kind.STATE and known.initial != "exact"):
+            by_unknown[unknowns[row].value_reference].add(known.value_reference)
+    initial.update({vr: sorted(deps) for vr, deps in by_unknown.items()})
     return initial
 
 
@@ -304,7 +299,7 @@ def fmi3_model_description(header: ModelHeader, table: VariableTable, dependenci
     """
     root = _common_root("3.0", header, "instantiationToken")
     _interfaces_units_experiment(root, header, table, ("canGetAndSetFMUState", "canSerializeFMUState",
-                                                       "providesDirectionalDerivatives"))
+                                                       "providesDirectionalDerivatives", "providesAdjointDerivatives"))
     variables = ET.SubElement(root, "ModelVariables")
     exported = [e for e in table.entries if e.exported]
     for entry in exported:

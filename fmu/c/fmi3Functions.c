@@ -345,10 +345,15 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    ENTER("fmi3GetAdjointDerivative", ANY_STATE_BUT_FAILED);
-    (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity,
-        (void)nSensitivity;
-    return not_supported(instance, "fmi3GetAdjointDerivative");
+    ENTER("fmi3GetAdjointDerivative", STATE_INITIALIZATION_MODE | STATE_EVENT_MODE | STATE_CONTINUOUS_TIME_MODE |
+                                          STATE_STEP_MODE | STATE_TERMINATED);
+    if (nSeed != nUnknowns || nSensitivity != nKnowns) {
+        log_error(INSTANCE, "fmi3GetAdjointDerivative: nSeed = %zu, nSensitivity = %zu; expected %zu and %zu",
+                  nSeed, nSensitivity, nUnknowns, nKnowns);
+        return fmi3Error;
+    }
+    return (fmi3Status)adjoint_derivative(INSTANCE, "fmi3GetAdjointDerivative", unknowns, nUnknowns, knowns, nKnowns,
+                                          seed, sensitivity);
 }
 
 #define CLOCK_FUNCTION(FUNCTION, ...)                                   \

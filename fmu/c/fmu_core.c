@@ -84,6 +84,7 @@ void instance_free(Instance *instance) {
 
 void instance_reset(Instance *instance) {
     memcpy(instance->s.values, MODEL_START_VALUES, sizeof instance->s.values);
+    memcpy(instance->s.start_states, MODEL_START_VALUES + FIRST_STATE, sizeof(double) * N_STATES);
     instance->s.step_size_hint = 0.0;
     instance->s.outputs_valid = 0;
     instance->s.state = STATE_INSTANTIATED;
@@ -114,11 +115,28 @@ static int assertions_hold(Instance *instance, double time, const double x[]) {
     return 0;
 }
 
-/* Derivatives and algebraics are computed on demand, after any change of time, states or inputs. */
-static Status update_outputs(Instance *instance) {
+/* The states at the start from the start values set, the parameters and the inputs: start
+ * expressions evaluated, initial equations solved by Newton (from the start values set). */
+static Status initialise_states(Instance *instance) {
+    double residual_norm;
     int code;
-    if (instance->s.outputs_valid) return STATUS_OK;
-    code = model_evaluate(instance->s.values);
+    memcpy(instance->s.values + FIRST_STATE, instance->s.start_states, sizeof(double) * N_STATES);
+    code = model_initialise(instance->s.values, &residual_norm);
+    if (code == 1) {
+        log_error(instance, "initialisation: evaluation of the initial equations failed");
+        return fail(instance, STATUS_ERROR);
+    }
+    if (code >= 2) {
+        log_error(instance, "initialisation: Newton did not converge; residual %g of %s", residual_norm,
+                  MODEL_INITIAL_EQUATIONS[code - 2]);
+        return fail(instance, STATUS_ERROR);
+    }
+    return STATUS_OK;
+}
+
+/* Derivatives, algebraics and calculated parameters from the current values. */
+static Status evaluate_outputs(Instance *instance) {
+    int code = model_evaluate(instance->s.values);
     if (code >= 2) {
         log_error(instance, "nonlinear algebraic loop not solved at time %.17g: Newton missed %s",
                   instance->s.values[VR_TIME], MODEL_LOOP_EQUATIONS[code - 2]);
@@ -137,6 +155,18 @@ static Status update_outputs(Instance *instance) {
         return STATUS_DISCARD;
     instance->s.outputs_valid = 1;
     return STATUS_OK;
+}
+
+/* Computed values on demand, after any change of time, states, inputs or parameters; in
+ * Initialization Mode the initial unknowns too (FMI 2.0 3.2.3, FMI 3.0 3.2.2): the states
+ * from the initialisation for the values set so far. */
+static Status update_outputs(Instance *instance) {
+    if (instance->s.outputs_valid) return STATUS_OK;
+    if (instance->s.state == STATE_INITIALIZATION_MODE) {
+        Status status = initialise_states(instance);
+        if (status != STATUS_OK) return status;
+    }
+    return evaluate_outputs(instance);
 }
 
 static int out_of_range(Instance *instance, const char *function, const unsigned int vr[], size_t n) {
@@ -251,7 +281,11 @@ Status set_values(Instance *instance, const char *function, VariableType type, c
             return fail(instance, STATUS_ERROR);
         }
     }
-    for (size_t i = 0; i < n; i++) instance->s.values[vr[i]] = value[i];
+    for (size_t i = 0; i < n; i++) {
+        instance->s.values[vr[i]] = value[i];
+        if (vr[i] >= FIRST_STATE && vr[i] < FIRST_STATE + N_STATES) /* settable before the start only */
+            instance->s.start_states[vr[i] - FIRST_STATE] = value[i];
+    }
     instance->s.outputs_valid = 0;
     return STATUS_OK;
 }
@@ -279,18 +313,8 @@ Status enter_initialization(Instance *instance, double tolerance, int tolerance_
 
 Status exit_initialization(Instance *instance) {
     int states_changed;
-    Status status;
-    double residual_norm;
-    int code = model_initialise(instance->s.values, &residual_norm);
-    if (code == 1) {
-        log_error(instance, "initialisation: evaluation of the initial equations failed");
-        return fail(instance, STATUS_ERROR);
-    }
-    if (code >= 2) {
-        log_error(instance, "initialisation: Newton did not converge; residual %g of %s", residual_norm,
-                  MODEL_INITIAL_EQUATIONS[code - 2]);
-        return fail(instance, STATUS_ERROR);
-    }
+    Status status = initialise_states(instance);
+    if (status != STATUS_OK) return status;
     instance->s.outputs_valid = 0;
     /* the initial event: conditions true at the start do not fire, initial() and due samples do */
     if (model_event_reset(instance->s.values) != 0) {
@@ -299,7 +323,7 @@ Status exit_initialization(Instance *instance) {
     }
     status = event_iteration(instance, 1, 0, &states_changed);
     if (status != STATUS_OK) return status;
-    status = update_outputs(instance);
+    status = evaluate_outputs(instance); /* at the states after the initial event, not initialised again */
     if (status != STATUS_OK) return status;
     instance->s.state = instance->interface_type == INTERFACE_CO_SIMULATION ? STATE_STEP_MODE : STATE_EVENT_MODE;
     return STATUS_OK;
@@ -307,7 +331,7 @@ Status exit_initialization(Instance *instance) {
 
 /* ---- directional derivatives from the exact Jacobians ---- */
 
-/* Row of an unknown in the Jacobians, or -1 for a state (whose derivative w.r.t. knowns is the identity). */
+/* Row of an unknown in model_jacobian's d[xdot; z]/d[x; u], or -1 when it has none. */
 static int jacobian_row(unsigned int vr) {
     if (vr >= FIRST_DERIVATIVE && vr < FIRST_DERIVATIVE + N_STATES) return (int)(vr - FIRST_DERIVATIVE);
     if (vr >= FIRST_ALGEBRAIC && vr < FIRST_ALGEBRAIC + N_ALGEBRAICS) return N_STATES + (int)(vr - FIRST_ALGEBRAIC);
@@ -320,20 +344,52 @@ static int jacobian_column(unsigned int vr) {
     return -1;
 }
 
-static int parameter_column(unsigned int vr) {
-    if (vr >= FIRST_PARAMETER && vr < FIRST_PARAMETER + N_PARAMETERS) return (int)(vr - FIRST_PARAMETER);
+static int is_state(unsigned int vr) { return vr >= FIRST_STATE && vr < FIRST_STATE + N_STATES; }
+
+static int is_tunable_parameter(unsigned int vr) {
+    return vr >= FIRST_PARAMETER && vr < FIRST_PARAMETER + N_PARAMETERS && !MODEL_VARIABLE_ATTRIBUTES[vr].final;
+}
+
+/* Row of an unknown in model_initial_jacobian's d[pc; x0; xdot; z]/d[x; u; p], or -1 (a final
+ * parameter bound to a literal: it depends on nothing). */
+static int initial_row(unsigned int vr) {
+    if (vr >= FIRST_CALCULATED_PARAMETER && vr < FIRST_CALCULATED_PARAMETER + N_CALCULATED_PARAMETERS)
+        return (int)(vr - FIRST_CALCULATED_PARAMETER);
+    if (is_state(vr)) return N_CALCULATED_PARAMETERS + (int)(vr - FIRST_STATE);
+    if (jacobian_row(vr) >= 0) return N_CALCULATED_PARAMETERS + N_STATES + jacobian_row(vr);
     return -1;
 }
 
-/* A request the FMU cannot answer is refused without changing the instance's state: nothing was
- * computed, and the instance stays usable. Only a failing evaluation puts it into the Error state. */
-Status directional_derivative(Instance *instance, const char *function, const unsigned int unknowns[],
-                              size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
-                              const double seed[], double sensitivity[]) {
-    static const int rows = N_STATES + N_ALGEBRAICS;
-    double jacobian[JACOBIAN_SIZE], parameter_jacobian[PARAMETER_JACOBIAN_SIZE];
-    int any_parameter = 0, any_state_or_input = 0;
-    if ((n_unknowns > 0 && (!unknowns || !sensitivity)) || (n_knowns > 0 && (!knowns || !seed))) {
+static int initial_column(unsigned int vr) {
+    if (jacobian_column(vr) >= 0) return jacobian_column(vr);
+    return N_STATES + N_INPUTS + (int)(vr - FIRST_PARAMETER);
+}
+
+#define INITIAL_ROWS (N_CALCULATED_PARAMETERS + 2 * N_STATES + N_ALGEBRAICS)
+#define PARTIALS_SIZE (JACOBIAN_SIZE > INITIAL_JACOBIAN_SIZE ? JACOBIAN_SIZE : INITIAL_JACOBIAN_SIZE)
+
+/* d unknown/d known from the Jacobian that evaluate_partials filled for the instance's mode. */
+static double partial(const Instance *instance, const double jacobian[], unsigned int unknown, unsigned int known) {
+    if (instance->s.state == STATE_INITIALIZATION_MODE) {
+        int row = initial_row(unknown);
+        return row < 0 ? 0.0 : jacobian[initial_column(known) * INITIAL_ROWS + row];
+    }
+    if (is_state(unknown)) return unknown == known ? 1.0 : 0.0; /* the states are knowns themselves */
+    if (jacobian_row(unknown) < 0) return 0.0; /* a calculated parameter: constant after initialisation */
+    return jacobian[jacobian_column(known) * (N_STATES + N_ALGEBRAICS) + jacobian_row(unknown)];
+}
+
+/* Checks a derivative request and evaluates the Jacobian its partials come from. A request the
+ * FMU cannot answer is refused without changing the instance's state: nothing was computed, and
+ * the instance stays usable. Only a failing evaluation puts it into the Error state. */
+static Status evaluate_partials(Instance *instance, const char *function, const unsigned int unknowns[],
+                                size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
+                                const double seed[], size_t n_seed, const double sensitivity[],
+                                size_t n_sensitivity, double jacobian[]) {
+    int initialization = instance->s.state == STATE_INITIALIZATION_MODE;
+    Status status;
+    if ((n_unknowns > 0 && !unknowns) || (n_knowns > 0 && !knowns) || (n_seed > 0 && !seed) ||
+        (n_sensitivity > 0 && !sensitivity)) {
         log_error(instance, "%s: unknowns, knowns, seed and sensitivity must not be NULL (nUnknown = %zu, nKnown = %zu)",
                   function, n_unknowns, n_knowns);
         return STATUS_ERROR;
@@ -341,45 +397,57 @@ Status directional_derivative(Instance *instance, const char *function, const un
     if (out_of_range(instance, function, unknowns, n_unknowns) || out_of_range(instance, function, knowns, n_knowns))
         return STATUS_ERROR;
     for (size_t j = 0; j < n_knowns; j++) {
-        if (jacobian_column(knowns[j]) >= 0) {
-            any_state_or_input = 1;
-        } else if (parameter_column(knowns[j]) >= 0 && instance->s.state == STATE_INITIALIZATION_MODE) {
-            any_parameter = 1;
-        } else {
-            log_error(instance, "%s: known %s (vr %u) is not a state or an input%s", function,
-                      MODEL_VARIABLE_NAMES[knowns[j]], knowns[j],
-                      parameter_column(knowns[j]) >= 0 ? " (parameters are knowns only in Initialization Mode)"
-                                                       : " or a parameter");
-            return STATUS_ERROR;
-        }
+        if (jacobian_column(knowns[j]) >= 0 || (initialization && is_tunable_parameter(knowns[j]))) continue;
+        log_error(instance, "%s: known %s (vr %u) is not a state or an input%s", function,
+                  MODEL_VARIABLE_NAMES[knowns[j]], knowns[j],
+                  is_tunable_parameter(knowns[j]) ? " (parameters are knowns only in Initialization Mode)"
+                                                  : " or a tunable parameter");
+        return STATUS_ERROR;
     }
     for (size_t i = 0; i < n_unknowns; i++) {
-        if (jacobian_row(unknowns[i]) < 0 && jacobian_column(unknowns[i]) < 0 &&
-            !MODEL_VARIABLE_ATTRIBUTES[unknowns[i]].final) {
-            log_error(instance, "%s: unknown %s (vr %u) is not a derivative, output, state or final parameter", function,
-                      MODEL_VARIABLE_NAMES[unknowns[i]], unknowns[i]);
+        if (jacobian_row(unknowns[i]) < 0 && !is_state(unknowns[i]) && !MODEL_VARIABLE_ATTRIBUTES[unknowns[i]].final) {
+            log_error(instance, "%s: unknown %s (vr %u) is not a derivative, output, state or calculated parameter",
+                      function, MODEL_VARIABLE_NAMES[unknowns[i]], unknowns[i]);
             return STATUS_ERROR;
         }
     }
-    if ((any_state_or_input && model_jacobian(instance->s.values, jacobian) != 0) ||
-        (any_parameter && model_parameter_jacobian(instance->s.values, parameter_jacobian) != 0)) {
+    if (initialization) { /* at the initial unknowns of the values set so far */
+        status = update_outputs(instance);
+        if (status != STATUS_OK) return status;
+    }
+    if ((initialization ? model_initial_jacobian : model_jacobian)(instance->s.values, jacobian) != 0) {
         log_error(instance, "%s: Jacobian evaluation failed at time %.17g", function, instance->s.values[VR_TIME]);
         return fail(instance, STATUS_ERROR);
     }
+    return STATUS_OK;
+}
+
+Status directional_derivative(Instance *instance, const char *function, const unsigned int unknowns[],
+                              size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
+                              const double seed[], double sensitivity[]) {
+    double jacobian[PARTIALS_SIZE];
+    Status status = evaluate_partials(instance, function, unknowns, n_unknowns, knowns, n_knowns, seed, n_knowns,
+                                      sensitivity, n_unknowns, jacobian);
+    if (status != STATUS_OK) return status;
     for (size_t i = 0; i < n_unknowns; i++) {
-        int row = jacobian_row(unknowns[i]);
         double sum = 0.0;
-        /* a final parameter (a calculatedParameter of the InitialUnknowns) is fixed at build time */
-        for (size_t j = 0; j < n_knowns && !MODEL_VARIABLE_ATTRIBUTES[unknowns[i]].final; j++) {
-            int column = jacobian_column(knowns[j]);
-            if (row < 0) /* a state: d x_i / d x_j is the identity, and states do not depend on parameters */
-                sum += unknowns[i] == knowns[j] ? seed[j] : 0.0;
-            else if (column >= 0)
-                sum += jacobian[column * rows + row] * seed[j];
-            else
-                sum += parameter_jacobian[parameter_column(knowns[j]) * rows + row] * seed[j];
-        }
+        for (size_t j = 0; j < n_knowns; j++) sum += partial(instance, jacobian, unknowns[i], knowns[j]) * seed[j];
         sensitivity[i] = sum;
+    }
+    return STATUS_OK;
+}
+
+Status adjoint_derivative(Instance *instance, const char *function, const unsigned int unknowns[],
+                          size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
+                          const double seed[], double sensitivity[]) {
+    double jacobian[PARTIALS_SIZE];
+    Status status = evaluate_partials(instance, function, unknowns, n_unknowns, knowns, n_knowns, seed, n_unknowns,
+                                      sensitivity, n_knowns, jacobian);
+    if (status != STATUS_OK) return status;
+    for (size_t j = 0; j < n_knowns; j++) {
+        double sum = 0.0;
+        for (size_t i = 0; i < n_unknowns; i++) sum += seed[i] * partial(instance, jacobian, unknowns[i], knowns[j]);
+        sensitivity[j] = sum;
     }
     return STATUS_OK;
 }
@@ -738,6 +806,13 @@ static int usable_snapshot(Instance *instance, const char *function, const Snaps
             return 0;
         }
     }
+    for (int i = 0; i < N_STATES; i++) {
+        if (!isfinite(s->start_states[i])) {
+            log_error(instance, "%s: the FMU state's start value of %s (vr %d) is %g; expected a finite number",
+                      function, MODEL_VARIABLE_NAMES[FIRST_STATE + i], FIRST_STATE + i, s->start_states[i]);
+            return 0;
+        }
+    }
     if (!(s->tolerance > 0.0) || !isfinite(s->tolerance) || !(s->step_size_hint >= 0.0) ||
         !isfinite(s->step_size_hint) || !isfinite(s->stop_time) || (s->stop_time_defined & ~1) || (s->outputs_valid & ~1)) {
         log_error(instance, "%s: the FMU state is damaged (tolerance %g, step-size hint %g, stop time %g)", function,
@@ -763,12 +838,25 @@ void free_fmu_state(Instance *instance, void **state) {
     *state = NULL;
 }
 
-/* The serialised form: a header, then the snapshot's fields one by one in the host's byte order. */
+/* The serialised form: a header, the snapshot's fields one by one in the host's byte order, and
+ * the CRC-32 of all bytes before it (the header included). */
 static const char FORMAT_TOKEN[8] = {'d', 'i', 'p', 'c', 'S', 'T', 'A', 'T'};
-#define FORMAT_VERSION 1u
+#define FORMAT_VERSION 2u /* 2: the start values of the states, and the checksum */
 #define TOKEN_FIELD 64 /* instantiation token, zero-padded */
 #define HEADER_SIZE (sizeof FORMAT_TOKEN + 2 * sizeof(uint32_t) + sizeof(uint64_t) + TOKEN_FIELD)
-#define SERIALIZED_SIZE (HEADER_SIZE + (N_VARIABLES + 3) * sizeof(double) + 3 * sizeof(int32_t))
+#define CHECKSUMMED_SIZE (HEADER_SIZE + (N_VARIABLES + N_STATES + 3) * sizeof(double) + 3 * sizeof(int32_t))
+#define SERIALIZED_SIZE (CHECKSUMMED_SIZE + sizeof(uint32_t))
+
+/* CRC-32 of ISO-HDLC (zlib's, polynomial 0xEDB88320 reflected): any change of up to 32 consecutive
+ * bits, hence of one byte, changes it. Bitwise: a state is serialised rarely, and this needs no table. */
+static uint32_t crc32_of(const unsigned char bytes[], size_t size) {
+    uint32_t crc = 0xFFFFFFFFu;
+    for (size_t i = 0; i < size; i++) {
+        crc ^= bytes[i];
+        for (int bit = 0; bit < 8; bit++) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+    }
+    return crc ^ 0xFFFFFFFFu;
+}
 
 typedef struct {
     unsigned char *bytes;
@@ -803,6 +891,7 @@ Status serialize_fmu_state(Instance *instance, const char *function, const void 
     uint64_t total = SERIALIZED_SIZE;
     char token[TOKEN_FIELD] = {0};
     int32_t flags[3];
+    uint32_t checksum;
     if (!state || !bytes) {
         log_error(instance, "%s: %s is NULL", function, state ? "serializedState" : "FMUstate");
         return STATUS_ERROR;
@@ -820,10 +909,13 @@ Status serialize_fmu_state(Instance *instance, const char *function, const void 
     put(&cursor, &total, sizeof total);
     put(&cursor, token, sizeof token);
     put(&cursor, s->values, sizeof s->values);
+    put(&cursor, s->start_states, sizeof(double) * N_STATES);
     put(&cursor, &s->step_size_hint, sizeof(double));
     put(&cursor, &s->tolerance, sizeof(double));
     put(&cursor, &s->stop_time, sizeof(double));
     put(&cursor, flags, sizeof flags);
+    checksum = crc32_of(bytes, CHECKSUMMED_SIZE);
+    put(&cursor, &checksum, sizeof checksum);
     return STATUS_OK;
 }
 
@@ -834,6 +926,7 @@ Status deserialize_fmu_state(Instance *instance, const char *function, const uns
     uint32_t version, n_variables;
     uint64_t total;
     int32_t flags[3];
+    uint32_t checksum, computed;
     Snapshot s;
     if (!bytes || !state) {
         log_error(instance, "%s: %s is NULL", function, bytes ? "FMUstate" : "serializedState");
@@ -865,11 +958,20 @@ Status deserialize_fmu_state(Instance *instance, const char *function, const uns
         return STATUS_ERROR;
     }
     if (n_variables != N_VARIABLES || total != SERIALIZED_SIZE || size != SERIALIZED_SIZE) {
-        log_error(instance, "%s: size = %zu (header: %llu bytes, %u variables); expected %zu bytes, %d variables",
-                  function, size, (unsigned long long)total, n_variables, (size_t)SERIALIZED_SIZE, N_VARIABLES);
+        log_error(instance, "%s: size = %zu (header: %llu bytes, %u variables); expected %zu bytes, %d variables%s",
+                  function, size, (unsigned long long)total, n_variables, (size_t)SERIALIZED_SIZE, N_VARIABLES,
+                  size < total ? " (the state is truncated)" : "");
+        return STATUS_ERROR;
+    }
+    memcpy(&checksum, bytes + CHECKSUMMED_SIZE, sizeof checksum);
+    computed = crc32_of(bytes, CHECKSUMMED_SIZE);
+    if (checksum != computed) {
+        log_error(instance, "%s: checksum mismatch: the state's CRC-32 is %08x, its bytes give %08x (the state was "
+                  "damaged)", function, (unsigned)checksum, (unsigned)computed);
         return STATUS_ERROR;
     }
     take(&cursor, s.values, sizeof s.values);
+    take(&cursor, s.start_states, sizeof(double) * N_STATES);
     take(&cursor, &s.step_size_hint, sizeof(double));
     take(&cursor, &s.tolerance, sizeof(double));
     take(&cursor, &s.stop_time, sizeof(double));

@@ -42,6 +42,10 @@ typedef struct {
 /* Everything the continuation of a simulation depends on: what an FMU state holds. */
 typedef struct {
     double values[N_VARIABLES];
+    /* the states as set before the end of initialisation (start values, or what the host set):
+     * the initialisation starts from these each time it runs (in Initialization Mode after any
+     * setter), so that its result depends on the values set, not on when they were read */
+    double start_states[N_STATES_ALLOC];
     double step_size_hint;     /* last step size the error control proposed, 0 = none yet */
     double tolerance;          /* relative and absolute, from set-up or DEFAULT_TOLERANCE */
     double stop_time;
@@ -94,9 +98,17 @@ Status enter_initialization(Instance *instance, double tolerance, int tolerance_
                             double stop_time, int stop_time_defined);
 Status exit_initialization(Instance *instance);
 
+/* sensitivity = J seed (directional) and sensitivity = J^T seed (adjoint), J = d unknowns/d knowns:
+ * in Initialization Mode the knowns are the parameters, inputs and exact start values and J goes
+ * through the calculated parameters, start expressions, initial equations and loops (at the
+ * initialisation's solution for the values set so far); afterwards the knowns are the states
+ * and inputs. */
 Status directional_derivative(Instance *instance, const char *function, const unsigned int unknowns[],
                               size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
                               const double seed[], double sensitivity[]);
+Status adjoint_derivative(Instance *instance, const char *function, const unsigned int unknowns[],
+                          size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
+                          const double seed[], double sensitivity[]);
 
 Status do_step(Instance *instance, double current_time, double step_size);
 
@@ -117,8 +129,9 @@ Status update_discrete_states(Instance *instance, int *states_changed, int *next
 Status terminate_events(Instance *instance);
 
 /* FMU state copies, shared by fmiXGetFMUstate and friends; *state is a Snapshot. A serialised
- * state starts with a header (format token, format version, size, instantiation token): a state
- * of another build, another format or a damaged one is refused with a message. */
+ * state starts with a header (format token, format version, size, instantiation token) and ends
+ * with the CRC-32 of everything before it: a state of another build or another format, a
+ * truncated one or one whose bytes changed is refused with the reason. */
 Status get_fmu_state(Instance *instance, const char *function, void **state);
 Status set_fmu_state(Instance *instance, const char *function, const void *state);
 void free_fmu_state(Instance *instance, void **state);
@@ -148,8 +161,9 @@ int model_evaluate(double values[]);
 extern const char *const MODEL_LOOP_EQUATIONS[];
 /* dense d[xdot; z]/d[x; u], column-major, N_STATES + N_ALGEBRAICS rows */
 int model_jacobian(const double values[], double jacobian[]);
-/* dense d[xdot; z]/dp, column-major, N_STATES + N_ALGEBRAICS rows */
-int model_parameter_jacobian(const double values[], double jacobian[]);
+/* dense d[pc; x0; xdot; z]/d[x; u; p] of Initialization Mode (fmu/initial_unknowns.py), column-major,
+ * N_CALCULATED_PARAMETERS + 2 N_STATES + N_ALGEBRAICS rows, at the initialisation's solution in values */
+int model_initial_jacobian(const double values[], double jacobian[]);
 /* the model's assertions at (t, x, u, p): 0 when all hold, 1 when the evaluation failed,
  * 2 + k when assertion k fails (its message is MODEL_CHECK_MESSAGES[k]) */
 int model_check(double time, const double x[], const double u[], const double p[]);
