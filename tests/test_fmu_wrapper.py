@@ -1,6 +1,7 @@
 """Behaviour of the generic FMI wrapper through fmpy's low-level API: call order, access rules,
 FMU state, directional derivatives, status queries, tolerance and step size."""
 import struct
+import zlib
 from ctypes import byref, c_double, c_size_t, c_uint, c_void_p, cast, create_string_buffer
 
 import numpy as np
@@ -396,7 +397,7 @@ def test_unsupported_directional_derivative_is_refused_and_the_instance_goes_on(
     assert plant.directional_derivative(["der(omega1)"], ["omega1"], [1.0]).shape == (1,)
 
 
-# ---- FMU state: everything the continuation depends on, and a header ----
+# ---- FMU state: everything the continuation depends on, a header and a checksum ----
 
 HEADER_BYTES = 8 + 4 + 4 + 8 + 64  # format token, format version, variable count, size, instantiation token
 
@@ -420,13 +421,34 @@ def test_state_carries_tolerance_and_stop_time_into_another_instance(plant):
     other.fmu.freeInstance()
 
 
-def _damaged(data: bytes, n_variables: int) -> dict[str, tuple[bytes, str]]:
-    """Damaged copies of a serialised state, each with the message it must be refused with."""
-    values = HEADER_BYTES
-    mode = values + 8 * (n_variables + 3) + 4
+def _sealed(payload: bytes) -> bytes:
+    """A serialised state with its checksum: the CRC-32 of all bytes before it, computed here by
+    zlib (the reference implementation of the checksum the FMU claims to write)."""
+    return payload + struct.pack("=I", zlib.crc32(payload))
 
-    def replaced(offset, new):
-        return data[:offset] + new + data[offset + len(new):]
+
+def _damaged(data: bytes, n_variables: int, n_states: int, theta1: int) -> dict[str, tuple[bytes, str]]:
+    """Damaged copies of a serialised state, each with the message it must be refused with.
+
+    Layout: header, the values (by value reference), the states' start values, step-size hint,
+    tolerance, stop time, three int32 flags (stop time defined, mode, outputs valid), CRC-32;
+    ``theta1`` is the value reference of the state whose value one case damages.
+    The cases behind the checksum are sealed again with a correct one, so that they reach (and
+    test) the checks of the state's content, a last defence against a state that a program, not
+    the storage, got wrong.
+    """
+    values = HEADER_BYTES
+    doubles_end = values + 8 * (n_variables + n_states + 3)
+    mode = doubles_end + 4
+    payload = data[:-4]
+    assert data == _sealed(payload), "the FMU's checksum is not zlib's CRC-32 of the bytes before it"
+
+    def replaced(offset, new, seal=True):
+        damaged = payload[:offset] + new + payload[offset + len(new):]
+        return _sealed(damaged) if seal else damaged + data[-4:]
+
+    def flipped(offset):
+        return payload[:offset] + bytes([payload[offset] ^ 0x01]) + payload[offset + 1:] + data[-4:]
 
     token_start = 8 + 4 + 4 + 8 + 1  # the token is "{...}": change its first hex digit
     other_digit = b"0" if data[token_start:token_start + 1] != b"0" else b"1"
@@ -434,18 +456,26 @@ def _damaged(data: bytes, n_variables: int) -> dict[str, tuple[bytes, str]]:
         "another build": (replaced(token_start, other_digit), "serialised by another FMU"),
         "not a state": (replaced(0, b"XXXX"), "no format token"),
         "newer format": (replaced(8, struct.pack("=I", 99)), "format version 99"),
-        "truncated": (data[:-8], "expected"),
+        "truncated": (data[:-8], "the state is truncated"),
+        "one byte of a value flipped": (flipped(values + 8 * theta1 + 3), "checksum mismatch"),
+        "checksum flipped": (payload + bytes([data[-4] ^ 0x80]) + data[-3:], "checksum mismatch"),
         "NaN value": (replaced(values + 8, struct.pack("=d", float("nan"))), "expected a finite number"),
+        "NaN start value": (replaced(values + 8 * n_variables, struct.pack("=d", float("nan"))),
+                            "start value of"),
         "unknown mode": (replaced(mode, struct.pack("=i", 12345)), "mode is 12345"),
-        "negative tolerance": (replaced(values + 8 * (n_variables + 1), struct.pack("=d", -1.0)), "damaged"),
+        "negative tolerance": (replaced(values + 8 * (n_variables + n_states + 1), struct.pack("=d", -1.0)),
+                               "damaged"),
     }
 
 
-@pytest.mark.parametrize("damage", ["another build", "not a state", "newer format", "truncated", "NaN value",
+@pytest.mark.parametrize("damage", ["another build", "not a state", "newer format", "truncated",
+                                    "one byte of a value flipped", "checksum flipped", "NaN value", "NaN start value",
                                     "unknown mode", "negative tolerance"])
 def test_foreign_or_damaged_state_is_refused_and_the_instance_goes_on(plant, damage):
     plant.initialise()
-    damaged, message = _damaged(plant.serialize(plant.get_state()), _n_variables(plant))[damage]
+    n_states = len(plant.description.derivatives)
+    damaged, message = _damaged(plant.serialize(plant.get_state()), _n_variables(plant), n_states,
+                               plant.refs["theta1"])[damage]
     with pytest.raises(FMICallException):
         plant.deserialize(damaged)
     assert any(message in m for m in plant.log), plant.log
