@@ -1,4 +1,6 @@
-"""The conventions figure (docs/conventions.svg) draws the masses where validation.truth puts them."""
+"""The docs agree with the code: the conventions figure (docs/conventions.svg) draws the masses where
+validation.truth puts them, the README's model names are accepted, the FMI conformance table names
+tests that exist."""
 from __future__ import annotations
 
 import math
@@ -44,3 +46,26 @@ def test_the_readme_model_names_for_dipc_build_are_what_dipc_build_accepts():
     assert "`InvertedDoublePendulum` is not" in " ".join(readme.split())
     with pytest.raises(ModelNotFoundError, match="ambiguous: DIPC.Components.InvertedDoublePendulum"):
         package.resolve_model_name("InvertedDoublePendulum")
+
+
+def test_every_test_the_fmi_conformance_table_names_exists():
+    """docs/fmi-conformance.md: the families issue 20 asks for each have a row, every row names a
+    test, and each `tests/<file>.py::<test>` named is a test function of that file."""
+    import ast
+
+    repository = Path(__file__).resolve().parents[1]
+    table = (repository / "docs" / "fmi-conformance.md").read_text()
+    rows = [line for line in table.splitlines() if line.startswith("| ") and not line.startswith("| Family")]
+    families = {row.split("|")[1].strip() for row in rows}
+    required = {"Get/set Real", "Get/set Integer and Boolean", "Continuous states (Model Exchange)", "FMU state",
+                "Directional derivatives", "Adjoint derivatives", "Serialisation",
+                "Event indicators and event iteration", "Early return", "Terminate"}
+    assert required <= families, f"families without a row: {required - families}"
+    for row in rows:
+        assert re.search(r"`tests/\w+\.py::test_\w+`", row), f"a row without a test: {row[:60]}"
+    defined: dict[str, set[str]] = {}
+    for file, test in re.findall(r"`(tests/\w+\.py)::(test_\w+)`", table):
+        if file not in defined:
+            tree = ast.parse((repository / file).read_text())
+            defined[file] = {node.name for node in tree.body if isinstance(node, ast.FunctionDef)}
+        assert test in defined[file], f"{file} has no test {test}"
