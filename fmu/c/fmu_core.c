@@ -360,6 +360,7 @@ static int initial_row(unsigned int vr) {
     return -1;
 }
 
+/* Column of a known of Initialization Mode (a state, an input or, else, a tunable parameter). */
 static int initial_column(unsigned int vr) {
     if (jacobian_column(vr) >= 0) return jacobian_column(vr);
     return N_STATES + N_INPUTS + (int)(vr - FIRST_PARAMETER);
