@@ -59,6 +59,8 @@ def initial_dependency_map(model: ExplicitModel, table: VariableTable,
     (tunable parameters, inputs, states with ``initial = "exact"``): the exact sparsity of
     :func:`fmu.initial_unknowns.initial_jacobian`, through the calculated parameters, start
     expressions, initial equations and loops, as the FMU's directional derivatives compute it.
+    The other entries are those of ``dependencies`` (:func:`dependency_map`): a final parameter
+    bound to a literal depends on nothing.
     """
     unknowns = (table.of_kind(Kind.CALCULATED_PARAMETER) + table.of_kind(Kind.STATE) + table.of_kind(Kind.DERIVATIVE)
                 + table.of_kind(Kind.ALGEBRAIC))
