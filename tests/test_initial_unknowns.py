@@ -80,6 +80,9 @@ HAND_MODELS = {
         knowns={"e": 0.6, "x": 0.8}, implicit={"z": 1.0},
         equations=[S("z") - S("e") * sp.sin(S("z")) - S("x")],
         unknowns={"der(x)": -S("z") / 2, "y": S("z")**2}),
+    "InitialGuess": HandModel(  # x^2 = u, Newton from x = 1
+        knowns={"u": 2.25}, implicit={"x": 1.0}, equations=[S("x")**2 - S("u")],
+        unknowns={"x": S("x"), "der(x)": -S("x")}),
     "InitialSensitivities": HandModel(
         knowns={"a": 1.2, "b": 0.7, "x1": 0.4}, implicit={"x3": 1.0, "z": 0.5},
         equations=[S("x3")**3 + (S("a") * S("b") + 1) * S("x3") - S("x1") - (S("a") + S("b")),
@@ -163,6 +166,29 @@ def test_the_initialisation_starts_from_the_values_set_not_from_earlier_reads(co
     assert read_often.get("x")[0] == fresh.get("x")[0] == pytest.approx(2.0, rel=1e-12)
     fresh.fmu.freeInstance()
     read_often.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("version", VERSIONS, ids=["fmi2", "fmi3"])
+def test_a_state_taken_in_initialization_mode_keeps_the_start_values_set(compiler_fmus, version):
+    """x^2 = u solved from the start value set: -2 from x = -1, +2 from x = 1. An FMU state taken
+    in Initialization Mode holds the start value set, not only the solution read: restored, here
+    and serialised into another instance, the initialisation solves from it again."""
+    path = compiler_fmus[("InitialGuess", version)]
+    plant = in_initialization_mode(path, version, {"x": -1.0})
+    assert plant.get("x")[0] == pytest.approx(-2.0, rel=1e-12)
+    state = plant.get_state()
+    serialised = plant.serialize(state)
+    plant.set(x=1.0)
+    assert plant.get("x")[0] == pytest.approx(2.0, rel=1e-12)
+    plant.set_state(state)
+    plant.set(u=9.0)  # solved again, from the restored start value
+    assert plant.get("x")[0] == pytest.approx(-3.0, rel=1e-12)
+    other = in_initialization_mode(path, version, {})
+    other.set_state(other.deserialize(serialised))
+    other.set(u=9.0)
+    assert other.get("x")[0] == pytest.approx(-3.0, rel=1e-12)
+    plant.fmu.freeInstance()
+    other.fmu.freeInstance()
 
 
 def fmu_jacobian(plant: Plant, unknowns: list[str], knowns: list[str]) -> np.ndarray:
