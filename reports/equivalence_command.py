@@ -1,13 +1,22 @@
 """``dipc equiv A B`` and ``dipc reference FMU``: model equivalence as a CI gate.
 
-``dipc equiv A B`` runs the same scenarios on both sides (each an FMU or a reference result set
-written by ``dipc reference``), compares trajectories in tolerance tubes and linearisations by
-invariants (eigenvalues, Markov parameters, transfer-function values), prints what differs and
-by how much, and writes JUnit XML. Exit status: 0 equivalent, 1 not equivalent, 2 unusable input.
+``dipc equiv A B`` compares any two models, each an FMU (FMI 2 or 3, Model Exchange or
+Co-Simulation), a reference result set written by ``dipc reference``, or a reference result in
+the MSL / MAP-LIB layout (a folder with Example.csv[.gz] and comparisonSignals.txt). First the
+interface (variables on one side only; changed causality, variability, type, unit, min, max;
+changed start values of parameters and states): a difference there alone makes the verdict "not
+equivalent" unless --interface-only-warn. Then the behaviour on the same scenarios (derived from
+A's model description: the DefaultExperiment, a step and a chirp on each real input, each
+parameter +-1 %; or the DIPC plant's set, --scenarios dipc, chosen by itself for the suite's
+plants and their reference sets), and the linearisation invariants (eigenvalues, Markov
+parameters, transfer-function values) at the start and the end of the default experiment. It
+prints what differs and by how much, and writes JUnit XML. Exit status: 0 equivalent, 1 not
+equivalent, 2 unusable input.
 
 Tolerances: a trajectory of B agrees with A's when it stays inside the tube around A's, of
 half-height max(REL * the range of A's signal, ABS_FLOOR * max(1, max |A's signal|)) (--rel,
---abs-floor; a reference result set carries the tube it was written with). The linearisation
+--abs-floor; a reference result set carries the tube it was written with); against an
+MSL-layout result csv-compare's tube (2e-3 of the ranges of time and signal). The linearisation
 invariants agree within a relative difference of {invariant_rtol:g}: eigenvalues and
 transfer-function values relative to max(1, |value|), each Markov parameter C A^k B relative
 to max(1, its largest entry).
@@ -16,6 +25,8 @@ Examples
 --------
 dipc reference build/fmus/fmi2/InvertedDoublePendulum.fmu --out validation/golden/InvertedDoublePendulum
 dipc equiv validation/golden/InvertedDoublePendulum build/fmus/fmi2/InvertedDoublePendulum.fmu
+dipc equiv VanDerPol-old.fmu VanDerPol.fmu --plots out/equiv-plots
+dipc equiv msl-reference-results/Modelica.Blocks.Examples.Filter Filter.fmu
 """
 from __future__ import annotations
 
@@ -41,8 +52,17 @@ def _unusable_input_errors() -> tuple[type[Exception], ...]:
     from fmu.linearise import LinearisationError
     from validation.equivalence import EquivalenceInputError
     from validation.fmu_checks import FmuSetupError
+    from validation.model_equivalence import ModelEquivalenceError
 
-    return (FmuFileError, EquivalenceInputError, NameMapError, FileNotFoundError, FmuSetupError, LinearisationError)
+    return (FmuFileError, EquivalenceInputError, ModelEquivalenceError, NameMapError, FileNotFoundError,
+            FmuSetupError, LinearisationError)
+
+
+SCENARIO_CHOICES = ("auto", "derived", "dipc")
+SCENARIOS_HELP = ("which scenarios: 'derived' from A's model description (DefaultExperiment, a step and a chirp "
+                  "on each real input, each parameter +-1 %%), 'dipc' the DIPC plant's validation set with its "
+                  "name map, or 'auto' (default): dipc for the suite's plants (all of their variables present, "
+                  "or a name map given) and their reference sets, derived otherwise")
 
 
 def register(subparsers) -> None:
@@ -50,8 +70,16 @@ def register(subparsers) -> None:
     equiv = subparsers.add_parser("equiv", help="is B still the same system as A? (exit 0 yes, 1 no, 2 unusable)",
                                   description=DESCRIPTION, epilog="examples:\n" + "".join(f"  {line}\n" for line in __doc__.split("--------\n")[1].splitlines()),
                                   formatter_class=argparse.RawDescriptionHelpFormatter)
-    equiv.add_argument("first", type=Path, metavar="A", help="reference side: FMU or reference result set folder")
-    equiv.add_argument("second", type=Path, metavar="B", help="side under test: FMU or reference result set folder")
+    equiv.add_argument("first", type=Path, metavar="A",
+                       help="reference side: FMU, reference result set or MSL-layout result folder")
+    equiv.add_argument("second", type=Path, metavar="B",
+                       help="side under test: FMU, reference result set or MSL-layout result folder")
+    equiv.add_argument("--scenarios", choices=SCENARIO_CHOICES, default="auto", help=SCENARIOS_HELP)
+    equiv.add_argument("--interface-only-warn", action="store_true",
+                       help="an interface difference alone is a warning (exit 0 when the behaviour and "
+                            "linearisation agree), not a failure")
+    equiv.add_argument("--plots", type=Path, metavar="DIR",
+                       help="write a small PNG of each signal leaving its tube (B against A's tube) into DIR")
     equiv.add_argument("--name-map", type=Path, help="TOML name map for an FMU whose names differ from the suite's")
     equiv.add_argument("--junit", type=Path, help="write JUnit XML here (default: equiv-junit.xml in the cwd)",
                        default=Path("equiv-junit.xml"))
@@ -65,12 +93,15 @@ def register(subparsers) -> None:
     equiv.set_defaults(handler=run_equiv, runs_fmus=True)
 
     reference = subparsers.add_parser("reference", help="write a reference result set (golden record) of an FMU",
-                                      description="Write a reference result set of an FMU (trajectories as CSV, "
-                                                  "metadata, tube, linearisation invariants) to commit as a golden "
-                                                  "record for `dipc equiv`. Exit status: 0 written, 1 failed, "
-                                                  "2 unusable input.")
-    reference.add_argument("fmu", type=Path, metavar="FMU", help="plant FMU (FMI 2.0 or 3.0, with Model Exchange)")
+                                      description="Write a reference result set of any FMU (trajectories as CSV, "
+                                                  "interface, metadata, tube, linearisation invariants) to commit "
+                                                  "as a golden record for `dipc equiv`. An existing set is kept "
+                                                  "unless --force. Exit status: 0 written, 1 failed, 2 unusable "
+                                                  "input (or a set already there).")
+    reference.add_argument("fmu", type=Path, metavar="FMU", help="FMU (FMI 2.0 or 3.0)")
     reference.add_argument("--out", type=Path, required=True, help="folder of the reference result set")
+    reference.add_argument("--scenarios", choices=SCENARIO_CHOICES, default="auto", help=SCENARIOS_HELP)
+    reference.add_argument("--force", action="store_true", help="overwrite a reference result set already in --out")
     reference.add_argument("--name-map", type=Path, help="TOML name map for an FMU whose names differ")
     reference.set_defaults(handler=run_reference, runs_fmus=True)
 
@@ -81,17 +112,48 @@ def _name_map(path: Path | None):
     return load_plant_name_map(path) if path is not None else None
 
 
-def equivalence_report(records) -> str:
-    """The verdict, then the trajectory differences (largest against its tube first, with the
-    time it leaves the tube), then one line per kind of linearisation invariant."""
+def _is_dipc_side(path: Path) -> bool:
+    """A reference set of the DIPC format, or an FMU with every variable of the DIPC plant."""
+    import json
+
+    from fmu.archive import check_fmu
+    from validation.equivalence import REFERENCE_FILE, REFERENCE_FORMAT
+    from validation.truth import PARAMETER_NAMES, STATE_NAMES
+
+    if path.is_dir():
+        try:
+            return json.loads((path / REFERENCE_FILE).read_text()).get("format") == REFERENCE_FORMAT
+        except (OSError, ValueError, AttributeError):
+            return False  # the loader says what is wrong with it
+    if not path.is_file():
+        return False
+    names = {variable.name for variable in check_fmu(path).modelVariables}
+    return set(STATE_NAMES) | set(PARAMETER_NAMES) <= names
+
+
+def _scenario_mode(choice: str, paths: list[Path], name_map) -> str:
+    """``"dipc"`` or ``"derived"`` for ``--scenarios choice`` (see :data:`SCENARIOS_HELP`)."""
+    if choice != "auto":
+        return choice
+    return "dipc" if name_map is not None or all(_is_dipc_side(path) for path in paths) \
+        or any(_is_dipc_side(path) and path.is_dir() for path in paths) else "derived"
+
+
+def equivalence_report(records, notes=()) -> str:
+    """The verdict, then the interface differences, the trajectory differences (largest against
+    its tube first, with the time it leaves the tube), one line per kind of linearisation
+    invariant, and the notes on what was not compared."""
     from validation.records import Verdict
 
     differing = [r for r in records if r.verdict is not Verdict.PASS]
-    if not differing:
-        return f"EQUIVALENT: all {len(records)} checks agree"
-    lines = [f"NOT EQUIVALENT: {len(differing)} of {len(records)} checks differ"]
+    lines = [f"EQUIVALENT: all {len(records)} checks agree" if not differing
+             else f"NOT EQUIVALENT: {len(differing)} of {len(records)} checks differ"]
     for record in (r for r in differing if r.stage == "equivalence:configuration"):
         lines.append(f"  {record.message}")
+    interface = [r for r in differing if r.stage == "equivalence:interface"]
+    if interface:
+        lines.append("interface:")
+        lines += [f"  {record.message}" for record in interface]
     trajectories = [r for r in differing if r.stage == "equivalence:trajectory"]
     if trajectories:
         lines.append("trajectories (largest deviation against its tube first):")
@@ -113,7 +175,9 @@ def equivalence_report(records) -> str:
             lines.append(f"  {title}: all {len(of_kind)} agree")
             continue
         worst = max(failing, key=_relative_difference)
-        lines.append(f"  {title}: {len(failing)} of {len(of_kind)} differ; largest: {worst.message}")
+        point = f"[{worst.scenario}] " if worst.scenario else ""
+        lines.append(f"  {title}: {len(failing)} of {len(of_kind)} differ; largest: {point}{worst.message}")
+    lines += [f"note: {note}" for note in notes]
     return "\n".join(lines)
 
 
@@ -128,7 +192,7 @@ def _tube_ratio(record) -> float:
 def _trajectory_line(record) -> str:
     where = f"[{record.scenario}] " if record.scenario else ""
     ratio = _tube_ratio(record)
-    if ratio == float("inf"):
+    if ratio == float("inf") or record.extra.get("csv_compare"):
         return f"{where}{record.message}"
     first = record.extra.get("first_violation_time")
     leaves = f", leaves the tube at t = {first:.4g} s" if first is not None else ""
@@ -144,44 +208,93 @@ def _relative_difference(record) -> float:
     return abs(measured - expected) / max(1.0, abs(expected))
 
 
-def run_equiv(args: argparse.Namespace) -> int:
-    """Compare ``args.first`` and ``args.second``; print the diff; write JUnit XML."""
-    from fmu.files import write_atomically
-    from validation.equivalence import DEFAULT_TUBE, compare_sides, load_side
-    from validation.records import Verdict
+def _tube_option(args: argparse.Namespace, base):
+    """The tube of --rel and --abs-floor over ``base`` (the stored side's or the default), or None."""
     from validation.tubes import TubeTolerance
 
+    if args.rel is None and args.abs_floor is None:
+        return None
+    return TubeTolerance(rel=args.rel if args.rel is not None else base.rel,
+                         abs_floor=args.abs_floor if args.abs_floor is not None else base.abs_floor)
+
+
+def _dipc_comparison(args: argparse.Namespace, name_map, failing: list):
+    """Records of the DIPC comparison, led by the interface when both sides are FMUs."""
+    from fmu.archive import check_fmu
+    from validation.equivalence import DEFAULT_TUBE, compare_sides, load_side
+    from validation.interface import compare_interfaces, interface_of
+
+    first, second = load_side(args.first, name_map), load_side(args.second, name_map)
+    records = []
+    if args.first.is_file() and args.second.is_file():
+        records += compare_interfaces(interface_of(check_fmu(args.first)), interface_of(check_fmu(args.second)))
+    records += compare_sides(first, second, _tube_option(args, first.tube or DEFAULT_TUBE), failing=failing)
+    return records, []
+
+
+def _model_comparison(args: argparse.Namespace, failing: list):
+    """Records and notes of the comparison of any two models."""
+    from validation.model_equivalence import DEFAULT_TUBE, compare_models, load_model_side
+
+    first, second = load_model_side(args.first), load_model_side(args.second)
+    comparison = compare_models(first, second, tube=_tube_option(args, first.tube or DEFAULT_TUBE))
+    failing += comparison.failing
+    return comparison.records, comparison.notes
+
+
+def run_equiv(args: argparse.Namespace) -> int:
+    """Compare ``args.first`` and ``args.second``; print the diff; write JUnit XML (and plots)."""
+    from fmu.files import write_atomically
+    from validation.records import Verdict
+
+    from .equivalence_plots import write_failing_plots
     from .junit import junit_xml
 
+    failing: list = []
     try:
         name_map = _name_map(args.name_map)
-        first, second = load_side(args.first, name_map), load_side(args.second, name_map)
-        tube = None
-        if args.rel is not None or args.abs_floor is not None:
-            base = first.tube or DEFAULT_TUBE
-            tube = TubeTolerance(rel=args.rel if args.rel is not None else base.rel,
-                                 abs_floor=args.abs_floor if args.abs_floor is not None else base.abs_floor)
-        records = compare_sides(first, second, tube)
+        if _scenario_mode(args.scenarios, [args.first, args.second], name_map) == "dipc":
+            records, notes = _dipc_comparison(args, name_map, failing)
+        else:
+            records, notes = _model_comparison(args, failing)
     except _unusable_input_errors() as error:
         print(f"dipc equiv: unusable input: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT
     try:
         args.junit.parent.mkdir(parents=True, exist_ok=True)
         write_atomically(args.junit, junit_xml(records, {}))  # the records name no FMU: one suite
+        plots = write_failing_plots(failing, args.plots) if args.plots is not None else []
     except OSError as error:
-        print(f"dipc equiv: cannot write the JUnit file {args.junit}: {error}", file=sys.stderr)
+        print(f"dipc equiv: cannot write the JUnit file or plots ({args.junit}, {args.plots}): {error}",
+              file=sys.stderr)
         return exit_status.FAILED
-    print(equivalence_report(records))
+    print(equivalence_report(records, notes))
     print(f"JUnit XML: {args.junit}")
-    return EXIT_EQUIVALENT if all(r.verdict is Verdict.PASS for r in records) else EXIT_DIFFERENT
+    if args.plots is not None:
+        print(f"plots of {len(plots)} signal(s) leaving their tube: {args.plots}")
+    differing = {r.stage for r in records if r.verdict is not Verdict.PASS}
+    if differing == {"equivalence:interface"} and args.interface_only_warn:
+        print("warning: only the interface differs (--interface-only-warn): exit status 0")
+        return EXIT_EQUIVALENT
+    return EXIT_DIFFERENT if differing else EXIT_EQUIVALENT
 
 
 def run_reference(args: argparse.Namespace) -> int:
-    """Write the reference result set of ``args.fmu`` to ``args.out``."""
-    from validation.equivalence import write_reference
+    """Write the reference result set of ``args.fmu`` to ``args.out`` (never over one without --force)."""
+    from validation.equivalence import REFERENCE_FILE, write_reference
+    from validation.model_equivalence import write_model_reference
 
+    existing = args.out / REFERENCE_FILE
+    if existing.exists() and not args.force:
+        print(f"dipc reference: {args.out} already holds a reference result set ({existing}); "
+              "pass --force to overwrite it", file=sys.stderr)
+        return EXIT_UNUSABLE_INPUT
     try:
-        manifest = write_reference(args.fmu, args.out, name_map=_name_map(args.name_map))
+        name_map = _name_map(args.name_map)
+        if _scenario_mode(args.scenarios, [args.fmu], name_map) == "dipc":
+            manifest = write_reference(args.fmu, args.out, name_map=name_map)
+        else:
+            manifest = write_model_reference(args.fmu, args.out)
     except _unusable_input_errors() as error:
         print(f"dipc reference: unusable input: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT

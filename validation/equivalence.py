@@ -32,6 +32,7 @@ from fmu.linearise import linearise
 from .conventions import EQUIVALENCE_INVARIANT_RTOL, EQUIVALENCE_TUBE_ABS_FLOOR, EQUIVALENCE_TUBE_REL
 from .fmu_checks import TRAJECTORY_SIGNALS, FmuSetupError, detect_configuration, simulate_scenario
 from .invariants import Invariants, compare_invariants, invariants
+from .model_equivalence import FailingSignal
 from .provenance import tool_versions
 from .records import CheckRecord, Verdict
 from .scenarios import Scenario, default_scenarios, scenario_from_json, scenario_to_json
@@ -123,8 +124,10 @@ def equivalence_scenarios(configuration: str) -> tuple[Scenario, ...]:
 
 
 def compare_sides(first: Side, second: Side, tube: TubeTolerance | None = None,
-                  invariant_rtol: float = DEFAULT_INVARIANT_RTOL) -> list[CheckRecord]:
-    """Every record of the comparison of ``second`` against ``first`` (the reference side)."""
+                  invariant_rtol: float = DEFAULT_INVARIANT_RTOL,
+                  failing: list[FailingSignal] | None = None) -> list[CheckRecord]:
+    """Every record of the comparison of ``second`` against ``first`` (the reference side);
+    each signal leaving its tube is appended to ``failing`` when it is given (for plots)."""
     if first.configuration != second.configuration:
         return [CheckRecord("configuration", "equivalence:configuration", "configuration", first.configuration,
                             second.configuration, "equal", Verdict.FAIL,
@@ -154,6 +157,9 @@ def compare_sides(first: Side, second: Side, tube: TubeTolerance | None = None,
             comparison = compare_to_tube(signal, times, expected[signal], measured.get(signal), tube,
                                          name="trajectory", stage="equivalence:trajectory", scenario=scenario.name)
             records.append(comparison.record)
+            if failing is not None and comparison.record.verdict is Verdict.FAIL and comparison.measured is not None:
+                failing.append(FailingSignal(scenario.name, signal, times, comparison.measured, comparison.tube.lower,
+                                             comparison.tube.upper, times, expected[signal]))
     records += compare_invariants(first.invariants, second.invariants, invariant_rtol)
     return records
 
