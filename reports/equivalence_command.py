@@ -38,7 +38,7 @@ from fmu import exit_status
 from validation.conventions import EQUIVALENCE_INVARIANT_RTOL, EQUIVALENCE_TUBE_ABS_FLOOR, EQUIVALENCE_TUBE_REL
 
 EXIT_EQUIVALENT, EXIT_DIFFERENT, EXIT_UNUSABLE_INPUT = exit_status.SUCCESS, exit_status.FAILED, exit_status.UNUSABLE_INPUT
-#: Trajectory differences listed before "... and N more" (all are in the JUnit file).
+#: Differing signals listed before "... and N more" (all are in the JUnit file).
 TRAJECTORY_LINES = 12
 DESCRIPTION = (__doc__.split("\n\n", 1)[1].split("\nExamples")[0].replace("``", "")
                .format(invariant_rtol=EQUIVALENCE_INVARIANT_RTOL))
@@ -156,12 +156,17 @@ def equivalence_report(records, notes=()) -> str:
         lines += [f"  {record.message}" for record in interface]
     trajectories = [r for r in differing if r.stage == "equivalence:trajectory"]
     if trajectories:
+        # per signal its worst scenario (where it leaves the tube first there), worst signal first
+        by_signal: dict = {}
+        for record in sorted(trajectories, key=_tube_ratio, reverse=True):
+            by_signal.setdefault(record.element, []).append(record)
         lines.append("trajectories (largest deviation against its tube first):")
-        trajectories.sort(key=_tube_ratio, reverse=True)
-        for record in trajectories[:TRAJECTORY_LINES]:
-            lines.append(f"  {_trajectory_line(record)}")
-        if len(trajectories) > TRAJECTORY_LINES:
-            lines.append(f"  ... and {len(trajectories) - TRAJECTORY_LINES} more (see the JUnit file)")
+        for records_of_signal in list(by_signal.values())[:TRAJECTORY_LINES]:
+            others = len(records_of_signal) - 1
+            also = f" (and in {others} other scenario{'s' if others > 1 else ''})" if others else ""
+            lines.append(f"  {_trajectory_line(records_of_signal[0])}{also}")
+        if len(by_signal) > TRAJECTORY_LINES:
+            lines.append(f"  ... and {len(by_signal) - TRAJECTORY_LINES} more signals (see the JUnit file)")
     kinds = {"eigenvalues": "eigenvalues", "markov": "Markov parameters", "transfer": "transfer-function values"}
     invariant_records = [r for r in records if r.stage.split(":")[-1] in kinds]
     if invariant_records:
