@@ -39,7 +39,7 @@ test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -q
 
 # Each stage owns its benchmark module; figures are written as JSON and text under $(OUT)/bench.
-BENCH_MODULES := fmu.bench cosim.bench cosim.native_bench validation.bench reports.bench reports.report_bench
+BENCH_MODULES := fmu.bench cosim.bench cosim.native_bench validation.bench reports.bench reports.report_bench validation.equivalence_bench
 
 bench: build
 	mkdir -p $(OUT)/bench

@@ -61,8 +61,9 @@ def _unusable_input_errors() -> tuple[type[Exception], ...]:
 SCENARIO_CHOICES = ("auto", "derived", "dipc")
 SCENARIOS_HELP = ("which scenarios: 'derived' from A's model description (DefaultExperiment, a step and a chirp "
                   "on each real input, each parameter +-1 %%), 'dipc' the DIPC plant's validation set with its "
-                  "name map, or 'auto' (default): dipc for the suite's plants (all of their variables present, "
-                  "or a name map given) and their reference sets, derived otherwise")
+                  "name map, or 'auto' (default): derived when a side is another model (an FMU without every "
+                  "state of the DIPC plant, a reference set of any model, an MSL-layout result) and no name "
+                  "map is given, dipc otherwise")
 
 
 def register(subparsers) -> None:
@@ -107,36 +108,42 @@ def register(subparsers) -> None:
 
 
 def _name_map(path: Path | None):
-    from validation.namemap import load_plant_name_map
+    if path is None:
+        return None
+    from validation.namemap import load_plant_name_map  # imports the truth (sympy): only when asked
 
-    return load_plant_name_map(path) if path is not None else None
+    return load_plant_name_map(path)
 
 
-def _is_dipc_side(path: Path) -> bool:
-    """A reference set of the DIPC format, or an FMU with every variable of the DIPC plant."""
+def _is_other_model(path: Path) -> bool:
+    """Whether ``path`` is positively not the DIPC plant's: an FMU without every state of the
+    plant, a reference result set of any model, or an MSL-layout result. Anything unreadable
+    says nothing here (the loader reports it)."""
     import json
 
-    from fmu.archive import check_fmu
-    from validation.equivalence import REFERENCE_FILE, REFERENCE_FORMAT
-    from validation.truth import PARAMETER_NAMES, STATE_NAMES
+    from fmu.archive import FmuFileError, check_fmu
+    from validation.conventions import STATE_NAMES  # not validation.truth: its sympy costs 0.7 s here
+    from validation.model_equivalence import MODEL_REFERENCE_FORMAT, REFERENCE_FILE, is_msl_result
 
     if path.is_dir():
+        if is_msl_result(path):
+            return True
         try:
-            return json.loads((path / REFERENCE_FILE).read_text()).get("format") == REFERENCE_FORMAT
+            return json.loads((path / REFERENCE_FILE).read_text()).get("format") == MODEL_REFERENCE_FORMAT
         except (OSError, ValueError, AttributeError):
-            return False  # the loader says what is wrong with it
-    if not path.is_file():
+            return False
+    try:
+        names = {variable.name for variable in check_fmu(path).modelVariables}
+    except (FmuFileError, OSError):
         return False
-    names = {variable.name for variable in check_fmu(path).modelVariables}
-    return set(STATE_NAMES) | set(PARAMETER_NAMES) <= names
+    return not set(STATE_NAMES) <= names
 
 
 def _scenario_mode(choice: str, paths: list[Path], name_map) -> str:
     """``"dipc"`` or ``"derived"`` for ``--scenarios choice`` (see :data:`SCENARIOS_HELP`)."""
     if choice != "auto":
         return choice
-    return "dipc" if name_map is not None or all(_is_dipc_side(path) for path in paths) \
-        or any(_is_dipc_side(path) and path.is_dir() for path in paths) else "derived"
+    return "derived" if name_map is None and any(_is_other_model(path) for path in paths) else "dipc"
 
 
 def equivalence_report(records, notes=()) -> str:

@@ -1,7 +1,8 @@
 """The interface of a model, read from its model description, and what changed between two.
 
 The interface is what a user of the model sees and sets: its inputs, outputs, parameters
-(including calculated ones), continuous states and the independent variable. For each the
+(including calculated ones) and continuous states. The independent variable is left out: it is
+time in every FMU, and FMI 3 declares it where FMI 2 need not. For each the
 causality, variability, type, unit, min and max are kept, and the start value of parameters and
 states (the defaults a simulation starts from). Local variables that are not states are internals
 of one tool's translation and not compared (two tools name and keep them differently).
@@ -57,7 +58,7 @@ def interface_of(model_description) -> dict[str, InterfaceVariable]:
     states = {d.variable.derivative.name for d in model_description.derivatives if d.variable.derivative}
     interface = {}
     for variable in model_description.modelVariables:
-        if variable.causality == "local" and variable.name not in states:
+        if variable.causality == "independent" or (variable.causality == "local" and variable.name not in states):
             continue
         declared = variable.declaredType
         unit = variable.unit or (declared.unit if declared is not None else None)
