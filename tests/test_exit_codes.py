@@ -160,10 +160,12 @@ def test_ctrl_c_exits_130_without_a_traceback(command, plant_fmus, controllers, 
 def test_equiv_and_reference_exit_2_for_an_fmu_that_is_no_plant(command, faulty_fmu, controllers, plant_fmus,
                                                                 tmp_path, capsys):
     """A small non-pendulum FMU, and a controller FMU without Model Exchange, are unusable
-    input for a comparison of plants: a clear message, no traceback, exit 2."""
+    input for a comparison of plants (--scenarios dipc; by default they are compared as any
+    model, tests/test_model_equivalence.py): a clear message, no traceback, exit 2."""
     for fmu, message in ((faulty_fmu, "theta1"), (controllers["LqrController"], "no Model Exchange interface")):
         argv = (["equiv", str(plant_fmus["inverted", 2]), str(fmu), "--junit", str(tmp_path / "j.xml")]
                 if command == "equiv" else ["reference", str(fmu), "--out", str(tmp_path / "ref")])
+        argv.append("--scenarios=dipc")
         assert dipc(argv) == 2
         error = capsys.readouterr().err
         assert f"dipc {command}: unusable input: " in error and message in error and "Traceback" not in error
