@@ -147,14 +147,15 @@ def _scenario_mode(choice: str, paths: list[Path], name_map) -> str:
 
 
 def equivalence_report(records, notes=()) -> str:
-    """The verdict, then the interface differences, the trajectory differences (largest against
-    its tube first, with the time it leaves the tube), one line per kind of linearisation
-    invariant, and the notes on what was not compared."""
+    """The verdict and the notes on what was not compared, then the interface differences, the
+    trajectory differences (largest against its tube first, with the time it leaves the tube)
+    and one line per kind of linearisation invariant."""
     from validation.records import Verdict
 
     differing = [r for r in records if r.verdict is not Verdict.PASS]
     lines = [f"EQUIVALENT: all {len(records)} checks agree" if not differing
              else f"NOT EQUIVALENT: {len(differing)} of {len(records)} checks differ"]
+    lines += [f"note: {note}" for note in notes]
     for record in (r for r in differing if r.stage == "equivalence:configuration"):
         lines.append(f"  {record.message}")
     interface = [r for r in differing if r.stage == "equivalence:interface"]
@@ -189,7 +190,6 @@ def equivalence_report(records, notes=()) -> str:
         worst = max(failing, key=_relative_difference)
         point = f"[{worst.scenario}] " if worst.scenario else ""
         lines.append(f"  {title}: {len(failing)} of {len(of_kind)} differ; largest: {point}{worst.message}")
-    lines += [f"note: {note}" for note in notes]
     return "\n".join(lines)
 
 
@@ -231,17 +231,21 @@ def _tube_option(args: argparse.Namespace, base):
 
 
 def _dipc_comparison(args: argparse.Namespace, name_map, failing: list):
-    """Records of the DIPC comparison, led by the interface when both sides are FMUs."""
-    from fmu.archive import check_fmu
-    from validation.equivalence import DEFAULT_TUBE, compare_sides, load_side
-    from validation.interface import compare_interfaces, interface_of
+    """Records and notes of the DIPC comparison, led by the interface when both sides know theirs."""
+    from validation.equivalence import DEFAULT_TUBE, compare_sides, load_side, recorded_interface
+    from validation.interface import compare_interfaces
 
     first, second = load_side(args.first, name_map), load_side(args.second, name_map)
-    records = []
-    if args.first.is_file() and args.second.is_file():
-        records += compare_interfaces(interface_of(check_fmu(args.first)), interface_of(check_fmu(args.second)))
+    records, notes = [], []
+    interfaces = [recorded_interface(args.first), recorded_interface(args.second)]
+    if None in interfaces:
+        without = args.first if interfaces[0] is None else args.second
+        notes.append(f"{without}: a reference set written before interfaces were recorded: interface not "
+                     "compared (rewrite it with dipc reference --force to record it)")
+    else:
+        records += compare_interfaces(*interfaces)
     records += compare_sides(first, second, _tube_option(args, first.tube or DEFAULT_TUBE), failing=failing)
-    return records, []
+    return records, notes
 
 
 def _model_comparison(args: argparse.Namespace, failing: list):

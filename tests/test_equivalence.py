@@ -137,3 +137,20 @@ def test_reference_round_trip(plant_fmus, tmp_path):
     np.testing.assert_array_equal(times, fresh_times)
     for name, values in stored.items():
         np.testing.assert_array_equal(values, fresh[name])  # 17 significant digits: exact
+
+
+def test_a_changed_parameter_default_of_the_plant_is_named_with_both_values(plant_fmus, defective_plant_fmus,
+                                                                           tmp_path, capsys):
+    """m1's default 1 kg became 1.05 kg (tests/conftest.py): the interface names it, the DIPC
+    scenarios set every parameter and cannot see it. A reference set written before interfaces
+    were recorded (the committed golden record) says that it compares none."""
+    variant = defective_plant_fmus["heavier_cart_default"]
+    status = dipc(["equiv", str(plant_fmus["inverted", 2]), str(variant), "--junit", str(tmp_path / "junit.xml")])
+    output = capsys.readouterr().out
+    assert status == 1
+    assert "interface:\n  parameter m1: start 1.0 → 1.05 kg\n" in output
+    dipc(["equiv", str(GOLDEN), str(variant), "--junit", str(tmp_path / "junit.xml")])
+    assert "InvertedDoublePendulum: a reference set written before interfaces were recorded" in capsys.readouterr().out
+    reference = tmp_path / "reference"
+    assert dipc(["reference", str(plant_fmus["inverted", 2]), "--out", str(reference)]) == 0
+    assert json.loads((reference / REFERENCE_FILE).read_text())["interface"]

@@ -8,7 +8,9 @@ invariants that do not depend on state order, state names or coordinates
 
 A reference result set is a folder::
 
-    reference.json                 format, FMU identity, scenarios, tube tolerance, invariants
+    reference.json                 format, FMU identity, scenarios, tube tolerance, invariants,
+                                   the FMU's interface (validation.interface; sets written
+                                   before it was recorded lack it)
     trajectories/<scenario>.csv    time and every compared signal
 
 meant to be committed as the golden record of a model.
@@ -31,6 +33,7 @@ from fmu.linearise import linearise
 
 from .conventions import EQUIVALENCE_INVARIANT_RTOL, EQUIVALENCE_TUBE_ABS_FLOOR, EQUIVALENCE_TUBE_REL
 from .fmu_checks import TRAJECTORY_SIGNALS, FmuSetupError, detect_configuration, simulate_scenario
+from .interface import interface_from_json, interface_of, interface_to_json
 from .invariants import Invariants, compare_invariants, invariants
 from .model_equivalence import FailingSignal
 from .provenance import tool_versions
@@ -118,6 +121,18 @@ def load_side(path: str | Path, name_map: NameMap | None = None) -> Side:
     return _fmu_side(path, name_map)
 
 
+def recorded_interface(path: str | Path):
+    """The interface of an FMU, or the one a reference result set recorded (None when it has none)."""
+    path = Path(path)
+    if path.is_file():
+        return interface_of(check_fmu(path))
+    try:
+        recorded = json.loads((path / REFERENCE_FILE).read_text()).get("interface")
+    except (OSError, ValueError):
+        return None
+    return interface_from_json(recorded) if recorded is not None else None
+
+
 def equivalence_scenarios(configuration: str) -> tuple[Scenario, ...]:
     """Scenarios run when neither side fixes them: the validation set of that configuration."""
     return tuple(s for s in default_scenarios() if s.configuration == configuration)
@@ -193,6 +208,7 @@ def write_reference(fmu_path: str | Path, out_dir: str | Path, scenarios: Sequen
         "tube": asdict(tube),
         "scenarios": [scenario_to_json(s) for s in scenarios],
         "invariants": side.invariants.to_json(),
+        "interface": interface_to_json(interface_of(check_fmu(fmu_path))),
     }
     manifest_path = out_dir / REFERENCE_FILE
     write_atomically(manifest_path, json.dumps(manifest, indent=1) + "\n")
