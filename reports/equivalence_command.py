@@ -59,7 +59,9 @@ def _unusable_input_errors() -> tuple[type[Exception], ...]:
 
 
 SCENARIO_CHOICES = ("auto", "derived", "dipc")
-SCENARIOS_HELP = ("which scenarios: 'derived' from A's model description (DefaultExperiment, a step and a chirp "
+SCENARIOS_HELP = ("which scenarios: a scenario FILE.toml of your own ([[scenarios]] groups in the campaign "
+                  "syntax, docs/campaign-file.md, in the model's names: stop_time, step_size, parameters, "
+                  "initial, inputs, step_input, cases), 'derived' from A's model description (DefaultExperiment, a step and a chirp "
                   "on each real input, each parameter +-1 %%), 'dipc' the DIPC plant's validation set with its "
                   "name map, or 'auto' (default): derived when a side is another model (an FMU without every "
                   "state of the DIPC plant, a reference set of any model, an MSL-layout result) and no name "
@@ -75,7 +77,7 @@ def register(subparsers) -> None:
                        help="reference side: FMU, reference result set or MSL-layout result folder")
     equiv.add_argument("second", type=Path, metavar="B",
                        help="side under test: FMU, reference result set or MSL-layout result folder")
-    equiv.add_argument("--scenarios", choices=SCENARIO_CHOICES, default="auto", help=SCENARIOS_HELP)
+    equiv.add_argument("--scenarios", default="auto", metavar="{auto,derived,dipc,FILE}", help=SCENARIOS_HELP)
     equiv.add_argument("--interface-only-warn", action="store_true",
                        help="an interface difference alone is a warning (exit 0 when the behaviour and "
                             "linearisation agree), not a failure")
@@ -101,7 +103,7 @@ def register(subparsers) -> None:
                                                   "input (or a set already there).")
     reference.add_argument("fmu", type=Path, metavar="FMU", help="FMU (FMI 2.0 or 3.0)")
     reference.add_argument("--out", type=Path, required=True, help="folder of the reference result set")
-    reference.add_argument("--scenarios", choices=SCENARIO_CHOICES, default="auto", help=SCENARIOS_HELP)
+    reference.add_argument("--scenarios", default="auto", metavar="{auto,derived,dipc,FILE}", help=SCENARIOS_HELP)
     reference.add_argument("--force", action="store_true", help="overwrite a reference result set already in --out")
     reference.add_argument("--name-map", type=Path, help="TOML name map for an FMU whose names differ")
     reference.set_defaults(handler=run_reference, runs_fmus=True)
@@ -140,7 +142,9 @@ def _is_other_model(path: Path) -> bool:
 
 
 def _scenario_mode(choice: str, paths: list[Path], name_map) -> str:
-    """``"dipc"`` or ``"derived"`` for ``--scenarios choice`` (see :data:`SCENARIOS_HELP`)."""
+    """``"dipc"``, ``"derived"`` or ``"file"`` for ``--scenarios choice`` (see :data:`SCENARIOS_HELP`)."""
+    if choice not in SCENARIO_CHOICES:
+        return "file"
     if choice != "auto":
         return choice
     return "derived" if name_map is None and any(_is_other_model(path) for path in paths) else "dipc"
@@ -248,12 +252,19 @@ def _dipc_comparison(args: argparse.Namespace, name_map, failing: list):
     return records, notes
 
 
+def _scenario_file(args: argparse.Namespace):
+    """The scenarios of ``--scenarios FILE``, or None for the derived ones."""
+    from validation.scenario_file import load_scenario_file
+
+    return load_scenario_file(args.scenarios) if args.scenarios not in SCENARIO_CHOICES else None
+
+
 def _model_comparison(args: argparse.Namespace, failing: list):
     """Records and notes of the comparison of any two models."""
     from validation.model_equivalence import DEFAULT_TUBE, compare_models, load_model_side
 
     first, second = load_model_side(args.first), load_model_side(args.second)
-    comparison = compare_models(first, second, tube=_tube_option(args, first.tube or DEFAULT_TUBE))
+    comparison = compare_models(first, second, _scenario_file(args), _tube_option(args, first.tube or DEFAULT_TUBE))
     failing += comparison.failing
     return comparison.records, comparison.notes
 
@@ -310,7 +321,7 @@ def run_reference(args: argparse.Namespace) -> int:
         if _scenario_mode(args.scenarios, [args.fmu], name_map) == "dipc":
             manifest = write_reference(args.fmu, args.out, name_map=name_map)
         else:
-            manifest = write_model_reference(args.fmu, args.out)
+            manifest = write_model_reference(args.fmu, args.out, _scenario_file(args))
     except _unusable_input_errors() as error:
         print(f"dipc reference: unusable input: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT

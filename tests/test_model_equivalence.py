@@ -201,3 +201,31 @@ def test_unusable_sides_exit_2(capsys, tmp_path):
     (msl / "comparisonSignals.txt").write_text("time\ny\nz\n")
     assert dipc(["equiv", str(msl), str(msl), "--junit", str(tmp_path / "j.xml")]) == 2
     assert "comparisonSignals.txt names signals the result lacks: z" in capsys.readouterr().err
+
+
+def test_a_scenario_file_of_the_user_overrides_the_derived_scenarios(oscillators, capsys, tmp_path):
+    """Both sides run the file's scenarios: with the stiffness set to the changed default 8.2 N/m
+    the two oscillators move alike (a step of the force included). The interface and the
+    linearisations at the defaults (the default experiment's start and end) still differ."""
+    scenarios = tmp_path / "scenarios.toml"
+    scenarios.write_text("""
+[[scenarios]]
+name = "stiff"
+parameters = { stiffness = 8.2 }
+initial = { position = [0.5, -0.5] }
+step_input = { time = 1.0, before = { force = 0.0 }, after = { force = 1.0 } }
+stop_time = 2.0
+step_size = 0.01
+""")
+    status, output = equiv(capsys, tmp_path, oscillators["original"], oscillators["stiffer"], "--scenarios", scenarios)
+    assert status == 1
+    assert "parameter stiffness: start 8.0 → 8.2 N/m" in output and "eigenvalues: 4 of 4 differ" in output
+    assert "trajectories" not in output
+    names = {case.get("name") for case in ET.parse(tmp_path / "junit.xml").getroot().findall(".//testcase")}
+    assert {"position [stiff/position=0.5]", "springForce [stiff/position=-0.5]"} <= names
+    assert not any("default_experiment" in name for name in names)
+
+    scenarios.write_text('[[scenarios]]\nname = "bad"\nchecks = ["trajectory"]\n')
+    assert dipc(["equiv", str(oscillators["original"]), str(oscillators["stiffer"]), "--scenarios", str(scenarios),
+                 "--junit", str(tmp_path / "junit.xml")]) == 2
+    assert "checks do not apply to a comparison's scenarios" in capsys.readouterr().err

@@ -82,9 +82,9 @@ class ModelEquivalenceError(ValueError):
 
 @dataclass(frozen=True)
 class InputSignal:
-    """A real input moved from its start value: a ``"step"`` by ``amplitude`` at ``time`` [s], or a
-    ``"chirp"`` ``start_value + amplitude sin(phase)`` sweeping from 1 to :data:`CHIRP_CYCLES`
-    cycles over the run."""
+    """A real input set for a run: held at ``start_value`` (``"constant"``), a ``"step"`` by
+    ``amplitude`` at ``time`` [s], or a ``"chirp"`` ``start_value + amplitude sin(phase)``
+    sweeping from 1 to :data:`CHIRP_CYCLES` cycles over the run."""
 
     kind: str
     start_value: float
@@ -93,6 +93,8 @@ class InputSignal:
 
     def table(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows (time, value) for fmpy's input table; a step appears as two rows at its time."""
+        if self.kind == "constant":
+            return np.array([times[0], times[-1]]), np.full(2, self.start_value)
         if self.kind == "step":
             before, after = self.start_value, self.start_value + self.amplitude
             return (np.array([times[0], self.time, self.time, times[-1]]), np.array([before, before, after, after]))
@@ -273,14 +275,16 @@ class FmuModel:
 
 
 def _input_table(scenario: ModelScenario, inputs: Mapping[str, InputSignal], grid: np.ndarray) -> np.ndarray:
-    """fmpy's input table of the moved inputs: one signal, or steps that all switch at one time."""
+    """fmpy's input table of the moved inputs: one chirp, or constants and steps at one time."""
     tables = {name: signal.table(grid) for name, signal in inputs.items()}
-    row_times = [tuple(times) for times, _ in tables.values()]
-    if len(set(row_times)) != 1:
+    switching = {tuple(times) for (times, _), signal in zip(tables.values(), inputs.values())
+                 if signal.kind != "constant"}
+    if len(switching) > 1:
         raise ModelEquivalenceError(f"scenario {scenario.name}: moved inputs must share their switching times "
-                                    f"(one chirp, or steps at one time)")
-    return np.array(list(zip(row_times[0], *(values for _, values in tables.values()))),
-                    dtype=[("time", float), *((name, float) for name in tables)])
+                                    "(one chirp, or steps at one time)")
+    rows = np.array(switching.pop()) if switching else np.array([grid[0], grid[-1]])
+    columns = [values if len(values) == len(rows) else np.full(len(rows), values[0]) for _, values in tables.values()]
+    return np.array(list(zip(rows, *columns)), dtype=[("time", float), *((name, float) for name in tables)])
 
 
 def _read_trajectory(path: Path) -> Signals:
