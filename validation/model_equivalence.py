@@ -482,7 +482,7 @@ def _run_failed(side, scenario: ModelScenario, error: Exception, verdict: Verdic
                        scenario.name)
 
 
-def _compared_signals(first, second) -> list[str]:
+def _compared_signals(first) -> list[str]:
     """The first side's outputs and states (for a stored result: its columns)."""
     if isinstance(first, FmuModel):
         return first.signal_names
@@ -509,7 +509,7 @@ def compare_models(first, second, scenarios: Sequence[ModelScenario] | None = No
         described = next((side.description for side in (first, second) if isinstance(side, FmuModel)), None)
         scenarios = stored or derived_scenarios(described)
     tube = tube or first.tube or second.tube or DEFAULT_TUBE
-    signal_names = _compared_signals(first, second)
+    signal_names = _compared_signals(first)
     for scenario in scenarios:
         records += _behaviour(first, second, scenario, signal_names, tube, failing)
     first_invariants, first_notes = first.linearisations()
