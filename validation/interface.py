@@ -1,7 +1,9 @@
 """The interface of a model, read from its model description, and what changed between two.
 
-The interface is what a user of the model sees and sets: its inputs, outputs, parameters
-(including calculated ones) and continuous states. The independent variable is left out: it is
+The interface is what a user of the model sees and sets: its inputs, outputs, parameters and
+continuous states. Calculated parameters are left out with the locals: they follow from the
+parameters (a change of them shows in the behaviour), and a model built of components has many
+that a flat model of the same system has not. The independent variable is left out: it is
 time in every FMU, and FMI 3 declares it where FMI 2 need not. For each the
 causality, variability, type, unit, min and max are kept, and the start value of parameters and
 states (the defaults a simulation starts from). Local variables that are not states are internals
@@ -46,7 +48,7 @@ class InterfaceVariable:
     @property
     def has_compared_start(self) -> bool:
         """Whether a change of its start value is an interface difference (parameters, states)."""
-        return self.is_state or self.causality in ("parameter", "calculatedParameter")
+        return self.is_state or self.causality == "parameter"
 
 
 def _text(value) -> str | None:
@@ -58,7 +60,8 @@ def interface_of(model_description) -> dict[str, InterfaceVariable]:
     states = {d.variable.derivative.name for d in model_description.derivatives if d.variable.derivative}
     interface = {}
     for variable in model_description.modelVariables:
-        if variable.causality == "independent" or (variable.causality == "local" and variable.name not in states):
+        if variable.causality in ("independent", "calculatedParameter") or (
+                variable.causality == "local" and variable.name not in states):
             continue
         declared = variable.declaredType
         unit = variable.unit or (declared.unit if declared is not None else None)
