@@ -8,7 +8,9 @@ invariants that do not depend on state order, state names or coordinates
 
 A reference result set is a folder::
 
-    reference.json                 format, FMU identity, scenarios, tube tolerance, invariants
+    reference.json                 format, FMU identity, scenarios, tube tolerance, invariants,
+                                   the FMU's interface (validation.interface; sets written
+                                   before it was recorded lack it)
     trajectories/<scenario>.csv    time and every compared signal
 
 meant to be committed as the golden record of a model.
@@ -31,7 +33,9 @@ from fmu.linearise import linearise
 
 from .conventions import EQUIVALENCE_INVARIANT_RTOL, EQUIVALENCE_TUBE_ABS_FLOOR, EQUIVALENCE_TUBE_REL
 from .fmu_checks import TRAJECTORY_SIGNALS, FmuSetupError, detect_configuration, simulate_scenario
+from .interface import interface_from_json, interface_of, interface_to_json
 from .invariants import Invariants, compare_invariants, invariants
+from .model_equivalence import FailingSignal
 from .provenance import tool_versions
 from .records import CheckRecord, Verdict
 from .scenarios import Scenario, default_scenarios, scenario_from_json, scenario_to_json
@@ -117,14 +121,28 @@ def load_side(path: str | Path, name_map: NameMap | None = None) -> Side:
     return _fmu_side(path, name_map)
 
 
+def recorded_interface(path: str | Path):
+    """The interface of an FMU, or the one a reference result set recorded (None when it has none)."""
+    path = Path(path)
+    if path.is_file():
+        return interface_of(check_fmu(path))
+    try:
+        recorded = json.loads((path / REFERENCE_FILE).read_text()).get("interface")
+    except (OSError, ValueError):
+        return None
+    return interface_from_json(recorded) if recorded is not None else None
+
+
 def equivalence_scenarios(configuration: str) -> tuple[Scenario, ...]:
     """Scenarios run when neither side fixes them: the validation set of that configuration."""
     return tuple(s for s in default_scenarios() if s.configuration == configuration)
 
 
 def compare_sides(first: Side, second: Side, tube: TubeTolerance | None = None,
-                  invariant_rtol: float = DEFAULT_INVARIANT_RTOL) -> list[CheckRecord]:
-    """Every record of the comparison of ``second`` against ``first`` (the reference side)."""
+                  invariant_rtol: float = DEFAULT_INVARIANT_RTOL,
+                  failing: list[FailingSignal] | None = None) -> list[CheckRecord]:
+    """Every record of the comparison of ``second`` against ``first`` (the reference side);
+    each signal leaving its tube is appended to ``failing`` when it is given (for plots)."""
     if first.configuration != second.configuration:
         return [CheckRecord("configuration", "equivalence:configuration", "configuration", first.configuration,
                             second.configuration, "equal", Verdict.FAIL,
@@ -154,6 +172,9 @@ def compare_sides(first: Side, second: Side, tube: TubeTolerance | None = None,
             comparison = compare_to_tube(signal, times, expected[signal], measured.get(signal), tube,
                                          name="trajectory", stage="equivalence:trajectory", scenario=scenario.name)
             records.append(comparison.record)
+            if failing is not None and comparison.record.verdict is Verdict.FAIL and comparison.measured is not None:
+                failing.append(FailingSignal(scenario.name, signal, times, comparison.measured, comparison.tube.lower,
+                                             comparison.tube.upper, times, expected[signal]))
     records += compare_invariants(first.invariants, second.invariants, invariant_rtol)
     return records
 
@@ -187,6 +208,7 @@ def write_reference(fmu_path: str | Path, out_dir: str | Path, scenarios: Sequen
         "tube": asdict(tube),
         "scenarios": [scenario_to_json(s) for s in scenarios],
         "invariants": side.invariants.to_json(),
+        "interface": interface_to_json(interface_of(check_fmu(fmu_path))),
     }
     manifest_path = out_dir / REFERENCE_FILE
     write_atomically(manifest_path, json.dumps(manifest, indent=1) + "\n")
