@@ -3,8 +3,11 @@
 Every output and every continuous state of every component is recorded (``--record`` narrows
 that); after the run the command prints a summary (final states, peak input magnitudes, whether
 the states settled, wall time, where the result went) and, with ``--plot``, draws the states and inputs. Exit status: 0
-the result was written; 1 the run failed (an FMU call, a divergence: the trajectory up to the
-failure is written all the same); 2 a system or scenario that cannot be simulated as given.
+the result was written; 1 the run failed (an FMU call, a divergence, the model failing at its
+parameters: the trajectory up to the failure is written all the same), or with
+``--expect-settled`` the states did not settle; 2 a system or scenario that cannot be simulated
+as given (before anything runs: the FMU files, every --set name, type and range, every
+component connected).
 
 Examples
 --------
@@ -94,6 +97,13 @@ def register(subparsers) -> None:
     run.add_argument("--record", action="append", default=[], metavar="SIGNAL",
                      help="output or state to record, e.g. plant.totalEnergy (repeatable; default: every output and "
                           "every state of every component; given, only these and the connected ones)")
+    checks = parser.add_argument_group("checks")
+    checks.add_argument("--expect-settled", action="store_true",
+                        help="fail (exit 1) when the states did not settle, e.g. the pendulum fell (default: the "
+                             "summary says 'settled: no' and the exit status is 0)")
+    checks.add_argument("--allow-unconnected", action="store_true",
+                        help="run, with a warning, a system of which a component's inputs are all unconnected or "
+                             "whose outputs drive nothing (default: refused)")
     output = parser.add_argument_group("output")
     output.add_argument("--out", type=Path, default=DEFAULT_RESULT,
                         help=f"result file, .csv or .parquet (default: {DEFAULT_RESULT})")
@@ -223,14 +233,18 @@ def run_simulate(args: argparse.Namespace) -> int:
 
     from .master import CoSimulation, write_result
     from .name_map import NameMapError
-    from .run_summary import PLOT_FORMATS, plot_run, run_signals, summary_lines
+    from .run_summary import PLOT_FORMATS, plot_run, run_signals, settled, summary_lines
     from .ssp import write_ssp
-    from .system_checks import design_warnings, start_value_problems, unconnected_components
+    from .system_checks import design_warnings, start_value_problems, unconnected_components, undriving_components
 
     def refuse(*messages: str) -> int:
         for message in messages:
             print(f"dipc simulate: {message}", file=sys.stderr)
         return exit_status.UNUSABLE_INPUT
+
+    def fail(error: Exception) -> int:
+        print(f"dipc simulate: {error}", file=sys.stderr)
+        return exit_status.FAILED
 
     if args.out.suffix not in (".csv", ".parquet", ".pq"):
         return refuse(f"--out {args.out}: the suffix must be .csv or .parquet")
@@ -239,10 +253,15 @@ def run_simulate(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="dipc-simulate-") as fmu_directory:
         try:
             system, scenario_on_grid = build_system(args, Path(fmu_directory))
+            problems = start_value_problems(system)  # first: a gain design runs the plant at these values
+            if problems:
+                return refuse(*problems)
             from .controllers.native import with_designed_gains
 
             try:
-                system = with_designed_gains(system, PLANT)  # a native controller given no gains
+                system = with_designed_gains(system, PLANT)  # a native controller's gains not given
+            except FmuCallError as error:  # the plant fails at its parameters (l2 = 0): a model failure
+                return fail(error)
             except ValueError as error:  # the design refuses its tuning (a negative weight, an unstable pole)
                 return refuse(f"the native controller's gain cannot be designed: {error}")
             scenario = build_scenario(args, scenario_on_grid)
@@ -252,13 +271,10 @@ def run_simulate(args: argparse.Namespace) -> int:
         except (CosimConfigError, FmuFileError, NameMapError, FileNotFoundError) as error:
             return refuse(str(error))
         with cosimulation:
-            try:
-                problems = start_value_problems(cosimulation) + unconnected_components(cosimulation)
-            except CosimConfigError as error:  # a start value for a variable the FMU lacks
-                problems = [str(error)]
-            if problems:
-                return refuse(*problems)
-            for warning in design_warnings(cosimulation):
+            unconnected = unconnected_components(cosimulation) + undriving_components(cosimulation)
+            if unconnected and not args.allow_unconnected:
+                return refuse(*unconnected, "(--allow-unconnected runs it all the same)")
+            for warning in (unconnected if args.allow_unconnected else []) + design_warnings(cosimulation):
                 print(f"dipc simulate: warning: {warning}", file=sys.stderr)
             try:
                 if args.write_ssp is not None:
@@ -269,7 +285,7 @@ def run_simulate(args: argparse.Namespace) -> int:
             except CosimConfigError as error:
                 return refuse(str(error))
             except (FmuCallError, DivergenceError) as error:
-                print(f"dipc simulate: {error}", file=sys.stderr)
+                fail(error)
                 partial = cosimulation.partial_recording()
                 _write_partial(partial, args.out)
                 if args.plot is not None and partial is not None and len(partial):  # a failure is where a plot helps most
@@ -290,6 +306,16 @@ def run_simulate(args: argparse.Namespace) -> int:
         print(line)
     if plot is not None:
         print(f"plot: {plot}")
+    if args.expect_settled:
+        if not signals.states:
+            print("dipc simulate: --expect-settled: no state was recorded, so settling cannot be judged",
+                  file=sys.stderr)
+            return exit_status.FAILED
+        is_settled, moving = settled(result, signals.states)
+        if not is_settled:
+            print(f"dipc simulate: --expect-settled: the run did not settle ({', '.join(moving)} still moving)",
+                  file=sys.stderr)
+            return exit_status.FAILED
     return exit_status.SUCCESS
 
 

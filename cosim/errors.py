@@ -52,17 +52,24 @@ class UnsupportedFmuError(CosimConfigError):
 
 
 class FmuCallError(RuntimeError):
-    """An FMI function returned error or fatal status."""
+    """An FMI function returned error or fatal status.
+
+    ``log_lines`` are the FMU's own latest log messages (its reason, in its words), shown
+    indented below the call that failed; ``detail`` is what the master adds.
+    """
 
     def __init__(self, fmu_path: Path | str, function: str, status: int, time: float | None = None,
-                 detail: str = ""):
+                 detail: str = "", log_lines: Iterable[str] = ()):
         self.fmu_path = Path(fmu_path)
         self.function = function
         self.status = status
         self.time = time
+        self.log_lines = tuple(log_lines)
         at = "" if time is None else f" at t = {time:.6g} s"
+        log = ("; the FMU logged:" + "".join(f"\n    {line}" for line in self.log_lines) if self.log_lines
+               else "; the FMU logged no reason")
         super().__init__(f"{self.fmu_path.name}: {function} returned status {status}{at}"
-                         + (f": {detail}" if detail else ""))
+                         + (f": {detail}" if detail else "") + log)
 
 
 class ControllerBuildError(RuntimeError):

@@ -35,6 +35,8 @@ WARNING_STATUS = 1
 STATUS_ERROR = 3
 #: The FMU's latest log messages kept for error reports (a long run may log without end).
 LOG_MESSAGES_KEPT = 20
+#: How many of them an error report quotes: the lines just before a failure give its reason.
+LOG_LINES_QUOTED = 5
 
 REAL_TYPES = ("Real", "Float64")
 INTEGER_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64",
@@ -82,10 +84,17 @@ _FMI2_MESSAGES: dict[int, deque] = {}
 _FMI2_CALLBACK_STRUCTURES: list[fmi2CallbackFunctions] = []
 
 
+def _log_line(category: bytes | str | None, message: bytes) -> str:
+    """One FMU log message as quoted in an error report: ``[category] message``."""
+    text = message.decode(errors="replace").strip()
+    category = category.decode(errors="replace") if isinstance(category, bytes) else category
+    return f"[{category}] {text}" if category else text
+
+
 def _log_fmi2_message(environment, instance_name, status, category, message) -> None:
     messages = _FMI2_MESSAGES.get(environment)
     if messages is not None:
-        messages.append(message.decode(errors="replace"))
+        messages.append(_log_line(category, message))
 
 
 _FMI2_LOGGER = fmi2CallbackLoggerTYPE(_log_fmi2_message)
@@ -295,16 +304,21 @@ class FmuInstance:
                 self.fmu.instantiate(callbacks=callbacks, loggingOn=self._pythonfmu)
             else:
                 self.fmu.instantiate(logMessage=lambda environment, status, category, message: messages.append(
-                    message.decode(errors="replace")))
+                    _log_line(category, message)))
         except FMICallException:  # a status, not a refusal: _named_failures names it
             raise
         except Exception:  # fmpy raises a bare Exception when the FMU returns no instance
             raise FmuCallError(self.path, f"fmi{self.fmi_major}Instantiate", STATUS_ERROR,
-                               detail="the FMU refused to instantiate: " + (self._last_message() or "it logged no reason")) from None
+                               detail="the FMU refused to instantiate", log_lines=self.recent_log_lines()) from None
 
-    def _last_message(self) -> str:
-        """What the FMU logged last: the reason behind a failed call, in its own words."""
-        return self._log_messages[-1] if self._log_messages else ""
+    def recent_log_lines(self) -> tuple[str, ...]:
+        """What the FMU logged last (up to :data:`LOG_LINES_QUOTED` lines, a message repeated
+        at once kept once): the reason behind a failed call, in its own words."""
+        lines: list[str] = []
+        for message in self._log_messages:
+            if not lines or message != lines[-1]:  # PythonFMU logs a failing call's reason twice
+                lines.append(message)
+        return tuple(lines[-LOG_LINES_QUOTED:])
 
     @contextmanager
     def _named_failures(self):
@@ -313,7 +327,7 @@ class FmuInstance:
             yield
         except FMICallException as error:
             self._terminable = False
-            raise FmuCallError(self.path, error.function, error.status, detail=self._last_message()) from None
+            raise FmuCallError(self.path, error.function, error.status, log_lines=self.recent_log_lines()) from None
 
     def _apply_start_values(self, values: Mapping[str, float]) -> None:
         fmu, fmi3 = self.fmu, self.fmi_major == 3
@@ -368,7 +382,7 @@ class FmuInstance:
         """Raise :class:`FmuCallError` when ``status`` from ``function`` is Discard or worse."""
         if status > WARNING_STATUS:
             self._terminable = False
-            raise FmuCallError(self.path, function, status, time, self._last_message())
+            raise FmuCallError(self.path, function, status, time, log_lines=self.recent_log_lines())
 
     def raw_function(self, name: str):
         """The FMI function ``name`` without argument types, returning the status as an int.
@@ -422,7 +436,8 @@ class FmuInstance:
         def step_fmi3() -> int:
             status = do_step(*arguments)
             if terminate.value:
-                raise FmuCallError(path, name, status, clock.value, "the FMU asked to terminate")
+                raise FmuCallError(path, name, status, clock.value, "the FMU asked to terminate",
+                                   self.recent_log_lines())
             return status
         return LoopCall(step_fmi3, (), self, name, native=native)
 
@@ -445,12 +460,13 @@ class FmuInstance:
                 solver.step(time, next_time)
             except RuntimeError as error:  # CVode gave up (error test or convergence failures)
                 self._terminable = False
-                raise FmuCallError(path, "CVode", STATUS_ERROR, time, str(error)) from None
+                raise FmuCallError(path, "CVode", STATUS_ERROR, time, str(error), self.recent_log_lines()) from None
             set_time(component, next_time)  # CVode's last RHS call may have been elsewhere
             status = completed(component, no_prior_state, byref(enter_event), byref(terminate))
             self.fail_on_status(completed_name, status, next_time)
             if terminate.value:
-                raise FmuCallError(path, completed_name, status, next_time, "the FMU asked to terminate")
+                raise FmuCallError(path, completed_name, status, next_time, "the FMU asked to terminate",
+                                   self.recent_log_lines())
             if enter_event.value:
                 with self._named_failures():
                     fmu.enterEventMode()

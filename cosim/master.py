@@ -407,7 +407,8 @@ class CoSimulation:
         self._native_failed_step = step_index  # for the partial result
         failed, time_of_failure = owners[call_index], scenario.start_time + step_index * scenario.step_size
         if terminate:
-            raise FmuCallError(failed.instance.path, failed.name, status, time_of_failure, "the FMU asked to terminate")
+            raise FmuCallError(failed.instance.path, failed.name, status, time_of_failure, "the FMU asked to terminate",
+                               failed.instance.recent_log_lines())
         failed.instance.fail_on_status(failed.name, status, time_of_failure)
 
     @staticmethod

@@ -1,9 +1,10 @@
 """Checks of a configured co-simulation before it runs, for ``dipc simulate``.
 
 Each returns messages rather than raising, so the command lists every problem at once: start
-values the FMU cannot take (:func:`start_value_problems`), components left unconnected
-(:func:`unconnected_components`), and controllers designed for another plant
-(:func:`design_warnings`).
+values the FMU cannot take (:func:`start_value_problems`, from the model descriptions alone,
+before anything is loaded), components left unconnected (:func:`unconnected_components`),
+outputs that drive nothing (:func:`undriving_components`), and controllers designed for another
+plant (:func:`design_warnings`).
 """
 from __future__ import annotations
 
@@ -13,7 +14,10 @@ import math
 import zipfile
 from pathlib import Path
 
-from .config import split_signal
+from fmu.archive import check_fmu
+
+from .config import SystemConfig, split_signal
+from .errors import UnknownVariableError
 from .master import CoSimulation
 
 #: Resource of the suite's state-feedback controller FMUs naming the plant their gain is designed on.
@@ -64,13 +68,35 @@ def settable_problem(variable, value: float) -> str | None:
     return None
 
 
-def start_value_problems(cosimulation: CoSimulation) -> list[str]:
-    """Every start value of the system its FMU cannot take, one message each."""
+def start_value_problems(system: SystemConfig) -> list[str]:
+    """Every start value of ``system`` its FMU cannot take (a name it lacks, a variable that
+    cannot be set, a value outside its range), one message each.
+
+    Read from the model descriptions only, so it runs before anything is loaded: a native
+    controller's gain design runs the plant at its start values, which must be checked first.
+
+    Raises
+    ------
+    FileNotFoundError, fmu.archive.FmuFileError
+        A component's file is missing or no usable FMU.
+    """
+    from .controllers.native import native_design
+
     problems = []
-    for component in cosimulation.system.components:
-        instance = cosimulation.instances[component.name]
+    for component in system.components:
+        variables = {variable.name: variable for variable in check_fmu(component.path).modelVariables}
+        names_of_aliases = {alias: name for name, alias in component.aliases.items()}
+        design = native_design(component.path)
+        design_parameters = {name for name, _ in design.defaults} if design is not None else set()
         for name, value in component.start_values.items():
-            problem = settable_problem(instance.variable(name), float(value))
+            if name in design_parameters:  # a weight or pole the gain design takes, not the FMU
+                continue
+            variable = variables.get(names_of_aliases.get(name, name))
+            if variable is None:
+                known = [*variables, *component.aliases.values()]
+                problems.append(str(UnknownVariableError(component.path, name, component.name, known)))
+                continue
+            problem = settable_problem(variable, float(value))
             if problem:
                 problems.append(f"{component.name}.{name} {problem}")
     return problems
@@ -97,6 +123,30 @@ def unconnected_components(cosimulation: CoSimulation) -> list[str]:
                          else f"{name} (no output resembles it)")
         problems.append(f"no input of {component.name} ({instance.path.name}) is connected: {'; '.join(hints)}; "
                         "rename them with a name map (--map) or connect them (--connect SOURCE=TARGET)")
+    return problems
+
+
+def undriving_components(cosimulation: CoSimulation) -> list[str]:
+    """Components of a system of several whose real outputs all drive nothing (a controller
+    whose force no input of the plant takes), one message each naming those outputs and the
+    inputs nothing drives elsewhere: the loop would run, open, and look fine."""
+    components = cosimulation.system.components
+    if len(components) < 2:
+        return []
+    sources = {split_signal(c.source)[0] for c in cosimulation.connections}
+    driven = {c.target for c in cosimulation.connections}
+    problems = []
+    for component in components:
+        outputs = cosimulation.instances[component.name].names_with_causality("output")
+        if not outputs or component.name in sources:
+            continue
+        undriven = [f"{each.name}.{name}" for each in components
+                    for name in cosimulation.instances[each.name].names_with_causality("input")
+                    if f"{each.name}.{name}" not in driven]
+        problems.append(f"no output of {component.name} ({cosimulation.instances[component.name].path.name}) drives "
+                        f"anything: {', '.join(f'{component.name}.{name}' for name in outputs)}; inputs nothing "
+                        f"drives: {', '.join(undriven) or 'none'}; rename them with a name map (--map) or connect "
+                        "them (--connect SOURCE=TARGET)")
     return problems
 
 

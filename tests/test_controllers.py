@@ -228,7 +228,7 @@ def test_a_controller_refusing_its_parameters_fails_its_first_step_with_the_reas
     plant = Component("plant", plant_fmus[("gantry", 2)])
     refusing = SystemConfig((Component("controller", controllers["OpenLoopController"], start_values={"mode": 7}),
                              plant))
-    with pytest.raises(FmuCallError, match=r"OpenLoopController\.fmu: fmi2DoStep returned status 2 at t = 0 s: "
+    with pytest.raises(FmuCallError, match=r"OpenLoopController\.fmu: fmi2DoStep returned status 2 at t = 0 s; the FMU logged:\n    .*"
                                            r"OpenLoopController: leaving initialisation failed: ValueError: "
                                            r"OpenLoopController: mode must be 0, 1 or 2, got 7"):
         simulate(refusing, Scenario(stop_time=0.1))
@@ -276,7 +276,7 @@ def test_a_control_law_that_raises_fails_its_step_with_the_reason(plant_fmus, co
 
     plant = Component("plant", plant_fmus[("inverted", 2)], start_values={"theta1": 0.1})
     failing = SystemConfig((Component("controller", raising_controller, start_values={"fail_time": 0.05}), plant))
-    with pytest.raises(FmuCallError, match=r"RaisingController\.fmu: fmi2DoStep returned status 2 at t = 0\.05 s: "
+    with pytest.raises(FmuCallError, match=r"RaisingController\.fmu: fmi2DoStep returned status 2 at t = 0\.05 s; the FMU logged:\n    .*"
                                            r"RaisingController: the force at t = 0\.05 s failed: ZeroDivisionError"):
         simulate(failing, Scenario(stop_time=0.1, step_size=1e-2))
     healthy = SystemConfig((Component("controller", controllers["LqrController"]), plant))

@@ -23,7 +23,7 @@ def test_wrong_guid_names_the_fmu_and_the_expected_token(plant_fmus, tmp_path, v
         plant_fmus["inverted", version], tmp_path / "wrong-token.fmu",
         lambda xml: re.sub(attribute + r'\{[^}]*\}"', attribute + '{11111111-2222-3333-4444-555555555555}"', xml))
     with pytest.raises(FmuCallError, match=r"wrong-token\.fmu: fmi\dInstantiate returned status 3: the FMU refused "
-                                           r"to instantiate: .*11111111-2222-3333-4444-555555555555.*expected"):
+                                           r"to instantiate; the FMU logged:\n    .*11111111-2222-3333-4444-555555555555.*expected"):
         simulate(plant_only(wrong), Scenario(stop_time=0.1, step_size=0.01))
 
 
@@ -39,7 +39,7 @@ def test_a_singular_plant_reports_the_fmus_own_reason(plant_fmus):
     system = SystemConfig(components=(Component("plant", plant_fmus["inverted", 2],
                                                 start_values={"theta1": 0.1, "m1": 1e-300, "m2": 1e-300,
                                                               "m3": 1e-300}),))
-    with pytest.raises(FmuCallError, match=r"returned status 3: model evaluation gave NaN or infinity at time 0"):
+    with pytest.raises(FmuCallError, match=r"returned status 3; the FMU logged:\n    .*model evaluation gave NaN or infinity at time 0"):
         simulate(system, Scenario(stop_time=1.0, step_size=0.01))
 
 
@@ -86,10 +86,10 @@ def test_two_instances_of_one_name_keep_their_own_messages(plant_fmus, tmp_path)
         values = np.zeros(1)
         refused = first.setter(value_references([first.real_reference("theta1")]), values, 0)
         with pytest.raises(FmuCallError, match=r"InvertedDoublePendulum\.fmu: fmi2SetReal returned status 3 at "
-                                               r"t = 0\.5 s: fmi2SetReal: variable theta1 .* cannot be set"):
+                                               r"t = 0\.5 s; the FMU logged:\n    .*fmi2SetReal: variable theta1 .* cannot be set"):
             refused.run(0.5)
         second.getter(value_references([second.real_reference("x")]), values, 0).run(0.5)  # succeeds
-        assert second._last_message() == ""
+        assert second.recent_log_lines() == ()
     finally:
         first.close()
         second.close()

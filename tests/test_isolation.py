@@ -12,7 +12,8 @@ from reports.cli import main as dipc
 
 def _simulate(faulty_fmu, controllers, tmp_path, behaviour: str, *options: str) -> list[str]:
     return [*options, "simulate", "--plant", str(faulty_fmu), "--controller", str(controllers["OpenLoopController"]),
-            "--set", f"plant.behaviour={BEHAVIOURS[behaviour]}", "--set", "plant.fault_time=0.05",
+            "--allow-unconnected", "--set", f"plant.behaviour={BEHAVIOURS[behaviour]}",
+            "--set", "plant.fault_time=0.05",
             "--stop", "0.1", "--step", "0.01", "--out", str(tmp_path / "result.csv")]
 
 

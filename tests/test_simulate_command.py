@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import zipfile
 from types import SimpleNamespace
 
 import numpy as np
@@ -160,7 +161,8 @@ def test_a_run_failing_part_way_writes_the_trajectory_up_to_the_failure(faulty_f
                                                                         behaviour, message):
     out = tmp_path / "run.csv"
     status = dipc(["simulate", "--plant", str(faulty_fmu), "--controller", str(controllers["OpenLoopController"]),
-                   "--set", f"plant.behaviour={BEHAVIOURS[behaviour]}", "--set", "plant.fault_time=0.05",
+                   "--allow-unconnected", "--set", f"plant.behaviour={BEHAVIOURS[behaviour]}",
+                   "--set", "plant.fault_time=0.05",
                    "--stop", "0.1", "--step", "0.01", "--out", str(out), "--plot", str(tmp_path / "run.svg")])
     assert status == 1
     error = capsys.readouterr().err
@@ -186,3 +188,87 @@ def test_a_native_controller_whose_design_refuses_its_tuning_is_unusable_input(p
     assert ("the native controller's gain cannot be designed: LQR weights: expected q_<state> >= 0 and r_F > 0, "
             "got q_x = -1") in capsys.readouterr().err
     assert not (tmp_path / "run.csv").exists()
+
+
+@pytest.mark.parametrize("content, problem", [
+    (b"not a zip", "not a zip archive"),
+    (None, "no modelDescription.xml at the root of the archive"),  # a zip of something else
+])
+def test_a_plant_file_that_is_no_fmu_is_refused_before_a_native_gain_is_designed(native_controllers, tmp_path,
+                                                                                 capsys, content, problem):
+    plant = tmp_path / "notanfmu.fmu"
+    if content is None:
+        with zipfile.ZipFile(plant, "w") as archive:
+            archive.writestr("notes.txt", "no model here")
+    else:
+        plant.write_bytes(content)
+    assert dipc(_simulate(plant, native_controllers["LqrController", 2], tmp_path)) == 2
+    error = capsys.readouterr().err
+    assert f"dipc simulate: {plant}: {problem}" in error and "internal error" not in error
+
+
+def test_a_parameter_outside_its_range_is_refused_before_a_native_gain_is_designed(plant_fmus, native_controllers,
+                                                                                   tmp_path, capsys):
+    """The design linearises the plant at its parameters: the range check must come first."""
+    assert dipc(_simulate(plant_fmus["inverted", 2], native_controllers["LqrController", 2], tmp_path,
+                          "--set", "plant.m3=-1")) == 2
+    error = capsys.readouterr().err
+    assert "plant.m3 = -1 is outside its range [0, inf] kg" in error
+    assert "fmi2SetReal" not in error and "internal error" not in error
+
+
+@pytest.mark.parametrize("controller_kind", ["python", "native"])
+def test_a_plant_failing_at_its_parameters_is_a_failed_run_with_the_fmus_own_words(
+        plant_fmus, controllers, native_controllers, tmp_path, capsys, controller_kind):
+    """l2 = 0 divides by zero in the plant's equations: a model failure (exit 1), told by the
+    FMU's own log line, whether it shows in the run or in the native controller's design."""
+    controller = (controllers["LqrController"] if controller_kind == "python"
+                  else native_controllers["LqrController", 2])
+    assert dipc(_simulate(plant_fmus["inverted", 2], controller, tmp_path, "--set", "plant.l2=0")) == 1
+    error = capsys.readouterr().err
+    assert "InvertedDoublePendulum.fmu: fmi2" in error
+    assert "the FMU logged:\n    " in error and "model evaluation gave NaN or infinity at time 0" in error
+    assert "please report it" not in error
+
+
+def test_a_controller_whose_force_drives_nothing_is_refused_or_run_with_a_warning(faulty_fmu, controllers, tmp_path,
+                                                                                 capsys):
+    """The probe plant has no input: the LQR's F would go nowhere while its measurement x is fed,
+    and the run would 'settle'."""
+    run = _simulate(faulty_fmu, controllers["LqrController"], tmp_path, "--stop", "0.1")
+    assert dipc(run) == 2
+    error = capsys.readouterr().err
+    assert "no output of controller (LqrController.fmu) drives anything: controller.F; inputs nothing drives: " \
+           "controller.theta1, controller.theta2" in error
+    assert not (tmp_path / "run.csv").exists()
+    assert dipc([*run, "--allow-unconnected"]) == 0
+    printed = capsys.readouterr()
+    assert "warning: no output of controller (LqrController.fmu) drives anything: controller.F" in printed.err
+    assert (tmp_path / "run.csv").exists()
+
+
+def test_overriding_one_designed_gain_keeps_the_design_for_the_others(plant_fmus, native_controllers, tmp_path):
+    """--set controller.K_x=5 replaces K_x only: the first force is -K s with the other five
+    gains of the LQR design (an independent Riccati solution), not 0."""
+    from design import force_model, lqr_gain  # the tests' own design, independent of the suite's
+
+    plant = plant_fmus["inverted", 2]
+    assert dipc(_simulate(plant, native_controllers["LqrController", 2], tmp_path, "--stop", "0.01",
+                          "--set", "controller.K_x=5", "--set", "plant.theta1=0.05", "--set", "plant.x=0.2")) == 0
+    gain = lqr_gain(*force_model(plant)).ravel()
+    gain[0] = 5.0
+    first = pd.read_csv(tmp_path / "run.csv", dtype=float).iloc[0]
+    state = np.array([first[f"plant.{name}"] for name in STATES])
+    assert first["controller.F"] == pytest.approx(-gain @ state, rel=1e-10)
+
+
+def test_expect_settled_fails_a_fallen_pendulum_and_passes_a_settled_one(plant_fmus, controllers, tmp_path, capsys):
+    # the LQR designed for the upright plant lets the gantry's pendulum swing on (see above)
+    assert dipc(_simulate(plant_fmus["gantry", 2], controllers["LqrController"], tmp_path, "--set", "plant.theta1=0.1",
+                          "--expect-settled")) == 1
+    printed = capsys.readouterr()
+    assert "settled: no" in printed.out
+    assert "--expect-settled: the run did not settle (plant.x" in printed.err
+    assert dipc(_simulate(plant_fmus["inverted", 2], controllers["LqrController"], tmp_path, "--set", "plant.theta1=0.1",
+                          "--expect-settled")) == 0
+    assert "settled: yes" in capsys.readouterr().out

@@ -10,13 +10,16 @@ and given to the FMU as start values. The Python controllers stay the Python pat
 """
 from __future__ import annotations
 
+import io
 import os
+from contextlib import redirect_stdout
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import FmuCallError
 from .controller_base import STATE_NAMES, force_model, lqr_gain, pole_placement_gain
 from .gantry import GANTRY_FORCE_WEIGHT, GANTRY_STATE_WEIGHTS
 from .lqr import DEFAULT_FORCE_WEIGHT, DEFAULT_STATE_WEIGHTS
@@ -98,9 +101,21 @@ def native_start_values(design: NativeDesign, plant_fmu: Path | str, plant_param
 
 def with_designed_gains(system, plant_name: str = "plant"):
     """``system`` (a :class:`cosim.config.SystemConfig`) with the gains of every native
-    controller that was given none designed for the component ``plant_name``, at the plant
-    parameters among its start values (the FMU's defaults for the rest). A controller with any
-    ``K_<state>`` start value is left as configured, and so is a system without that plant."""
+    controller designed for the component ``plant_name``, at the plant parameters among its
+    start values (the FMU's defaults for the rest). Gains given as ``K_<state>`` start values
+    replace the designed ones (the others stay designed: a gain left 0 would topple the
+    pendulum); a controller given all of them, and a system without that plant, are left as
+    configured.
+
+    Raises
+    ------
+    fmu.archive.FmuFileError
+        The plant or a controller is no usable FMU.
+    cosim.errors.FmuCallError
+        The plant fails at these parameters (a model failure), with the FMU's own log lines.
+    ValueError
+        The design refuses its tuning (a negative weight, an unstable pole).
+    """
     from dataclasses import replace
 
     plants = [c for c in system.components if c.name == plant_name]
@@ -111,7 +126,7 @@ def with_designed_gains(system, plant_name: str = "plant"):
     plant_parameters = {name: value for name, value in plant.start_values.items() if name in parameters}
     components = []
     for component in system.components:
-        design = None if component is plant or set(GAIN_NAMES) & set(component.start_values) else (
+        design = None if component is plant or set(GAIN_NAMES) <= set(component.start_values) else (
             native_design(component.path))
         if design is not None:
             component = replace(component, start_values=native_start_values(
@@ -150,10 +165,9 @@ def _model_name(path: str, modified: int, size: int) -> str:
 
 @lru_cache(maxsize=64)
 def _parameter_names(path: str, modified: int, size: int) -> frozenset[str]:
-    from fmpy import read_model_description
+    from fmu.archive import check_fmu  # a file that is no usable FMU: FmuFileError, naming it
 
-    return frozenset(v.name for v in read_model_description(path, validate=False).modelVariables
-                     if v.causality == "parameter")
+    return frozenset(v.name for v in check_fmu(path).modelVariables if v.causality == "parameter")
 
 
 @lru_cache(maxsize=256)
@@ -173,9 +187,18 @@ def _designed_gains(method: str, design_values: tuple, plant: str, modified: int
 
 @lru_cache(maxsize=64)
 def _force_model(plant: str, modified: int, size: int, parameters: tuple) -> tuple[np.ndarray, np.ndarray]:
+    from fmpy.fmi1 import FMICallException
+
     from fmu.linearise import linearise  # the build stage: only needed when designing
 
-    linearisation = linearise(plant, dict(parameters) or None)
+    log = io.StringIO()
+    try:
+        with redirect_stdout(log):  # fmpy's default logger prints the FMU's messages: kept for the error
+            linearisation = linearise(plant, dict(parameters) or None)
+    except FMICallException as error:  # a model failure at these parameters (l2 = 0: a division by zero)
+        raise FmuCallError(plant, error.function, error.status,
+                           detail="the plant fails where it is linearised to design the controller's gain",
+                           log_lines=log.getvalue().splitlines()) from None
     a, b = force_model(linearisation.A, linearisation.B, linearisation.state_names, linearisation.input_names)
     a.flags.writeable = b.flags.writeable = False  # shared by every caller of the cache
     return a, b
