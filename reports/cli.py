@@ -14,6 +14,7 @@ reaches the user: an internal error prints one line and the path of a log holdin
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import os
 import sys
@@ -47,10 +48,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def unknown_options_message(subparser: argparse.ArgumentParser, unknown: list[str]) -> str:
+    """What a subcommand says of the arguments it does not know: each option with the closest of
+    its own options ("unknown option --plnt (did you mean --plant?)"), then any stray values."""
+    known = [option for action in subparser._actions for option in action.option_strings]
+    parts = []
+    for argument in unknown:
+        if not argument.startswith("-"):
+            continue
+        name = argument.split("=", 1)[0]
+        close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+        parts.append(f"unknown option {name}" + (f" (did you mean {close[0]}?)" if close else ""))
+    values = [argument for argument in unknown if not argument.startswith("-")]
+    if values:
+        parts.append(f"unexpected arguments: {' '.join(values)}")
+    return "; ".join(parts)
+
+
+def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    """The parser of subcommand ``command``."""
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return subparsers.choices[command]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``dipc`` with ``argv`` and return the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # the subcommand's usage and its own closest option, not the top-level usage
+        _subparser(parser, args.command).error(unknown_options_message(_subparser(parser, args.command), unknown))
     if args.time_limit is not None and args.time_limit <= 0:
         parser.error(f"--time-limit must be positive, got {args.time_limit:g}")
     if args.time_limit is not None and not getattr(args, "runs_fmus", False):

@@ -137,3 +137,15 @@ def test_a_malformed_scheduler_address_is_refused():
     from reports.campaign_command import scheduler_problem
 
     assert "expected tcp://HOST:PORT" in scheduler_problem("tcp://host-without-port")
+
+
+def test_a_mistyped_option_is_named_with_the_subcommands_closest_option(capsys):
+    with pytest.raises(SystemExit) as usage:
+        dipc(["simulate", "--plnt", "plant.fmu", "--controller", "c.fmu"])
+    assert usage.value.code == 2
+    error = capsys.readouterr().err
+    assert "dipc simulate: error: unknown option --plnt (did you mean --plant?); unexpected arguments: plant.fmu" in error
+    assert error.startswith("usage: dipc simulate ")  # the subcommand's usage, not the top level's
+    with pytest.raises(SystemExit):
+        dipc(["report", "results", "--zzzzzz=1"])
+    assert "dipc report: error: unknown option --zzzzzz\n" in capsys.readouterr().err  # nothing close: no guess
