@@ -8,7 +8,7 @@ descriptions.
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from typing import TYPE_CHECKING
@@ -39,6 +39,9 @@ class RunSignals:
     inputs: list[str]
     units: dict[str, str]
     labels: dict[str, str]  # column -> how to name it: an input fed unmodified by an output is shown as both
+    #: A modified input's column (a disturbance or a saturation changes it) -> the recorded output
+    #: feeding it: the controller's command, told apart from what the plant receives.
+    commands: dict[str, str] = field(default_factory=dict)
 
 
 def run_signals(cosimulation: CoSimulation, frame: pd.DataFrame | Recording) -> RunSignals:
@@ -57,7 +60,7 @@ def run_signals(cosimulation: CoSimulation, frame: pd.DataFrame | Recording) -> 
                 units[column] = unit_of(state)
     driven = [split_signal(c.target) for c in cosimulation.connections]
     driven += [split_signal(c) for c in frame.columns if c != TIME_COLUMN and c not in units]  # modified inputs
-    inputs, labels = [], {}
+    inputs, labels, commands = [], {}, {}
     for component, name in driven:
         if dynamic and component not in dynamic:
             continue
@@ -71,7 +74,11 @@ def run_signals(cosimulation: CoSimulation, frame: pd.DataFrame | Recording) -> 
             inputs.append(column)
             units.setdefault(column, unit_of(variable))
             labels[column] = target if column == target else f"{target} (= {column})"
-    return RunSignals(states, inputs, units, labels)
+            if column == target and source in frame.columns:
+                commands[column] = source
+                units.setdefault(source, unit_of(variable))
+                labels[column] = f"{target} (as applied: {source} with the disturbances)"
+    return RunSignals(states, inputs, units, labels, commands)
 
 
 def settled(frame: pd.DataFrame | Recording, states: list[str]) -> tuple[bool, list[str]]:
@@ -96,13 +103,17 @@ def summary_lines(frame: pd.DataFrame | Recording, signals: RunSignals, wall_sec
     lines = [f"simulated t = {times[0]:g} .. {times[-1]:g} s ({len(frame) - 1} steps) in {wall_seconds:.2f} s wall time"]
     if signals.states:
         lines.append("final state: " + ", ".join(value(c, np.asarray(frame[c])[-1]) for c in signals.states))
-    for column in signals.inputs:
+    def peak(column: str, label: str, unit: str) -> None:
         magnitudes = np.abs(np.asarray(frame[column]))
         if np.isfinite(magnitudes).any():
-            peak = int(np.nanargmax(magnitudes))
-            unit = signals.units.get(column, "")
-            lines.append(f"peak |{signals.labels.get(column, column)}| = {magnitudes[peak]:.4g}{' ' + unit if unit else ''} "
-                         f"at t = {times[peak]:.4g} s")
+            at = int(np.nanargmax(magnitudes))
+            lines.append(f"peak |{label}| = {magnitudes[at]:.4g}{' ' + unit if unit else ''} at t = {times[at]:.4g} s")
+
+    for column in signals.inputs:
+        unit = signals.units.get(column, "")
+        if column in signals.commands:  # the command first: a disturbance's peak is not the controller's
+            peak(signals.commands[column], signals.commands[column], unit)
+        peak(column, signals.labels.get(column, column), unit)
     if signals.states:
         is_settled, moving = settled(frame, signals.states)
         rule = (f"every state within {SETTLING_BAND:.0%} of its range of its final value over the last "
@@ -124,22 +135,34 @@ def plot_run(frame: pd.DataFrame | Recording, signals: RunSignals, path: Path) -
 
     from fmu.files import write_atomically
 
-    panels = [[column] for column in signals.states] + ([signals.inputs] if signals.inputs else [])
+    # A modified input is drawn as its command (the controller's force), the rest of what the
+    # plant receives shaded as events: a 500 N impulse would otherwise flatten a 14 N force.
+    drawn_inputs = [signals.commands.get(column, column) for column in signals.inputs]
+    panels = [[column] for column in signals.states] + ([drawn_inputs] if drawn_inputs else [])
     if not panels:
         panels = [[c for c in frame.columns if c != TIME_COLUMN]]
+    times = np.asarray(frame[TIME_COLUMN])
     figure, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(8, 1.6 * len(panels) + 1), squeeze=False)
     for axis, columns in zip(axes[:, 0], panels):
         for column in columns:
             unit = signals.units.get(column, "")
             name = signals.labels.get(column, column)
-            axis.plot(frame[TIME_COLUMN], frame[column], label=f"{name} [{unit}]" if unit else name, linewidth=1)
+            axis.plot(times, frame[column], label=f"{name} [{unit}]" if unit else name, linewidth=1)
         if len(columns) == 1:
-            axis.set_ylabel(axis.get_lines()[0].get_label())
+            axis.set_ylabel(axis.get_lines()[0].get_label(), fontsize="small")
         else:
-            axis.set_ylabel("inputs")
+            axis.set_ylabel("inputs", fontsize="small")
             axis.legend(loc="upper right", fontsize="small")
         axis.grid(True, alpha=0.3)
+    for applied, command in signals.commands.items():
+        changed = np.nan_to_num(np.abs(np.asarray(frame[applied]) - np.asarray(frame[command]))) > 0
+        for start in times[np.flatnonzero(np.diff(np.concatenate([[False], changed])).astype(bool) & changed)]:
+            axes[-1, 0].axvline(start, color="grey", linestyle="--", linewidth=0.8)
+        if changed.any():
+            axes[-1, 0].set_title(f"{command} as commanded; dashed: {applied} changed by a disturbance or saturation",
+                                  fontsize="small")
     axes[-1, 0].set_xlabel("time [s]")
+    figure.align_ylabels(axes[:, 0])
     figure.tight_layout()
     buffer = io.BytesIO()
     figure.savefig(buffer, format=path.suffix[1:])

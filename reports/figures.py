@@ -18,6 +18,9 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
+from validation.metrics import (APPLIED_FORCE_COLUMN, CONTROLLER_FORCE_COLUMN, METRIC_LABELS,
+                                disturbance_force)
+
 from .results import Eigenvalues, StepSizeStudy
 
 TIME_COLUMN = "time"  # of trajectory CSVs and co-simulation results alike
@@ -209,14 +212,49 @@ def eigenvalue_figure(eigenvalues: Eigenvalues) -> str:
 
 
 def closed_loop_columns(frame: pd.DataFrame) -> list[str]:
-    """The column of each of x, theta1, theta2 and F, the plant's first (the force as applied,
-    after disturbances), any component prefix."""
+    """The column of each of x, theta1, theta2 and F, any component prefix: the plant's states,
+    and the force as the controller commands it (a disturbance is drawn apart, as an event:
+    :func:`disturbance_events`), else as the plant receives it."""
     chosen: dict[str, str] = {}
-    for column in sorted(frame.columns, key=lambda c: not c.startswith("plant.")):
+    preferred = (CONTROLLER_FORCE_COLUMN, APPLIED_FORCE_COLUMN)  # in this order; then the plant's columns
+    for column in sorted(frame.columns, key=lambda c: (preferred.index(c) if c in preferred else len(preferred),
+                                                       not c.startswith("plant."))):
         name = signal_name(column)
         if name in CLOSED_LOOP_SIGNALS and name not in chosen:
             chosen[name] = column
     return [chosen[name] for name in CLOSED_LOOP_SIGNALS if name in chosen]
+
+
+@dataclass(frozen=True)
+class DisturbanceEvent:
+    """A stretch of a run in which something besides the controller's command reaches the
+    plant's force input: ``start`` and ``end`` [s], the largest |force| [N] and its impulse
+    ∫ F dt [N·s]."""
+
+    start: float
+    end: float
+    peak: float
+    impulse: float
+
+
+def disturbance_events(frame: pd.DataFrame) -> list[DisturbanceEvent]:
+    """The disturbances of a closed-loop run (applied minus commanded force, see
+    :func:`validation.metrics.disturbance_force`), each contiguous stretch of non-zero samples one
+    event; none when the two forces are not both recorded. Found on every sample: decimated for
+    drawing, a 1 ms impulse would vanish."""
+    disturbance = disturbance_force(frame)
+    if disturbance is None:
+        return []
+    time = np.asarray(frame[TIME_COLUMN], dtype=float)
+    active = np.nan_to_num(np.abs(disturbance)) > 1e-12 * max(1.0, float(np.nanmax(np.abs(disturbance))))
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], active.astype(np.int8), [0]])))
+    events = []
+    for first, after in zip(edges[::2], edges[1::2]):
+        step = time[1] - time[0] if len(time) > 1 else 0.0
+        values = np.nan_to_num(disturbance[first:after])
+        events.append(DisturbanceEvent(float(time[first]), float(time[after - 1]) + step,
+                                       float(np.abs(values).max()), float(values.sum() * step)))
+    return events
 
 
 def closed_loop_figure(runs: dict[str, pd.DataFrame], title: str, units: dict | None = None) -> str:
@@ -226,14 +264,24 @@ def closed_loop_figure(runs: dict[str, pd.DataFrame], title: str, units: dict | 
     names = [n for n in CLOSED_LOOP_SIGNALS if any(signal_name(c) == n for f in runs.values()
                                                     for c in closed_loop_columns(f))]
     figure, panels = _panel_grid(len(names), title)
+    events: dict[tuple[float, float], DisturbanceEvent] = {}
     for controller, frame in runs.items():
         columns = {signal_name(c): c for c in closed_loop_columns(frame)}
+        events.update({(e.start, e.impulse): e for e in disturbance_events(frame)})  # the same for every controller
         frame = _decimated(frame)
         for axes, name in zip(panels, names):
             if name in columns:
                 axes.plot(frame[TIME_COLUMN], frame[columns[name]], linewidth=1, label=controller)
     for axes, name in zip(panels, names):
-        axes.set_title(name, fontsize=9)
+        axes.set_title("F_controller (disturbances dashed)" if name == "F" and events else name, fontsize=9)
+        for event in events.values():
+            axes.axvspan(event.start, event.end, color="#999999", alpha=0.3, linewidth=0)
+            axes.axvline(event.start, color="#555555", linestyle="--", linewidth=0.8,
+                         gid=f"disturbance-{event.start:g}")
+            if name == "F":
+                axes.annotate(f"disturbance {event.impulse:.3g} N·s", (event.start, 1.0),
+                              xycoords=("data", "axes fraction"), xytext=(3, -3), textcoords="offset points",
+                              fontsize=6, va="top")
         axes.set_ylabel(axis_label(name, units.get(name, "")), fontsize=7)
         axes.tick_params(labelsize=7)
         axes.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4), useOffset=False)
@@ -412,9 +460,9 @@ class SweepPoint:
 
 
 #: Metrics a sweep is drawn for: key in SweepPoint.metrics, label, unit; "failing" is the verdict.
-SWEEP_METRICS = (("failing", "verdict (red: fails)", ""), ("settling_time", "settling time", "s"),
-                 ("final_error", "final error", "SI units"), ("peak_force", "peak |F|", "N"),
-                 ("tube_fraction", "worst share of the tube", ""))
+SWEEP_METRICS = (("failing", "verdict (red: fails)", ""), ("settling_time", METRIC_LABELS["settling_time"], "s"),
+                 ("final_error", METRIC_LABELS["final_error"], "SI units"),
+                 ("peak_force", METRIC_LABELS["peak_force"], "N"), ("tube_fraction", "worst share of the tube", ""))
 MAX_SWEEP_PANELS = 12
 FAILING_COLOUR = "#cb181d"
 

@@ -31,7 +31,7 @@ import weasyprint
 from markupsafe import Markup, escape
 
 from fmu.files import write_atomically
-from validation.metrics import METRIC_UNITS
+from validation.metrics import METRIC_DEFINITIONS, METRIC_LABELS, METRIC_UNITS
 from validation.records import CheckRecord, Verdict, fmu_failures
 
 from . import figures
@@ -392,7 +392,8 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
         "eigenvalue_tables": eigen_tables,
         "trajectory_errors": worst_trajectory_errors(results.records, fmus),
         "metric_rows": metric_rows(results.scenarios),
-        "metric_units": METRIC_UNITS,
+        "metric_columns": [{"key": key, "label": METRIC_LABELS[key], "unit": unit, "definition": METRIC_DEFINITIONS[key]}
+                           for key, unit in METRIC_UNITS.items()],
         "failing_scenarios": _failing_scenarios(results.records, fmus),
         "max_pdf_failing": MAX_PDF_FAILING_SCENARIOS,
         "max_html_failing": MAX_HTML_FAILING_SCENARIOS,

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from validation.metrics import closed_loop_metrics, overshoot, settling_time
+from validation.metrics import (METRIC_DEFINITIONS, METRIC_LABELS, METRIC_UNITS, closed_loop_metrics, controller_force,
+                                disturbance_force, overshoot, settling_time)
 from validation.record_table import BATCH_RECORDS, RecordTableWriter, read_record_table
 from validation.records import CheckRecord, Verdict
 
@@ -64,3 +65,27 @@ def test_record_table_round_trip(tmp_path):
     writer.close()
     assert [CheckRecord.from_json(r) for r in read_record_table(path)] == records
     assert [p.name for p in tmp_path.iterdir()] == ["records.parquet"]  # no partial file left
+
+
+def test_the_force_metrics_measure_the_controllers_command_not_the_disturbance():
+    """A 0.5 N·s impulse in one 1 ms step adds 500 N to the plant's input: the controller's
+    force, which the metrics measure, stays the commanded one; the disturbance is their difference."""
+    time = np.arange(0.0, 1.001, 0.001)
+    commanded = 2.0 * np.sin(np.pi * time)
+    applied = commanded.copy()
+    applied[100] += 500.0
+    columns = {"time": time, "controller.F": commanded, "plant.F": applied}
+    force = controller_force(columns, len(time))
+    np.testing.assert_array_equal(force, commanded)
+    disturbance = disturbance_force(columns)
+    assert np.flatnonzero(disturbance).tolist() == [100] and disturbance[100] == pytest.approx(500.0)
+    metrics = closed_loop_metrics(time, {"theta1": np.zeros_like(time)}, {"theta1": 0.0}, force, 1e-3)
+    assert metrics["peak_force"] == pytest.approx(2.0, rel=1e-6)  # max of 2 sin(pi t) on [0, 1]
+    assert metrics["force_integral"] == pytest.approx(2.0, rel=1e-5)  # ∫ 4 sin²(pi t) dt = 2
+    assert disturbance_force({"plant.F": applied}) is None
+    np.testing.assert_array_equal(controller_force({"plant.F": applied}, 3), np.zeros(3))  # no controller
+
+
+def test_every_metric_has_a_label_and_a_definition():
+    assert set(METRIC_LABELS) == set(METRIC_DEFINITIONS) == set(METRIC_UNITS)
+    assert "F_controller" in METRIC_LABELS["peak_force"] and "disturbance" in METRIC_DEFINITIONS["peak_force"]

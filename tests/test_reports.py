@@ -675,3 +675,22 @@ def test_the_eigenvalue_table_puts_the_printed_values_beside_truth_and_fmu(plant
         assert abs(complex(row[-1]) - complex(row[0])) <= 0.5 * 10.0 ** -printed.decimals + 1e-9
     by_parts = lambda value: (value.real, value.imag)  # noqa: E731
     assert sorted(map(complex, column), key=by_parts) == pytest.approx(sorted(printed.values, key=by_parts))
+
+
+def test_the_closed_loop_force_is_the_controllers_and_the_impulse_an_event():
+    """The plant's input carries the impulse (500 N for 1 ms); the F panel draws the
+    controller's command and the impulse apart, as an event of 0.5 N·s found on every sample."""
+    time = np.round(np.arange(0.0, 2.0005, 0.001), 6)
+    commanded = -3.0 * np.exp(-time)
+    applied = commanded.copy()
+    applied[1000] += 500.0  # at t = 1 s, one step
+    frame = pd.DataFrame({"time": time, "plant.x": np.zeros_like(time), "plant.F": applied,
+                          "controller.F": commanded})
+    assert figures.closed_loop_columns(frame) == ["plant.x", "controller.F"]
+    [event] = figures.disturbance_events(frame)
+    assert (event.start, event.peak) == (pytest.approx(1.0), pytest.approx(500.0))
+    assert event.impulse == pytest.approx(0.5) and event.end - event.start == pytest.approx(0.001)
+    svg = figures.closed_loop_figure({"lqr": frame}, "impulse")
+    assert '-disturbance-1"' in svg  # the event's line, its id prefixed by the figure's
+    assert "disturbance 0.5 N·s" in svg and "F_controller" in svg
+    assert figures.disturbance_events(frame.drop(columns="controller.F")) == []  # nothing to tell apart

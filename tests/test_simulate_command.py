@@ -272,3 +272,19 @@ def test_expect_settled_fails_a_fallen_pendulum_and_passes_a_settled_one(plant_f
     assert dipc(_simulate(plant_fmus["inverted", 2], controllers["LqrController"], tmp_path, "--set", "plant.theta1=0.1",
                           "--expect-settled")) == 0
     assert "settled: yes" in capsys.readouterr().out
+
+
+def test_an_impulse_is_told_apart_from_the_controllers_force(plant_fmus, native_controllers, tmp_path, capsys):
+    """0.5 N·s in one 1 ms step adds 500 N to plant.F: the summary gives the controller's own
+    peak (from its recorded output) before the applied one, and the plot draws the command."""
+    assert dipc(_simulate(plant_fmus["inverted", 2], native_controllers["LqrController", 2], tmp_path, "--stop", "2",
+                          "--disturbance", "plant.F:impulse:1.0:0.5", "--plot", str(tmp_path / "run.svg"))) == 0
+    lines = capsys.readouterr().out.splitlines()
+    result = pd.read_csv(tmp_path / "run.csv")
+    commanded = next(line for line in lines if line.startswith("peak |controller.F| = "))
+    applied = next(line for line in lines if line.startswith("peak |plant.F (as applied: controller.F with the "))
+    assert float(commanded.split("| = ")[1].split()[0]) == pytest.approx(result["controller.F"].abs().max(), rel=5e-4)
+    assert float(applied.split("| = ")[1].split()[0]) == pytest.approx(500.0, rel=0.05)
+    assert result["controller.F"].abs().max() < 50  # the command is the controller's, not the impulse
+    svg = (tmp_path / "run.svg").read_text()
+    assert "controller.F [N]" in svg and "dashed: plant.F changed by a disturbance" in svg

@@ -12,9 +12,45 @@ import numpy as np
 #: Metric names with their units, in the order the report shows them.
 METRIC_UNITS = {"settling_time": "s", "overshoot": "%", "peak_force": "N", "force_integral": "N²·s",
                 "final_error": "SI"}
+#: Each metric's label and definition, the one source of what the report's tables and figures
+#: call a metric and of the hover text and footnote that say what it means.
+METRIC_LABELS = {"settling_time": "settling time", "overshoot": "overshoot", "peak_force": "peak |F_controller|",
+                 "force_integral": "∫F_controller² dt", "final_error": "final error"}
+METRIC_DEFINITIONS = {
+    "settling_time": "when every state has entered its band (the closed_loop tolerance) for good; "
+                     "never: still outside it at stop time",
+    "overshoot": "of the cart when it is moved, else of θ1: its largest excursion past the set-point, as a "
+                 "share of its initial offset",
+    "peak_force": "the largest |F| the controller commands (its output: a disturbance added to the plant's "
+                  "input is not the controller's doing and is shown as an event)",
+    "force_integral": "∫ F_controller² dt over the run (trapezoidal rule): the control effort, without the "
+                      "disturbance",
+    "final_error": "the largest |state − set-point| at stop time, each state in its SI unit",
+}
+#: The controller's force as it commands it, and as the plant's input receives it (with the
+#: disturbances added and the saturation applied).
+CONTROLLER_FORCE_COLUMN = "controller.F"
+APPLIED_FORCE_COLUMN = "plant.F"
 #: Signals whose overshoot is measured, in order of preference: the cart when it is moved,
 #: else the first link.
 OVERSHOOT_SIGNALS = ("x", "theta1")
+
+
+def controller_force(columns: Mapping[str, np.ndarray], length: int) -> np.ndarray:
+    """The force the controller commands [N] (:data:`CONTROLLER_FORCE_COLUMN`), what the force
+    metrics measure; zeros of ``length`` samples when there is no controller (an open plant)."""
+    if CONTROLLER_FORCE_COLUMN in columns:
+        return np.asarray(columns[CONTROLLER_FORCE_COLUMN], dtype=float)
+    return np.zeros(length)
+
+
+def disturbance_force(columns: Mapping[str, np.ndarray]) -> np.ndarray | None:
+    """What reaches the plant's force input besides the controller's command [N]: applied minus
+    commanded (a disturbance, or a saturation's cut); None unless both are recorded."""
+    if CONTROLLER_FORCE_COLUMN not in columns or APPLIED_FORCE_COLUMN not in columns:
+        return None
+    return np.asarray(columns[APPLIED_FORCE_COLUMN], dtype=float) - np.asarray(columns[CONTROLLER_FORCE_COLUMN],
+                                                                               dtype=float)
 
 
 def settling_time(time: np.ndarray, errors: np.ndarray, tolerance: float) -> float | None:
@@ -61,7 +97,9 @@ def closed_loop_metrics(time, states: Mapping[str, np.ndarray], set_point: Mappi
     set_point : mapping of str to float
         Target of each state.
     force : array_like, shape (n,)
-        The force applied to the cart [N]; samples without a value (NaN) are left out.
+        The force the controller commands [N] (:func:`controller_force`), not the plant's input:
+        a disturbance added there would dominate the peak and the integral; samples without a
+        value (NaN) are left out.
     tolerance : float
         Band half-width of the settling time (the closed_loop tolerance, SI units).
 
@@ -71,7 +109,7 @@ def closed_loop_metrics(time, states: Mapping[str, np.ndarray], set_point: Mappi
         ``settling_time`` [s]: when every state has entered its band for good (None: never);
         ``overshoot`` [%]: of the cart if its set-point differs from its start by more than the
         tolerance, else of theta1 (``overshoot_signal`` names it; None without offset);
-        ``peak_force`` [N]: max |F|; ``force_integral`` [N²·s]: ∫ F² dt;
+        ``peak_force`` [N]: max |F_controller|; ``force_integral`` [N²·s]: ∫ F_controller² dt;
         ``final_error`` [SI]: max over the states of |state - set-point| at the last sample.
     """
     time = np.asarray(time, dtype=float)
