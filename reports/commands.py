@@ -46,7 +46,8 @@ def run_report(args: argparse.Namespace) -> int:
     from .render import build_report  # matplotlib and WeasyPrint load only for this command
 
     try:
-        written = build_report(args.directory, pdf=args.pdf)
+        written = build_report(args.directory, pdf=args.pdf,
+                               progress=lambda stage: print(f"dipc report: {stage} ...", file=sys.stderr, flush=True))
     except ResultsError as error:
         print(f"dipc report: {error}", file=sys.stderr)
         return EXIT_UNUSABLE_INPUT

@@ -1,15 +1,18 @@
-"""The report's figures, each rendered by matplotlib as an inline SVG string.
+"""The report's figures: each function builds a matplotlib figure; :func:`render_all` draws them.
 
-SVG keeps the figures vector graphics both in the browser and in the PDF (WeasyPrint draws
-inline SVG as vectors), and inline markup keeps ``report.html`` a single self-contained file.
-Figures are built on :class:`matplotlib.figure.Figure` directly, without pyplot, so no global
+Each figure is drawn once, as PNG, and the same image goes into the HTML and the PDF as a
+``data:`` URI, so ``report.html`` stays a single self-contained file. Raster, because WeasyPrint
+draws an inline SVG node by node: 17 SVG figures took most of a 19 s report. Figures are built
+on :class:`matplotlib.figure.Figure` directly, without pyplot, so no global
 figure state leaks between reports.
 """
 from __future__ import annotations
 
-import hashlib
+import base64
+import concurrent.futures
 import io
-import re
+import multiprocessing
+import os
 from dataclasses import dataclass
 
 import matplotlib
@@ -25,7 +28,7 @@ from .results import Eigenvalues, StepSizeStudy
 
 TIME_COLUMN = "time"  # of trajectory CSVs and co-simulation results alike
 TUBE_SUFFIXES = ("__reference", "__lower", "__upper")
-#: More samples than this per line only enlarge the SVG (and slow the PDF): a panel is a few
+#: More samples than this per line only slow the drawing: a panel is a few
 #: hundred points wide.
 MAX_PLOTTED_SAMPLES = 600
 FILMSTRIP_FRAMES = 8
@@ -34,26 +37,46 @@ PANELS_PER_ROW = 3
 CLOSED_LOOP_SIGNALS = ("x", "theta1", "theta2", "F")
 CART_WIDTH, CART_HEIGHT = 0.4, 0.2
 INVERTED_UP, GANTRY_UP = 1, -1
-_SVG_PREAMBLE = re.compile(r"^.*?(?=<svg)", re.DOTALL)
-#: Where matplotlib's SVG defines or refers to an element id: id="...", href="#...", url(#...).
-_ID_REFERENCE = re.compile(r'(\bid="|href="#|url\(#)')
+#: Raster resolution of the report's figures: sharp on screen and in print at the page's width.
+FIGURE_DPI = 110
+#: From this many figures on, they are rendered in worker processes (one per core); fewer are
+#: not worth the workers' start-up.
+PARALLEL_FIGURES = 6
 
 
-def inline_svg(figure: Figure) -> str:
-    """Render ``figure`` as an ``<svg>`` element (without the XML prolog) for inlining.
+@dataclass(frozen=True)
+class RenderedFigure:
+    """A figure as the report embeds it: a PNG ``data:`` URI, shared by the HTML and the PDF
+    (raster: WeasyPrint lays out and draws an image at once, a vector figure node by node); the
+    ids (``gid``) of its marked elements (``failing-<scenario>-<panel>``), which the HTML keeps
+    as an attribute so that what a figure marks can be checked without reading pixels; and its
+    panels' titles and axis labels, the image's text alternative."""
 
-    matplotlib numbers its element ids per figure (``line2d_1``, ``patch_2``), so the figures
-    of one document would share ids. Each figure's ids get a prefix from a hash of its content:
-    unique per figure, and reproducible (a fixed hash salt and no date). Text stays text
-    (``svg.fonttype: none``): smaller than glyph outlines, and searchable in the PDF.
-    """
-    buffer = io.StringIO()
-    with matplotlib.rc_context({"svg.hashsalt": "dipc-report", "svg.fonttype": "none"}):
-        # Every figure has a layout of its own; a tight bounding box would draw it twice.
-        figure.savefig(buffer, format="svg", metadata={"Date": None})
-    svg = _SVG_PREAMBLE.sub("", buffer.getvalue(), count=1)
-    prefix = "f" + hashlib.sha1(svg.encode("utf-8")).hexdigest()[:10] + "-"
-    return _ID_REFERENCE.sub(lambda match: match.group(1) + prefix, svg)
+    data_uri: str
+    marks: tuple[str, ...]
+    labels: tuple[str, ...]
+
+
+def render_png(figure: Figure) -> RenderedFigure:
+    """Draw ``figure`` once, as PNG at :data:`FIGURE_DPI`."""
+    buffer = io.BytesIO()
+    # Every figure has a layout of its own; a tight bounding box would draw it twice.
+    figure.savefig(buffer, format="png", dpi=FIGURE_DPI, metadata={"Software": None})
+    marks = tuple(gid for artist in figure.findobj() if (gid := artist.get_gid()))
+    labels = tuple(dict.fromkeys(text for axes in figure.axes
+                                 for text in (axes.get_title(), axes.get_xlabel(), axes.get_ylabel()) if text))
+    return RenderedFigure("data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode("ascii"), marks,
+                          labels)
+
+
+def render_all(figures: list[Figure]) -> list[RenderedFigure]:
+    """:func:`render_png` of each figure, in order; from :data:`PARALLEL_FIGURES` on in worker
+    processes (forked: they start without importing anything again)."""
+    if len(figures) < PARALLEL_FIGURES or (os.cpu_count() or 1) < 2:
+        return [render_png(figure) for figure in figures]
+    context = multiprocessing.get_context("fork")
+    with concurrent.futures.ProcessPoolExecutor(min(os.cpu_count() or 2, len(figures)), mp_context=context) as pool:
+        return list(pool.map(render_png, figures))
 
 
 def signal_name(column: str) -> str:
@@ -123,7 +146,7 @@ def _used_fraction(error: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> f
 
 
 def trajectory_figure(frame: pd.DataFrame, title: str, units: dict | None = None,
-                      signals: list[str] | None = None) -> str:
+                      signals: list[str] | None = None) -> Figure:
     """FMU minus truth against the tolerance tube, one panel per signal.
 
     The tube is drawn around zero (its bounds minus the reference), so a deviation a million
@@ -165,13 +188,13 @@ def trajectory_figure(frame: pd.DataFrame, title: str, units: dict | None = None
         axes.tick_params(labelsize=7)
         axes.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3), useOffset=False)
         axes.yaxis.get_offset_text().set_fontsize(7)
-        axes.locator_params(nbins=4)  # fewer ticks: each is several SVG elements to draw
+        axes.locator_params(nbins=4)  # fewer ticks: labels that do not overlap
         axes.grid(True, linewidth=0.3)
     panels[0].legend(fontsize=6, loc="best")
-    return inline_svg(figure)
+    return figure
 
 
-def energy_drift_figure(frames: dict[str, pd.DataFrame], signal: str = "totalEnergy") -> str:
+def energy_drift_figure(frames: dict[str, pd.DataFrame], signal: str = "totalEnergy") -> Figure:
     """Total energy relative to its start, E(t) - E(0) [J], of each trajectory: the FMU solid,
     the truth dashed in the same colour."""
     figure = Figure(figsize=(6.5, 2.8), layout="constrained")
@@ -189,10 +212,10 @@ def energy_drift_figure(frames: dict[str, pd.DataFrame], signal: str = "totalEne
     axes.set_title("solid: FMU, dashed: truth", fontsize=8)
     axes.grid(True, linewidth=0.3)
     axes.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    return inline_svg(figure)
+    return figure
 
 
-def eigenvalue_figure(eigenvalues: Eigenvalues) -> str:
+def eigenvalue_figure(eigenvalues: Eigenvalues) -> Figure:
     """Open- and closed-loop eigenvalues in the complex plane, with the imaginary axis."""
     figure = Figure(figsize=(5, 3.6), layout="constrained")
     axes = figure.subplots()
@@ -208,7 +231,7 @@ def eigenvalue_figure(eigenvalues: Eigenvalues) -> str:
     axes.set_title(eigenvalues.label, fontsize=10)
     axes.grid(True, linewidth=0.3)
     axes.legend(fontsize=8)
-    return inline_svg(figure)
+    return figure
 
 
 def closed_loop_columns(frame: pd.DataFrame) -> list[str]:
@@ -257,7 +280,7 @@ def disturbance_events(frame: pd.DataFrame) -> list[DisturbanceEvent]:
     return events
 
 
-def closed_loop_figure(runs: dict[str, pd.DataFrame], title: str, units: dict | None = None) -> str:
+def closed_loop_figure(runs: dict[str, pd.DataFrame], title: str, units: dict | None = None) -> Figure:
     """Closed-loop runs of one scenario, the controllers overlaid: a panel per signal of
     :func:`closed_loop_columns` (x, theta1, theta2, F), one line per controller."""
     units = units or {}
@@ -288,7 +311,7 @@ def closed_loop_figure(runs: dict[str, pd.DataFrame], title: str, units: dict | 
         axes.locator_params(nbins=4)
         axes.grid(True, linewidth=0.3)
     panels[0].legend(fontsize=6, loc="best")
-    return inline_svg(figure)
+    return figure
 
 
 def mass_positions(x, theta1, theta2, up: int = INVERTED_UP, l1: float = 1.0,
@@ -359,7 +382,7 @@ def filmstrip_positions(frame: pd.DataFrame, up: int, l1: float = 1.0,
 
 
 def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
-                     l2: float = 1.0) -> str:
+                     l2: float = 1.0) -> Figure:
     """Frames of the cart and pendulum at evenly spaced times, in rows of four.
 
     The geometry is the run's own: the masses' recorded positions (xm1 ... zm3) when the
@@ -380,8 +403,8 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
 
     Returns
     -------
-    str
-        The inline SVG.
+    Figure
+        To be drawn by :func:`render_all`.
     """
     samples = frame.iloc[np.linspace(0, len(frame) - 1, FILMSTRIP_FRAMES).round().astype(int)]
     cart, m2, m3 = filmstrip_positions(samples, up, l1, l2)
@@ -414,7 +437,7 @@ def filmstrip_figure(frame: pd.DataFrame, title: str, up: int, l1: float = 1.0,
         axes.set_yticks([])
         axes.set_xlabel(f"t={samples[TIME_COLUMN].iloc[index]:.2f} s\nx={centre:+.2f} m", fontsize=7)
     figure.suptitle(title, fontsize=10)
-    return inline_svg(figure)
+    return figure
 
 
 #: Order of the co-simulation error in the communication step h: inputs held constant over a
@@ -427,7 +450,7 @@ def observed_order(steps, errors) -> float:
     return float(np.polyfit(np.log(steps), np.log(errors), 1)[0])
 
 
-def step_size_figure(study: StepSizeStudy) -> str:
+def step_size_figure(study: StepSizeStudy) -> Figure:
     """Co-simulation error against communication step, log-log, one line per coupling order,
     each with its observed order, and a line of the expected order through the first."""
     figure = Figure(figsize=(5.5, 3.8), layout="constrained")
@@ -445,7 +468,7 @@ def step_size_figure(study: StepSizeStudy) -> str:
     axes.set_title("error against a run at a tenth of the smallest step", fontsize=9)
     axes.grid(True, which="both", linewidth=0.3)
     axes.legend(fontsize=8)
-    return inline_svg(figure)
+    return figure
 
 
 @dataclass(frozen=True)
@@ -475,8 +498,8 @@ def _metric_value(point: SweepPoint, key: str) -> float:
 
 
 def _mark_failing(axes, x: float, y: float, point: SweepPoint, panel: int) -> None:
-    # One text per failing scenario, its id in the SVG element id: the report can be checked
-    # for exactly which scenarios are marked.
+    # One text per failing scenario, its gid kept as RenderedFigure.marks: the report can be
+    # checked for exactly which scenarios are marked.
     axes.text(x, y, "×", ha="center", va="center", fontsize=9, color="black", fontweight="bold",
               gid=f"failing-{point.scenario_id}-{panel}")
 
@@ -510,7 +533,7 @@ def _heat_map(axes, points: list[SweepPoint], x_name: str, y_name: str, key: str
 
 
 def sweep_figure(title: str, points: list[SweepPoint], axes_names: list[str], metrics: list[tuple],
-                 units: dict | None = None) -> str:
+                 units: dict | None = None) -> Figure:
     """A sweep's metrics against its swept values, failing scenarios marked with a cross.
 
     One swept value: a line per facet (plant and controller) against it, one panel per metric.
@@ -550,7 +573,7 @@ def sweep_figure(title: str, points: list[SweepPoint], axes_names: list[str], me
             axes.grid(True, linewidth=0.3)
         if any(facets):
             panels[0].legend(fontsize=6)
-        return inline_svg(figure)
+        return figure
     x_name, y_name = axes_names[:2]
     x_values = sorted({p.values[x_name] for p in points})
     y_values = sorted({p.values[y_name] for p in points})
@@ -576,4 +599,4 @@ def sweep_figure(title: str, points: list[SweepPoint], axes_names: list[str], me
         if key != "failing":
             colourbar = figure.colorbar(mesh, ax=axes, fraction=0.08, pad=0.02)
             colourbar.ax.tick_params(labelsize=6)
-    return inline_svg(figure)
+    return figure

@@ -21,7 +21,8 @@ import base64
 import gzip
 import json
 import re
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -29,6 +30,7 @@ import jinja2
 import pandas as pd
 import weasyprint
 from markupsafe import Markup, escape
+from matplotlib.figure import Figure
 
 from fmu.files import write_atomically
 from validation.metrics import METRIC_DEFINITIONS, METRIC_LABELS, METRIC_UNITS
@@ -64,12 +66,14 @@ VERDICT_ORDER = {Verdict.ERROR: 0, Verdict.FAIL: 1, Verdict.PASS: 2}
 
 @dataclass(frozen=True)
 class ReportFigure:
-    """One figure of the report, or the reason it could not be drawn."""
+    """One figure of the report, or the reason it could not be drawn: ``figure`` as built, then
+    ``image`` once drawn (:func:`_drawn`)."""
 
     title: str
-    svg: Markup | None = None
+    figure: Figure | None = None
     problem: str = ""
     note: str = ""
+    image: figures.RenderedFigure | None = None
 
 
 @dataclass(frozen=True)
@@ -176,7 +180,7 @@ def _trajectory_figures(results: Results, fmus: dict[str, FmuInfo]) -> tuple[lis
         failing_signals = {r.element for r in group if r.verdict is not Verdict.PASS}
         drawn = [s for s in signals if s in TRAJECTORY_PANEL_SIGNALS or s in failing_signals] or signals
         units = _units_of(group, fmus)
-        plotted.append(ReportFigure(key, Markup(figures.trajectory_figure(frame, key, units, drawn)),
+        plotted.append(ReportFigure(key, figures.trajectory_figure(frame, key, units, drawn),
                                     note=_note(group) if group else ""))
     # Energy is conserved without inputs only: the drift of the runs with an energy check
     # (those the check found free of inputs), all in one figure.
@@ -187,8 +191,8 @@ def _trajectory_figures(results: Results, fmus: dict[str, FmuInfo]) -> tuple[lis
         if check is not None and "totalEnergy" in frame:
             checked[key] = (frame, check)
     if checked:
-        energy.append(ReportFigure("energy drift", Markup(figures.energy_drift_figure(
-            {key: frame for key, (frame, _) in checked.items()})),
+        energy.append(ReportFigure("energy drift", figures.energy_drift_figure(
+            {key: frame for key, (frame, _) in checked.items()}),
             note="; ".join(_energy_note(key, check) for key, (_, check) in checked.items())))
     return plotted, energy, frames
 
@@ -217,8 +221,8 @@ def _closed_loop_sets(results: Results) -> list[tuple[str, dict[str, str], bool]
 def _filmstrip(frame: pd.DataFrame, title: str, parameters: dict, source: str) -> ReportFigure | None:
     if figures.recorded_positions(frame) is None and figures.filmstrip_columns(frame) is None:
         return None
-    return ReportFigure(title, Markup(figures.filmstrip_figure(
-        frame, title, figures.configuration_up(source), parameters.get("l1", 1.0), parameters.get("l2", 1.0))))
+    return ReportFigure(title, figures.filmstrip_figure(
+        frame, title, figures.configuration_up(source), parameters.get("l1", 1.0), parameters.get("l2", 1.0)))
 
 
 def _plant_units(fmus: dict[str, FmuInfo]) -> dict:
@@ -248,7 +252,7 @@ def _closed_loop_figures(results: Results, fmus: dict[str, FmuInfo]) -> tuple[li
                 if strip is not None:
                     filmstrips.append(strip)
         if frames:
-            overlays.append(ReportFigure(title, Markup(figures.closed_loop_figure(frames, title, units)),
+            overlays.append(ReportFigure(title, figures.closed_loop_figure(frames, title, units),
                                          problem="; ".join(problems), note="fails" if failing else ""))
         else:
             overlays.append(ReportFigure(title, problem="; ".join(problems)))
@@ -325,9 +329,9 @@ def _sweep_figures(results: Results, fmus: dict[str, FmuInfo]) -> list[ReportFig
                      if m[0] == "failing" or any(m[0] in point.metrics for point in points)]
         failing = sum(point.failing for point in points)
         plotted.append(ReportFigure(
-            group, Markup(figures.sweep_figure(f"{group}: {len(points)} scenarios, {failing} failing", points,
+            group, figures.sweep_figure(f"{group}: {len(points)} scenarios, {failing} failing", points,
                                                numeric, available, {name: units.get(name.removesuffix("(0)"), "")
-                                                                    for name in numeric})),
+                                                                    for name in numeric}),
             note=f"swept: {', '.join(numeric)}; × marks a failing scenario"))
     return plotted
 
@@ -376,6 +380,24 @@ def _campaign_name(results: Results) -> str:
     return "dipc validate"
 
 
+#: The context entries holding figures: a list of ReportFigure each, or one (step_size_figure).
+FIGURE_ENTRIES = ("sweep_figures", "trajectory_figures", "energy_figures", "eigenvalue_figures",
+                  "closed_loop_figures", "filmstrips", "step_size_figure")
+
+
+def _drawn(context: dict) -> dict:
+    """``context`` with every figure drawn (:func:`reports.figures.render_all`, all at once so
+    that they can share the worker processes) and the built matplotlib figures let go."""
+    entries = {name: context[name] if isinstance(context[name], list) else [context[name]]
+               for name in FIGURE_ENTRIES if context.get(name) is not None}
+    pending = [item for items in entries.values() for item in items if item.figure is not None]
+    images = dict(zip(map(id, pending), figures.render_all([item.figure for item in pending])))
+    drawn = {name: [replace(item, figure=None, image=images.get(id(item), item.image)) for item in items]
+             for name, items in entries.items()}
+    return {**context, **{name: items if isinstance(context[name], list) else items[0]
+                          for name, items in drawn.items()}}
+
+
 def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -> dict:
     trajectory_figures, energy_figures, _ = _trajectory_figures(results, fmus)
     closed_loop_figures, filmstrips = _closed_loop_figures(results, fmus)
@@ -383,7 +405,7 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
     checked = {str(r.extra.get("fmu")) for r in results.records if r.fmu_check}
     eigen_tables = eigenvalue_tables(results.records, fmus)
     loop = _loop_eigenvalues(results)
-    return {
+    return _drawn({
         "summary": report_summary,
         "campaign": _campaign_name(results),
         "fmus": [(info, info.path in checked) for info in fmus.values()],
@@ -401,11 +423,11 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
         "trajectory_figures": trajectory_figures,
         "trajectory_count": len(results.trajectories),
         "energy_figures": energy_figures,
-        "eigenvalue_figures": [ReportFigure(e.label, Markup(figures.eigenvalue_figure(e))) for e in loop],
+        "eigenvalue_figures": [ReportFigure(e.label, figures.eigenvalue_figure(e)) for e in loop],
         "loop_eigenvalues": [_loop_eigenvalue_table(e) for e in loop[:1 if eigen_tables else 2]],
         "closed_loop_figures": closed_loop_figures,
         "filmstrips": filmstrips,
-        "step_size_figure": (ReportFigure("step size", Markup(figures.step_size_figure(study)))
+        "step_size_figure": (ReportFigure("step size", figures.step_size_figure(study))
                              if study else None),
         "records": results.records,
         "total": len(results.records),
@@ -416,10 +438,11 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
         "results_file": str(results.results_file),
         "css": Markup(_template_file("report.css")),
         "script": Markup(_template_file("appendix.js")),
-    }
+    })
 
 
-def build_report(directory: Path | str, pdf: str = "summary") -> ReportFiles:
+def build_report(directory: Path | str, pdf: str = "summary",
+                 progress: Callable[[str], None] | None = None) -> ReportFiles:
     """Write the report files of a results directory into it.
 
     Parameters
@@ -429,6 +452,9 @@ def build_report(directory: Path | str, pdf: str = "summary") -> ReportFiles:
     pdf : {"summary", "full"}
         What the PDF holds: the first page, the failures, the findings and the figures; with
         ``"full"`` also every check.
+    progress : callable, optional
+        Told (one line each) when a stage that takes seconds begins: drawing the figures,
+        writing the PDF.
 
     Returns
     -------
@@ -448,6 +474,8 @@ def build_report(directory: Path | str, pdf: str = "summary") -> ReportFiles:
     names = {"html": HTML_FILE, "pdf": PDF_FILE, "junit": JUNIT_FILE, "summary": SUMMARY_FILE}
     fmus = results.fmus()
     report_summary = summary(results.records, names, fmus)
+    tell = progress or (lambda line: None)
+    tell(f"reading {results.results_file.name} and drawing the figures")
     context = _context(results, report_summary, fmus)
     template = _environment().get_template(TEMPLATE)
     # The PDF takes most of the time (WeasyPrint): HTML and JUnit are there to read before it,
@@ -456,6 +484,7 @@ def build_report(directory: Path | str, pdf: str = "summary") -> ReportFiles:
         context, interactive=True, full_table=False, appendix=_appendix_data(results.records, fmus)))
     write_atomically(directory / JUNIT_FILE, junit_xml(results.records, fmus))
     printable = template.render(context, interactive=False, full_table=pdf == "full", appendix="")
+    tell(f"{HTML_FILE} and {JUNIT_FILE} written; writing {PDF_FILE}")
     write_atomically(directory / PDF_FILE, weasyprint.HTML(string=printable, base_url=str(directory)).write_pdf())
     write_atomically(directory / SUMMARY_FILE, json.dumps(report_summary, indent=2) + "\n")
     return ReportFiles(report_summary["verdict"],

@@ -335,7 +335,8 @@ initial = { theta1 = [0.05, 0.3] }
     build_report(out)
     html = (out / "report.html").read_text()
     sweeps = html[html.index('<section id="sweeps">'):html.index("</section>", html.index('<section id="sweeps">'))]
-    marked = set(re.findall(r'id="f[0-9a-f]{10}-failing-([0-9a-f]{16})-\d+"', sweeps))
+    marks = " ".join(re.findall(r'data-marks="([^"]*)"', sweeps))  # the gids each sweep figure drew
+    marked = set(re.findall(r'\bfailing-([0-9a-f]{16})-\d+\b', marks))
     stored = {s.id: load_stored(out, s) for s in campaign.scenarios}
     failing = {scenario_id for scenario_id, data in stored.items() if data["verdict"] != Verdict.PASS.value}
     # A sweep that fails nowhere or everywhere would not show that the marks follow the verdicts.

@@ -19,6 +19,7 @@ import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
 
+import matplotlib.text
 import numpy as np
 import pandas as pd
 import pytest
@@ -407,14 +408,16 @@ def test_junit_findings_never_fail(passing_report, failing_report, audit_records
 def test_html_is_self_contained(passing_report):
     html = (passing_report[0] / "report.html").read_text()
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html), "external resource"
-    assert not re.search(r"<(link|img|iframe)\b", html)
+    assert not re.search(r"<(link|iframe)\b", html)
+    images = re.findall(r'<img src="([^"]*)"', html)
+    assert images and all(src.startswith("data:image/png;base64,") for src in images)  # embedded, not linked
     assert "@import" not in html
     for section in ("answer", "findings-detail", "trajectories", "eigenvalues", "closed-loop", "filmstrip",
                     "step-size", "checks", "provenance"):
         assert f'<section id="{section}"' in html
     # error plots of 4 trajectories, 1 eigenvalue plot, the 2 controllers in 1 overlay, a
     # filmstrip per run, the step-size study
-    assert html.count("<svg") == 4 + 1 + 1 + 2 + 1
+    assert len(images) == 4 + 1 + 1 + 2 + 1
 
 
 def test_no_empty_sections_without_their_data(failing_report):
@@ -607,6 +610,11 @@ def test_mass_positions_inverted_and_gantry():
     np.testing.assert_allclose(np.hstack([m2, m3]), [[0.0, 0.0], [-1.0, -2.0]])
 
 
+def texts(figure) -> str:
+    """Every text a figure draws (titles, labels, tick labels, legends, annotations), a line each."""
+    return "\n".join(text.get_text() for text in figure.findobj(matplotlib.text.Text))
+
+
 def test_excursion_between_drawn_samples_is_marked():
     time = np.linspace(0.0, 1.0, 20 * figures.MAX_PLOTTED_SAMPLES + 2)
     reference = np.sin(time)
@@ -614,9 +622,9 @@ def test_excursion_between_drawn_samples_is_marked():
     measured[1] += 1.0  # one sample, which the decimated lines skip
     frame = pd.DataFrame({"time": time, "x": measured, "x__reference": reference,
                           "x__lower": reference - 0.1, "x__upper": reference + 0.1})
-    svg = figures.trajectory_figure(frame, "spike")
-    assert "outside the tube" in svg and "x: 10x the tube" in svg
-    assert "outside the tube" not in figures.trajectory_figure(frame.assign(x=reference), "clean")
+    drawn = texts(figures.trajectory_figure(frame, "spike"))
+    assert "outside the tube" in drawn and "x: 10x the tube" in drawn
+    assert "outside the tube" not in texts(figures.trajectory_figure(frame.assign(x=reference), "clean"))
 
 
 def test_filmstrip_draws_the_runs_own_geometry():
@@ -641,17 +649,17 @@ def test_step_size_study_names_the_observed_and_expected_order():
     steps = [1e-3, 2e-3, 5e-3, 1e-2]
     assert figures.observed_order(steps, [3 * h for h in steps]) == pytest.approx(1.0, abs=1e-12)
     assert figures.observed_order(steps, [7 * h ** 2 for h in steps]) == pytest.approx(2.0, abs=1e-12)
-    svg = figures.step_size_figure(StepSizeStudy(steps, {"jacobi": [3 * h for h in steps]}))
-    assert "jacobi: observed order 1.00" in svg and "expected order 1" in svg
-    assert "communication step h [s]" in svg and "max |state − reference| [SI units]" in svg
+    drawn = texts(figures.step_size_figure(StepSizeStudy(steps, {"jacobi": [3 * h for h in steps]})))
+    assert "jacobi: observed order 1.00" in drawn and "expected order 1" in drawn
+    assert "communication step h [s]" in drawn and "max |state − reference| [SI units]" in drawn
 
 
 def test_trajectory_axes_carry_the_model_descriptions_units():
     time = np.linspace(0.0, 1.0, 11)
     frame = pd.DataFrame({"time": time, "theta1": time, "theta1__reference": time,
                           "theta1__lower": time - 0.1, "theta1__upper": time + 0.1})
-    svg = figures.trajectory_figure(frame, "units", {"theta1": "rad"})
-    assert "theta1 − truth [rad]" in svg and "time [s]" in svg
+    drawn = texts(figures.trajectory_figure(frame, "units", {"theta1": "rad"}))
+    assert "theta1 − truth [rad]" in drawn and "time [s]" in drawn
 
 
 @pytest.mark.parametrize("configuration", ["inverted", "gantry"])
@@ -690,7 +698,7 @@ def test_the_closed_loop_force_is_the_controllers_and_the_impulse_an_event():
     [event] = figures.disturbance_events(frame)
     assert (event.start, event.peak) == (pytest.approx(1.0), pytest.approx(500.0))
     assert event.impulse == pytest.approx(0.5) and event.end - event.start == pytest.approx(0.001)
-    svg = figures.closed_loop_figure({"lqr": frame}, "impulse")
-    assert '-disturbance-1"' in svg  # the event's line, its id prefixed by the figure's
-    assert "disturbance 0.5 N·s" in svg and "F_controller" in svg
+    figure = figures.closed_loop_figure({"lqr": frame}, "impulse")
+    assert "disturbance-1" in figures.render_png(figure).marks  # the event's line
+    assert "disturbance 0.5 N·s" in texts(figure) and "F_controller" in texts(figure)
     assert figures.disturbance_events(frame.drop(columns="controller.F")) == []  # nothing to tell apart
