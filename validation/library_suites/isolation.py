@@ -64,6 +64,15 @@ class Failure:
         """The failure as a JSON-ready dict."""
         return asdict(self)
 
+    def with_paths_relative_to(self, folders: list) -> "Failure":
+        """This failure with ``folder/`` removed from its message and location, for each folder."""
+        message, location = self.message, self.location
+        for folder in folders:
+            prefix = str(folder).rstrip("/") + "/"
+            message = message.replace(prefix, "")
+            location = location.replace(prefix, "") if location else location
+        return Failure(self.kind, self.error_type, message, self.internal, location)
+
     def summary(self, width: int = 160) -> str:
         """One line for a table: the message's first line, flagged [internal] when it is one."""
         first_line = self.message.strip().splitlines()[0] if self.message.strip() else "(empty message)"
