@@ -177,6 +177,7 @@ def test_the_campaign_stores_what_main_stored(plant_fmus, controllers, tmp_path)
     for stored in [*now["scenarios"].values(), *reference["scenarios"].values()]:
         # trajectories hold the FMU's numbers: another build, other last digits, other bytes
         stored["file_sha256"] = sorted(stored["file_sha256"])
+    now, reference = ({k: v for k, v in side.items() if k != "fmu_sha256"} for side in (now, reference))
     _assert_close(_without_fmu_hashes(now), _without_fmu_hashes(reference), "")
 
 
