@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: demo test bench build clean system-deps
+.PHONY: demo test bench build clean system-deps msl compliance
 
 # Debian packages: headless Chromium and poppler (pdftoppm, pdftotext) for the report tests,
 # Pango and a font for WeasyPrint's PDF.
@@ -41,7 +41,21 @@ test: $(STAMP) system-deps
 # Each stage owns its benchmark module; figures are written as JSON and text under $(OUT)/bench.
 BENCH_MODULES := fmu.bench cosim.bench cosim.native_bench validation.bench reports.bench reports.report_bench
 
-bench: build
+# The front end against two suites nobody here wrote (issue 24): the MSL examples against their
+# reference results (out/bench/msl.txt) and the compliance suite, each test built alone
+# (out/bench/compliance.json, docs/compliance.md); the compliance run takes most of an hour on
+# 2 cores, so both belong here, never to `make test`. Pass front-end switches through, e.g.
+# LIBRARY_SUITE_OPTIONS="--build-option front_end=rumoca".
+LIBRARY_SUITE_OPTIONS ?=
+msl: $(STAMP)
+	mkdir -p $(OUT)/bench
+	$(BIN)/python -m validation.library_suites.msl --out $(OUT)/bench $(LIBRARY_SUITE_OPTIONS)
+
+compliance: $(STAMP)
+	mkdir -p $(OUT)/bench
+	$(BIN)/python -m validation.library_suites.compliance --out $(OUT)/bench $(LIBRARY_SUITE_OPTIONS)
+
+bench: build msl compliance
 	mkdir -p $(OUT)/bench
 	for module in $(BENCH_MODULES); do $(BIN)/python -m $$module --out $(OUT)/bench || exit 1; done
 

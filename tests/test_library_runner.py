@@ -164,19 +164,21 @@ def test_isolated_runs_return_values_errors_crashes_and_timeouts():
     assert timeout.kind == "timeout" and time.perf_counter() - started < 30
 
 
-@pytest.mark.parametrize("error_type, module, message, internal", [
-    ("AttributeError", "builtins", "'StringVariable' object has no attribute 'symbol'", True),
-    ("UnsupportedModelError", "fmu.errors", "model M: not supported by pymoca: None", True),
-    ("UnsupportedModelError", "fmu.errors", "M.mo:12: undeclared name 'y'", False),
-    ("AssertionError", "builtins", "", True),
-    ("ModelicaSyntaxError", "fmu.errors", "Lib/A.mo:3: Modelica syntax error: unexpected ';'", False),
+@pytest.mark.parametrize("error_type, message, internal", [
+    ("AttributeError", "'StringVariable' object has no attribute 'symbol'", True),
+    ("UnsupportedModelError", "model M: not supported by pymoca: None", True),
+    ("UnsupportedModelError", "M: the model could not be translated: tuple index out of range", True),
+    ("UnsupportedModelError", "M: could not be translated: Error in Function::Function for 'translate'", True),
+    ("UnsupportedModelError", "M.mo:12: undeclared name 'y'", False),
+    ("AssertionError", "", True),
+    ("ModelicaSyntaxError", "Lib/A.mo:3: Modelica syntax error: unexpected ';'", False),
 ])
-def test_internal_messages_are_told_from_statements_about_the_model(error_type, module, message, internal):
-    assert is_internal(error_type, module, message) is internal
+def test_internal_messages_are_told_from_statements_about_the_model(error_type, message, internal):
+    assert is_internal(error_type, message) is internal
 
 
 def test_failure_names_the_first_file_and_line():
-    failure = failure_of("UnsupportedModelError", "fmu.errors", "/x/Lib/A.mo:12: undeclared name 'y' (see B.mo:3)")
+    failure = failure_of("UnsupportedModelError", "/x/Lib/A.mo:12: undeclared name 'y' (see B.mo:3)")
     assert failure.location == "/x/Lib/A.mo:12"
     assert failure.with_paths_relative_to(["/x"]).location == "Lib/A.mo:12"
 
@@ -281,6 +283,9 @@ def test_compliance_runner_end_to_end_on_two_tests(tiny_suite, tmp_path):
     total = json.loads(json_path.read_text())["summary"]["total"]
     assert (total["passed"], total["should_pass"], total["refused"], total["should_fail"]) == (1, 1, 1, 1)
     assert "| Equations | 1 / 1 | 100.0 % | 1 / 1 | 100.0 % | 0 |" in doc_path.read_text()
+    # a stored run reads back to the same figures (what --report-from regenerates the table from)
+    again = [compliance.result_from_dict(row) for row in json.loads(json_path.read_text())["tests"]]
+    assert compliance.summarise(again) == compliance.summarise(results)
 
 
 # --- the MSL runner -------------------------------------------------------------------------
@@ -337,7 +342,7 @@ def test_msl_judging_names_the_stage_and_the_worst_signal(tmp_path):
     result = msl.judge_example(example, {2: "a.fmu", 3: "b.fmu"}, None, {2: right, 3: wrong_b})
     assert (result.stage, result.signals_in_tube, result.signals_total) == ("comparison", 1, 2)
     assert result.worst_signal.startswith("b (FMI 3): the FMU has no variable")
-    refused = failure_of("UnsupportedModelError", "fmu.errors", "Lib/Example.mo:7: undeclared name 'c'")
+    refused = failure_of("UnsupportedModelError", "Lib/Example.mo:7: undeclared name 'c'")
     row = msl.judge_example(example, {}, refused, {})
     assert (row.built, row.stage) == (False, "build")
     table = msl.format_table([row, result], msl.summarise([row, result], 4.0, None, {}))

@@ -171,7 +171,7 @@ def run_test(test: ComplianceTest, suite_folder: Path, work_dir: Path, build_opt
     stage, failure = "completed", None
     if set(built) != {2, 3}:
         failure = outcome.failures.get(test.name) or whole_failure or failure_of(
-            "IncompleteBuild", "", f"built FMI versions {sorted(built)} only; expected 2 and 3")
+            "IncompleteBuild", f"built FMI versions {sorted(built)} only; expected 2 and 3")
         # not finding the test by its name is no verdict on the model: the runner could not hand it over
         unresolved = failure.error_type == "ModelNotFoundError" and repr(test.name) in failure.message
         stage = "unresolved" if unresolved else "build"
@@ -183,7 +183,7 @@ def run_test(test: ComplianceTest, suite_folder: Path, work_dir: Path, build_opt
                 break
             if not run.value.completed:
                 stage = run.value.stage
-                failure = failure_of("SimulationFailed", "", f"FMI {version}, {run.value.stage}: {run.value.message}")
+                failure = failure_of("SimulationFailed", f"FMI {version}, {run.value.stage}: {run.value.message}")
                 break
     if not keep_fmus:
         shutil.rmtree(test_dir, ignore_errors=True)
@@ -221,6 +221,14 @@ def result_as_dict(result: ComplianceResult) -> dict:
             "failure": result.failure.as_dict() if result.failure else None, "seconds": round(result.seconds, 3)}
 
 
+def result_from_dict(row: dict) -> ComplianceResult:
+    """A result read back from :func:`result_as_dict` (its failure classified by today's rules)."""
+    test = ComplianceTest(row["name"], row["should_pass"], row["category"], row["file"], row["line"])
+    failure = Failure.from_dict(row["failure"]) if row["failure"] else None
+    return ComplianceResult(test, row["stage"], expectation_met(test.should_pass, row["stage"]), failure,
+                            row["seconds"])
+
+
 def summarise(results: list[ComplianceResult]) -> dict:
     """Counts overall and by category: shouldPass passed, shouldFail refused, internal messages."""
     def counts(group: list[ComplianceResult]) -> dict:
@@ -228,7 +236,7 @@ def summarise(results: list[ComplianceResult]) -> dict:
         should_fail = [r for r in group if not r.test.should_pass]
         return {"should_pass": len(should_pass), "passed": sum(r.met for r in should_pass),
                 "should_fail": len(should_fail), "refused": sum(r.met for r in should_fail),
-                "accepted_invalid": sum(r.stage in ("completed", "simulation") for r in should_fail),
+                "accepted_invalid": sum(not r.met and r.stage != "unresolved" for r in should_fail),
                 "unresolved": sum(r.stage == "unresolved" for r in group),
                 "internal_messages": sum(1 for r in group if r.failure is not None and r.failure.internal),
                 "crashes": sum(1 for r in group if r.failure is not None and r.failure.kind == "crash"),
@@ -326,7 +334,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--build-time-limit", type=float, default=BUILD_TIME_LIMIT_S, metavar="S")
     parser.add_argument("--simulation-time-limit", type=float, default=SIMULATION_TIME_LIMIT_S, metavar="S")
     parser.add_argument("--work", type=Path, default=WORK_DIR, help="folder for each test's FMUs")
+    parser.add_argument("--report-from", type=Path, metavar="JSON",
+                        help="build nothing: write the outputs from a stored compliance.json (its rows "
+                             "classified again by today's rules)")
     args = parser.parse_args(argv)
+    if args.report_from:
+        stored = json.loads(args.report_from.read_text())
+        results = [result_from_dict(row) for row in stored["tests"]]
+        json_path, doc_path = write_outputs(results, stored["about"], args.out, args.doc)
+        print(f"wrote {json_path} and {doc_path} from {args.report_from}")
+        return 0
     suite_folder = libraries.compliance_folder()
     tests = [test for test in discover_tests(suite_folder)
              if not args.only or any(test.name.startswith(prefix) for prefix in args.only)]

@@ -33,6 +33,7 @@ INTERNAL_MESSAGE_PATTERNS = [re.compile(pattern) for pattern in (
     r"missing \d+ required positional argument",
     r"\bnew_MX\b|\bMX\(|\bSX\(|casadi::|CasADi - ",
     r"not supported by pymoca",
+    r"Function::Function|MXFunction|for overloaded function|before it was reached by the tree walker",
     r"panicked at|RUST_BACKTRACE",
     r"^\s*$",
 )]
@@ -64,6 +65,12 @@ class Failure:
         """The failure as a JSON-ready dict."""
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, data: dict) -> "Failure":
+        """A failure read back from :meth:`as_dict`, classified again by today's rules
+        (:func:`failure_of`), so a stored run's table follows the current patterns."""
+        return failure_of(data["error_type"], data["message"], data["kind"])
+
     def with_paths_relative_to(self, folders: list) -> "Failure":
         """This failure with ``folder/`` removed from its message and location, for each folder."""
         message, location = self.message, self.location
@@ -82,14 +89,13 @@ class Failure:
         return ("[internal] " if self.internal else "") + text
 
 
-def is_internal(error_type: str, error_module: str, message: str) -> bool:
+def is_internal(error_type: str, message: str) -> bool:
     """True when an error reads as a tool's internal rather than a statement about the model:
     an exception type that is a bug's (:data:`INTERNAL_EXCEPTION_TYPES`) or a message matching
-    :data:`INTERNAL_MESSAGE_PATTERNS`. The suite's own errors (``fmu.errors``) are judged by
-    their message only."""
-    if error_type in INTERNAL_EXCEPTION_TYPES and not error_module.startswith("fmu"):
-        return True
-    return any(pattern.search(message) for pattern in INTERNAL_MESSAGE_PATTERNS)
+    :data:`INTERNAL_MESSAGE_PATTERNS` (the suite's own errors wrap raw texts of pymoca and
+    CasADi too, so the message is read whatever the type)."""
+    return error_type in INTERNAL_EXCEPTION_TYPES or any(pattern.search(message)
+                                                         for pattern in INTERNAL_MESSAGE_PATTERNS)
 
 
 def describe_exception(error: BaseException) -> Failure:
@@ -98,13 +104,13 @@ def describe_exception(error: BaseException) -> Failure:
     if not message and error.__traceback__ is not None:
         # a bare exception says nothing: keep where it came from, which the table flags as internal
         message = "".join(traceback.format_exception(error)).strip()
-    return failure_of(type(error).__name__, type(error).__module__, message)
+    return failure_of(type(error).__name__, message)
 
 
-def failure_of(error_type: str, error_module: str, message: str, kind: str = "error") -> Failure:
-    """A :class:`Failure` from an error's type, module and message."""
+def failure_of(error_type: str, message: str, kind: str = "error") -> Failure:
+    """A :class:`Failure` from an error's type name and message."""
     location = LOCATION.search(message)
-    internal = kind == "crash" or is_internal(error_type, error_module, message)
+    internal = kind == "crash" or is_internal(error_type, message)
     return Failure(kind, error_type, message, internal, f"{location[1]}:{location[2]}" if location else None)
 
 
@@ -165,7 +171,7 @@ def run_isolated(function: Callable, arguments: tuple, time_limit_s: float) -> I
         process.join()
         seconds = time.perf_counter() - started
         if not ready:
-            return IsolatedResult(None, failure_of("Timeout", "", f"no result within {time_limit_s:g} s; stopped",
+            return IsolatedResult(None, failure_of("Timeout", f"no result within {time_limit_s:g} s; stopped",
                                                    kind="timeout"), seconds)
         if outcome is None:
             return IsolatedResult(None, _crash(process.exitcode), seconds)
@@ -181,4 +187,4 @@ def _crash(exit_code: int | None) -> Failure:
         message = f"the process died on signal {signal.Signals(-exit_code).name}"
     else:
         message = f"the process exited with code {exit_code} without a result"
-    return failure_of("Crash", "", message, kind="crash")
+    return failure_of("Crash", message, kind="crash")

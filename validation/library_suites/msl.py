@@ -148,7 +148,7 @@ def judge_example(example: MslExample, built: dict[int, str], build_failure: Fai
     runs (by FMI version: the run, or the failure of the process that ran it)."""
     result = ExampleResult(example.name, signals_total=len(example.signals))
     if build_failure is not None or set(built) != {2, 3}:
-        result.failure = build_failure or failure_of("IncompleteBuild", "", f"built FMI versions {sorted(built)} "
+        result.failure = build_failure or failure_of("IncompleteBuild", f"built FMI versions {sorted(built)} "
                                                      "only; expected 2 and 3")
         return result
     result.built = True
@@ -159,7 +159,7 @@ def judge_example(example: MslExample, built: dict[int, str], build_failure: Fai
             result.failure = run
             return result
         if not run.completed:
-            result.failure = failure_of("SimulationFailed", "", f"FMI {version}, {run.stage}: {run.message}")
+            result.failure = failure_of("SimulationFailed", f"FMI {version}, {run.stage}: {run.message}")
             return result
     result.simulated = True
     result.stage = "comparison"

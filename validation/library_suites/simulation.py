@@ -23,8 +23,10 @@ STOP_TIME_SLACK = 1e-9
 class SimulationRun:
     """The outcome of :func:`simulate_to_stop_time`, plain data for the process boundary.
 
-    ``stage`` is "completed" (StopTime reached, no error), "initialisation" (the FMU failed
-    before its first communication step) or "simulation" (it failed or stopped after).
+    ``stage`` is "completed" (StopTime reached, no error), "load" (the FMU's model description
+    does not read or validate: the FMU is broken, the model was not refused), "initialisation"
+    (the FMU failed before its first communication step) or "simulation" (it failed or stopped
+    after).
     ``signals`` maps each recorded name to its samples at ``time``; ``missing`` lists the
     requested names the FMU does not have.
     """
@@ -54,7 +56,10 @@ def simulate_to_stop_time(fmu_path: str, signal_names: list[str]) -> SimulationR
     """
     import fmpy
 
-    description = fmpy.read_model_description(fmu_path)
+    try:
+        description = fmpy.read_model_description(fmu_path)
+    except Exception as error:  # a schema-invalid modelDescription.xml: this FMU's result
+        return SimulationRun("load", f"{type(error).__name__}: {error}", float("nan"), None, np.empty(0))
     experiment = description.defaultExperiment
     start = float(experiment.startTime) if experiment and experiment.startTime is not None else 0.0
     stop = float(experiment.stopTime) if experiment and experiment.stopTime is not None else 1.0
