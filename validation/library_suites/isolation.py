@@ -18,7 +18,8 @@ from dataclasses import asdict, dataclass
 from typing import Callable
 
 #: Modules the fork server imports before forking children (what a build and a run need).
-PRELOADED_MODULES = ["fmu.build", "fmpy", "numpy", "pandas"]
+PRELOADED_MODULES = ["fmu.build", "fmpy", "numpy", "pandas", "validation.library_suites.building",
+                     "validation.library_suites.simulation"]
 
 #: Texts that show an error message is a raw internal of Python, CasADi, pymoca or rumoca rather
 #: than a statement about the model (the issue's list of what users must never see).
