@@ -172,7 +172,7 @@ def run_test(test: ComplianceTest, suite_folder: Path, work_dir: Path, build_opt
     if set(built) != {2, 3}:
         failure = outcome.failures.get(test.name) or whole_failure or failure_of(
             "IncompleteBuild", f"built FMI versions {sorted(built)} only; expected 2 and 3")
-        # not finding the test by its name is no verdict on the model: the runner could not hand it over
+        # a test the front end does not find by its name was not refused for being invalid: kept apart
         unresolved = failure.error_type == "ModelNotFoundError" and repr(test.name) in failure.message
         stage = "unresolved" if unresolved else "build"
     else:
@@ -288,7 +288,8 @@ def format_markdown(results: list[ComplianceResult], summary: dict, about: dict)
         f"- messages that are a tool's internal: {total['internal_messages']} (target 0); crashes "
         f"{total['crashes']}, timeouts {total['timeouts']}; build refusals without a file:line: "
         f"{total['unlocated_refusals']}",
-        f"- tests the front end did not find by name (no verdict): {total['unresolved']}; layout: {about['layout']}",
+        f"- tests the front end did not find by name (failed, whatever they expect): {total['unresolved']}; "
+        f"layout: {about['layout']}",
         "",
         "| category | shouldPass passed | % | shouldFail refused | % | internal messages |",
         "| --- | ---: | ---: | ---: | ---: | ---: |",
