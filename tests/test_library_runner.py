@@ -346,7 +346,7 @@ def test_msl_judging_names_the_stage_and_the_worst_signal(tmp_path):
     row = msl.judge_example(example, {}, refused, {})
     assert (row.built, row.stage) == (False, "build")
     table = msl.format_table([row, result], msl.summarise([row, result], 4.0, None, {}))
-    assert "build: UnsupportedModelError: Lib/Example.mo:7: undeclared name 'c' [Lib/Example.mo:7]" in table
+    assert "build: UnsupportedModelError: undeclared name 'c' [Lib/Example.mo:7]" in table
     assert "2.00 s per example" in table
 
 

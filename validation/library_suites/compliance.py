@@ -260,7 +260,7 @@ def most_frequent_reasons(results: list[ComplianceResult], count: int = 15) -> l
     patterns = collections.Counter()
     for result in results:
         if result.test.should_pass and result.failure is not None:
-            first_line = result.failure.summary(width=140)
+            first_line = result.failure.summary(width=140, subject=result.test.name)
             patterns[re.sub(r"'[^']*'|\"[^\"]*\"|\b\d+(\.\d+)?\b|/\S+", "…", first_line)] += 1
     return [(tests, pattern) for pattern, tests in patterns.most_common(count)]
 

@@ -81,9 +81,14 @@ class Failure:
             location = location.replace(prefix, "") if location else location
         return Failure(self.kind, self.error_type, message, self.internal, location)
 
-    def summary(self, width: int = 160) -> str:
-        """One line for a table: the message's first line, flagged [internal] when it is one."""
+    def summary(self, width: int = 160, subject: str | None = None) -> str:
+        """One line for a table: the message's first line without its leading location and
+        ``subject`` (the model's name, which the row shows already), flagged [internal] when it
+        is one."""
         first_line = self.message.strip().splitlines()[0] if self.message.strip() else "(empty message)"
+        for prefix in (self.location, subject):
+            if prefix and first_line.startswith(prefix + ":"):
+                first_line = first_line[len(prefix) + 1:].lstrip()
         text = f"{self.error_type}: {first_line}"
         if len(text) > width:
             text = text[:width - 1] + "…"

@@ -216,7 +216,10 @@ def run_msl(examples: list[MslExample], library: Path, work_dir: Path = WORK_DIR
         outcome = _build_one_by_one(names, library_folders, work_dir, build_options, modelica_folder,
                                     build_time_limit_s)
     runs = _simulate_all(outcome, examples, simulation_time_limit_s, workers)
-    results = [judge_example(example, outcome.built.get(example.name, {}), outcome.failures.get(example.name),
+    # files named as in the library ("Modelica/Blocks/Sources.mo:299"), not by this machine's copy
+    failures = {name: failure.with_paths_relative_to([library, modelica_folder])
+                for name, failure in outcome.failures.items()}
+    results = [judge_example(example, outcome.built.get(example.name, {}), failures.get(example.name),
                              runs.get(example.name, {}))
                for example in examples]
     return {"examples": results,
@@ -302,7 +305,7 @@ def format_table(results: list[ExampleResult], summary: dict) -> str:
         reason = r.worst_signal or ""
         if r.failure is not None:
             where = f" [{r.failure.location}]" if r.failure.location else ""
-            reason = f"{r.stage}: {r.failure.summary()}{where}"
+            reason = f"{r.stage}: {r.failure.summary(subject=r.name)}{where}"
         rows.append((r.name.removeprefix("Modelica."), "yes" if r.built else "no", "yes" if r.simulated else "no",
                      f"{r.signals_in_tube}/{r.signals_total}" if r.simulated else "-", reason))
     widths = [max(len(row[i]) for row in [header, *rows]) for i in range(4)]
