@@ -171,6 +171,7 @@ def test_isolated_runs_return_values_errors_crashes_and_timeouts():
     ("UnsupportedModelError", "M: could not be translated: Error in Function::Function for 'translate'", True),
     ("UnsupportedModelError", "M.mo:12: undeclared name 'y'", False),
     ("AssertionError", "", True),
+    ("UnsupportedModelError", "M: the model could not be translated: AssertionError", True),
     ("ModelicaSyntaxError", "Lib/A.mo:3: Modelica syntax error: unexpected ';'", False),
 ])
 def test_internal_messages_are_told_from_statements_about_the_model(error_type, message, internal):

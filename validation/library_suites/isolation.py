@@ -34,6 +34,7 @@ INTERNAL_MESSAGE_PATTERNS = [re.compile(pattern) for pattern in (
     r"missing \d+ required positional argument",
     r"\bnew_MX\b|\bMX\(|\bSX\(|casadi::|CasADi - ",
     r"not supported by pymoca",
+    r"\b(AssertionError|AttributeError|IndexError|KeyError|TypeError|ValueError)\b",  # a Python error's name
     r"Function::Function|MXFunction|for overloaded function|before it was reached by the tree walker",
     r"panicked at|RUST_BACKTRACE",
     r"^\s*$",
