@@ -25,7 +25,7 @@ from pathlib import Path
 from . import libraries
 from .building import build_isolated, host_folder
 from .isolation import Failure, failure_of, run_isolated
-from .msl import parse_build_options
+from .msl import front_end_description, parse_build_options
 from .simulation import simulate_to_stop_time
 
 #: The issue's targets (issue 24, item 4), as fractions.
@@ -320,8 +320,6 @@ def write_outputs(results: list[ComplianceResult], about: dict, out_dir: Path, d
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: run the suite (or the tests whose names start with ``--only``) and write the results."""
-    from .msl import _front_end_description
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("out/bench"), help="folder for compliance.json")
     parser.add_argument("--doc", type=Path, default=DOC_PATH, help="the Markdown table to regenerate")
@@ -354,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
                         progress=args.out / "compliance.partial.jsonl", build_time_limit_s=args.build_time_limit,
                         simulation_time_limit_s=args.simulation_time_limit, layout=args.layout)
     about = {"suite": libraries.COMPLIANCE_TARBALL.removesuffix(".tar.gz").split("-")[-1],
-             "front_end": _front_end_description(), "build_options": build_options,
+             "front_end": front_end_description(), "build_options": build_options,
              "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
              "seconds": time.perf_counter() - started, "workers": args.workers, "layout": args.layout,
              "selection": args.only or "all", "tests": len(tests)}

@@ -273,13 +273,13 @@ def summarise(results: list[ExampleResult], build_seconds: float, whole_failure:
         "target_in_tube": TARGET_IN_TUBE,
         "target_build_seconds_per_example": TARGET_SECONDS_PER_EXAMPLE,
         "build_options": build_options,
-        "front_end": _front_end_description(),
+        "front_end": front_end_description(),
         "machine": f"{platform.machine()}, {platform.python_implementation()} {platform.python_version()}",
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
     }
 
 
-def _front_end_description() -> str:
+def front_end_description() -> str:
     """The generation tool string of ``fmu.build`` (names the front end and CasADi)."""
     from fmu import build
 
