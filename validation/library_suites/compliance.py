@@ -131,6 +131,10 @@ def expectation_met(should_pass: bool, stage: str) -> bool:
 #: what a user of ``dipc build --library`` does) or "own-folder" (the test's file, the package.mo
 #: of each folder above it and the suite's Icons.mo and Util.mo copied into a folder of its own,
 #: given as the build's own Modelica: for a front end that builds only its own folder's models).
+#: A front end that refuses a whole library for one file it cannot parse (36 of the suite's files
+#: are beyond some parsers) refuses every test in the library layout, which then counts each
+#: shouldFail test as refused for a reason not its own; the own-folder layout keeps such a file to
+#: its own test.
 LAYOUTS = ("library", "own-folder")
 #: The suite's files every test may use (its base classes and comparison functions).
 SUITE_SUPPORT_FILES = ("package.mo", "Icons.mo", "Util.mo")
