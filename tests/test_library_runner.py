@@ -275,8 +275,10 @@ def test_compliance_runner_end_to_end_on_two_tests(tiny_suite, tmp_path):
     assert (by_name["Decays"].stage, by_name["Decays"].met) == ("completed", True)
     refused = by_name["UndeclaredName"]
     assert (refused.stage, refused.met) == ("build", True)
-    assert refused.failure.location.startswith("ModelicaCompliance/Equations/UndeclaredName.mo:")
-    assert not refused.failure.internal
+    assert "notDeclaredAnywhere" in refused.failure.message and not refused.failure.internal
+    # where the front end names a file, it is named as in the suite, not by the runner's copy
+    assert refused.failure.location in (None, *(f"ModelicaCompliance/Equations/UndeclaredName.mo:{line}"
+                                                 for line in range(1, 12)))
     assert len((tmp_path / "out" / "partial.jsonl").read_text().splitlines()) == 2
     about = {"suite": "tiny", "front_end": "test", "build_options": {}, "date": "today", "seconds": 1.0,
              "workers": 2, "layout": "own-folder"}
