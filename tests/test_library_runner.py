@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from validation.library_suites import compliance, libraries, msl
+from validation.library_suites.building import build_isolated
 from validation.library_suites.isolation import failure_of, is_internal, run_isolated
 from validation.library_suites.simulation import SimulationRun
 from validation.library_suites.tube import TUBE_Y_MIN, signal_in_tube, tube_bounds, tube_size
@@ -374,3 +375,26 @@ def test_msl_runner_end_to_end_on_two_examples(tmp_path):
     figures = json.loads(json_path.read_text())["summary"]
     assert (figures["built"], figures["simulated"], figures["in_tube"]) == (2, 2, 1)
     assert "Decay" in text_path.read_text() and "1/1" in text_path.read_text()
+
+
+def test_a_build_past_its_time_limit_fails_each_model_it_had_not_written(tmp_path):
+    names = ["LibrarySuiteTiny.Decay", "LibrarySuiteTiny.DecayTooFast"]
+    # 0.05 s: less than compiling one FMU takes (gcc alone needs more), so nothing is written
+    outcome, failure = build_isolated(TINY_LIBRARY / "LibrarySuiteTiny", tmp_path, names, [], {}, 0.05)
+    assert failure.kind == "timeout"
+    assert outcome.built == {} and set(outcome.failures) == set(names)
+
+
+@pytest.mark.slow
+def test_msl_runner_builds_each_alone_when_the_one_call_refuses_them_all(tmp_path):
+    # an example whose model does not exist: a front end may refuse the whole call for it; the
+    # row of the one that exists must still come from its own build
+    t = np.linspace(0, 1, 101)
+    references = tmp_path / "references"
+    for name in ("Decay", "Missing"):
+        write_reference(references, f"LibrarySuiteTiny.{name}", t, {"x": np.exp(-t)})
+    outcome = msl.run_msl(msl.discover_examples(references), TINY_LIBRARY / "LibrarySuiteTiny", tmp_path / "work",
+                          modelica_folder=TINY_LIBRARY / "LibrarySuiteTiny")
+    decay, missing = outcome["examples"]
+    assert decay.in_tube
+    assert (missing.built, missing.stage) == (False, "build") and "Missing" in missing.failure.message
