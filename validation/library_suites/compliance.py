@@ -127,15 +127,17 @@ def expectation_met(should_pass: bool, stage: str) -> bool:
     return stage == "completed" if should_pass else stage in ("build", "initialisation")
 
 
-#: How a test reaches ``build_models``: "library" (the suite is a library, the test named in it:
-#: what a user of ``dipc build --library`` does) or "own-folder" (the test's file, the package.mo
+#: How a test reaches ``build_models``: "own-folder" (the default: the test's file, the package.mo
 #: of each folder above it and the suite's Icons.mo and Util.mo copied into a folder of its own,
-#: given as the build's own Modelica: for a front end that builds only its own folder's models).
-#: A front end that refuses a whole library for one file it cannot parse (36 of the suite's files
-#: are beyond some parsers) refuses every test in the library layout, which then counts each
-#: shouldFail test as refused for a reason not its own; the own-folder layout keeps such a file to
-#: its own test.
-LAYOUTS = ("library", "own-folder")
+#: given as the build's own Modelica) or "library" (the suite given as a library, the test named
+#: in it: what a user of ``dipc build --library`` does). A front end that refuses a whole library
+#: for one file it cannot parse (36 of the suite's files are beyond some parsers; both front ends
+#: of 22 Dec 2026 do) refuses every test in the library layout, and would count each shouldFail
+#: test as refused for a reason not its own; the own-folder layout keeps such a file to its own
+#: test, and suits a front end that builds only its own folder's models. Its cost: a test that
+#: names a class of another file outside its package chain fails there (one does:
+#: Scoping.NameLookup.Global.NonPackageLikeClassLookup).
+LAYOUTS = ("own-folder", "library")
 #: The suite's files every test may use (its base classes and comparison functions).
 SUITE_SUPPORT_FILES = ("package.mo", "Icons.mo", "Util.mo")
 
@@ -158,7 +160,7 @@ def copy_test_folder(test: ComplianceTest, suite_folder: Path, destination: Path
 
 def run_test(test: ComplianceTest, suite_folder: Path, work_dir: Path, build_options: dict,
              build_time_limit_s: float = BUILD_TIME_LIMIT_S, simulation_time_limit_s: float = SIMULATION_TIME_LIMIT_S,
-             layout: str = "library", keep_fmus: bool = False) -> ComplianceResult:
+             layout: str = "own-folder", keep_fmus: bool = False) -> ComplianceResult:
     """Build ``test`` alone (``layout``: :data:`LAYOUTS`), run its FMUs to StopTime (FMI 2, then
     3) and judge it."""
     if layout not in LAYOUTS:
@@ -332,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--build-option", action="append", default=[], metavar="KEY=VALUE",
                         help="keyword argument passed to build_models, e.g. front_end=rumoca")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--layout", choices=LAYOUTS, default="library",
+    parser.add_argument("--layout", choices=LAYOUTS, default="own-folder",
                         help="how a test reaches build_models (see LAYOUTS in this module)")
     parser.add_argument("--build-time-limit", type=float, default=BUILD_TIME_LIMIT_S, metavar="S")
     parser.add_argument("--simulation-time-limit", type=float, default=SIMULATION_TIME_LIMIT_S, metavar="S")
