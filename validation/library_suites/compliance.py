@@ -131,10 +131,11 @@ def expectation_met(should_pass: bool, stage: str) -> bool:
 #: of each folder above it and the suite's Icons.mo and Util.mo copied into a folder of its own,
 #: given as the build's own Modelica) or "library" (the suite given as a library, the test named
 #: in it: what a user of ``dipc build --library`` does). A front end that refuses a whole library
-#: for one file it cannot parse (36 of the suite's files are beyond some parsers; both front ends
-#: of 22 Dec 2026 do) refuses every test in the library layout, and would count each shouldFail
-#: test as refused for a reason not its own; the own-folder layout keeps such a file to its own
-#: test, and suits a front end that builds only its own folder's models. Its cost: a test that
+#: for one file it cannot parse (36 of the suite's files are beyond some parsers; the rumoca
+#: front end of 22 Dec 2026 does) refuses every test in the library layout, and would count each
+#: shouldFail test as refused for a reason not its own; the own-folder layout keeps such a file to
+#: its own test, and suits a front end that builds only its own folder's models (pymoca's finds
+#: no model in a library). Its cost: a test that
 #: names a class of another file outside its package chain fails there (one does:
 #: Scoping.NameLookup.Global.NonPackageLikeClassLookup).
 LAYOUTS = ("own-folder", "library")
