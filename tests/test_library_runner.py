@@ -20,7 +20,7 @@ import pytest
 from validation.library_suites import compliance, libraries, msl
 from validation.library_suites.building import build_isolated
 from validation.library_suites.isolation import failure_of, is_internal, run_isolated
-from validation.library_suites.simulation import SimulationRun
+from validation.library_suites.simulation import SimulationRun, simulate_to_stop_time
 from validation.library_suites.tube import TUBE_Y_MIN, signal_in_tube, tube_bounds, tube_size
 
 REPO = Path(__file__).resolve().parents[1]
@@ -398,3 +398,17 @@ def test_msl_runner_builds_each_alone_when_the_one_call_refuses_them_all(tmp_pat
     decay, missing = outcome["examples"]
     assert decay.in_tube
     assert (missing.built, missing.stage) == (False, "build") and "Missing" in missing.failure.message
+
+
+@pytest.mark.slow
+def test_a_run_stopped_by_a_failing_assert_is_a_failed_run_in_fmi_2_and_3(tmp_path):
+    # FMI 2 answers the failed assert with Discard and terminates, and fmpy then ends the run
+    # without an error; FMI 3 raises: both must read as stopped at t = 0.5 with the assert's text
+    outcome, failure = build_isolated(TINY_LIBRARY / "LibrarySuiteTiny", tmp_path, ["LibrarySuiteTiny.AssertLate"],
+                                      [], {}, 300)
+    assert failure is None, failure
+    for version, path in sorted(outcome.built["LibrarySuiteTiny.AssertLate"].items()):
+        run = simulate_to_stop_time(path, ["x"])
+        assert (run.stage, run.completed) == ("simulation", False), version
+        assert "x passed 0.5" in run.message, version
+        assert 0.45 <= run.reached_time <= 0.55, version
