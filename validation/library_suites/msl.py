@@ -155,8 +155,8 @@ def judge_example(example: MslExample, built: dict[int, str], build_failure: Fai
     result.stage = "simulation"
     for version in (2, 3):
         run = runs[version]
-        if isinstance(run, Failure):
-            result.failure = run
+        if isinstance(run, Failure):  # the run's process crashed or passed its time limit
+            result.failure = failure_of(run.error_type, f"FMI {version}: {run.message}", run.kind)
             return result
         if not run.completed:
             result.failure = failure_of("SimulationFailed", f"FMI {version}, {run.stage}: {run.message}")
