@@ -17,6 +17,7 @@ import collections
 import json
 import re
 import shutil
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
@@ -211,10 +212,12 @@ def run_suite(tests: list[ComplianceTest], suite_folder: Path, work_dir: Path = 
         progress.parent.mkdir(parents=True, exist_ok=True)
         progress.write_text("")
 
+    writing = threading.Lock()  # a row is several kB: two workers' rows must not interleave
+
     def one(test):
         result = run_test(test, suite_folder, work_dir, build_options, **limits)
         if progress is not None:
-            with progress.open("a") as stream:  # one short line per write: whole lines from both threads
+            with writing, progress.open("a") as stream:
                 stream.write(json.dumps(result_as_dict(result)) + "\n")
         return result
 
