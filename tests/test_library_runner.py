@@ -110,13 +110,13 @@ def test_tube_judges_nan_and_ignores_samples_past_the_reference():
 
 # --- unpacking ------------------------------------------------------------------------------
 
-def make_tarball(path: Path, members: dict[str, bytes], links: dict[str, str] = {}) -> Path:
+def make_tarball(path: Path, members: dict[str, bytes], links: dict[str, str] | None = None) -> Path:
     with tarfile.open(path, "w:gz") as archive:
         for name, data in members.items():
             info = tarfile.TarInfo(name)
             info.size = len(data)
             archive.addfile(info, io.BytesIO(data))
-        for name, target in links.items():
+        for name, target in (links or {}).items():
             info = tarfile.TarInfo(name)
             info.type, info.linkname = tarfile.SYMTYPE, target
             archive.addfile(info)
