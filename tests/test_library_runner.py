@@ -412,3 +412,10 @@ def test_a_run_stopped_by_a_failing_assert_is_a_failed_run_in_fmi_2_and_3(tmp_pa
         assert (run.stage, run.completed) == ("simulation", False), version
         assert "x passed 0.5" in run.message, version
         assert 0.45 <= run.reached_time <= 0.55, version
+
+
+def test_a_build_call_that_failed_as_a_whole_gives_no_time_per_example():
+    refused = failure_of("ModelNotFoundError", "model 'Lib.X' not found")
+    figures = msl.summarise([msl.ExampleResult("Lib.X", failure=refused)], 2.0, refused, {})
+    assert figures["build_seconds_per_example"] is None
+    assert "no time per example" in msl.format_table([msl.ExampleResult("Lib.X", failure=refused)], figures)

@@ -268,7 +268,8 @@ def summarise(results: list[ExampleResult], build_seconds: float, whole_failure:
         "in_tube": sum(r.in_tube for r in results),
         "internal_messages": sum(1 for r in results if r.failure is not None and r.failure.internal),
         "build_call_seconds": round(build_seconds, 3),
-        "build_seconds_per_example": round(build_seconds / count, 3) if count else None,
+        # a call that failed as a whole built nothing to divide by: no per-example figure then
+        "build_seconds_per_example": round(build_seconds / count, 3) if count and whole_failure is None else None,
         "build_call_failure": whole_failure.as_dict() if whole_failure else None,
         "target_in_tube": TARGET_IN_TUBE,
         "target_build_seconds_per_example": TARGET_SECONDS_PER_EXAMPLE,
@@ -319,7 +320,8 @@ def format_table(results: list[ExampleResult], summary: dict) -> str:
         f"built {s['built']}/{s['examples']}, simulated {s['simulated']}/{s['examples']}, "
         f"in tube {s['in_tube']}/{s['examples']} (target >= {s['target_in_tube']})",
         f"build: one call of {s['build_call_seconds']:.1f} s, {per_example:.2f} s per example "
-        f"(target <= {s['target_build_seconds_per_example']:g} s)" if per_example is not None else "build: no examples",
+        f"(target <= {s['target_build_seconds_per_example']:g} s)" if per_example is not None else
+        f"build: one call of {s['build_call_seconds']:.1f} s, no time per example (the call did not build them)",
         f"refusals whose message is a tool's internal: {s['internal_messages']} (target 0)",
     ]
     if s["build_call_failure"]:
