@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 
 from validation.library_suites import compliance, libraries, msl
+from validation.library_suites.building import build_isolated
 from validation.library_suites.isolation import failure_of, is_internal, run_isolated
-from validation.library_suites.simulation import SimulationRun
+from validation.library_suites.simulation import SimulationRun, simulate_to_stop_time
 from validation.library_suites.tube import TUBE_Y_MIN, signal_in_tube, tube_bounds, tube_size
 
 REPO = Path(__file__).resolve().parents[1]
@@ -109,13 +110,13 @@ def test_tube_judges_nan_and_ignores_samples_past_the_reference():
 
 # --- unpacking ------------------------------------------------------------------------------
 
-def make_tarball(path: Path, members: dict[str, bytes], links: dict[str, str] = {}) -> Path:
+def make_tarball(path: Path, members: dict[str, bytes], links: dict[str, str] | None = None) -> Path:
     with tarfile.open(path, "w:gz") as archive:
         for name, data in members.items():
             info = tarfile.TarInfo(name)
             info.size = len(data)
             archive.addfile(info, io.BytesIO(data))
-        for name, target in links.items():
+        for name, target in (links or {}).items():
             info = tarfile.TarInfo(name)
             info.type, info.linkname = tarfile.SYMTYPE, target
             archive.addfile(info)
@@ -171,6 +172,7 @@ def test_isolated_runs_return_values_errors_crashes_and_timeouts():
     ("UnsupportedModelError", "M: could not be translated: Error in Function::Function for 'translate'", True),
     ("UnsupportedModelError", "M.mo:12: undeclared name 'y'", False),
     ("AssertionError", "", True),
+    ("UnsupportedModelError", "M: the model could not be translated: AssertionError", True),
     ("ModelicaSyntaxError", "Lib/A.mo:3: Modelica syntax error: unexpected ';'", False),
 ])
 def test_internal_messages_are_told_from_statements_about_the_model(error_type, message, internal):
@@ -274,8 +276,10 @@ def test_compliance_runner_end_to_end_on_two_tests(tiny_suite, tmp_path):
     assert (by_name["Decays"].stage, by_name["Decays"].met) == ("completed", True)
     refused = by_name["UndeclaredName"]
     assert (refused.stage, refused.met) == ("build", True)
-    assert refused.failure.location.startswith("ModelicaCompliance/Equations/UndeclaredName.mo:")
-    assert not refused.failure.internal
+    assert "notDeclaredAnywhere" in refused.failure.message and not refused.failure.internal
+    # where the front end names a file, it is named as in the suite, not by the runner's copy
+    assert refused.failure.location in (None, *(f"ModelicaCompliance/Equations/UndeclaredName.mo:{line}"
+                                                 for line in range(1, 12)))
     assert len((tmp_path / "out" / "partial.jsonl").read_text().splitlines()) == 2
     about = {"suite": "tiny", "front_end": "test", "build_options": {}, "date": "today", "seconds": 1.0,
              "workers": 2, "layout": "own-folder"}
@@ -346,7 +350,7 @@ def test_msl_judging_names_the_stage_and_the_worst_signal(tmp_path):
     row = msl.judge_example(example, {}, refused, {})
     assert (row.built, row.stage) == (False, "build")
     table = msl.format_table([row, result], msl.summarise([row, result], 4.0, None, {}))
-    assert "build: UnsupportedModelError: Lib/Example.mo:7: undeclared name 'c' [Lib/Example.mo:7]" in table
+    assert "build: UnsupportedModelError: undeclared name 'c' [Lib/Example.mo:7]" in table
     assert "2.00 s per example" in table
 
 
@@ -371,3 +375,47 @@ def test_msl_runner_end_to_end_on_two_examples(tmp_path):
     figures = json.loads(json_path.read_text())["summary"]
     assert (figures["built"], figures["simulated"], figures["in_tube"]) == (2, 2, 1)
     assert "Decay" in text_path.read_text() and "1/1" in text_path.read_text()
+
+
+def test_a_build_past_its_time_limit_fails_each_model_it_had_not_written(tmp_path):
+    names = ["LibrarySuiteTiny.Decay", "LibrarySuiteTiny.DecayTooFast"]
+    # 0.05 s: less than compiling one FMU takes (gcc alone needs more), so nothing is written
+    outcome, failure = build_isolated(TINY_LIBRARY / "LibrarySuiteTiny", tmp_path, names, [], {}, 0.05)
+    assert failure.kind == "timeout"
+    assert outcome.built == {} and set(outcome.failures) == set(names)
+
+
+@pytest.mark.slow
+def test_msl_runner_builds_each_alone_when_the_one_call_refuses_them_all(tmp_path):
+    # an example whose model does not exist: a front end may refuse the whole call for it; the
+    # row of the one that exists must still come from its own build
+    t = np.linspace(0, 1, 101)
+    references = tmp_path / "references"
+    for name in ("Decay", "Missing"):
+        write_reference(references, f"LibrarySuiteTiny.{name}", t, {"x": np.exp(-t)})
+    outcome = msl.run_msl(msl.discover_examples(references), TINY_LIBRARY / "LibrarySuiteTiny", tmp_path / "work",
+                          modelica_folder=TINY_LIBRARY / "LibrarySuiteTiny")
+    decay, missing = outcome["examples"]
+    assert decay.in_tube
+    assert (missing.built, missing.stage) == (False, "build") and "Missing" in missing.failure.message
+
+
+@pytest.mark.slow
+def test_a_run_stopped_by_a_failing_assert_is_a_failed_run_in_fmi_2_and_3(tmp_path):
+    # FMI 2 answers the failed assert with Discard and terminates, and fmpy then ends the run
+    # without an error; FMI 3 raises: both must read as stopped at t = 0.5 with the assert's text
+    outcome, failure = build_isolated(TINY_LIBRARY / "LibrarySuiteTiny", tmp_path, ["LibrarySuiteTiny.AssertLate"],
+                                      [], {}, 300)
+    assert failure is None, failure
+    for version, path in sorted(outcome.built["LibrarySuiteTiny.AssertLate"].items()):
+        run = simulate_to_stop_time(path, ["x"])
+        assert (run.stage, run.completed) == ("simulation", False), version
+        assert "x passed 0.5" in run.message, version
+        assert 0.45 <= run.reached_time <= 0.55, version
+
+
+def test_a_build_call_that_failed_as_a_whole_gives_no_time_per_example():
+    refused = failure_of("ModelNotFoundError", "model 'Lib.X' not found")
+    figures = msl.summarise([msl.ExampleResult("Lib.X", failure=refused)], 2.0, refused, {})
+    assert figures["build_seconds_per_example"] is None
+    assert "no time per example" in msl.format_table([msl.ExampleResult("Lib.X", failure=refused)], figures)

@@ -17,6 +17,7 @@ import collections
 import json
 import re
 import shutil
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
@@ -25,7 +26,7 @@ from pathlib import Path
 from . import libraries
 from .building import build_isolated, host_folder
 from .isolation import Failure, failure_of, run_isolated
-from .msl import parse_build_options
+from .msl import front_end_description, parse_build_options
 from .simulation import simulate_to_stop_time
 
 #: The issue's targets (issue 24, item 4), as fractions.
@@ -127,11 +128,18 @@ def expectation_met(should_pass: bool, stage: str) -> bool:
     return stage == "completed" if should_pass else stage in ("build", "initialisation")
 
 
-#: How a test reaches ``build_models``: "library" (the suite is a library, the test named in it:
-#: what a user of ``dipc build --library`` does) or "own-folder" (the test's file, the package.mo
+#: How a test reaches ``build_models``: "own-folder" (the default: the test's file, the package.mo
 #: of each folder above it and the suite's Icons.mo and Util.mo copied into a folder of its own,
-#: given as the build's own Modelica: for a front end that builds only its own folder's models).
-LAYOUTS = ("library", "own-folder")
+#: given as the build's own Modelica) or "library" (the suite given as a library, the test named
+#: in it: what a user of ``dipc build --library`` does). A front end that refuses a whole library
+#: for one file it cannot parse (36 of the suite's files are beyond some parsers; the rumoca
+#: front end of 22 Dec 2026 does) refuses every test in the library layout, and would count each
+#: shouldFail test as refused for a reason not its own; the own-folder layout keeps such a file to
+#: its own test, and suits a front end that builds only its own folder's models (pymoca's finds
+#: no model in a library). Its cost: a test that
+#: names a class of another file outside its package chain fails there (one does:
+#: Scoping.NameLookup.Global.NonPackageLikeClassLookup).
+LAYOUTS = ("own-folder", "library")
 #: The suite's files every test may use (its base classes and comparison functions).
 SUITE_SUPPORT_FILES = ("package.mo", "Icons.mo", "Util.mo")
 
@@ -154,7 +162,7 @@ def copy_test_folder(test: ComplianceTest, suite_folder: Path, destination: Path
 
 def run_test(test: ComplianceTest, suite_folder: Path, work_dir: Path, build_options: dict,
              build_time_limit_s: float = BUILD_TIME_LIMIT_S, simulation_time_limit_s: float = SIMULATION_TIME_LIMIT_S,
-             layout: str = "library", keep_fmus: bool = False) -> ComplianceResult:
+             layout: str = "own-folder", keep_fmus: bool = False) -> ComplianceResult:
     """Build ``test`` alone (``layout``: :data:`LAYOUTS`), run its FMUs to StopTime (FMI 2, then
     3) and judge it."""
     if layout not in LAYOUTS:
@@ -204,10 +212,12 @@ def run_suite(tests: list[ComplianceTest], suite_folder: Path, work_dir: Path = 
         progress.parent.mkdir(parents=True, exist_ok=True)
         progress.write_text("")
 
+    writing = threading.Lock()  # a row is several kB: two workers' rows must not interleave
+
     def one(test):
         result = run_test(test, suite_folder, work_dir, build_options, **limits)
         if progress is not None:
-            with progress.open("a") as stream:  # one short line per write: whole lines from both threads
+            with writing, progress.open("a") as stream:
                 stream.write(json.dumps(result_as_dict(result)) + "\n")
         return result
 
@@ -260,7 +270,7 @@ def most_frequent_reasons(results: list[ComplianceResult], count: int = 15) -> l
     patterns = collections.Counter()
     for result in results:
         if result.test.should_pass and result.failure is not None:
-            first_line = result.failure.summary(width=140)
+            first_line = result.failure.summary(width=140, subject=result.test.name)
             patterns[re.sub(r"'[^']*'|\"[^\"]*\"|\b\d+(\.\d+)?\b|/\S+", "…", first_line)] += 1
     return [(tests, pattern) for pattern, tests in patterns.most_common(count)]
 
@@ -320,8 +330,6 @@ def write_outputs(results: list[ComplianceResult], about: dict, out_dir: Path, d
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: run the suite (or the tests whose names start with ``--only``) and write the results."""
-    from .msl import _front_end_description
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("out/bench"), help="folder for compliance.json")
     parser.add_argument("--doc", type=Path, default=DOC_PATH, help="the Markdown table to regenerate")
@@ -330,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--build-option", action="append", default=[], metavar="KEY=VALUE",
                         help="keyword argument passed to build_models, e.g. front_end=rumoca")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--layout", choices=LAYOUTS, default="library",
+    parser.add_argument("--layout", choices=LAYOUTS, default="own-folder",
                         help="how a test reaches build_models (see LAYOUTS in this module)")
     parser.add_argument("--build-time-limit", type=float, default=BUILD_TIME_LIMIT_S, metavar="S")
     parser.add_argument("--simulation-time-limit", type=float, default=SIMULATION_TIME_LIMIT_S, metavar="S")
@@ -354,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
                         progress=args.out / "compliance.partial.jsonl", build_time_limit_s=args.build_time_limit,
                         simulation_time_limit_s=args.simulation_time_limit, layout=args.layout)
     about = {"suite": libraries.COMPLIANCE_TARBALL.removesuffix(".tar.gz").split("-")[-1],
-             "front_end": _front_end_description(), "build_options": build_options,
+             "front_end": front_end_description(), "build_options": build_options,
              "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
              "seconds": time.perf_counter() - started, "workers": args.workers, "layout": args.layout,
              "selection": args.only or "all", "tests": len(tests)}

@@ -155,8 +155,8 @@ def judge_example(example: MslExample, built: dict[int, str], build_failure: Fai
     result.stage = "simulation"
     for version in (2, 3):
         run = runs[version]
-        if isinstance(run, Failure):
-            result.failure = run
+        if isinstance(run, Failure):  # the run's process crashed or passed its time limit
+            result.failure = failure_of(run.error_type, f"FMI {version}: {run.message}", run.kind)
             return result
         if not run.completed:
             result.failure = failure_of("SimulationFailed", f"FMI {version}, {run.stage}: {run.message}")
@@ -216,7 +216,10 @@ def run_msl(examples: list[MslExample], library: Path, work_dir: Path = WORK_DIR
         outcome = _build_one_by_one(names, library_folders, work_dir, build_options, modelica_folder,
                                     build_time_limit_s)
     runs = _simulate_all(outcome, examples, simulation_time_limit_s, workers)
-    results = [judge_example(example, outcome.built.get(example.name, {}), outcome.failures.get(example.name),
+    # files named as in the library ("Modelica/Blocks/Sources.mo:299"), not by this machine's copy
+    failures = {name: failure.with_paths_relative_to([library, modelica_folder])
+                for name, failure in outcome.failures.items()}
+    results = [judge_example(example, outcome.built.get(example.name, {}), failures.get(example.name),
                              runs.get(example.name, {}))
                for example in examples]
     return {"examples": results,
@@ -265,18 +268,19 @@ def summarise(results: list[ExampleResult], build_seconds: float, whole_failure:
         "in_tube": sum(r.in_tube for r in results),
         "internal_messages": sum(1 for r in results if r.failure is not None and r.failure.internal),
         "build_call_seconds": round(build_seconds, 3),
-        "build_seconds_per_example": round(build_seconds / count, 3) if count else None,
+        # a call that failed as a whole built nothing to divide by: no per-example figure then
+        "build_seconds_per_example": round(build_seconds / count, 3) if count and whole_failure is None else None,
         "build_call_failure": whole_failure.as_dict() if whole_failure else None,
         "target_in_tube": TARGET_IN_TUBE,
         "target_build_seconds_per_example": TARGET_SECONDS_PER_EXAMPLE,
         "build_options": build_options,
-        "front_end": _front_end_description(),
+        "front_end": front_end_description(),
         "machine": f"{platform.machine()}, {platform.python_implementation()} {platform.python_version()}",
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
     }
 
 
-def _front_end_description() -> str:
+def front_end_description() -> str:
     """The generation tool string of ``fmu.build`` (names the front end and CasADi)."""
     from fmu import build
 
@@ -302,7 +306,7 @@ def format_table(results: list[ExampleResult], summary: dict) -> str:
         reason = r.worst_signal or ""
         if r.failure is not None:
             where = f" [{r.failure.location}]" if r.failure.location else ""
-            reason = f"{r.stage}: {r.failure.summary()}{where}"
+            reason = f"{r.stage}: {r.failure.summary(subject=r.name)}{where}"
         rows.append((r.name.removeprefix("Modelica."), "yes" if r.built else "no", "yes" if r.simulated else "no",
                      f"{r.signals_in_tube}/{r.signals_total}" if r.simulated else "-", reason))
     widths = [max(len(row[i]) for row in [header, *rows]) for i in range(4)]
@@ -316,7 +320,8 @@ def format_table(results: list[ExampleResult], summary: dict) -> str:
         f"built {s['built']}/{s['examples']}, simulated {s['simulated']}/{s['examples']}, "
         f"in tube {s['in_tube']}/{s['examples']} (target >= {s['target_in_tube']})",
         f"build: one call of {s['build_call_seconds']:.1f} s, {per_example:.2f} s per example "
-        f"(target <= {s['target_build_seconds_per_example']:g} s)" if per_example is not None else "build: no examples",
+        f"(target <= {s['target_build_seconds_per_example']:g} s)" if per_example is not None else
+        f"build: one call of {s['build_call_seconds']:.1f} s, no time per example (the call did not build them)",
         f"refusals whose message is a tool's internal: {s['internal_messages']} (target 0)",
     ]
     if s["build_call_failure"]:
