@@ -15,8 +15,7 @@ from pathlib import Path
 
 from .frontend import Experiment
 
-_CLASS_KINDS = ("model", "block", "class", "package", "connector", "record", "function", "type",
-                "operator record", "expandable connector")
+_CLASS_KINDS = ("model", "block", "class", "package", "connector", "record", "function", "type")
 _TOKENS = re.compile(
     r'(?P<comment>//[^\n]*|/\*.*?\*/)|(?P<string>"(?:[^"\\]|\\.)*")|(?P<word>[A-Za-z_][A-Za-z_0-9.]*)|(?P<other>[;=(])',
     re.S)
@@ -78,15 +77,14 @@ def scan_file(path: Path) -> list[ClassEntry]:
                                       tokens[i + 1][3], description))
             i += 2
             continue
-        if kind == "word" and value in ("model", "block", "class", "package", "connector", "record", "function",
-                                        "type"):
+        if kind == "word" and value in _CLASS_KINDS:
             previous = tokens[i - 1][1] if i else ""
             if previous == "end" or (i + 1 >= len(tokens)) or tokens[i + 1][0] != "word":
                 i += 1
                 continue
             name = tokens[i + 1][1]
             following = tokens[i + 2] if i + 2 < len(tokens) else None
-            if following and following[1] in ("=",) :
+            if following and following[1] == "=":
                 i += 2  # a short class definition (type T = Real …): no end
                 continue
             if previous in ("extends",) or "." in name:

@@ -25,10 +25,11 @@ import numpy as np
 from .errors import ModelNotFoundError, UnsupportedModelError
 from .class_index import ClassEntry, scan_file, scan_folder
 from .frontend import Experiment
-from .index_reduction import reduce_index
+from .index_reduction import (STATE_SELECT_ALWAYS, STATE_SELECT_AVOID, STATE_SELECT_DEFAULT, STATE_SELECT_NEVER,
+                              STATE_SELECT_PREFER, reduce_index)
 from .rumoca_ir import IrTranslator, IrVariable
 from .symbolic import (AlgebraicLoop, ExplicitModel, Variable, VariableAttributes, _column, _solve_sorted,
-                       initialisation_problem)
+                       initialisation_problem, resolve_bindings)
 
 #: A model's flattening may take this long (s) before the worker is deemed hung.
 FLATTEN_TIME_LIMIT = 300.0
@@ -153,9 +154,9 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
     by_role: dict[str, list[IrVariable]] = {}
     for variable in translator.variables:
         by_role.setdefault(variable.role, []).append(variable)
-    always_assigned = _always_assigned(translator)
+    always_bound = _always_bound(translator)
     for role, variables in by_role.items():
-        unassigned = [v for v in variables if v.index not in always_assigned]
+        unassigned = [v for v in variables if v.index not in always_bound]
         if role not in ("state", "algebraic", "output", "input", "parameter", "constant") and unassigned:
             variable = unassigned[0]
             raise translator.unsupported(f"variable {variable.name!r} ({role.replace('_', ' ')}): discrete variables "
@@ -164,15 +165,14 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
         if storage.get(key):
             raise translator.unsupported(f"{key.replace('_', ' ')} (events) are not yet translated from rumoca's IR",
                                          span=_first_span(storage[key][0]))
-    assertions = _assertions(translator)
-    translator.substitutions.update(always_assigned)
-
     # constants and parameters that cannot be FMU parameters (enumerations, structural) are folded
     folded = [v for v in by_role.get("parameter", []) + by_role.get("constant", [])
               if v.scalar_type != "string"
               and (v.role == "constant" or v.scalar_type not in ("real", "integer", "boolean")
                    or v.attributes.get("evaluable"))]
     _fold(translator, folded)
+    translator.substitute({index: translator.value(node) for index, node in always_bound.items()})
+    assertions = _assertions(translator)
 
     def scalars(variables: list[IrVariable], start_key: str = "start") -> _Scalars:
         result = _Scalars([], [], [], [])
@@ -216,8 +216,7 @@ def explicit_model_from_ir(document: dict, model_name: str, description: str = "
     calculated = [i for i in range(len(parameters.variables)) if i not in tunable]
     p_tunable = [parameters.symbols[i] for i in tunable]
     p_calculated = [parameters.symbols[i] for i in calculated]
-    calculated_values = _resolve(model_name, [parameters.starts[i] for i in calculated], p_calculated,
-                                 [parameters.variables[i].name for i in calculated])
+    calculated_values = resolve_bindings(model_name, p_calculated, [parameters.starts[i] for i in calculated])
 
     def with_tunable_parameters(expression: ca.SX) -> ca.SX:
         if not p_calculated:
@@ -320,16 +319,16 @@ def _first_span(entry) -> dict | None:
     return next((span for span in map(_first_span, values) if span), None)
 
 
-def _always_assigned(translator: IrTranslator) -> dict[int, np.ndarray]:
+def _always_bound(translator: IrTranslator) -> dict[int, int]:
     """Discrete variables bound for all time (``discrete_value_owners`` with one ``always`` branch,
-    as a binding equation of an Integer or Boolean): variable index -> its value."""
-    values = {}
+    as a binding equation of an Integer or Boolean): variable index -> the node of its value."""
+    bound = {}
     for owner in translator.storage.get("discrete_value_owners", []):
         branches = owner["branches"]
         if len(owner["targets"]) == 1 and len(branches) == 1 and branches[0]["activation"] == "always" \
                 and len(branches[0]["values"]) == 1:
-            values[owner["targets"][0]] = translator.value(branches[0]["values"][0]["value"])
-    return values
+            bound[owner["targets"][0]] = branches[0]["values"][0]["value"]
+    return bound
 
 
 def _assertions(translator: IrTranslator) -> list[tuple[ca.SX, str]]:
@@ -348,49 +347,34 @@ def _assertions(translator: IrTranslator) -> list[tuple[ca.SX, str]]:
     return assertions
 
 
-_STATE_SELECT = {"Never": 1, "Avoid": 2, "Default": 3, "Prefer": 4, "Always": 5}
+_STATE_SELECT = {"Never": STATE_SELECT_NEVER, "Avoid": STATE_SELECT_AVOID, "Default": STATE_SELECT_DEFAULT,
+                 "Prefer": STATE_SELECT_PREFER, "Always": STATE_SELECT_ALWAYS}
 
 
 def _fold(translator: IrTranslator, variables: list[IrVariable]) -> None:
-    """Replace ``variables`` (constants, structural parameters) by their bindings' values."""
-    pending = list(variables)
-    for _ in range(len(pending) + 1):
-        progress = []
-        for variable in pending:
-            binding = variable.attributes.get("binding")
-            if binding is None:
-                binding = variable.attributes.get("start")
-            if binding is None:
-                raise translator.unsupported(f"constant or structural parameter {variable.name!r} has no value",
-                                             span=variable.span)
-            translator._memo.clear()
-            translator._calls.clear()
-            value = translator.value(binding)
-            if all(element.is_constant() for element in value.ravel()):
-                translator.substitutions[variable.index] = value
-                progress.append(variable)
-        pending = [v for v in pending if v not in progress]
-        if not pending:
-            break
-        if not progress:
-            raise translator.unsupported(
-                f"the values of {', '.join(v.name for v in pending)} are not known at translation "
-                "(constants and structural parameters must be)", span=pending[0].span)
-    translator._memo.clear()
-    translator._calls.clear()
-
-
-def _resolve(model_name: str, values: list[ca.SX], symbols: list[ca.SX], names: list[str]) -> list[ca.SX]:
-    """Calculated parameters' values in the tunable parameters only (bindings may chain)."""
-    if not values:
-        return []
-    calculated, resolved = ca.vertcat(*symbols), ca.vertcat(*values)
-    for _ in range(len(values) + 1):
-        if not ca.depends_on(resolved, calculated):
-            return [resolved[i] for i in range(len(values))]
-        resolved = ca.substitute(resolved, calculated, resolved)
-    raise UnsupportedModelError(f"{model_name}: the bindings of parameters {', '.join(names)} depend on each other "
-                                "in a cycle")
+    """Replace ``variables`` (constants, structural parameters) by their bindings' values, which
+    must be known at translation."""
+    bindings = []
+    for variable in variables:
+        binding = variable.attributes.get("binding")
+        binding = variable.attributes.get("start") if binding is None else binding
+        if binding is None:
+            raise translator.unsupported(f"constant or structural parameter {variable.name!r} has no value",
+                                         span=variable.span)
+        bindings.append(np.broadcast_to(translator.value(binding), variable.shape).ravel())
+    symbols = [e for variable in variables for e in variable.elements.ravel()]
+    resolved = iter(resolve_bindings(translator.model_name, symbols, [e for value in bindings for e in value]))
+    values = {}
+    for variable in variables:
+        value = np.empty(variable.shape, dtype=object)
+        for position in np.ndindex(*variable.shape):
+            value[position] = next(resolved)
+        unknown = [e for e in value.ravel() if not e.is_constant()]
+        if unknown:
+            raise translator.unsupported(f"the value of {variable.name!r} is not known at translation ({unknown[0]}; "
+                                         "constants and structural parameters must be)", span=variable.span)
+        values[variable.index] = value
+    translator.substitute(values)
 
 
 def _equations(translator: IrTranslator, operations: list) -> tuple[list[ca.SX], list[str]]:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -23,10 +22,6 @@ import numpy as np
 from .errors import UnsupportedModelError
 
 SCHEMA_VERSION = 43
-
-#: rumoca's role of a variable -> the group the FMU gives it.
-CONTINUOUS_ROLES = ("state", "algebraic", "output")
-
 
 class SourceMap:
     """File and line of a rumoca source span (file id, byte offsets)."""
@@ -68,12 +63,6 @@ class IrVariable:
     span: dict | None
     elements: np.ndarray  # of SX scalars, shape ``shape``
     derivatives: np.ndarray | None = None
-
-    def element_names(self) -> list[str]:
-        """FMI names of the elements, row-major: ``x``, ``x[1]`` …, ``q[1,1]`` …"""
-        if not self.shape:
-            return [self.name]
-        return [f"{self.name}[{','.join(str(i + 1) for i in position)}]" for position in np.ndindex(*self.shape)]
 
 
 class IrUnsupported(UnsupportedModelError):
@@ -127,6 +116,12 @@ class IrTranslator:
         self.substitutions: dict[int, np.ndarray] = {}  # variable index -> value (constants, folded parameters)
         self.relation_values: dict[int, np.ndarray] = {}  # relation index -> its symbol (frozen relations)
         self.condition_values: dict[int, np.ndarray] = {}
+
+    def substitute(self, values: dict[int, np.ndarray]) -> None:
+        """Replace variables (by index) by values in every expression read from now on."""
+        self.substitutions.update(values)
+        self._memo.clear()  # values read before hold the replaced symbols
+        self._calls.clear()
 
     # -- structure ----------------------------------------------------------------------------
     def _offsets(self, expressions: dict) -> tuple[list[int], list[int]]:
@@ -377,9 +372,6 @@ class IrTranslator:
             raise self.unsupported(f"{function['name']} called with {len(arguments)} arguments, it takes "
                                    f"{len(function['parameters'])}", node_index=node_index)
         callee = _FunctionFrame(body["function"], arguments)
-        outputs_and_locals = function["outputs"] + function["locals"]
-        for ordinal, declaration in enumerate(outputs_and_locals):
-            callee.values[ordinal] = None
         self._execute(function["statements"], callee, function)
         results = []
         for ordinal, output in enumerate(function["outputs"]):
@@ -436,12 +428,6 @@ class IrTranslator:
         if record.shape != () or not isinstance(record[()], _Record):
             raise self.unsupported("a field of something that is not a record", node_index=node_index)
         return record[()].fields[body["field"]]
-
-    def _node_function_fold_parameter(self, node_index, body, frame):
-        raise self.unsupported("function fold parameters are not supported", node_index=node_index)
-
-    def _node_function_fold_output(self, node_index, body, frame):
-        raise self.unsupported("function fold outputs are not supported", node_index=node_index)
 
     # -- conditions ---------------------------------------------------------------------------
     def condition(self, index: int) -> np.ndarray:
@@ -563,18 +549,6 @@ def _fill(value: np.ndarray, *dimensions: np.ndarray) -> np.ndarray:
     return result
 
 
-def _reduce(operation, start):
-    def reduce(*values: np.ndarray) -> np.ndarray:
-        elements = [e for v in values for e in v.ravel()] if len(values) > 1 or values[0].ndim else None
-        if elements is None:
-            return values[0]
-        result = elements[0]
-        for element in elements[1:]:
-            result = operation(result, element)
-        return _array(result if elements else start)
-    return reduce
-
-
 def _sum(value: np.ndarray) -> np.ndarray:
     return _array(sum(value.ravel(), ca.SX(0)))
 
@@ -643,7 +617,7 @@ def _mod(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _rem(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return _broadcast(lambda x, y: x - ca.trunc(x / y) * y if hasattr(ca, "trunc") else ca.fmod(x, y), a, b)
+    return _broadcast(ca.fmod, a, b)  # x - div(x, y)*y: C's fmod, the sign of x
 
 
 def _div(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -674,10 +648,6 @@ def _min_max(operation):
     return extreme
 
 
-def _sign(x: ca.SX) -> ca.SX:
-    return ca.sign(x)
-
-
 def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     return _broadcast(ca.atan2, y, x)
 
@@ -687,7 +657,7 @@ _BUILTINS = {
     "asin": _unary(ca.asin), "acos": _unary(ca.acos), "atan": _unary(ca.atan), "atan2": _atan2,
     "sinh": _unary(ca.sinh), "cosh": _unary(ca.cosh), "tanh": _unary(ca.tanh),
     "exp": _unary(ca.exp), "log": _unary(ca.log), "log10": _unary(lambda x: ca.log(x) / math.log(10)),
-    "sqrt": _unary(ca.sqrt), "abs": _unary(ca.fabs), "sign": _unary(_sign),
+    "sqrt": _unary(ca.sqrt), "abs": _unary(ca.fabs), "sign": _unary(ca.sign),
     "floor": _unary(ca.floor), "ceil": _unary(ca.ceil), "integer": _integer,
     "min": _min_max(ca.fmin), "max": _min_max(ca.fmax),
     "mod": _mod, "rem": _rem, "div": _div,
@@ -699,16 +669,3 @@ _BUILTINS = {
     "cat1": _concatenate(0), "cat2": _concatenate(1),
     "promoted_cat1": _promoted_concatenate(0), "promoted_cat2": _promoted_concatenate(1),
 }
-
-
-def element_count(variable: IrVariable) -> int:
-    """Number of scalar elements of ``variable``."""
-    return int(np.prod(variable.shape)) if variable.shape else 1
-
-
-def path_of(document: dict, span: dict | None) -> Path | None:
-    """The file a span is in, as a Path, when the source map knows it."""
-    for identifier, path, _ in document.get("source_map", {}).get("files", []):
-        if span and identifier == span.get("source"):
-            return Path(path)
-    return None

@@ -476,7 +476,8 @@ class _SxTranslation:
         tunable_names = {v.symbol.name() for v in self.tunable}
         self.p_tunable = [s for s in self.p_all if s.name() in tunable_names]
         self.p_calculated = [s for s in self.p_all if s.name() not in tunable_names]
-        self.calculated_values = self._resolve_calculated([self.expression(v.value) for v in self.calculated])
+        self.calculated_values = resolve_bindings(model_name, self.p_calculated,
+                                                  [self.expression(v.value) for v in self.calculated])
         self.defaults = ca.DM([_number(v.value) for v in self.tunable])
         self.state_starts = [v.start for v in dae.states]
         self.dae = dae
@@ -511,17 +512,6 @@ class _SxTranslation:
             return ca.SX(0, 1)
         return self.with_tunable_parameters(function(*self.residual_inputs))
 
-    def _resolve_calculated(self, values: list[ca.SX]) -> list[ca.SX]:
-        names = [s.name() for s in self.p_calculated]
-        calculated = ca.vertcat(*self.p_calculated)
-        resolved = ca.vertcat(*values)
-        for _ in range(len(values) + 1):
-            if not values or not ca.depends_on(resolved, calculated):
-                return [resolved[i] for i in range(len(values))]
-            resolved = ca.substitute(resolved, calculated, resolved)
-        raise UnsupportedModelError(
-            f"{self.model_name}: the bindings of parameters {', '.join(names)} depend on each other in a cycle")
-
     def with_tunable_parameters(self, expression: ca.SX) -> ca.SX:
         """``expression`` with every calculated parameter replaced by its value."""
         if not self.p_calculated:
@@ -549,6 +539,26 @@ class _SxTranslation:
                 "variables; it may use parameters and constants only")
         evaluate = ca.Function("default", [parameters], [expression])
         return float(evaluate(self.defaults))
+
+
+def resolve_bindings(model_name: str, symbols: list[ca.SX], values: list[ca.SX]) -> list[ca.SX]:
+    """``values`` (the bindings of ``symbols``) with every one of ``symbols`` replaced by its own
+    binding until none is left: bindings may refer to each other in any order.
+
+    Raises
+    ------
+    UnsupportedModelError
+        When the bindings depend on each other in a cycle (naming the variables).
+    """
+    if not values:
+        return []
+    bound, resolved = ca.vertcat(*symbols), ca.vertcat(*values)
+    for _ in range(len(values) + 1):
+        if not ca.depends_on(resolved, bound):
+            return [resolved[i] for i in range(len(values))]
+        resolved = ca.substitute(resolved, bound, resolved)
+    raise UnsupportedModelError(f"{model_name}: the bindings of {', '.join(s.name() for s in symbols)} depend on "
+                                "each other in a cycle")
 
 
 def _column(entries: list[ca.SX]) -> ca.SX:

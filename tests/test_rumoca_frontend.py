@@ -4,6 +4,7 @@ Truth: the first-principles model of ``validation.truth`` (sympy's Lagrange equa
 DIPC plants, both the equation-based ones and the component model that needs index reduction;
 closed forms for the array and function test models. The refusals name the file and line.
 """
+import re
 from pathlib import Path
 
 import casadi as ca
@@ -77,3 +78,25 @@ def test_a_model_rumoca_rejects_is_refused_in_rumoca_words(tmp_path):
                                                "    der(x) = undeclared;\n  end M;\nend Broken;\n")
     with pytest.raises(UnsupportedModelError, match=r"Broken\.M: rumoca refused the model: .*undeclared"):
         RumocaPackage(package_folder).explicit_model("Broken.M")
+
+
+def test_asserts_see_constants_and_discrete_bindings_folded(tmp_path):
+    # ModelicaCompliance's arithmetic tests have this shape: a constant checked by an assert
+    # through a function; the assert must see the constant's value, not a free symbol
+    folder = tmp_path / "Folding"
+    folder.mkdir()
+    (folder / "package.mo").write_text(
+        "package Folding\n"
+        "  function close\n    input Real a;\n    input Real b;\n    output Boolean result;\n"
+        "  algorithm\n    result := abs(a - b) < 1e-9;\n  end close;\n"
+        "  model M\n    constant Real r = 4711.2 + 1138.3;\n    Integer n = 3;\n    Real x(start = 1, fixed = true);\n"
+        "  equation\n    der(x) = -n*x;\n    assert(close(r, 5849.5), \"r is not 5849.5\");\n  end M;\n"
+        "end Folding;\n")
+    model = RumocaPackage(folder).explicit_model("Folding.M")
+    (condition, message), = model.assertions
+    assert re.search(r"package\.mo:15: assert\(close\(r, 5849\.5\), \"r is not 5849\.5\"\)", message)
+    # 4711.2 + 1138.3 = 5849.5 exactly enough for |a - b| < 1e-9: the condition is the constant 1
+    holds = ca.Function("holds", [model.x, model.p], [condition])([1.0], [v.start for v in model.parameters])
+    assert float(holds) == 1.0
+    rate = ca.Function("f", [model.x, model.p], [model.state_derivatives])([2.0], [v.start for v in model.parameters])
+    assert float(rate) == -6.0  # der(x) = -n x with the Integer n = 3 bound for all time
