@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.metadata
 import io
 import json
 import os
@@ -40,8 +41,12 @@ EXPORTER_FOLDER = Path(__file__).resolve().parent
 WRAPPER_FOLDER = EXPORTER_FOLDER / "c"
 FMI_HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
 FMI_VERSIONS = (2, 3)
-FRONT_ENDS = ("pymoca", "rumoca")
-GENERATION_TOOL = f"dipc-suite (pymoca {pymoca.__version__}, CasADi {casadi.__version__})"
+#: The FMU's generationTool for each front end (its version and CasADi's).
+GENERATION_TOOLS = {
+    "pymoca": f"dipc-suite (pymoca {pymoca.__version__}, CasADi {casadi.__version__})",
+    "rumoca": f"dipc-suite (rumoca {importlib.metadata.version('rumoca')}, CasADi {casadi.__version__})",
+}
+FRONT_ENDS = tuple(GENERATION_TOOLS)
 
 
 @dataclass(frozen=True)
@@ -55,8 +60,9 @@ class BuiltFmu:
     rebuilt: bool
 
 
-EXPORTER_MODULES = ("archive", "build", "codegen", "errors", "events", "files", "frontend", "index_reduction",
-                    "initial_unknowns", "model_description", "pymoca_compat", "symbolic", "variables")
+EXPORTER_MODULES = ("archive", "build", "class_index", "codegen", "errors", "events", "files", "frontend",
+                    "index_reduction", "initial_unknowns", "model_description", "pymoca_compat", "rumoca_frontend",
+                    "rumoca_ir", "symbolic", "variables")
 
 
 def exporter_hash() -> str:
@@ -66,7 +72,8 @@ def exporter_hash() -> str:
     for path in sources:
         digest.update(str(path.relative_to(EXPORTER_FOLDER)).encode())
         digest.update(path.read_bytes())
-    digest.update(GENERATION_TOOL.encode())
+    for tool in GENERATION_TOOLS.values():
+        digest.update(tool.encode())
     return digest.hexdigest()
 
 
@@ -215,7 +222,8 @@ def build_model(package: ModelicaPackage, model_name: str, fmi_version: int, out
     translated = (translation or functools.partial(translate_model, package, model_name))()
     model, table, experiment = translated.model, translated.table, translated.experiment
     token = "{" + str(uuid.UUID(content_hash[:32])) + "}"
-    header = ModelHeader(model_name, identifier, token, model.description, GENERATION_TOOL, experiment)
+    front_end = "rumoca" if isinstance(package, RumocaPackage) else "pymoca"
+    header = ModelHeader(model_name, identifier, token, model.description, GENERATION_TOOLS[front_end], experiment)
     writer = fmi2_model_description if fmi_version == 2 else fmi3_model_description
     xml = writer(header, table, translated.dependencies, translated.initial_dependencies)
 

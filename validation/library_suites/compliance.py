@@ -362,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
                         progress=args.out / "compliance.partial.jsonl", build_time_limit_s=args.build_time_limit,
                         simulation_time_limit_s=args.simulation_time_limit, layout=args.layout)
     about = {"suite": libraries.COMPLIANCE_TARBALL.removesuffix(".tar.gz").split("-")[-1],
-             "front_end": front_end_description(), "build_options": build_options,
+             "front_end": front_end_description(build_options), "build_options": build_options,
              "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
              "seconds": time.perf_counter() - started, "workers": args.workers, "layout": args.layout,
              "selection": args.only or "all", "tests": len(tests)}
