@@ -71,6 +71,16 @@ def test_bounds_by_hand_at_the_jump_kink_and_constant_segment():
     assert (lower[4], upper[4]) == pytest.approx((1 - Y, 1 + Y), abs=1e-15)
 
 
+def test_a_sample_past_the_span_is_not_judged_and_nan_fails_where_it_stands():
+    t = np.linspace(0, 1, 11)
+    assert compare_signal("y", t, t, np.append(t, 5.0), np.append(t, 99.0)).passed  # t = 5 is past the tube
+    with_nan = t.copy()
+    with_nan[3] = np.nan
+    verdict = compare_signal("y", t, t, t, with_nan)
+    assert not verdict.passed and verdict.first_violation_time == pytest.approx(0.3)
+    assert verdict.max_violation == np.inf
+
+
 def test_outside_the_span_nothing_is_judged():
     x, y = JUMP_KINK_CONSTANT
     built = tube(x, y)

@@ -1,4 +1,4 @@
-"""The library runners' own code (validation.library_suites): the tube, unpacking, isolation,
+"""The library runners' own code (validation.library_suites): unpacking, isolation,
 failure classification, test discovery, judging and table writing.
 
 The full runs (40 MSL examples, 1,036 compliance tests) belong to `make msl` / `make compliance`;
@@ -8,7 +8,6 @@ follows from Modelica itself, not from what today's front end manages.
 import gzip
 import io
 import json
-import math
 import re
 import tarfile
 import time
@@ -21,7 +20,7 @@ from validation.library_suites import compliance, libraries, msl
 from validation.library_suites.building import build_isolated
 from validation.library_suites.isolation import failure_of, is_internal, run_isolated
 from validation.library_suites.simulation import SimulationRun, simulate_to_stop_time
-from validation.library_suites.tube import TUBE_Y_MIN, signal_in_tube, tube_bounds, tube_size
+from validation import csv_compare
 
 REPO = Path(__file__).resolve().parents[1]
 TINY_LIBRARY = REPO / "tests" / "modelica"  # holds LibrarySuiteTiny/
@@ -36,76 +35,6 @@ def shared_available() -> bool:
 
 
 needs_shared = pytest.mark.skipif(not shared_available(), reason="no shared Modelica libraries (set DIPC_SHARED)")
-
-
-# --- the tube, against csv-compare's definition worked by hand -------------------------------
-
-def test_tube_jump_is_widened_in_time_by_the_tube_width():
-    # a unit step at t = 0.5 on [0, 1]: dx = 2e-3 * 1 s, dy = 2e-3 * 1
-    ref_t, ref_y = [0, 0.5, 0.5, 1], [0, 0, 1, 1]
-    assert tube_size(ref_t, ref_y) == pytest.approx((2e-3, 2e-3))
-    t = np.arange(0, 1.00001, 0.0005)
-    late_within = signal_in_tube(ref_t, ref_y, t, (t >= 0.5015).astype(float))  # 1.5 ms late < dx
-    assert late_within == (True, None, 0.0)
-    late_beyond = signal_in_tube(ref_t, ref_y, t, (t >= 0.503).astype(float))  # 3 ms late > dx
-    assert not late_beyond.ok
-    # first sample past 0.5 + dx still at 0, where the whole window has r = 1: lower = 1 - dy
-    assert late_beyond.first_violation_time == pytest.approx(0.5025)
-    assert late_beyond.worst_deviation == pytest.approx(1 - 2e-3)
-
-
-def test_tube_at_a_kink_spans_the_window_extremes():
-    # r = |t - 0.5| on [0, 1]: range 0.5, so dy = 1e-3; dx = 2e-3. At the kink the window
-    # [0.498, 0.502] holds r from 0 to 0.002: the tube is [-0.001, 0.003] there, where a tube in
-    # value alone would end at 0.001
-    ref_t = np.linspace(0, 1, 101)
-    ref_y = np.abs(ref_t - 0.5)
-    lower, upper = tube_bounds(ref_t, ref_y, [0.5])
-    assert (lower[0], upper[0]) == pytest.approx((-1e-3, 3e-3))
-    assert signal_in_tube(ref_t, ref_y, [0.5], [0.0029]).ok
-    above = signal_in_tube(ref_t, ref_y, [0.5], [0.0031])
-    assert not above.ok and above.worst_deviation == pytest.approx(1e-4)
-    assert signal_in_tube(ref_t, ref_y, [0.5], [-0.0009]).ok
-    assert not signal_in_tube(ref_t, ref_y, [0.5], [-0.0011]).ok
-
-
-def test_tube_of_a_constant_uses_its_magnitude_then_the_floor():
-    t = np.linspace(0, 1, 11)
-    two = np.full_like(t, 2.0)  # range 0: dy = 2e-3 * |2|
-    assert tube_size(t, two)[1] == pytest.approx(4e-3)
-    assert signal_in_tube(t, two, t, two + 3.9e-3).ok
-    assert not signal_in_tube(t, two, t, two + 4.1e-3).ok
-    zero = np.zeros_like(t)  # range and magnitude 0: the absolute floor
-    assert tube_size(t, zero)[1] == TUBE_Y_MIN
-    assert signal_in_tube(t, zero, t, zero + 1e-12).ok  # round-off
-    assert not signal_in_tube(t, zero, t, zero + 1e-6).ok
-
-
-def test_tube_bounds_agree_with_a_dense_sampling_of_the_window():
-    # the window extremes by brute force: the polyline sampled every 1e-6 s inside the window;
-    # it can miss an extreme by at most |slope| * 1e-6
-    rng = np.random.default_rng(7)
-    ref_t = np.sort(rng.uniform(0, 1, 60))
-    ref_y = rng.normal(size=60)
-    dx, dy = tube_size(ref_t, ref_y)
-    steepest = np.max(np.abs(np.diff(ref_y) / np.diff(ref_t)))
-    times = rng.uniform(ref_t[0], ref_t[-1], 40)
-    lower, upper = tube_bounds(ref_t, ref_y, times)
-    for time_k, low, high in zip(times, lower, upper):
-        s = np.arange(max(time_k - dx, ref_t[0]), min(time_k + dx, ref_t[-1]), 1e-6)
-        dense = np.interp(s, ref_t, ref_y)
-        assert dense.max() + dy <= high + 1e-12 and high - (dense.max() + dy) <= steepest * 1e-6 + 1e-12
-        assert low <= dense.min() - dy + 1e-12 and (dense.min() - dy) - low <= steepest * 1e-6 + 1e-12
-
-
-def test_tube_judges_nan_and_ignores_samples_past_the_reference():
-    t = np.linspace(0, 1, 11)
-    y = t.copy()
-    assert signal_in_tube(t, t, np.append(t, 5.0), np.append(y, 99.0)).ok  # t = 5 is past the tube
-    with_nan = y.copy()
-    with_nan[3] = np.nan
-    verdict = signal_in_tube(t, t, t, with_nan)
-    assert not verdict.ok and verdict.first_violation_time == pytest.approx(0.3) and verdict.worst_deviation == math.inf
 
 
 # --- unpacking ------------------------------------------------------------------------------
@@ -314,7 +243,7 @@ def test_msl_reference_in_its_own_tube_and_a_shifted_copy_out(name):
     assert all(c.in_tube for c in msl.compare_signals(reference, exact, example.signals, 2))
     # every signal moved up by twice its tube height: out of the tube, by at most one tube height
     # (the upper edge is at least r + dy; more where the window holds larger values)
-    shifted = run_of(t, {s: reference[s].to_numpy() + 2 * tube_size(t, reference[s].to_numpy())[1]
+    shifted = run_of(t, {s: reference[s].to_numpy() + 2 * csv_compare.tube(t, reference[s].to_numpy()).half_height
                          for s in example.signals})
     comparisons = msl.compare_signals(reference, shifted, example.signals, 2)
     assert not any(c.in_tube for c in comparisons)

@@ -23,11 +23,11 @@ from pathlib import Path
 import numpy as np
 import pandas
 
+from .. import csv_compare
 from . import libraries
 from .building import BuildOutcome, build_isolated, host_folder
 from .isolation import Failure, failure_of, run_isolated
 from .simulation import SimulationRun, simulate_to_stop_time
-from .tube import signal_in_tube, tube_size
 
 #: The issue's targets (issue 24, items 3 and 7).
 TARGET_IN_TUBE = 30
@@ -135,10 +135,9 @@ def compare_signals(reference: pandas.DataFrame, run: SimulationRun, signals: li
                                                 note="the FMU has no variable of this name"))
             continue
         ref_y = reference[name].to_numpy(dtype=float)
-        verdict = signal_in_tube(ref_t, ref_y, run.time, run.signals[name])
-        _, half_height = tube_size(ref_t, ref_y)
-        comparisons.append(SignalComparison(name, fmi_version, verdict.ok, verdict.first_violation_time,
-                                            verdict.worst_deviation, verdict.worst_deviation / half_height))
+        verdict = csv_compare.compare_signal(name, ref_t, ref_y, run.time, run.signals[name])
+        comparisons.append(SignalComparison(name, fmi_version, bool(verdict.passed), verdict.first_violation_time,
+                                            verdict.max_violation, verdict.max_violation / verdict.half_height))
     return comparisons
 
 
@@ -274,17 +273,17 @@ def summarise(results: list[ExampleResult], build_seconds: float, whole_failure:
         "target_in_tube": TARGET_IN_TUBE,
         "target_build_seconds_per_example": TARGET_SECONDS_PER_EXAMPLE,
         "build_options": build_options,
-        "front_end": front_end_description(),
+        "front_end": front_end_description(build_options),
         "machine": f"{platform.machine()}, {platform.python_implementation()} {platform.python_version()}",
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
     }
 
 
-def front_end_description() -> str:
-    """The generation tool string of ``fmu.build`` (names the front end and CasADi)."""
+def front_end_description(build_options: dict) -> str:
+    """The generation tool of the front end ``build_options`` choose (its version and CasADi's)."""
     from fmu import build
 
-    return getattr(build, "GENERATION_TOOL", "unknown")
+    return build.GENERATION_TOOLS[build_options.get("front_end", "pymoca")]
 
 
 def result_as_dict(result: ExampleResult) -> dict:
