@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Iterable
 
+from validation.audit_account import NOT_AUDITED, document_element
 from validation.records import CheckRecord, Verdict
 
 FMU_CONSEQUENCE = ("no FMU result: the FMUs are compiled from the Modelica model, not from "
@@ -24,14 +25,19 @@ SHORT_LIST = 3
 
 
 def _place(record: CheckRecord) -> str:
-    """``"line 116 C[0]"``: where a derivation element is, as the audit names consequences."""
+    """``"line 116 C[1]"``: where a derivation element is, numbered as the document numbers it."""
     line = record.extra.get("line")
-    return f"line {line} {record.element}" if line is not None else f"{record.stage} {record.element}"
+    element = document_element(record.element)
+    return f"line {line} {element}" if line is not None else f"{record.stage} {element}"
+
+
+def _elements(count: int) -> str:
+    return f"{count} later element{'' if count == 1 else 's'}"
 
 
 def _by_line(places: list[str]) -> list[str]:
-    """``["line 116 M[0][0]", "line 116 G[0]", "line 128 M[0][0]"]`` as
-    ``["line 116 (M[0][0], G[0])", "line 128 M[0][0]"]``."""
+    """``["line 116 M[1][1]", "line 116 G[1]", "line 128 M[1][1]"]`` as
+    ``["line 116 (M[1][1], G[1])", "line 128 M[1][1]"]``."""
     grouped: dict[str, list[str]] = {}
     for place in places:
         words = place.split(" ", 2 if place.startswith("line ") else 1)
@@ -50,7 +56,7 @@ class Finding:
         The audit record.
     affected : list of str
         Later printed elements wrong because of it, as the audit traced them
-        (``extra["consequences"]``, e.g. ``"line 116 C[0]"``).
+        (``extra["consequences"]``), numbered as the document numbers them (``"line 116 C[1]"``).
     not_affected : list of str
         Later printed elements derived from it, or from the same lines, that are right.
     """
@@ -63,6 +69,16 @@ class Finding:
     def kind(self) -> str:
         """The audit's finding: ``erratum``, ``consequence``, ``not printed``, ``not audited``."""
         return str(self.record.extra.get("finding") or self.record.verdict.value)
+
+    @property
+    def element(self) -> str:
+        """The element as the document numbers it (1-based matrix and vector indices)."""
+        return document_element(self.record.element)
+
+    @property
+    def anchor(self) -> str:
+        """The id of the finding's detail in the HTML report, which its short consequence links to."""
+        return f"finding-{self.record.extra.get('line', self.record.stage)}-{self.element}".replace(" ", "-")
 
     @property
     def source(self) -> dict:
@@ -79,9 +95,9 @@ class Finding:
         if of:
             parts.append(f"a consequence of the erratum on line {', '.join(map(str, of))}, not a mistake of its own")
         if self.affected:
-            parts.append("later results wrong because of it: " + ", ".join(self.affected))
+            parts.append(f"affects {_elements(len(self.affected))}, wrong because of it: " + ", ".join(self.affected))
         if self.not_affected:
-            parts.append("later results derived from it that are right (not affected): "
+            parts.append(f"{_elements(len(self.not_affected))} derived from it are right (not affected): "
                          + ", ".join(_by_line(self.not_affected)))
         if not self.affected and not self.not_affected and not of:
             parts.append("no later printed result is derived from it")
@@ -100,17 +116,17 @@ class Finding:
         if of:
             parts.append(f"follows from line {', '.join(map(str, of))}")
         if self.affected:
-            parts.append(f"makes wrong: {listed(self.affected)}")
+            parts.append(f"affects {_elements(len(self.affected))}: {listed(self.affected)}")
         if self.not_affected:
             lines = _by_line(self.not_affected)
-            parts.append(f"right although derived from it: {len(self.not_affected)} element"
-                         f"{'s' if len(self.not_affected) > 1 else ''} on {len(lines)} line{'s' if len(lines) > 1 else ''}")
+            parts.append(f"{_elements(len(self.not_affected))} on {len(lines)} line{'s' if len(lines) > 1 else ''} "
+                         "derived from it are right")
         return "; ".join(parts + ["FMUs not affected"])
 
     def to_json(self) -> dict:
         """The finding as summary.json gives it."""
         record = self.record
-        return {"line": record.extra.get("line"), "element": record.element, "finding": self.kind,
+        return {"line": record.extra.get("line"), "element": self.element, "finding": self.kind,
                 "verdict": record.verdict.value, "printed": record.measured, "correct": record.expected,
                 "difference": record.message, "source_text": record.extra.get("source_text", ""),
                 "consequence_of": record.extra.get("consequence_of", []), "affects": self.affected,
@@ -131,7 +147,9 @@ def _derived_from(line, audit: list[CheckRecord]) -> list[CheckRecord]:
 
 
 def derivation_findings(records: Iterable[CheckRecord]) -> list[Finding]:
-    """The findings among the derivation-audit records (``fmu_check=False``), in their order.
+    """The findings among the derivation-audit records (``fmu_check=False``), in their order:
+    the elements that disagree or print no value; not the structural lines (not a checkable
+    claim), which :func:`validation.audit_account.derivation_counts` counts apart.
 
     Parameters
     ----------
@@ -145,11 +163,11 @@ def derivation_findings(records: Iterable[CheckRecord]) -> list[Finding]:
     audit = [r for r in records if not r.fmu_check]
     findings = []
     for record in audit:
-        if record.verdict is Verdict.PASS:
+        if record.verdict is Verdict.PASS or record.extra.get("finding") == NOT_AUDITED:
             continue
         line = record.extra.get("line")
         derived = _derived_from(line, audit) if line is not None else []
-        affected = [str(place) for place in record.extra.get("consequences") or ()]
+        affected = [document_element(str(place)) for place in record.extra.get("consequences") or ()]
         derived_ids = {id(r) for r in derived}
         right = [r for r in audit if r.verdict is Verdict.PASS and
                  (id(r) in derived_ids or line in (r.extra.get("does_not_follow_from") or ()))]

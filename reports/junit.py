@@ -16,6 +16,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from collections import Counter
 
+from validation.audit_account import derivation_counts, derivation_counts_text
 from validation.records import CheckRecord, Verdict
 
 from .findings import derivation_findings
@@ -80,9 +81,10 @@ def _fmu_suite(name: str, prefix: str, records: list[CheckRecord], properties: d
 def _audit_suite(records: list[CheckRecord]) -> ET.Element:
     findings = {id(f.record): f for f in derivation_findings(records)}
     suite = ET.Element("testsuite", name=AUDIT_SUITE, tests=str(len(records)), failures="0", errors="0")
-    _properties(suite, {"affects_verdict": "false",
-                        "disagreeing": sum(r.verdict is Verdict.FAIL for r in records),
-                        "not_checkable": sum(r.verdict is Verdict.ERROR for r in records)})
+    counts = derivation_counts(records)
+    _properties(suite, {"affects_verdict": "false", **{name: counts[name] for name in
+                        ("agreeing", "disagreeing", "errata", "consequences", "not_printed", "not_checkable")},
+                        "in_words": derivation_counts_text(counts)})
     for record, case_name in zip(records, _unique_names(records)):
         case = ET.SubElement(suite, "testcase", classname=f"derivation.{record.stage}", name=case_name)
         finding = findings.get(id(record))

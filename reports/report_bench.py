@@ -16,7 +16,9 @@ Figures, all measured in one run on this machine (ratios, not absolute times, ar
   the 1,000-scenario one, and whose report.html opens in headless Chromium (``--dump-dom``, the
   page's script run to the end) in under 3 s, against an empty page as the browser's own floor,
   with the time the appendix is drawn read inside the page;
-- the demo campaign (validation/campaigns/default.toml) gives a PDF of at most 15 pages.
+- the demo campaign (validation/campaigns/default.toml) gives a PDF of at most 15 pages, and
+  its report takes at most 3 s and 0.2x the demo campaign's run (the median of 3 reports,
+  printed with min and max).
 
 Writes ``DIR/report.json`` and ``DIR/report.txt``.
 """
@@ -27,6 +29,7 @@ import json
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -52,6 +55,9 @@ PDF_PAGE_LIMIT, DEMO_PDF_PAGE_LIMIT = 40, 15
 OPEN_LIMIT_SECONDS = 3.0
 MEMORY_GROWTH_TARGET = 1.25
 COPIES = 10  # 1,000 scenarios x 10 = the 10,000-scenario report
+#: The demo's report: wall time target [s] and ratio to the demo campaign's run, both judged
+#: on the median of the repeats.
+DEMO_REPORT_SECONDS, DEMO_REPORT_OVER_CAMPAIGN, DEMO_REPORT_REPEATS = 3.0, 0.2, 3
 MEMORY_SAMPLE_SECONDS = 0.2
 
 SWEEP = """
@@ -188,13 +194,53 @@ def chromium_open(page: Path, profile: Path) -> tuple[float, float | None]:
     return seconds, float(drawn.group(1)) / 1000 if drawn else None
 
 
+def spread(values: list[float]) -> dict:
+    """Min, median and max of repeated measurements: a figure with its spread."""
+    ordered = sorted(values)
+    return {"min": ordered[0], "median": statistics.median(ordered), "max": ordered[-1], "repeats": len(ordered)}
+
+
+def spread_text(figure: dict, unit: str = " s") -> str:
+    """``median unit (min .. max, n runs)``."""
+    return (f"{figure['median']:.2f}{unit} (min {figure['min']:.2f}, max {figure['max']:.2f}, "
+            f"{figure['repeats']} runs)")
+
+
+def demo_figures(demo: Path) -> dict:
+    """The demo campaign (its FMUs those `dipc build` wrote: the campaign file names build/fmus)
+    run once, then its report written :data:`DEMO_REPORT_REPEATS` times: the report's wall time
+    with its spread, against the campaign's and the :data:`DEMO_REPORT_SECONDS` target."""
+    shutil.rmtree(demo, ignore_errors=True)
+    started = time.perf_counter()
+    run_campaign(load_campaign(DEMO_CAMPAIGN), demo, workers=2, progress=False)
+    campaign_seconds = time.perf_counter() - started
+    reports = []
+    for _ in range(DEMO_REPORT_REPEATS):
+        started = time.perf_counter()
+        build_report(demo)
+        reports.append(time.perf_counter() - started)
+    report = spread(reports)
+    return {"campaign_seconds": campaign_seconds, "report_seconds": report,
+            "report_over_campaign": report["median"] / campaign_seconds,
+            "pdf_pages": _pdf_pages(demo / "report.pdf")}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m reports.report_bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for report.json and report.txt")
     parser.add_argument("--fmus", type=Path, default=Path("build/fmus"), help="FMU folder (dipc build --out)")
     parser.add_argument("--side", type=int, default=10, help="values per swept axis (side^3 scenarios)")
+    parser.add_argument("--demo-only", action="store_true",
+                        help="measure only the demo campaign and its report (minutes less; writes report-demo.*)")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.demo_only:
+        with tempfile.TemporaryDirectory(prefix="dipc-report-bench-") as folder:
+            demo = demo_figures(Path(folder) / "demo")
+        write_figures(args.out, "report-demo", {"cpu_count": os.cpu_count(), "demo": demo},
+                      f"demo campaign {demo['campaign_seconds']:.1f} s; its report {spread_text(demo['report_seconds'])}:"
+                      f" {demo['report_over_campaign']:.2f}x the campaign (median); report.pdf {demo['pdf_pages']} pages")
+        return 0
     plant = find_plant_fmu(args.fmus, "InvertedDoublePendulum").resolve()
     controller = next(p for p in build_controllers(args.fmus, args.fmus) if p.stem == "LqrController").resolve()
     figures: dict = {"cpu_count": os.cpu_count()}
@@ -227,14 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         opened = [chromium_open(folder / "large" / "report.html", folder / f"large-{k}") for k in range(3)]
         figures["chromium_large_seconds"], figures["chromium_large_drawn_seconds"] = min(opened)
 
-        started = time.perf_counter()
-        # The demo's FMUs are those `dipc build` wrote (the campaign file names build/fmus).
-        demo = folder / "demo"
-        shutil.rmtree(demo, ignore_errors=True)
-        run_campaign(load_campaign(DEMO_CAMPAIGN), demo, workers=2, progress=False)
-        build_report(demo)
-        figures["demo_seconds"] = time.perf_counter() - started
-        figures["demo_pdf_pages"] = _pdf_pages(demo / "report.pdf")
+        figures["demo"] = demo_figures(folder / "demo")
         figures["inline_records_limit"] = campaign_runner.INLINE_RECORDS
 
     small, large = figures["report"], figures["large_report"]
@@ -250,7 +289,10 @@ def main(argv: list[str] | None = None) -> int:
             figures["chromium_large_seconds"] - figures["chromium_empty_seconds"] < OPEN_LIMIT_SECONDS,
         "Dask gives the same records": figures["dask_same_records"],
         "runner memory flat": figures["campaign"]["rss_growth"] <= MEMORY_GROWTH_TARGET,
-        "demo PDF <= 15 pages": figures["demo_pdf_pages"] <= DEMO_PDF_PAGE_LIMIT,
+        "demo PDF <= 15 pages": figures["demo"]["pdf_pages"] <= DEMO_PDF_PAGE_LIMIT,
+        f"demo report <= {DEMO_REPORT_SECONDS:g} s": figures["demo"]["report_seconds"]["median"] <= DEMO_REPORT_SECONDS,
+        f"demo report <= {DEMO_REPORT_OVER_CAMPAIGN:g}x its campaign":
+            figures["demo"]["report_over_campaign"] <= DEMO_REPORT_OVER_CAMPAIGN,
     }
     figures["targets"] = checks
     mib = 2 ** 20
@@ -270,7 +312,9 @@ def main(argv: list[str] | None = None) -> int:
         f"{large['html_bytes'] / mib:.2f} MiB, report.pdf {large['pdf_pages']} pages; headless Chromium opens it in "
         f"{figures['chromium_large_seconds']:.2f} s, its appendix drawn {figures['chromium_large_drawn_seconds']:.2f} s "
         f"after the navigation started (an empty page: {figures['chromium_empty_seconds']:.2f} s)",
-        f"  demo campaign and report {figures['demo_seconds']:.1f} s, report.pdf {figures['demo_pdf_pages']} pages",
+        f"  demo campaign {figures['demo']['campaign_seconds']:.1f} s; its report "
+        f"{spread_text(figures['demo']['report_seconds'])}: {figures['demo']['report_over_campaign']:.2f}x the "
+        f"campaign (median); report.pdf {figures['demo']['pdf_pages']} pages",
         "  targets: " + "; ".join(f"{name}: {'met' if met else 'NOT met'}" for name, met in checks.items()),
     ]
     write_figures(args.out, "report", figures, "\n".join(lines))

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import Iterable
 
+from validation.audit_account import derivation_counts, derivation_counts_text
 from validation.records import CheckRecord, Verdict, fmu_failures
 
 from .findings import derivation_findings as findings_of
@@ -89,15 +90,16 @@ def summary(records: list[CheckRecord], files: dict[str, str], fmus: dict[str, F
             "path": path, "model": info.model if info else None,
             "fmi_version": info.fmi_version if info else None, "sha256": info.sha256 if info else None,
             "verdict": overall_verdict(group), **verdict_counts(group)}
-    counts = verdict_counts(audit)
+    counts = derivation_counts(audit)
     return {
         "verdict": overall_verdict(records),
         "verdict_rule": VERDICT_RULE,
         "fmu_checks": {"verdict": overall_verdict(records), "total": len(checks), **verdict_counts(checks),
                        "by_stage": stage_counts(checks), "by_fmu": by_fmu},
         "derivation_findings": {
-            "affects_verdict": False, "elements_audited": len(audit), "agreeing": counts["pass"],
-            "disagreeing": counts["fail"], "not_checkable": counts["error"],
+            "affects_verdict": False, "elements_audited": len(audit),
+            **{name: count for name, count in counts.items() if name != "audited"},
+            "in_words": derivation_counts_text(counts) if audit else "",
             "findings": [finding.to_json() for finding in findings_of(audit)]},
         "files": files,
     }

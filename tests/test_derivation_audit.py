@@ -20,7 +20,7 @@ import sympy as sp
 
 from reports.cli import main
 from reports.render import build_report
-from validation import audit, truth
+from validation import audit, audit_account, truth
 from validation.campaign import CampaignError, load_campaign
 from validation.campaign_runner import execute_scenario
 from validation.derivation_claims import (DEFAULT_MAP, DerivationMapError, Element, NotAudited, derivation_elements,
@@ -154,7 +154,7 @@ def test_each_actual_mistake_counts_once(records):
     assert failing == ERRATA | set(CONSEQUENCES)
     erratum_108 = next(r for r in records if (r.extra["line"], r.element) == (108, "F_rearranged"))
     assert erratum_108.extra["consequences"] == ["line 116 C[0]"]
-    counts = audit.finding_counts(records)
+    counts = audit_account.finding_counts(records)
     assert (counts["erratum"], counts["consequence"], counts["not printed"], counts["not audited"]) == (4, 2, 1, 1)
     # the identity and zero blocks of the three printed A (27 entries each) and the first three
     # rows of the two printed B are fixed by the choice of state: not counted as agreeing
@@ -437,6 +437,23 @@ def stubbed_fmu(tmp_path, monkeypatch) -> Path:
     monkeypatch.setattr("fmu.archive.check_fmu", lambda path: None)
     monkeypatch.setattr("validation.fmu_checks.run_fmu_checks", checks)
     return fmu
+
+
+def test_the_command_the_report_junit_and_the_summary_tell_the_same_counts(tmp_path, stubbed_fmu, capsys):
+    """One account of the committed document everywhere: its errata and consequences (above),
+    the rank printed without its value, and line 97 (MΘ̈ = C + G + T) a structural line."""
+    out = tmp_path / "out"
+    assert main(["validate", "--fmu", str(stubbed_fmu), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    build_report(out)
+    told = (f"{len(ERRATA) + len(CONSEQUENCES)} disagreeing ({len(ERRATA)} errata, {len(CONSEQUENCES)} consequences "
+            "of them), 1 printed without its value, 1 structural line (not a checkable claim)")
+    summary = json.loads((out / "summary.json").read_text())["derivation_findings"]
+    assert summary["in_words"].endswith(told) and summary["in_words"] in printed
+    assert html.escape(summary["in_words"]) in (out / "report.html").read_text()
+    assert f'name="in_words" value="{html.escape(summary["in_words"])}"' in (out / "junit.xml").read_text()
+    audited = summary["agreeing"] + summary["disagreeing"] + summary["not_printed"] + summary["not_checkable"]
+    assert audited == summary["elements_audited"]
 
 
 def test_dipc_validate_audits_the_given_derivation(tmp_path, stubbed_fmu, capsys):

@@ -239,9 +239,17 @@ def test_audit_findings_do_not_fail_the_verdict(passing_report, audit_records):
     findings = summary["derivation_findings"]
     assert findings["affects_verdict"] is False
     assert findings["disagreeing"] == sum(r.verdict is Verdict.FAIL for r in audit_records)
-    assert findings["not_checkable"] == sum(r.verdict is Verdict.ERROR for r in audit_records)
-    assert [(f["line"], f["element"], f["finding"]) for f in findings["findings"]] == [
-        (r.extra["line"], r.element, r.extra["finding"]) for r in audit_records if r.verdict is not Verdict.PASS]
+    # a structural line (line 97, MΘ̈ = C + G + T) is no checkable claim: counted apart, no finding
+    structural = [r for r in audit_records if r.extra["finding"] == "not audited"]
+    assert findings["not_checkable"] == len(structural) == 1 and structural[0].extra["line"] == 97
+    assert findings["not_printed"] == 1 and findings["agreeing"] + findings["disagreeing"] + 2 == len(audit_records)
+    assert findings["in_words"].endswith("1 structural line (not a checkable claim)")
+    listed = [(f["line"], f["element"], f["finding"]) for f in findings["findings"]]
+    assert (97, structural[0].element, "not audited") not in listed and len(listed) == findings["disagreeing"] + 1
+    # the document's matrices count from 1: the audit's invM_G[1][2] and A[4][2] as printed
+    assert {(134, "invM_G[2][3]", "erratum"), (138, "A[5][3]", "consequence"), (116, "C[1]", "consequence")} <= set(listed)
+    erratum_134 = next(f for f in findings["findings"] if f["line"] == 134)
+    assert erratum_134["affects"] == ["line 138 A[5][3]"]
     # No count of failures outside the FMU block, where it could be read as the verdict's.
     assert not {"by_verdict", "total"} & summary.keys()
 
@@ -381,7 +389,10 @@ def test_junit_findings_never_fail(passing_report, failing_report, audit_records
     audit = suites[AUDIT_SUITE]
     assert audit.tests == len(audit_records)
     assert audit.failures == audit.errors == 0 and all(case.is_passed for case in audit)
-    findings = [r for r in audit_records if r.verdict is not Verdict.PASS]
+    # the structural line (not a checkable claim) is counted, not carried as a finding
+    findings = [r for r in audit_records if r.verdict is not Verdict.PASS and r.extra["finding"] != "not audited"]
+    assert ET.parse(passing_report[0] / "junit.xml").getroot().find(
+        f"./testsuite[@name='{AUDIT_SUITE}']/properties/property[@name='not_checkable']").get("value") == "1"
     # junitparser reads no properties of a test case: those are read with ElementTree.
     cases = ET.parse(passing_report[0] / "junit.xml").getroot().findall(
         f"./testsuite[@name='{AUDIT_SUITE}']/testcase")
@@ -555,18 +566,20 @@ def test_pdf_page_one_is_the_summary(passing_report, audit_records, tmp_path):
     assert "2026-12-13T18:00:00+00:00" in first
     assert "Findings about the hand derivation" in first
     for record in audit_records:
-        if record.verdict is not Verdict.PASS:
-            assert record.element in first
+        if record.verdict is not Verdict.PASS and record.extra["finding"] != "not audited":
+            # numbered as the document's matrices, from 1 (the audit's C[0] is printed C[1])
+            assert re.sub(r"\[(\d+)\]", lambda m: f"[{int(m.group(1)) + 1}]", record.element) in first
     # In content-stream order each table cell's text is contiguous, only wrapped.
     squeezed = re.sub(r"\s+", "", _pdf_text(pdf, "-raw"))
     for record in audit_records:
         if record.verdict is not Verdict.PASS:
             assert re.sub(r"\s+", "", value_text(record.measured)) in squeezed
             assert re.sub(r"\s+", "", value_text(record.expected)) in squeezed
-    # Figures stay vector graphics: the PDF holds no raster image.
+    # Figures are the HTML's images, drawn once: as many raster images in the PDF.
     images = subprocess.run(["pdfimages", "-list", str(pdf)], check=True, text=True,
                             capture_output=True, timeout=60).stdout.splitlines()
-    assert images[2:] == []
+    drawn = [row.split() for row in images[2:] if row.split()[2] == "image"]
+    assert len(drawn) == (passing_report[0] / "report.html").read_text().count('<img src="data:image/png') > 0
 
 
 @needs_poppler

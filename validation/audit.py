@@ -55,7 +55,6 @@ How elements are compared
 """
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -71,9 +70,11 @@ from validation.derivation_claims import (CLAIM_READINGS, PLACEHOLDERS, Element,
                                           derivation_elements, load_map, map_path_for, printed_symbols)
 from validation.derivation_document import (DEFAULT_DOCUMENT, Document, PartialDerivative, TimeDerivative,
                                             read_document)
+# the findings' names and counts live apart: the report reads them without loading sympy
+from validation.audit_account import (AGREES, CHECK_NAME, CONSEQUENCE, ERRATUM, NOT_AUDITED, NOT_PRINTED, RESTATES,
+                                      STATE_DEFINITION)
 from validation.records import CheckRecord, Verdict
 
-CHECK_NAME = "audit"
 RANDOM_POINTS = 200
 RANDOM_SEED = 20261213
 RELATIVE_TOLERANCE = 1e-9
@@ -81,8 +82,6 @@ EXACT_RULE = "exact: difference reduces to 0 modulo sin^2 + cos^2 = 1"
 NUMERIC_RULE = (f"relative {RELATIVE_TOLERANCE:g} at {RANDOM_POINTS} seeded random states "
                 "(symbolic reduction not applicable)")
 FULL_RANK = 6
-ERRATUM, CONSEQUENCE, AGREES, RESTATES = "erratum", "consequence", "agrees", "restates"
-STATE_DEFINITION, NOT_PRINTED, NOT_AUDITED = "state definition", "not printed", "not audited"
 
 
 class _NoPredecessor(LookupError):
@@ -1006,15 +1005,6 @@ def audit_derivation(path: Path | str | None = None, *, text: str | None = None,
     document = read_document(path, text)
     derivation_map = load_map(map_path if map_path is not None else map_path_for(path))
     return audit_elements(derivation_elements(document, derivation_map), document)
-
-
-def finding_counts(records: Iterable[CheckRecord]) -> dict[str, int]:
-    """How many printed elements are errata, consequences, agreeing, restated, fixed by the state
-    definition, not printed, not audited (each printed element counted once, each actual mistake
-    once; restatements and the identity and zero blocks of A and B do not pad the agreeing)."""
-    counts = Counter(record.extra.get("finding", "") for record in records if record.name == CHECK_NAME)
-    return {finding: counts[finding] for finding in (ERRATUM, CONSEQUENCE, AGREES, RESTATES, STATE_DEFINITION,
-                                                      NOT_PRINTED, NOT_AUDITED)}
 
 
 @dataclass(frozen=True)

@@ -122,7 +122,8 @@ def _summary_line(label: str, records: list[CheckRecord]) -> str:
 def run_validate(args: argparse.Namespace) -> int:
     """Run the audit and the FMU checks, write the results, print a summary; see the module docstring."""
     from fmu.archive import FmuFileError, check_fmu
-    from validation.audit import audit_derivation, finding_counts
+    from validation.audit import audit_derivation
+    from validation.audit_account import derivation_counts, derivation_counts_text
     from validation.derivation_claims import DerivationMapError
     from validation.derivation_document import DEFAULT_DOCUMENT, DerivationSyntaxError
     from validation.fmu_checks import run_fmu_checks
@@ -163,9 +164,8 @@ def run_validate(args: argparse.Namespace) -> int:
     trajectory_folder = args.out / "trajectories"
     trajectory_folder.mkdir(parents=True, exist_ok=True)
 
-    findings = finding_counts(audit_records)
-    print(_summary_line(f"hand derivation audit of {derivation} (findings do not fail the FMUs)", audit_records)
-          + f"; {findings['erratum']} errata, {findings['consequence']} consequences of them")
+    print(f"hand derivation audit of {derivation} (findings do not fail the FMUs): "
+          f"{derivation_counts_text(derivation_counts(audit_records))}")
     records, trajectories = list(audit_records), {}
     for fmu_path in fmus:
         result = run_fmu_checks(fmu_path, name_map=name_map, configuration=args.configuration, derivation=derivation)
