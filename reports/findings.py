@@ -1,7 +1,8 @@
 """Findings about the hand derivation, each with its consequence for the later printed results.
 
-A finding is an audited element that disagrees with the truth (FAIL) or could not be checked
-(ERROR). The audit (:mod:`validation.audit`) tells for each element its line in the document
+A finding is an audited element that disagrees with the truth (FAIL) or is printed without its
+value (ERROR); a structural line (not a checkable claim) is counted, not listed. Elements are
+named as the document numbers them (from 1). The audit (:mod:`validation.audit`) tells for each element its line in the document
 (``extra["line"]``, ``extra["source_text"]``), what it is (``extra["finding"]``: an erratum, or a
 consequence of one), the lines it is derived from (``extra["follows_from"]``) and, for an
 erratum, the later elements that are wrong because of it (``extra["consequences"]``): what the
