@@ -16,6 +16,7 @@ import os
 from dataclasses import dataclass
 
 import matplotlib
+import matplotlib.ticker
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
@@ -500,25 +501,55 @@ def _metric_value(point: SweepPoint, key: str) -> float:
 def _mark_failing(axes, x: float, y: float, point: SweepPoint, panel: int) -> None:
     # One text per failing scenario, its gid kept as RenderedFigure.marks: the report can be
     # checked for exactly which scenarios are marked.
-    axes.text(x, y, "×", ha="center", va="center", fontsize=9, color="black", fontweight="bold",
+    axes.text(x, y, "×", ha="center", va="center", fontsize=9, color=FAILING_COLOUR, fontweight="bold",
               gid=f"failing-{point.scenario_id}-{panel}")
 
 
+def not_computed_reason(key: str, points: list[SweepPoint]) -> str | None:
+    """Why a metric's panel would be empty (no scenario has a value), or None: said in the panel,
+    not left as a blank axis."""
+    if key == "failing" or any(np.isfinite(_metric_value(p, key)) for p in points):
+        return None
+    return "not computed: no scenario settled" if key == "settling_time" else "not computed for these scenarios"
+
+
+def _say_not_computed(axes, reason: str) -> None:
+    axes.text(0.5, 0.5, reason, transform=axes.transAxes, ha="center", va="center", fontsize=7, color="#555555",
+              gid="not-computed")
+    axes.set_xticks([])
+    axes.set_yticks([])
+
+
+def metric_scale(key: str, points: list[SweepPoint]) -> dict:
+    """The colour scale of one metric over all ``points`` (every controller of a group, so that
+    their heat maps compare by eye): ``vmin``/``vmax``, or a log ``norm`` for values spanning
+    more than two decades."""
+    if key == "failing":
+        return {"vmin": 0, "vmax": 1}
+    values = np.array([_metric_value(p, key) for p in points])
+    finite = values[np.isfinite(values)]
+    if not finite.size:
+        return {}
+    if finite.min() > 0 and finite.max() > 100 * finite.min():
+        return {"norm": matplotlib.colors.LogNorm(finite.min(), finite.max())}
+    return {"vmin": float(finite.min()), "vmax": float(finite.max())}
+
+
+def tick_format() -> matplotlib.ticker.Formatter:
+    """Colour-bar and axis tick labels: three significant digits and no offset (an offset such as
+    "1e-5" written above the bar collides with its title, and "0.0" on every tick says nothing).
+    A new one per axis: a formatter belongs to the axis it is set on."""
+    return matplotlib.ticker.StrMethodFormatter("{x:.3g}")
+
+
 def _heat_map(axes, points: list[SweepPoint], x_name: str, y_name: str, key: str, panel: int,
-              x_values: list, y_values: list, units: dict):
+              x_values: list, y_values: list, units: dict, scale: dict):
     grid = np.full((len(y_values), len(x_values)), np.nan)
     for point in points:
         grid[y_values.index(point.values[y_name]), x_values.index(point.values[x_name])] = _metric_value(point, key)
     colours = (matplotlib.colors.ListedColormap(["#1a7f37", FAILING_COLOUR]) if key == "failing"
                else matplotlib.colormaps["viridis"].copy())
     colours.set_bad("#dddddd")  # no value: the run did not settle, or no such scenario
-    finite = grid[np.isfinite(grid)]
-    if key == "failing":
-        scale = {"vmin": 0, "vmax": 1}
-    elif finite.size and finite.min() > 0 and finite.max() > 100 * finite.min():
-        scale = {"norm": matplotlib.colors.LogNorm(finite.min(), finite.max())}  # values over decades
-    else:
-        scale = {}
     mesh = axes.pcolormesh(np.arange(len(x_values) + 1) - 0.5, np.arange(len(y_values) + 1) - 0.5,
                            np.ma.masked_invalid(grid), cmap=colours, **scale)
     for point in points:
@@ -532,6 +563,29 @@ def _heat_map(axes, points: list[SweepPoint], x_name: str, y_name: str, key: str
     return mesh
 
 
+def _sweep_lines(axes, points: list[SweepPoint], facets: list[str], name: str, key: str, panel: int) -> None:
+    """One swept value: a line per facet of the metric against it; the verdict as pass/fail
+    levels; every failing scenario marked in red; a non-negative metric's axis from 0, so a
+    0.3 % difference does not fill the panel."""
+    for facet in facets:
+        members = sorted((p for p in points if p.facet == facet), key=lambda p: p.values[name])
+        x = [p.values[name] for p in members]
+        y = [_metric_value(p, key) for p in members]
+        (line,) = axes.plot(x, y, "-", linewidth=1, label=facet or None)
+        axes.scatter(x, y, s=9, zorder=3, color=[FAILING_COLOUR if p.failing else line.get_color() for p in members])
+        for p, value in zip(members, y):
+            if p.failing:
+                _mark_failing(axes, p.values[name], value, p, panel)
+    if key == "failing":
+        axes.set_yticks([0, 1], ["pass", "fail"])
+        axes.set_ylim(-0.3, 1.3)
+    else:
+        values = np.array([_metric_value(p, key) for p in points])
+        if np.isfinite(values).any() and np.nanmin(values) >= 0:
+            axes.set_ylim(bottom=0, top=1.1 * np.nanmax(values) or 1.0)
+        axes.yaxis.set_major_formatter(tick_format())
+
+
 def sweep_figure(title: str, points: list[SweepPoint], axes_names: list[str], metrics: list[tuple],
                  units: dict | None = None) -> Figure:
     """A sweep's metrics against its swept values, failing scenarios marked with a cross.
@@ -539,7 +593,9 @@ def sweep_figure(title: str, points: list[SweepPoint], axes_names: list[str], me
     One swept value: a line per facet (plant and controller) against it, one panel per metric.
     Two: a heat map per metric (a row per facet). More: small multiples of heat maps over the
     first two, one per combination of the others (at most :data:`MAX_SWEEP_PANELS`), coloured by
-    the first metric after the verdict. A cell without a value (never settled) is grey.
+    the first metric after the verdict. A cell without a value (never settled) is grey; a panel
+    without any value says why ("not computed: ..."). Each metric has one colour scale over all
+    facets (:func:`metric_scale`), so the controllers of a group compare by eye.
 
     Parameters
     ----------
@@ -558,17 +614,13 @@ def sweep_figure(title: str, points: list[SweepPoint], axes_names: list[str], me
         name = axes_names[0]
         figure, panels = _panel_grid(len(metrics), title, share_x=False)
         for panel, (axes, (key, label, unit)) in enumerate(zip(panels, metrics)):
-            for facet in facets:
-                members = sorted((p for p in points if p.facet == facet), key=lambda p: p.values[name])
-                x = [p.values[name] for p in members]
-                axes.plot(x, [_metric_value(p, key) for p in members], "o-", markersize=3, linewidth=1,
-                          label=facet or None)
-                for p in members:
-                    if p.failing:
-                        _mark_failing(axes, p.values[name], _metric_value(p, key) if key != "failing" else 1.0,
-                                      p, panel)
+            axes.set_title(axis_label(label, unit), fontsize=8)
+            reason = not_computed_reason(key, points)
+            if reason:
+                _say_not_computed(axes, reason)
+                continue
+            _sweep_lines(axes, points, facets, name, key, panel)
             axes.set_xlabel(axis_label(name, units.get(name, "")), fontsize=7)
-            axes.set_ylabel(axis_label(label, unit), fontsize=7)
             axes.tick_params(labelsize=7)
             axes.grid(True, linewidth=0.3)
         if any(facets):
@@ -593,10 +645,15 @@ def sweep_figure(title: str, points: list[SweepPoint], axes_names: list[str], me
     figure, panels = _panel_grid(len(shown), title + (f" (first {MAX_SWEEP_PANELS} of {len(layout)} panels)"
                                                       if len(layout) > MAX_SWEEP_PANELS else ""),
                                  share_x=False, panel_height=2.3)
+    scales = {key: metric_scale(key, points) for _, key, _, _, _ in shown}  # one per metric, over every facet
     for panel, (axes, (facet, key, label, unit, members)) in enumerate(zip(panels, shown)):
-        mesh = _heat_map(axes, members, x_name, y_name, key, panel, x_values, y_values, units)
         axes.set_title(f"{facet}: {axis_label(label, unit)}" if facet else axis_label(label, unit), fontsize=8)
+        reason = not_computed_reason(key, members)
+        if reason:
+            _say_not_computed(axes, reason)
+            continue
+        mesh = _heat_map(axes, members, x_name, y_name, key, panel, x_values, y_values, units, scales[key])
         if key != "failing":
-            colourbar = figure.colorbar(mesh, ax=axes, fraction=0.08, pad=0.02)
+            colourbar = figure.colorbar(mesh, ax=axes, fraction=0.08, pad=0.02, format=tick_format())
             colourbar.ax.tick_params(labelsize=6)
     return figure

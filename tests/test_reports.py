@@ -19,6 +19,8 @@ import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
 
+import matplotlib.collections
+import matplotlib.colors
 import matplotlib.text
 import numpy as np
 import pandas as pd
@@ -715,3 +717,51 @@ def test_the_closed_loop_force_is_the_controllers_and_the_impulse_an_event():
     assert "disturbance-1" in figures.render_png(figure).marks  # the event's line
     assert "disturbance 0.5 N·s" in texts(figure) and "F_controller" in texts(figure)
     assert figures.disturbance_events(frame.drop(columns="controller.F")) == []  # nothing to tell apart
+
+
+def _sweep_points(facets=("lqr",), failing_from=0.3, settles=True) -> list:
+    """A 1-D sweep over theta1(0) (0.1 .. 0.5 rad): failing from ``failing_from`` on, peak force
+    rising from 499.5 N by 0.1 N a step (a 0.3 % spread), settling time 2 s unless never."""
+    points = []
+    for offset, facet in enumerate(facets):
+        for k, value in enumerate((0.1, 0.2, 0.3, 0.4, 0.5)):
+            points.append(figures.SweepPoint(f"{offset:04x}{k:012x}", {"theta1(0)": value}, facet, value >= failing_from,
+                                             {"peak_force": 499.5 + 0.1 * k + offset,
+                                              "settling_time": 2.0 if settles else None}))
+    return points
+
+
+def test_a_one_dimensional_sweep_is_drawn_as_lines_with_its_failures_in_red():
+    points = _sweep_points()
+    metrics = [m for m in figures.SWEEP_METRICS if m[0] in ("failing", "peak_force")]
+    figure = figures.sweep_figure("upright", points, ["theta1(0)"], metrics)
+    verdict, force = figure.axes[:2]
+    levels = verdict.collections[0].get_offsets()[:, 1]
+    assert levels.tolist() == [0, 0, 1, 1, 1] and [t.get_text() for t in verdict.get_yticklabels()] == ["pass", "fail"]
+    reds = [tuple(c) for c in verdict.collections[0].get_facecolors()]
+    red = matplotlib.colors.to_rgba(figures.FAILING_COLOUR)
+    assert [c == red for c in reds] == [False, False, True, True, True]
+    assert sorted(figures.render_png(figure).marks) == sorted(
+        f"failing-{p.scenario_id}-{panel}" for p in points if p.failing for panel in (0, 1))
+    assert force.get_ylim()[0] == 0  # 499.5 .. 499.9 N from zero: the 0.1 % steps look as small as they are
+
+
+def test_an_empty_metric_panel_says_it_was_not_computed():
+    metrics = [m for m in figures.SWEEP_METRICS if m[0] in ("failing", "settling_time")]
+    figure = figures.sweep_figure("large angles", _sweep_points(settles=False), ["theta1(0)"], metrics)
+    assert "not computed: no scenario settled" in texts(figure.axes[1]) and not figure.axes[1].lines
+
+
+def test_the_heat_maps_of_a_groups_controllers_share_one_colour_scale_with_readable_ticks():
+    points = [figures.SweepPoint(f"{k:016x}", {"m2": m2, "l2": l2}, facet, False, {"peak_force": base + m2 * l2})
+              for k, (facet, base, m2, l2) in enumerate((facet, base, m2, l2) for facet, base in (("lqr", 10.0),
+                                                        ("pole", 30.0)) for m2 in (0.5, 1.0) for l2 in (0.6, 1.4))]
+    metric = [m for m in figures.SWEEP_METRICS if m[0] == "peak_force"]
+    figure = figures.sweep_figure("masses", points, ["m2", "l2"], metric)
+    meshes = [c for axes in figure.axes for c in axes.collections if isinstance(c, matplotlib.collections.QuadMesh)]
+    # the heat maps and their colour bars: both controllers' min and max
+    assert len(meshes) == 4 and {mesh.get_clim() for mesh in meshes} == {(10.3, 31.4)}
+    figures.render_png(figure)  # ticks are labelled when drawn
+    colour_bar = figure.axes[-1]
+    labels = [t.get_text() for t in colour_bar.get_yticklabels() if t.get_text()]
+    assert len(set(labels)) == len(labels) > 1 and not colour_bar.yaxis.get_offset_text().get_text()
