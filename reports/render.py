@@ -380,6 +380,9 @@ def _campaign_name(results: Results) -> str:
     return "dipc validate"
 
 
+#: Eigenvalue tables (one per parameter set) on the first screen; the others fold into a section
+#: below the sweeps, which would otherwise start screens down.
+FIRST_SCREEN_EIGENVALUE_TABLES = 2
 #: The context entries holding figures: a list of ReportFigure each, or one (step_size_figure).
 FIGURE_ENTRIES = ("sweep_figures", "trajectory_figures", "energy_figures", "eigenvalue_figures",
                   "closed_loop_figures", "filmstrips", "step_size_figure")
@@ -411,7 +414,8 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
         "fmus": [(info, info.path in checked) for info in fmus.values()],
         "matrix": check_matrix(results.records, fmus),
         "findings": derivation_findings(results.records),
-        "eigenvalue_tables": eigen_tables,
+        "eigenvalue_tables_shown": eigen_tables[:FIRST_SCREEN_EIGENVALUE_TABLES],
+        "eigenvalue_tables_folded": eigen_tables[FIRST_SCREEN_EIGENVALUE_TABLES:],
         "trajectory_errors": worst_trajectory_errors(results.records, fmus),
         "metric_rows": metric_rows(results.scenarios),
         "metric_columns": [{"key": key, "label": METRIC_LABELS[key], "unit": unit, "definition": METRIC_DEFINITIONS[key]}

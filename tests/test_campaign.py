@@ -335,6 +335,7 @@ initial = { theta1 = [0.05, 0.3] }
     build_report(out)
     html = (out / "report.html").read_text()
     sweeps = html[html.index('<section id="sweeps">'):html.index("</section>", html.index('<section id="sweeps">'))]
+    assert html.index('<section id="sweeps">') < html.index('id="fmus"')  # on the first screen, below the verdict
     marks = " ".join(re.findall(r'data-marks="([^"]*)"', sweeps))  # the gids each sweep figure drew
     marked = set(re.findall(r'\bfailing-([0-9a-f]{16})-\d+\b', marks))
     stored = {s.id: load_stored(out, s) for s in campaign.scenarios}

@@ -765,3 +765,20 @@ def test_the_heat_maps_of_a_groups_controllers_share_one_colour_scale_with_reada
     colour_bar = figure.axes[-1]
     labels = [t.get_text() for t in colour_bar.get_yticklabels() if t.get_text()]
     assert len(set(labels)) == len(labels) > 1 and not colour_bar.yaxis.get_offset_text().get_text()
+
+
+def test_more_than_two_parameter_sets_fold_their_eigenvalue_tables_below(tmp_path):
+    """Four parameter sets: the first screen keeps two tables and says where the others are."""
+    data = write_results_dir(tmp_path, optional_sections=False)
+    extra = [CheckRecord("eigenvalues", "fmu:eigenvalues", f"eig[{k}] vs truth", truth_value, fmu_value,
+                         "|re|, |im| of the difference <= 1e-05 1/s", Verdict.PASS,
+                         scenario=f"parameters(m2={m2})", extra={"fmu": fmu_path(FMU_STEMS[0])}).to_json()
+             for m2 in (1.5, 2.0, 2.5) for k, (truth_value, fmu_value) in enumerate(EIGENVALUES)]
+    (tmp_path / "results.json").write_text(json.dumps({**data, "records": data["records"] + extra}))
+    assert dipc_report(tmp_path) == 0
+    html = (tmp_path / "report.html").read_text()
+    first = html[html.index('<div id="eigenvalue-table"'):html.index('<div id="fmus"')]
+    assert first.count('<table class="eigenvalues">') == 2
+    assert "2 more parameter sets" in first and 'href="#eigenvalues-all"' in first
+    folded = html[html.index('<section id="eigenvalues-all">'):]
+    assert folded[:folded.index("</section>")].count("<caption>") == 4
