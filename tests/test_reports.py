@@ -782,3 +782,18 @@ def test_more_than_two_parameter_sets_fold_their_eigenvalue_tables_below(tmp_pat
     assert "2 more parameter sets" in first and 'href="#eigenvalues-all"' in first
     folded = html[html.index('<section id="eigenvalues-all">'):]
     assert folded[:folded.index("</section>")].count("<caption>") == 4
+
+
+@needs_poppler
+@pytest.mark.parametrize("which", ["passing", "failing"])
+def test_no_pdf_page_holds_only_its_footer_or_the_tool_versions(passing_report, failing_report, which):
+    pdf = (passing_report if which == "passing" else failing_report)[0] / "report.pdf"
+    pages = _pdf_text(pdf, "-layout").split("\f")[:-1]
+    footer = re.compile(r"dipc-suite validation report\s+page \d+ of \d+")
+    images = subprocess.run(["pdfimages", "-list", str(pdf)], check=True, text=True, capture_output=True,
+                            timeout=60).stdout.splitlines()[2:]
+    pages_with_images = {int(row.split()[0]) for row in images}
+    for number, text in enumerate(pages, start=1):
+        assert footer.sub("", text).strip() or number in pages_with_images, f"page {number} holds only its footer"
+    provenance = next(text for text in pages if "Provenance" in text)
+    assert "Tool versions" in provenance
