@@ -220,6 +220,19 @@ def format_table(figures: dict) -> str:
     return "\n".join(lines)
 
 
+def spread(values: list[float]) -> dict:
+    """A repeated measurement as a benchmark prints it: ``min``, ``median`` and ``max`` over its
+    ``repeats`` (the median is the figure; other load on the machine widens the spread)."""
+    ordered = sorted(values)
+    return {"min": ordered[0], "median": float(np.median(ordered)), "max": ordered[-1], "repeats": len(ordered)}
+
+
+def spread_text(figure: dict, scale: float = 1.0, unit: str = " s", digits: int = 2) -> str:
+    """``"0.64 s (0.61 .. 0.70)"``: a :func:`spread` figure, its median first, times ``scale``."""
+    return (f"{figure['median'] * scale:.{digits}f}{unit} ({figure['min'] * scale:.{digits}f} .. "
+            f"{figure['max'] * scale:.{digits}f})")
+
+
 def measure_and_write(program: str, measure: Callable[[], dict], format_table: Callable[[dict], str],
                       folder: Path, name: str) -> int:
     """The tail of a co-simulation benchmark's command line: run ``measure``, then write its

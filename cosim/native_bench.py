@@ -2,7 +2,7 @@
 
 The suite's plant (FMI 2.0 Co-Simulation) with the native LQR controller
 (``DIPC.Controllers.LqrController``, gains designed for the plant), 10 s at 1 ms, in one
-process, cases interleaved, the fastest of ``--repeats`` counting:
+process, cases interleaved, each figure the median of ``--repeats`` with its min and max:
 
 - ``native_loop``: :class:`cosim.master.CoSimulation` running its loop in C (stepping only);
 - ``fmi_floor``: the two FMUs' own calls (get, set, doStep: the master's calls) made bare from
@@ -10,11 +10,15 @@ process, cases interleaved, the fastest of ``--repeats`` counting:
 - ``python_loop``: the same pair through the master's Python loop;
 - ``python_lqr``: the master's Python loop with the Python LQR controller FMU (pythonfmu);
 - ``libcosim``: OSP libcosim (libcosimpy) on the same pair, Jacobi (its fixed-step algorithm),
-  in a child process (native code that may crash), its ``simulate_until`` alone timed;
+  in a child process (native code that may crash) running :mod:`cosim.libcosim_run`, its
+  ``simulate_until`` alone timed;
 
 the writing of the native run's recording as CSV and as Parquet against its stepping; then, as
-whole processes, ``dipc simulate`` of a 60 s native closed loop writing CSV against a
-Python script driving libcosim through the same 60 s and writing the same signals as CSV.
+whole processes doing the same work, ``dipc simulate`` of a 60 s native closed loop against
+:mod:`cosim.libcosim_run` through the same 60 s: both record the same 7 signals (:data:`RECORDED`)
+at every step (libcosim's observer keeps every sample) and write them as CSV, each process
+importing only its own side (libcosim's script: libcosimpy and the standard library); the
+whole wall time, the stepping alone and the rest (start-up, loading, writing) apart.
 
 Ratios (targets): ``native_loop / fmi_floor`` <= 1.5; ``libcosim / native_loop`` >= 5;
 ``dipc simulate`` whole run < libcosim's whole run. Writes ``DIR/native.json`` and
@@ -25,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -35,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from . import native_loop
-from .bench import measure_and_write
+from .bench import measure_and_write, spread, spread_text
 from .config import Component, Scenario, SystemConfig
 from .controllers import find_plant_fmu
 from .controllers.native import NATIVE_SUBFOLDER, build_native_controllers, native_design, native_start_values
@@ -47,7 +52,10 @@ STATES = ("x", "theta1", "theta2", "v", "omega1", "omega2")
 PLANT_START = {"theta1": 0.1}
 TARGET_FLOOR_RATIO = 1.5  # native loop / FMI floor at most
 TARGET_LIBCOSIM_SPEED_UP = 5.0  # libcosim / native loop at least
-NANOSECONDS = 1_000_000_000  # libcosim's time unit
+#: What both sides of the whole-run comparison record, every step, and write as CSV: the plant's
+#: states and the force (dipc simulate records every output by default; --record narrows it).
+RECORDED = tuple(f"plant.{s}" for s in STATES) + ("controller.F",)
+LIBCOSIM_SCRIPT = Path(__file__).resolve().with_name("libcosim_run.py")
 
 
 def controller_start_values(controller: Path, plant: Path) -> dict[str, float]:
@@ -108,88 +116,54 @@ def time_fmi_floor(system: SystemConfig, scenario: Scenario) -> float:
 
 
 def libcosim_request(plant: Path, controller: Path, stop_time: float, out_csv: Path | None) -> dict:
+    """The pair for :mod:`cosim.libcosim_run`; with ``out_csv``, :data:`RECORDED` kept in full and written there."""
     connections = [[f"plant.{s}", f"controller.{s}"] for s in STATES] + [["controller.F", "plant.F"]]
     return {"step": STEP_SIZE, "stop": stop_time, "connections": connections, "csv": str(out_csv) if out_csv else None,
-            "components": {"controller": {"fmu": str(controller), "start": controller_start_values(controller, plant)},
+            "record": list(RECORDED), "components": {"controller": {"fmu": str(controller), "start": controller_start_values(controller, plant)},
                            "plant": {"fmu": str(plant), "start": PLANT_START}}}
 
 
-def run_libcosim(request: dict) -> dict:
-    """Run ``request`` in libcosim (in this process): seconds of ``simulate_until``; with
-    ``csv``, the plant's states and the force recorded at every step and written there."""
-    from fmpy import read_model_description
-    from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    log_output_level(CosimLogLevel.WARNING)
-    execution = CosimExecution.from_step_size(step_size=int(round(request["step"] * NANOSECONDS)))
-    indices, references = {}, {}
-    for name, component in request["components"].items():
-        indices[name] = execution.add_local_slave(CosimLocalSlave(fmu_path=component["fmu"], instance_name=name))
-        references[name] = {v.name: v.valueReference for v in read_model_description(component["fmu"]).modelVariables}
-        for variable, value in component["start"].items():
-            execution.real_initial_value(indices[name], references[name][variable], float(value))
-
-    def signal(name: str) -> tuple[int, int]:
-        component, variable = name.split(".", 1)
-        return indices[component], references[component][variable]
-
-    for source, target in request["connections"]:
-        execution.connect_real_variables(*signal(source), *signal(target))
-    recorded = [f"plant.{s}" for s in STATES] + ["controller.F"]
-    observer = None
-    if request["csv"]:
-        observer = CosimObserver.create_time_series()
-        execution.add_observer(observer)
-        for name in recorded:
-            observer.start_time_series(*signal(name), CosimVariableType.REAL)
-    start = time.perf_counter()
-    if not execution.simulate_until(target_time=int(round(request["stop"] * NANOSECONDS))):
-        raise RuntimeError(f"libcosim stopped: {execution.status()}")
-    seconds = time.perf_counter() - start
-    if observer is not None:
-        import pandas as pd
-
-        samples = int(round(request["stop"] / request["step"])) + 1
-        columns = {}
-        for name in recorded:
-            times, _, values = observer.time_series_real_samples(*signal(name), from_step=0, sample_count=samples)
-            columns["time"] = [t / NANOSECONDS for t in times]
-            columns[name] = list(values)
-        pd.DataFrame(columns).to_csv(request["csv"], index=False)
-    return {"simulate_seconds": seconds}
-
-
 def libcosim_in_child(request: dict) -> tuple[dict, float]:
-    """Run ``request`` in a child process; its figures and the child's whole wall time (s)."""
+    """Run ``request`` in a child process running :data:`LIBCOSIM_SCRIPT` as a file (it imports
+    libcosimpy and the standard library only); its phases' seconds and the child's whole wall
+    time (s)."""
     with tempfile.TemporaryDirectory() as folder:
         request_path, result_path = Path(folder) / "request.json", Path(folder) / "result.json"
         request_path.write_text(json.dumps(request))
         start = time.perf_counter()
-        completed = subprocess.run([sys.executable, "-m", "cosim.native_bench", "--libcosim", str(request_path),
-                                    str(result_path)], capture_output=True, text=True, env=_child_environment())
+        completed = subprocess.run([sys.executable, str(LIBCOSIM_SCRIPT), str(request_path), str(result_path)],
+                                   capture_output=True, text=True)
         wall = time.perf_counter() - start
         if completed.returncode != 0:
             raise RuntimeError(f"libcosim failed (exit {completed.returncode}): {completed.stderr[-1500:]}")
         return json.loads(result_path.read_text()), wall
 
 
-def time_dipc_simulate(plant: Path, controller: Path, out_csv: Path) -> float:
-    """Wall time (s) of ``dipc simulate`` of the 60 s native closed loop, as a user runs it."""
+def time_dipc_simulate(plant: Path, controller: Path, out_csv: Path) -> tuple[float, float]:
+    """Wall time (s) of ``dipc simulate`` of the 60 s native closed loop, as a user runs it,
+    recording :data:`RECORDED` as libcosim's side does; and its stepping's, as it prints it."""
     settings = [f"--set=plant.{k}={v!r}" for k, v in PLANT_START.items()]
     settings += [f"--set=controller.{k}={v!r}" for k, v in controller_start_values(controller, plant).items()]
     command = [sys.executable, "-m", "reports.cli", "simulate", "--plant", str(plant), "--controller",
                str(controller), *settings, "--stop", str(WHOLE_RUN_STOP_TIME), "--step", str(STEP_SIZE),
-               "--out", str(out_csv)]
+               *(f"--record={signal}" for signal in RECORDED), "--out", str(out_csv)]
     start = time.perf_counter()
     completed = subprocess.run(command, capture_output=True, text=True, env=_child_environment())
     wall = time.perf_counter() - start
     if completed.returncode != 0:
         raise RuntimeError(f"dipc simulate failed (exit {completed.returncode}): {completed.stderr[-1500:]}")
-    return wall
+    stepping = re.search(r"steps\) in ([0-9.]+) s wall time", completed.stdout)
+    if stepping is None:
+        raise RuntimeError(f"dipc simulate printed no wall time: {completed.stdout[-500:]}")
+    return wall, float(stepping.group(1))
+
+
+def _csv_shape(path: Path) -> dict:
+    """Rows and columns of a written CSV: what each side of the whole run wrote."""
+    with path.open() as file:
+        header = file.readline().strip().split(",")
+        rows = sum(1 for _ in file)
+    return {"rows": rows, "columns": header}
 
 
 def _child_environment() -> dict[str, str]:
@@ -208,7 +182,7 @@ def run_benchmark(plant: Path, controller: Path, python_controller: Path | None,
              "fmi_floor": lambda: time_fmi_floor(native_pair, scenario),
              "python_loop": lambda: time_loop(native_pair, scenario, native=False),
              "libcosim": lambda: libcosim_in_child(libcosim_request(plant, controller, STOP_TIME, None))[0][
-                 "simulate_seconds"]}
+                 "simulate"]}
     if python_controller is not None:
         python_pair = SystemConfig((Component("controller", python_controller), plant_component))
         cases["python_lqr"] = lambda: time_loop(python_pair, scenario, native=False)
@@ -219,15 +193,28 @@ def run_benchmark(plant: Path, controller: Path, python_controller: Path | None,
             seconds[name].append(case())
         for suffix, taken in time_writing(native_pair, scenario).items():
             writing[suffix].append(taken)
-    per_step = {name: min(runs) / scenario.step_count * 1e6 for name, runs in seconds.items()}
-    writing_seconds = {suffix: min(runs) for suffix, runs in writing.items()}
+    per_step_spread = {name: spread([taken / scenario.step_count * 1e6 for taken in runs])
+                       for name, runs in seconds.items()}
+    per_step = {name: figure["median"] for name, figure in per_step_spread.items()}
+    writing_spread = {suffix: spread(runs) for suffix, runs in writing.items()}
+    writing_seconds = {suffix: figure["median"] for suffix, figure in writing_spread.items()}
     with tempfile.TemporaryDirectory() as folder:
         whole = {"dipc_simulate": [], "libcosim": []}
+        stepping = {"dipc_simulate": [], "libcosim": []}
         for _ in range(repeats):
-            whole["dipc_simulate"].append(time_dipc_simulate(plant, controller, Path(folder) / "dipc.csv"))
-            whole["libcosim"].append(libcosim_in_child(libcosim_request(
-                plant, controller, WHOLE_RUN_STOP_TIME, Path(folder) / "libcosim.csv"))[1])
-    whole_seconds = {name: min(runs) for name, runs in whole.items()}
+            wall, stepped = time_dipc_simulate(plant, controller, Path(folder) / "dipc.csv")
+            whole["dipc_simulate"].append(wall)
+            stepping["dipc_simulate"].append(stepped)
+            phases, wall = libcosim_in_child(libcosim_request(plant, controller, WHOLE_RUN_STOP_TIME,
+                                                              Path(folder) / "libcosim.csv"))
+            whole["libcosim"].append(wall)
+            stepping["libcosim"].append(phases["simulate"])
+        written = {name: _csv_shape(Path(folder) / f"{stem}.csv")
+                   for name, stem in (("dipc_simulate", "dipc"), ("libcosim", "libcosim"))}
+    whole_spread = {name: spread(runs) for name, runs in whole.items()}
+    # start-up, loading and writing: the whole process but its stepping, run by run
+    outside_stepping = {name: spread([w - s for w, s in zip(whole[name], stepping[name])]) for name in whole}
+    whole_seconds = {name: figure["median"] for name, figure in whole_spread.items()}
     ratios = {"native_over_floor": per_step["native_loop"] / per_step["fmi_floor"],
               "libcosim_over_native": per_step["libcosim"] / per_step["native_loop"],
               "python_loop_over_native": per_step["python_loop"] / per_step["native_loop"],
@@ -237,7 +224,10 @@ def run_benchmark(plant: Path, controller: Path, python_controller: Path | None,
     return {"stop_time_s": STOP_TIME, "step_size_s": STEP_SIZE, "steps": scenario.step_count, "repeats": repeats,
             "whole_run_stop_time_s": WHOLE_RUN_STOP_TIME, "plant": str(plant), "controller": str(controller),
             "load_average": os.getloadavg(), "microseconds_per_step": per_step,
-            "whole_run_seconds": whole_seconds, "ratios": ratios, "writing_seconds": writing_seconds,
+            "microseconds_per_step_spread": per_step_spread, "whole_run_seconds": whole_seconds,
+            "whole_run_spread": whole_spread, "whole_run_stepping_spread": {n: spread(r) for n, r in stepping.items()},
+            "whole_run_outside_stepping_spread": outside_stepping, "whole_run_written": written,
+            "ratios": ratios, "writing_seconds": writing_seconds, "writing_spread": writing_spread,
             "writing_over_native_stepping": {suffix: taken / (per_step["native_loop"] * scenario.step_count * 1e-6)
                                              for suffix, taken in writing_seconds.items()},
             "targets_met": {"floor": ratios["native_over_floor"] <= TARGET_FLOOR_RATIO,
@@ -246,14 +236,16 @@ def run_benchmark(plant: Path, controller: Path, python_controller: Path | None,
 
 
 def format_table(figures: dict) -> str:
-    """A short text table of :func:`run_benchmark` figures."""
+    """A short text table of :func:`run_benchmark` figures: each the median of the repeats, with
+    its min .. max."""
     ratios, met = figures["ratios"], figures["targets_met"]
     verdict = {True: "met", False: "NOT met"}
     lines = [f"native loop benchmark: plant + native LQR, {figures['stop_time_s']:g} s at "
-             f"{figures['step_size_s'] * 1e3:g} ms ({figures['steps']} steps), best of {figures['repeats']}; "
-             f"load average {figures['load_average'][0]:.2f}",
-             f"{'case':<16}{'us/step':>10}"]
-    lines += [f"{name:<16}{value:>10.3f}" for name, value in figures["microseconds_per_step"].items()]
+             f"{figures['step_size_s'] * 1e3:g} ms ({figures['steps']} steps), median (min .. max) of "
+             f"{figures['repeats']}; load average {figures['load_average'][0]:.2f}",
+             f"{'case':<16}{'us/step':>28}"]
+    lines += [f"{name:<16}{spread_text(value, unit='', digits=3):>28}"
+              for name, value in figures["microseconds_per_step_spread"].items()]
     lines.append(f"native loop / FMI floor = {ratios['native_over_floor']:.3f} (target <= {TARGET_FLOOR_RATIO}: "
                  f"{verdict[met['floor']]})")
     lines.append(f"libcosim / native loop = {ratios['libcosim_over_native']:.2f} (target >= "
@@ -261,13 +253,21 @@ def format_table(figures: dict) -> str:
     lines.append(f"python loop / native loop = {ratios['python_loop_over_native']:.2f}"
                  + (f"; python LQR / native loop = {ratios['python_lqr_over_native']:.2f}"
                     if "python_lqr_over_native" in ratios else ""))
-    writing, over = figures["writing_seconds"], figures["writing_over_native_stepping"]
+    writing, over = figures["writing_spread"], figures["writing_over_native_stepping"]
     lines.append("writing the run (" + ", ".join(
-        f"{suffix} {writing[suffix] * 1e3:.1f} ms, {over[suffix]:.2f}x its native stepping" for suffix in writing)
-        + ")")
-    whole = figures["whole_run_seconds"]
-    lines.append(f"whole {figures['whole_run_stop_time_s']:g} s run writing CSV: dipc simulate {whole['dipc_simulate']:.2f} s, "
-                 f"libcosim from a Python script {whole['libcosim']:.2f} s (dipc faster: {verdict[met['whole_run']]})")
+        f"{suffix} {spread_text(writing[suffix], 1e3, ' ms', 1)}, {over[suffix]:.2f}x its native stepping"
+        for suffix in writing) + ")")
+    whole, stepping, rest = (figures["whole_run_spread"], figures["whole_run_stepping_spread"],
+                             figures["whole_run_outside_stepping_spread"])
+    written = figures["whole_run_written"]
+    lines.append(f"whole {figures['whole_run_stop_time_s']:g} s run, each process recording the same "
+                 f"{len(written['dipc_simulate']['columns']) - 1} signals and writing CSV "
+                 f"(dipc {written['dipc_simulate']['rows']} rows, libcosim {written['libcosim']['rows']}):")
+    for name, label in (("dipc_simulate", "dipc simulate"), ("libcosim", "libcosim script")):
+        lines.append(f"  {label:<16} whole {spread_text(whole[name])}; stepping {spread_text(stepping[name])}; "
+                     f"start-up, loading and writing {spread_text(rest[name])}")
+    lines.append(f"  dipc simulate / libcosim whole run = {ratios['dipc_simulate_over_libcosim_whole_run']:.2f} "
+                 f"(dipc faster: {verdict[met['whole_run']]})")
     return "\n".join(lines)
 
 
@@ -277,12 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help="folder for native.json and native.txt")
     parser.add_argument("--fmus", type=Path, default=Path("build/fmus"), help="FMU folder (dipc build --out)")
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--libcosim", nargs=2, type=Path, metavar=("REQUEST", "RESULT"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.libcosim:  # the child process of libcosim_in_child
-        request_path, result_path = args.libcosim
-        result_path.write_text(json.dumps(run_libcosim(json.loads(request_path.read_text()))))
-        return 0
     if args.out is None:
         parser.error("--out is required")
 

@@ -29,7 +29,6 @@ import json
 import os
 import re
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -39,6 +38,7 @@ from pathlib import Path
 
 import psutil
 
+from cosim.bench import spread, spread_text
 from cosim.controllers import build_controllers, find_plant_fmu
 from fmu.files import write_figures
 from validation import campaign_runner
@@ -194,18 +194,6 @@ def chromium_open(page: Path, profile: Path) -> tuple[float, float | None]:
     return seconds, float(drawn.group(1)) / 1000 if drawn else None
 
 
-def spread(values: list[float]) -> dict:
-    """Min, median and max of repeated measurements: a figure with its spread."""
-    ordered = sorted(values)
-    return {"min": ordered[0], "median": statistics.median(ordered), "max": ordered[-1], "repeats": len(ordered)}
-
-
-def spread_text(figure: dict, unit: str = " s") -> str:
-    """``median unit (min .. max, n runs)``."""
-    return (f"{figure['median']:.2f}{unit} (min {figure['min']:.2f}, max {figure['max']:.2f}, "
-            f"{figure['repeats']} runs)")
-
-
 def demo_figures(demo: Path) -> dict:
     """The demo campaign (its FMUs those `dipc build` wrote: the campaign file names build/fmus)
     run once, then its report written :data:`DEMO_REPORT_REPEATS` times: the report's wall time
@@ -225,6 +213,13 @@ def demo_figures(demo: Path) -> dict:
             "pdf_pages": _pdf_pages(demo / "report.pdf")}
 
 
+def demo_text(demo: dict) -> str:
+    """The line of :func:`demo_figures`."""
+    return (f"demo campaign {demo['campaign_seconds']:.1f} s; its report {spread_text(demo['report_seconds'])} "
+            f"(median, min .. max of {demo['report_seconds']['repeats']}): {demo['report_over_campaign']:.2f}x the "
+            f"campaign; report.pdf {demo['pdf_pages']} pages")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m reports.report_bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for report.json and report.txt")
@@ -237,9 +232,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.demo_only:
         with tempfile.TemporaryDirectory(prefix="dipc-report-bench-") as folder:
             demo = demo_figures(Path(folder) / "demo")
-        write_figures(args.out, "report-demo", {"cpu_count": os.cpu_count(), "demo": demo},
-                      f"demo campaign {demo['campaign_seconds']:.1f} s; its report {spread_text(demo['report_seconds'])}:"
-                      f" {demo['report_over_campaign']:.2f}x the campaign (median); report.pdf {demo['pdf_pages']} pages")
+        write_figures(args.out, "report-demo", {"cpu_count": os.cpu_count(), "load_average": os.getloadavg(),
+                                                "demo": demo}, demo_text(demo))
         return 0
     plant = find_plant_fmu(args.fmus, "InvertedDoublePendulum").resolve()
     controller = next(p for p in build_controllers(args.fmus, args.fmus) if p.stem == "LqrController").resolve()
@@ -312,9 +306,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{large['html_bytes'] / mib:.2f} MiB, report.pdf {large['pdf_pages']} pages; headless Chromium opens it in "
         f"{figures['chromium_large_seconds']:.2f} s, its appendix drawn {figures['chromium_large_drawn_seconds']:.2f} s "
         f"after the navigation started (an empty page: {figures['chromium_empty_seconds']:.2f} s)",
-        f"  demo campaign {figures['demo']['campaign_seconds']:.1f} s; its report "
-        f"{spread_text(figures['demo']['report_seconds'])}: {figures['demo']['report_over_campaign']:.2f}x the "
-        f"campaign (median); report.pdf {figures['demo']['pdf_pages']} pages",
+        "  " + demo_text(figures["demo"]),
         "  targets: " + "; ".join(f"{name}: {'met' if met else 'NOT met'}" for name, met in checks.items()),
     ]
     write_figures(args.out, "report", figures, "\n".join(lines))
