@@ -40,9 +40,10 @@ CART_WIDTH, CART_HEIGHT = 0.4, 0.2
 INVERTED_UP, GANTRY_UP = 1, -1
 #: Raster resolution of the report's figures: sharp on screen and in print at the page's width.
 FIGURE_DPI = 110
-#: From this many figures on, they are rendered in worker processes (one per core); fewer are
-#: not worth the workers' start-up.
-PARALLEL_FIGURES = 6
+#: From this many figures on, they are rendered in worker processes (one per core). Measured on
+#: the demo's 17 figures (2 cores, load ~3): 3.9 s drawn in this process, 5.5 s in 2 workers,
+#: which receive each figure pickled and draw their first with cold font caches.
+PARALLEL_FIGURES = 32
 
 
 @dataclass(frozen=True)
