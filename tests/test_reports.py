@@ -797,3 +797,13 @@ def test_no_pdf_page_holds_only_its_footer_or_the_tool_versions(passing_report, 
         assert footer.sub("", text).strip() or number in pages_with_images, f"page {number} holds only its footer"
     provenance = next(text for text in pages if "Provenance" in text)
     assert "Tool versions" in provenance
+
+
+def test_dipc_report_tells_each_long_stage_as_it_begins(tmp_path, capsys):
+    write_results_dir(tmp_path, optional_sections=False)
+    assert dipc_report(tmp_path) == 0
+    printed = capsys.readouterr()
+    stages = [line for line in printed.err.splitlines() if line.startswith("dipc report: ")]
+    assert stages == ["dipc report: reading results.json and drawing the figures ...",
+                      "dipc report: report.html and junit.xml written; writing report.pdf ..."]
+    assert (tmp_path / "report.html").exists() and "verdict: " in printed.out
