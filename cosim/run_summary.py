@@ -124,32 +124,31 @@ def summary_lines(frame: pd.DataFrame | Recording, signals: RunSignals, wall_sec
     return lines
 
 
-def plot_run(frame: pd.DataFrame | Recording, signals: RunSignals, path: Path) -> Path:
-    """Plot the states (one axis each) and the driven inputs (one axis) against time into
-    ``path`` (.png, .svg or .pdf, by its suffix); return the path."""
-    import matplotlib
-
-    matplotlib.use("Agg")  # files only, never a window
-    matplotlib.rcParams["svg.fonttype"] = "none"  # SVG labels stay text: searchable, selectable
-    import matplotlib.pyplot as plt
-
-    from fmu.files import write_atomically
+def run_figure(frame: pd.DataFrame | Recording, signals: RunSignals):
+    """The figure of a run: the states (one axis each) and the driven inputs (one axis) against
+    time. Each y label is the short signal name and unit (a label as long as the panel is high
+    runs into the next one); a longer name (``plant.F (= controller.F)``) goes in the legend."""
+    from matplotlib.figure import Figure  # not pyplot: no global figure state
 
     # A modified input is drawn as its command (the controller's force), the rest of what the
-    # plant receives shaded as events: a 500 N impulse would otherwise flatten a 14 N force.
+    # plant receives marked as events: a 500 N impulse would otherwise flatten a 14 N force.
     drawn_inputs = [signals.commands.get(column, column) for column in signals.inputs]
     panels = [[column] for column in signals.states] + ([drawn_inputs] if drawn_inputs else [])
     if not panels:
         panels = [[c for c in frame.columns if c != TIME_COLUMN]]
     times = np.asarray(frame[TIME_COLUMN])
-    figure, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(8, 1.6 * len(panels) + 1), squeeze=False)
+    figure = Figure(figsize=(8, 1.6 * len(panels) + 1))
+    axes = figure.subplots(len(panels), 1, sharex=True, squeeze=False)
     for axis, columns in zip(axes[:, 0], panels):
         for column in columns:
             unit = signals.units.get(column, "")
             name = signals.labels.get(column, column)
             axis.plot(times, frame[column], label=f"{name} [{unit}]" if unit else name, linewidth=1)
         if len(columns) == 1:
-            axis.set_ylabel(axis.get_lines()[0].get_label(), fontsize="small")
+            unit = signals.units.get(columns[0], "")
+            axis.set_ylabel(f"{columns[0]} [{unit}]" if unit else columns[0], fontsize="small")
+            if signals.labels.get(columns[0], columns[0]) != columns[0]:
+                axis.legend(loc="upper right", fontsize="small")
         else:
             axis.set_ylabel("inputs", fontsize="small")
             axis.legend(loc="upper right", fontsize="small")
@@ -164,8 +163,17 @@ def plot_run(frame: pd.DataFrame | Recording, signals: RunSignals, path: Path) -
     axes[-1, 0].set_xlabel("time [s]")
     figure.align_ylabels(axes[:, 0])
     figure.tight_layout()
+    return figure
+
+
+def plot_run(frame: pd.DataFrame | Recording, signals: RunSignals, path: Path) -> Path:
+    """Draw :func:`run_figure` into ``path`` (.png, .svg or .pdf, by its suffix); return the path."""
+    import matplotlib
+
+    from fmu.files import write_atomically
+
     buffer = io.BytesIO()
-    figure.savefig(buffer, format=path.suffix[1:])
-    plt.close(figure)
+    with matplotlib.rc_context({"svg.fonttype": "none"}):  # SVG labels stay text: searchable, selectable
+        run_figure(frame, signals).savefig(buffer, format=path.suffix[1:])
     path.parent.mkdir(parents=True, exist_ok=True)
     return write_atomically(path, buffer.getvalue())

@@ -288,3 +288,43 @@ def test_an_impulse_is_told_apart_from_the_controllers_force(plant_fmus, native_
     assert result["controller.F"].abs().max() < 50  # the command is the controller's, not the impulse
     svg = (tmp_path / "run.svg").read_text()
     assert "controller.F [N]" in svg and "dashed: plant.F changed by a disturbance" in svg
+
+
+def _text_boxes(figure) -> list:
+    """The drawn extents of every label, title and tick label of a figure, with their texts."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(figure)  # drawn as a PNG is
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    def drawn_ticks(axis, limits) -> list:  # matplotlib keeps labels of ticks outside the view, undrawn
+        low, high = sorted(limits)
+        return [tick.label1 for tick in axis.get_major_ticks() if low <= tick.get_loc() <= high]
+
+    texts = [text for axes in figure.axes for text in (axes.yaxis.label, axes.xaxis.label, axes.title,
+                                                       *drawn_ticks(axes.xaxis, axes.get_xlim()),
+                                                       *drawn_ticks(axes.yaxis, axes.get_ylim()))
+             if text.get_visible() and text.get_text()]
+    return [(text.get_text(), text.get_window_extent(renderer)) for text in texts]
+
+
+@pytest.mark.parametrize("disturbed", [False, True])
+def test_no_two_labels_of_the_plot_overlap(plant_fmus, native_controllers, tmp_path, disturbed):
+    from cosim.commands import build_scenario, build_system
+    from cosim.master import CoSimulation
+    from cosim.run_summary import run_figure, run_signals
+    from reports.cli import build_parser
+
+    options = ["--disturbance", "plant.F:impulse:0.5:0.5"] if disturbed else []
+    args = build_parser().parse_args(_simulate(plant_fmus["inverted", 2], native_controllers["LqrController", 2],
+                                               tmp_path, "--stop", "1", *options))
+    system, on_grid = build_system(args, tmp_path)
+    from cosim.controllers.native import with_designed_gains
+
+    with CoSimulation(with_designed_gains(system), build_scenario(args, on_grid)) as cosimulation:
+        result = cosimulation.run_recording()
+        signals = run_signals(cosimulation, result)
+    boxes = _text_boxes(run_figure(result, signals))
+    assert any(text == "controller.F [N]" for text, _ in boxes)  # the input panel's label, short
+    overlapping = [(a, b) for k, (a, box_a) in enumerate(boxes) for b, box_b in boxes[k + 1:] if box_a.overlaps(box_b)]
+    assert overlapping == []
