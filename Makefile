@@ -8,9 +8,10 @@ OUT ?= out
 .PHONY: demo test bench build clean system-deps
 
 # Debian packages: headless Chromium and poppler (pdftoppm, pdftotext) for the report tests,
-# Pango and a font for WeasyPrint's PDF.
+# Pango and a font for WeasyPrint's PDF, and HarfBuzz's subsetter (WeasyPrint subsets the PDF's
+# fonts with it in a tenth of fontTools' time: 0.14 s against 1.4 s for the demo's report).
 SYSTEM_TOOLS := chromium pdftoppm pdftotext
-SYSTEM_PACKAGES := chromium poppler-utils libpango-1.0-0 libpangoft2-1.0-0 fonts-dejavu-core
+SYSTEM_PACKAGES := chromium poppler-utils libpango-1.0-0 libpangoft2-1.0-0 libharfbuzz-subset0 fonts-dejavu-core
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 $(STAMP): requirements.txt pyproject.toml
@@ -26,6 +27,7 @@ build: $(STAMP)
 system-deps:
 	@missing=""; for tool in $(SYSTEM_TOOLS); do command -v $$tool >/dev/null || missing=yes; done; \
 	ldconfig -p | grep -q libpangoft2-1.0 || missing=yes; \
+	ldconfig -p | grep -q libharfbuzz-subset || missing=yes; \
 	if [ -n "$$missing" ]; then \
 	  $(SUDO) apt-get update -qq && $(SUDO) DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(SYSTEM_PACKAGES); \
 	fi
