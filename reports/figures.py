@@ -3,8 +3,8 @@
 Each figure is drawn once, as PNG, and the same image goes into the HTML and the PDF as a
 ``data:`` URI, so ``report.html`` stays a single self-contained file. Raster, because WeasyPrint
 draws an inline SVG node by node: 17 SVG figures took most of a 19 s report. Figures are built
-on :class:`matplotlib.figure.Figure` directly, without pyplot, so no global
-figure state leaks between reports.
+on :class:`matplotlib.figure.Figure` directly, without pyplot, so no global figure state leaks
+between reports.
 """
 from __future__ import annotations
 
@@ -273,9 +273,9 @@ def disturbance_events(frame: pd.DataFrame) -> list[DisturbanceEvent]:
     time = np.asarray(frame[TIME_COLUMN], dtype=float)
     active = np.nan_to_num(np.abs(disturbance)) > 1e-12 * max(1.0, float(np.nanmax(np.abs(disturbance))))
     edges = np.flatnonzero(np.diff(np.concatenate([[0], active.astype(np.int8), [0]])))
+    step = time[1] - time[0] if len(time) > 1 else 0.0
     events = []
     for first, after in zip(edges[::2], edges[1::2]):
-        step = time[1] - time[0] if len(time) > 1 else 0.0
         values = np.nan_to_num(disturbance[first:after])
         events.append(DisturbanceEvent(float(time[first]), float(time[after - 1]) + step,
                                        float(np.abs(values).max()), float(values.sum() * step)))
