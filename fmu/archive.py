@@ -103,6 +103,8 @@ def check_fmu(path: str | Path) -> ModelDescription:
         major = int(version.split(".")[0])
         identifiers = {interface.modelIdentifier for interface in (description.coSimulation, description.modelExchange)
                        if interface is not None}
+        if not identifiers:  # e.g. an FMI 3.0 FMU for Scheduled Execution only
+            raise FmuFileError(path, "neither a Co-Simulation nor a Model Exchange interface: nothing to run")
         folders = platform_folders(major)
         binaries = [f"binaries/{folder}/{identifier}.so" for folder in folders for identifier in identifiers]
         if not any(binary in names for binary in binaries):

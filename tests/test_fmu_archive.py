@@ -1,4 +1,5 @@
 """Unusable FMU files are refused with a specific error before anything is extracted or run."""
+import re
 from pathlib import Path
 
 import pytest
@@ -73,3 +74,16 @@ def test_malformed_xml(good_fmu, tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(FileNotFoundError, match="no such FMU file"):
         check_fmu(tmp_path / "absent.fmu")
+
+
+def test_an_fmu_without_an_interface_to_run_is_refused_by_that_reason(good_fmu, tmp_path):
+    """An FMI 3.0 FMU for Scheduled Execution only (the Reference FMUs' Clocks) has neither
+    interface: said so, not "no binary ... expected one of []"."""
+    def without_interfaces(name, data):
+        if name != "modelDescription.xml":
+            return [(name, data)]
+        return [(name, re.sub(rb"<(CoSimulation|ModelExchange)\b[^>]*?(/>|>.*?</\1>)", b"", data, flags=re.DOTALL))]
+
+    bare = rewritten_fmu(good_fmu, tmp_path / "bare.fmu", without_interfaces)
+    with pytest.raises(FmuFileError, match=r"bare\.fmu: neither a Co-Simulation nor a Model Exchange interface"):
+        check_fmu(bare)
