@@ -235,7 +235,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from .name_map import NameMapError
     from .run_summary import PLOT_FORMATS, plot_run, run_signals, settled, summary_lines
     from .ssp import write_ssp
-    from .system_checks import design_warnings, start_value_problems, unconnected_components, undriving_components
+    from .system_checks import design_warnings, start_value_problems, unconnected_components, undriving_controller
 
     def refuse(*messages: str) -> int:
         for message in messages:
@@ -271,7 +271,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         except (CosimConfigError, FmuFileError, NameMapError, FileNotFoundError) as error:
             return refuse(str(error))
         with cosimulation:
-            unconnected = unconnected_components(cosimulation) + undriving_components(cosimulation)
+            unconnected = unconnected_components(cosimulation) + undriving_controller(cosimulation, CONTROLLER)
             if unconnected and not args.allow_unconnected:
                 return refuse(*unconnected, "(--allow-unconnected runs it all the same)")
             for warning in (unconnected if args.allow_unconnected else []) + design_warnings(cosimulation):

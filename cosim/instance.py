@@ -18,7 +18,7 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from fmpy.fmi1 import FMICallException
+from fmpy.fmi1 import FMICallException, printLogMessage
 from fmpy.fmi2 import (FMU2Model, FMU2Slave, addLoggerProxy, calloc, fmi2Boolean, fmi2CallbackAllocateMemoryTYPE,
                        fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True, free)
 from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Boolean, fmi3Float64
@@ -95,6 +95,8 @@ def _log_fmi2_message(environment, instance_name, status, category, message) -> 
     messages = _FMI2_MESSAGES.get(environment)
     if messages is not None:
         messages.append(_log_line(category, message))
+    else:  # an instance with fmpy's default callbacks (the proxy forwards to us): printed as fmpy does
+        printLogMessage(environment, instance_name, status, category, message)
 
 
 _FMI2_LOGGER = fmi2CallbackLoggerTYPE(_log_fmi2_message)

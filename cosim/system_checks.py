@@ -2,9 +2,9 @@
 
 Each returns messages rather than raising, so the command lists every problem at once: start
 values the FMU cannot take (:func:`start_value_problems`, from the model descriptions alone,
-before anything is loaded), components left unconnected (:func:`unconnected_components`),
-outputs that drive nothing (:func:`undriving_components`), and controllers designed for another
-plant (:func:`design_warnings`).
+before anything is loaded), components left unconnected (:func:`unconnected_components`), a
+controller whose outputs drive nothing (:func:`undriving_controller`), and controllers designed
+for another plant (:func:`design_warnings`).
 """
 from __future__ import annotations
 
@@ -126,28 +126,25 @@ def unconnected_components(cosimulation: CoSimulation) -> list[str]:
     return problems
 
 
-def undriving_components(cosimulation: CoSimulation) -> list[str]:
-    """Components of a system of several whose real outputs all drive nothing (a controller
-    whose force no input of the plant takes), one message each naming those outputs and the
-    inputs nothing drives elsewhere: the loop would run, open, and look fine."""
+def undriving_controller(cosimulation: CoSimulation, controller: str) -> list[str]:
+    """The component ``controller`` when none of its real outputs drives anything (its force goes
+    to no input of the plant), as one message naming those outputs and the inputs nothing drives:
+    the loop would run, open, and look fine. A controller only: a plant's outputs may well be
+    left unread (an open-loop source driving it reads none)."""
     components = cosimulation.system.components
-    if len(components) < 2:
+    if controller not in cosimulation.instances or len(components) < 2:
         return []
-    sources = {split_signal(c.source)[0] for c in cosimulation.connections}
+    outputs = cosimulation.instances[controller].names_with_causality("output")
+    if not outputs or any(split_signal(c.source)[0] == controller for c in cosimulation.connections):
+        return []
     driven = {c.target for c in cosimulation.connections}
-    problems = []
-    for component in components:
-        outputs = cosimulation.instances[component.name].names_with_causality("output")
-        if not outputs or component.name in sources:
-            continue
-        undriven = [f"{each.name}.{name}" for each in components
-                    for name in cosimulation.instances[each.name].names_with_causality("input")
-                    if f"{each.name}.{name}" not in driven]
-        problems.append(f"no output of {component.name} ({cosimulation.instances[component.name].path.name}) drives "
-                        f"anything: {', '.join(f'{component.name}.{name}' for name in outputs)}; inputs nothing "
-                        f"drives: {', '.join(undriven) or 'none'}; rename them with a name map (--map) or connect "
-                        "them (--connect SOURCE=TARGET)")
-    return problems
+    undriven = [f"{each.name}.{name}" for each in components
+                for name in cosimulation.instances[each.name].names_with_causality("input")
+                if f"{each.name}.{name}" not in driven]
+    return [f"no output of {controller} ({cosimulation.instances[controller].path.name}) drives anything: "
+            f"{', '.join(f'{controller}.{name}' for name in outputs)}; inputs nothing drives: "
+            f"{', '.join(undriven) or 'none'}; rename them with a name map (--map) or connect them "
+            "(--connect SOURCE=TARGET)"]
 
 
 def closest_names(name: str, signals: list[str], count: int = 3) -> list[str]:

@@ -169,3 +169,22 @@ def test_dipc_simulate_designs_a_native_controller_given_no_gains_for_the_plant_
     # the first force is -K s at the initial state: CSV keeps every double exactly, the gains
     # agree with this independent Riccati solution to its rounding (rtol 1e-12 above)
     assert first["controller.F"] == pytest.approx(-gain @ state, rel=1e-10)
+
+
+def test_a_plant_failing_at_its_parameters_fails_the_design_with_its_own_log_lines(plant_fmus, tmp_path):
+    """l2 = 0 divides by zero: the design's linearisation fails with the FMU's message, also in a
+    process that made an instance of its own first (fmpy's logger proxy then forwards to ours)."""
+    from cosim.controllers.native import plant_force_model
+    from cosim.errors import FmuCallError
+    from cosim.instance import FmuInstance
+
+    plant = plant_fmus["inverted", 2]
+    instance = FmuInstance(Component("plant", plant), tmp_path / "first")
+    try:
+        instance.enter_initialisation(0.0, 1.0, 1e-6)
+        instance.exit_initialisation()
+        with pytest.raises(FmuCallError, match=r"fmi2ExitInitializationMode returned status 3: the plant fails where it "
+                                               r"is linearised .*; the FMU logged:\n    .*model evaluation gave NaN"):
+            plant_force_model(plant, {"l2": 0.0})
+    finally:
+        instance.close()
