@@ -807,3 +807,14 @@ def test_dipc_report_tells_each_long_stage_as_it_begins(tmp_path, capsys):
     assert stages == ["dipc report: reading results.json and drawing the figures ...",
                       "dipc report: report.html and junit.xml written; writing report.pdf ..."]
     assert (tmp_path / "report.html").exists() and "verdict: " in printed.out
+
+
+def test_figures_drawn_in_worker_processes_are_those_drawn_here(monkeypatch):
+    """Past PARALLEL_FIGURES the figures are drawn in forked workers: the same pixels and marks."""
+    built = [figures.sweep_figure("upright", _sweep_points(failing_from=limit), ["theta1(0)"],
+                                  [m for m in figures.SWEEP_METRICS if m[0] in ("failing", "peak_force")])
+             for limit in (0.2, 0.4)]
+    here = figures.render_all(built)
+    monkeypatch.setattr(figures, "PARALLEL_FIGURES", 1)
+    monkeypatch.setattr(figures.os, "cpu_count", lambda: 2)
+    assert figures.render_all(built) == here and here[0].marks != here[1].marks
