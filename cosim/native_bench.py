@@ -116,11 +116,13 @@ def time_fmi_floor(system: SystemConfig, scenario: Scenario) -> float:
 
 
 def libcosim_request(plant: Path, controller: Path, stop_time: float, out_csv: Path | None) -> dict:
-    """The pair for :mod:`cosim.libcosim_run`; with ``out_csv``, :data:`RECORDED` kept in full and written there."""
+    """The pair for :mod:`cosim.libcosim_run`; with ``out_csv``, :data:`RECORDED` kept in full and
+    written there."""
     connections = [[f"plant.{s}", f"controller.{s}"] for s in STATES] + [["controller.F", "plant.F"]]
+    components = {"controller": {"fmu": str(controller), "start": controller_start_values(controller, plant)},
+                  "plant": {"fmu": str(plant), "start": PLANT_START}}
     return {"step": STEP_SIZE, "stop": stop_time, "connections": connections, "csv": str(out_csv) if out_csv else None,
-            "record": list(RECORDED), "components": {"controller": {"fmu": str(controller), "start": controller_start_values(controller, plant)},
-                           "plant": {"fmu": str(plant), "start": PLANT_START}}}
+            "record": list(RECORDED), "components": components}
 
 
 def libcosim_in_child(request: dict) -> tuple[dict, float]:

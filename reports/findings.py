@@ -2,14 +2,14 @@
 
 A finding is an audited element that disagrees with the truth (FAIL) or is printed without its
 value (ERROR); a structural line (not a checkable claim) is counted, not listed. Elements are
-named as the document numbers them (from 1). The audit (:mod:`validation.audit`) tells for each element its line in the document
-(``extra["line"]``, ``extra["source_text"]``), what it is (``extra["finding"]``: an erratum, or a
-consequence of one), the lines it is derived from (``extra["follows_from"]``) and, for an
-erratum, the later elements that are wrong because of it (``extra["consequences"]``): what the
-finding affects. What it does not affect is read from the same graph: the later elements
-derived from it, directly or not, that are right (among them those that do not follow from it,
-``extra["does_not_follow_from"]``). The FMUs
-are never affected: they are compiled from the Modelica model, not from the derivation.
+named as the document numbers them (from 1). The audit (:mod:`validation.audit`) tells for each
+element its line in the document (``extra["line"]``, ``extra["source_text"]``), what it is
+(``extra["finding"]``: an erratum, or a consequence of one), the lines it is derived from
+(``extra["follows_from"]``) and, for an erratum, the later elements that are wrong because of it
+(``extra["consequences"]``): what the finding affects. What it does not affect is read from the
+same graph: the later elements derived from it, directly or not, that are right (among them
+those that do not follow from it, ``extra["does_not_follow_from"]``). The FMUs are never
+affected: they are compiled from the Modelica model, not from the derivation.
 """
 from __future__ import annotations
 

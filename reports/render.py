@@ -418,8 +418,8 @@ def _context(results: Results, report_summary: dict, fmus: dict[str, FmuInfo]) -
         "eigenvalue_tables_folded": eigen_tables[FIRST_SCREEN_EIGENVALUE_TABLES:],
         "trajectory_errors": worst_trajectory_errors(results.records, fmus),
         "metric_rows": metric_rows(results.scenarios),
-        "metric_columns": [{"key": key, "label": METRIC_LABELS[key], "unit": unit, "definition": METRIC_DEFINITIONS[key]}
-                           for key, unit in METRIC_UNITS.items()],
+        "metric_columns": [{"key": key, "label": METRIC_LABELS[key], "unit": unit,
+                            "definition": METRIC_DEFINITIONS[key]} for key, unit in METRIC_UNITS.items()],
         "failing_scenarios": _failing_scenarios(results.records, fmus),
         "max_pdf_failing": MAX_PDF_FAILING_SCENARIOS,
         "max_html_failing": MAX_HTML_FAILING_SCENARIOS,

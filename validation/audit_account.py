@@ -53,7 +53,8 @@ def derivation_counts_text(counts: dict[str, int]) -> str:
     if counts["not_printed"]:
         parts.append(f"{counts['not_printed']} printed without its value")
     if counts["not_checkable"]:
-        parts.append(plural(counts["not_checkable"], "structural line", "structural lines") + " (not a checkable claim)")
+        parts.append(plural(counts["not_checkable"], "structural line", "structural lines")
+                     + " (not a checkable claim)")
     return ", ".join(parts)
 
 
