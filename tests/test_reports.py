@@ -19,6 +19,8 @@ import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
 
+import matplotlib.collections
+import matplotlib.colors
 import matplotlib.text
 import numpy as np
 import pandas as pd
@@ -239,9 +241,17 @@ def test_audit_findings_do_not_fail_the_verdict(passing_report, audit_records):
     findings = summary["derivation_findings"]
     assert findings["affects_verdict"] is False
     assert findings["disagreeing"] == sum(r.verdict is Verdict.FAIL for r in audit_records)
-    assert findings["not_checkable"] == sum(r.verdict is Verdict.ERROR for r in audit_records)
-    assert [(f["line"], f["element"], f["finding"]) for f in findings["findings"]] == [
-        (r.extra["line"], r.element, r.extra["finding"]) for r in audit_records if r.verdict is not Verdict.PASS]
+    # a structural line (line 97, MΘ̈ = C + G + T) is no checkable claim: counted apart, no finding
+    structural = [r for r in audit_records if r.extra["finding"] == "not audited"]
+    assert findings["not_checkable"] == len(structural) == 1 and structural[0].extra["line"] == 97
+    assert findings["not_printed"] == 1 and findings["agreeing"] + findings["disagreeing"] + 2 == len(audit_records)
+    assert findings["in_words"].endswith("1 structural line (not a checkable claim)")
+    listed = [(f["line"], f["element"], f["finding"]) for f in findings["findings"]]
+    assert (97, structural[0].element, "not audited") not in listed and len(listed) == findings["disagreeing"] + 1
+    # the document's matrices count from 1: the audit's invM_G[1][2] and A[4][2] as printed
+    assert {(134, "invM_G[2][3]", "erratum"), (138, "A[5][3]", "consequence"), (116, "C[1]", "consequence")} <= set(listed)
+    erratum_134 = next(f for f in findings["findings"] if f["line"] == 134)
+    assert erratum_134["affects"] == ["line 138 A[5][3]"]
     # No count of failures outside the FMU block, where it could be read as the verdict's.
     assert not {"by_verdict", "total"} & summary.keys()
 
@@ -381,7 +391,10 @@ def test_junit_findings_never_fail(passing_report, failing_report, audit_records
     audit = suites[AUDIT_SUITE]
     assert audit.tests == len(audit_records)
     assert audit.failures == audit.errors == 0 and all(case.is_passed for case in audit)
-    findings = [r for r in audit_records if r.verdict is not Verdict.PASS]
+    # the structural line (not a checkable claim) is counted, not carried as a finding
+    findings = [r for r in audit_records if r.verdict is not Verdict.PASS and r.extra["finding"] != "not audited"]
+    assert ET.parse(passing_report[0] / "junit.xml").getroot().find(
+        f"./testsuite[@name='{AUDIT_SUITE}']/properties/property[@name='not_checkable']").get("value") == "1"
     # junitparser reads no properties of a test case: those are read with ElementTree.
     cases = ET.parse(passing_report[0] / "junit.xml").getroot().findall(
         f"./testsuite[@name='{AUDIT_SUITE}']/testcase")
@@ -555,18 +568,20 @@ def test_pdf_page_one_is_the_summary(passing_report, audit_records, tmp_path):
     assert "2026-12-13T18:00:00+00:00" in first
     assert "Findings about the hand derivation" in first
     for record in audit_records:
-        if record.verdict is not Verdict.PASS:
-            assert record.element in first
+        if record.verdict is not Verdict.PASS and record.extra["finding"] != "not audited":
+            # numbered as the document's matrices, from 1 (the audit's C[0] is printed C[1])
+            assert re.sub(r"\[(\d+)\]", lambda m: f"[{int(m.group(1)) + 1}]", record.element) in first
     # In content-stream order each table cell's text is contiguous, only wrapped.
     squeezed = re.sub(r"\s+", "", _pdf_text(pdf, "-raw"))
     for record in audit_records:
         if record.verdict is not Verdict.PASS:
             assert re.sub(r"\s+", "", value_text(record.measured)) in squeezed
             assert re.sub(r"\s+", "", value_text(record.expected)) in squeezed
-    # Figures stay vector graphics: the PDF holds no raster image.
+    # Figures are the HTML's images, drawn once: as many raster images in the PDF.
     images = subprocess.run(["pdfimages", "-list", str(pdf)], check=True, text=True,
                             capture_output=True, timeout=60).stdout.splitlines()
-    assert images[2:] == []
+    drawn = [row.split() for row in images[2:] if row.split()[2] == "image"]
+    assert len(drawn) == (passing_report[0] / "report.html").read_text().count('<img src="data:image/png') > 0
 
 
 @needs_poppler
@@ -702,3 +717,104 @@ def test_the_closed_loop_force_is_the_controllers_and_the_impulse_an_event():
     assert "disturbance-1" in figures.render_png(figure).marks  # the event's line
     assert "disturbance 0.5 N·s" in texts(figure) and "F_controller" in texts(figure)
     assert figures.disturbance_events(frame.drop(columns="controller.F")) == []  # nothing to tell apart
+
+
+def _sweep_points(facets=("lqr",), failing_from=0.3, settles=True) -> list:
+    """A 1-D sweep over theta1(0) (0.1 .. 0.5 rad): failing from ``failing_from`` on, peak force
+    rising from 499.5 N by 0.1 N a step (a 0.3 % spread), settling time 2 s unless never."""
+    points = []
+    for offset, facet in enumerate(facets):
+        for k, value in enumerate((0.1, 0.2, 0.3, 0.4, 0.5)):
+            points.append(figures.SweepPoint(f"{offset:04x}{k:012x}", {"theta1(0)": value}, facet, value >= failing_from,
+                                             {"peak_force": 499.5 + 0.1 * k + offset,
+                                              "settling_time": 2.0 if settles else None}))
+    return points
+
+
+def test_a_one_dimensional_sweep_is_drawn_as_lines_with_its_failures_in_red():
+    points = _sweep_points()
+    metrics = [m for m in figures.SWEEP_METRICS if m[0] in ("failing", "peak_force")]
+    figure = figures.sweep_figure("upright", points, ["theta1(0)"], metrics)
+    verdict, force = figure.axes[:2]
+    levels = verdict.collections[0].get_offsets()[:, 1]
+    assert levels.tolist() == [0, 0, 1, 1, 1] and [t.get_text() for t in verdict.get_yticklabels()] == ["pass", "fail"]
+    reds = [tuple(c) for c in verdict.collections[0].get_facecolors()]
+    red = matplotlib.colors.to_rgba(figures.FAILING_COLOUR)
+    assert [c == red for c in reds] == [False, False, True, True, True]
+    assert sorted(figures.render_png(figure).marks) == sorted(
+        f"failing-{p.scenario_id}-{panel}" for p in points if p.failing for panel in (0, 1))
+    assert force.get_ylim()[0] == 0  # 499.5 .. 499.9 N from zero: the 0.1 % steps look as small as they are
+
+
+def test_an_empty_metric_panel_says_it_was_not_computed():
+    metrics = [m for m in figures.SWEEP_METRICS if m[0] in ("failing", "settling_time")]
+    figure = figures.sweep_figure("large angles", _sweep_points(settles=False), ["theta1(0)"], metrics)
+    assert "not computed: no scenario settled" in texts(figure.axes[1]) and not figure.axes[1].lines
+
+
+def test_the_heat_maps_of_a_groups_controllers_share_one_colour_scale_with_readable_ticks():
+    points = [figures.SweepPoint(f"{k:016x}", {"m2": m2, "l2": l2}, facet, False, {"peak_force": base + m2 * l2})
+              for k, (facet, base, m2, l2) in enumerate((facet, base, m2, l2) for facet, base in (("lqr", 10.0),
+                                                        ("pole", 30.0)) for m2 in (0.5, 1.0) for l2 in (0.6, 1.4))]
+    metric = [m for m in figures.SWEEP_METRICS if m[0] == "peak_force"]
+    figure = figures.sweep_figure("masses", points, ["m2", "l2"], metric)
+    meshes = [c for axes in figure.axes for c in axes.collections if isinstance(c, matplotlib.collections.QuadMesh)]
+    # the heat maps and their colour bars: both controllers' min and max
+    assert len(meshes) == 4 and {mesh.get_clim() for mesh in meshes} == {(10.3, 31.4)}
+    figures.render_png(figure)  # ticks are labelled when drawn
+    colour_bar = figure.axes[-1]
+    labels = [t.get_text() for t in colour_bar.get_yticklabels() if t.get_text()]
+    assert len(set(labels)) == len(labels) > 1 and not colour_bar.yaxis.get_offset_text().get_text()
+
+
+def test_more_than_two_parameter_sets_fold_their_eigenvalue_tables_below(tmp_path):
+    """Four parameter sets: the first screen keeps two tables and says where the others are."""
+    data = write_results_dir(tmp_path, optional_sections=False)
+    extra = [CheckRecord("eigenvalues", "fmu:eigenvalues", f"eig[{k}] vs truth", truth_value, fmu_value,
+                         "|re|, |im| of the difference <= 1e-05 1/s", Verdict.PASS,
+                         scenario=f"parameters(m2={m2})", extra={"fmu": fmu_path(FMU_STEMS[0])}).to_json()
+             for m2 in (1.5, 2.0, 2.5) for k, (truth_value, fmu_value) in enumerate(EIGENVALUES)]
+    (tmp_path / "results.json").write_text(json.dumps({**data, "records": data["records"] + extra}))
+    assert dipc_report(tmp_path) == 0
+    html = (tmp_path / "report.html").read_text()
+    first = html[html.index('<div id="eigenvalue-table"'):html.index('<div id="fmus"')]
+    assert first.count('<table class="eigenvalues">') == 2
+    assert "2 more parameter sets" in first and 'href="#eigenvalues-all"' in first
+    folded = html[html.index('<section id="eigenvalues-all">'):]
+    assert folded[:folded.index("</section>")].count("<caption>") == 4
+
+
+@needs_poppler
+@pytest.mark.parametrize("which", ["passing", "failing"])
+def test_no_pdf_page_holds_only_its_footer_or_the_tool_versions(passing_report, failing_report, which):
+    pdf = (passing_report if which == "passing" else failing_report)[0] / "report.pdf"
+    pages = _pdf_text(pdf, "-layout").split("\f")[:-1]
+    footer = re.compile(r"dipc-suite validation report\s+page \d+ of \d+")
+    images = subprocess.run(["pdfimages", "-list", str(pdf)], check=True, text=True, capture_output=True,
+                            timeout=60).stdout.splitlines()[2:]
+    pages_with_images = {int(row.split()[0]) for row in images}
+    for number, text in enumerate(pages, start=1):
+        assert footer.sub("", text).strip() or number in pages_with_images, f"page {number} holds only its footer"
+    provenance = next(text for text in pages if "Provenance" in text)
+    assert "Tool versions" in provenance
+
+
+def test_dipc_report_tells_each_long_stage_as_it_begins(tmp_path, capsys):
+    write_results_dir(tmp_path, optional_sections=False)
+    assert dipc_report(tmp_path) == 0
+    printed = capsys.readouterr()
+    stages = [line for line in printed.err.splitlines() if line.startswith("dipc report: ")]
+    assert stages == ["dipc report: reading results.json and drawing the figures ...",
+                      "dipc report: report.html and junit.xml written; writing report.pdf ..."]
+    assert (tmp_path / "report.html").exists() and "verdict: " in printed.out
+
+
+def test_figures_drawn_in_worker_processes_are_those_drawn_here(monkeypatch):
+    """Past PARALLEL_FIGURES the figures are drawn in forked workers: the same pixels and marks."""
+    built = [figures.sweep_figure("upright", _sweep_points(failing_from=limit), ["theta1(0)"],
+                                  [m for m in figures.SWEEP_METRICS if m[0] in ("failing", "peak_force")])
+             for limit in (0.2, 0.4)]
+    here = figures.render_all(built)
+    monkeypatch.setattr(figures, "PARALLEL_FIGURES", 1)
+    monkeypatch.setattr(figures.os, "cpu_count", lambda: 2)
+    assert figures.render_all(built) == here and here[0].marks != here[1].marks
