@@ -539,6 +539,9 @@ class Recording:
     def __len__(self) -> int:
         return len(self.values)
 
+    def __contains__(self, column: str) -> bool:
+        return column in self.columns
+
     def to_frame(self) -> pd.DataFrame:
         """The recording as a frame sharing its memory."""
         import pandas as pd

@@ -7,6 +7,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -374,3 +375,33 @@ initial = { theta1 = [0.05, 0.3] }
     checks = json.loads((out / "summary.json").read_text())["fmu_checks"]
     assert checks["total"] == len(records)
     assert checks["fail"] == sum(r["verdict"] == "fail" for r in records) > 0
+
+
+def test_the_force_metrics_measure_the_controllers_command_not_the_disturbance(fmu_folder, tmp_path):
+    # a 0.5 N s impulse at 1 ms steps is 500 N on the plant's input for one step; the LQR answers
+    # with a few newtons: the peak and the integral are the controller's, read back from the
+    # stored trajectory (its controller.F column), not the applied force's
+    campaign = load_campaign(campaign_file(tmp_path, fmu_folder, """
+[[scenarios]]
+name = "kicked"
+checks = ["closed_loop"]
+plants = ["inverted"]
+controllers = ["lqr"]
+stop_time = 3.0
+step_size = 1e-3
+disturbances = [{ target = "plant.F", kind = "impulse", time = 0.5, magnitude = 0.5 }]
+"""))
+    out = tmp_path / "out"
+    run_campaign(campaign, out, workers=1, progress=False)
+    stored = load_stored(out, campaign.scenarios[0])
+    stored_file = out / next(path for key, path in stored["files"].items() if key.startswith("closed_loop"))
+    trajectory = pd.read_parquet(stored_file) if stored_file.suffix == ".parquet" else pd.read_csv(stored_file)
+    commanded, applied = trajectory["controller.F"].to_numpy(), trajectory["plant.F"].to_numpy()
+    assert np.nanmax(abs(applied)) > 400.0  # the impulse is in the recording
+    metrics = stored["metrics"]
+    assert metrics["peak_force"] == pytest.approx(np.nanmax(abs(commanded)), rel=1e-12)
+    assert metrics["peak_force"] < 100.0
+    valued = np.isfinite(commanded)  # the last sample of an input has no value
+    # the integral of the recorded samples: the trapezoid rule on the same samples, to rounding
+    assert metrics["force_integral"] == pytest.approx(
+        np.trapezoid(commanded[valued] ** 2, trajectory["time"].to_numpy()[valued]), rel=1e-9)

@@ -19,7 +19,7 @@ from cosim.errors import DivergenceError
 from cosim.master import CoSimulation, Recording, TIME_COLUMN
 from cosim.pool import InstancePool
 from validation.conventions import STATE_NAMES
-from validation.metrics import closed_loop_metrics
+from validation.metrics import closed_loop_metrics, controller_force
 from validation.records import CheckRecord, Verdict
 from validation.campaign.definition import CampaignScenario, DEFAULT_SETTLING_TOLERANCE, signal_modifiers
 from validation.campaign.outcome import ScenarioOutcome, _tagged
@@ -124,7 +124,7 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
     outcome.metrics = closed_loop_metrics(recording[TIME_COLUMN],
                                           {name: recording[f"plant.{name}"] for name in STATE_NAMES
                                            if f"plant.{name}" in recording.columns},
-                                          set_point, _applied_force(recording), tolerance)
+                                          set_point, controller_force(recording, len(recording)), tolerance)
     if controller is None or not scenario.settles:
         outcome.records += _tagged([record(
             "stop_time", scenario.stop_time, final_time, Verdict.PASS,
@@ -138,15 +138,6 @@ def _closed_loop(outcome: ScenarioOutcome, plant: Path, controller: Path | None)
                               f"{name} at {scenario.stop_time:g} s is {value:.3g}, set-point {target:g} "
                               f"({'within' if settled else 'outside'} {tolerance:g})"))
     outcome.records += _tagged(records, scenario)
-
-
-def _applied_force(recording: Recording) -> np.ndarray:
-    """The force on the cart [N] as applied: the plant's input when it is recorded (modified by
-    disturbances or saturation), else the controller's output wired to it, else zero."""
-    for column in ("plant.F", "controller.F"):
-        if column in recording.columns:
-            return recording[column]
-    return np.zeros(len(recording))
 
 
 def _feedback_gain(cosimulation: CoSimulation) -> dict[str, float]:
