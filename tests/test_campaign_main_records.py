@@ -12,7 +12,10 @@ each scenario now must be the hash of the definition stored then, with the FMU h
 build put in. When this build's FMUs are byte for byte those of the reference (the same
 compiler, as on the project's machines), records and trajectory files must be identical;
 otherwise the numbers may differ in their last digits (another compiler's rounding), and are
-compared to 1e-9 relative (far above rounding, far below any change of behaviour).
+compared to 1e-9 relative (far above rounding, far below any change of behaviour). Records name
+FMUs by absolute path (the reference's are where it was written), so FMU paths are compared from
+their FMI version's folder on; the force metrics redefined since (issue 22) are left out where
+the applied and the commanded force differ.
 """
 from __future__ import annotations
 
@@ -145,13 +148,20 @@ def run_reference_campaign(folder: Path, fmu_folder: Path) -> dict:
 def _without_fmu_hashes(value):
     """``value`` with every FMU content hash and scenario id blanked (they follow this build's FMUs)."""
     if isinstance(value, dict):
-        return {k: ("<hash>" if k in ("sha256", "scenario_id", "id") and isinstance(v, str) else _without_fmu_hashes(v))
+        return {k: ("<hash>" if k in ("sha256", "scenario_id", "id") and isinstance(v, str)
+                    else _fmu_in_its_folder(v) if k == "fmu" and isinstance(v, str) else _without_fmu_hashes(v))
                 for k, v in value.items()}
     if isinstance(value, list):
         return [_without_fmu_hashes(v) for v in value]
     if isinstance(value, str):  # a stored file's folder is named by the scenario id
         return re.sub(r"scenarios/[0-9a-f]{16}/", "scenarios/<id>/", value)
     return value
+
+
+def _fmu_in_its_folder(path: str) -> str:
+    """An FMU's path from its FMI version's folder on (``fmi2/Plant.fmu``): records name the FMU
+    by its absolute path, which is where the build that wrote them was."""
+    return "/".join(Path(path).parts[-2:])
 
 
 def _scenario_id(definition: dict) -> str:
@@ -166,9 +176,6 @@ def _with_fmu_hashes(definition: dict, hashes: dict[str, str]) -> dict:
                              for role in ("plant", "controller") if definition[role]}}
 
 
-@pytest.mark.skip(reason="the e49849a reference holds absolute FMU paths of the worktree that wrote it "
-                         "(/work/wt-issue23/...): it must store paths relative to the results folder and be "
-                         "regenerated; see docs/notes/session-5.md")
 def test_the_campaign_stores_what_main_stored(plant_fmus, controllers, tmp_path):
     reference = json.loads(REFERENCE.read_text())
     now = run_reference_campaign(tmp_path, reference_fmu_folder(plant_fmus, controllers, tmp_path / "fmus"))
@@ -177,14 +184,37 @@ def test_the_campaign_stores_what_main_stored(plant_fmus, controllers, tmp_path)
         stored = now["scenarios"][label]
         assert stored["id"] == _scenario_id(_with_fmu_hashes(then["definition"], now["fmu_sha256"])), label
     same_build = now["fmu_sha256"] == reference["fmu_sha256"]
+    disturbed = {label for label, then in reference["scenarios"].items()
+                 if any(then["definition"].get(key) for key in ("disturbances", "saturations", "noise"))}
+    for side in (now, reference):
+        _without_redefined_force_metrics(side, disturbed)
+    now, reference = (_without_fmu_hashes({k: v for k, v in side.items() if k != "fmu_sha256"})
+                      for side in (now, reference))
     if same_build:
         assert now == reference
         return
     for stored in [*now["scenarios"].values(), *reference["scenarios"].values()]:
         # trajectories hold the FMU's numbers: another build, other last digits, other bytes
         stored["file_sha256"] = sorted(stored["file_sha256"])
-    now, reference = ({k: v for k, v in side.items() if k != "fmu_sha256"} for side in (now, reference))
-    _assert_close(_without_fmu_hashes(now), _without_fmu_hashes(reference), "")
+    _assert_close(now, reference, "")
+
+
+#: Metrics redefined since the reference (issue 22): of the controller's command, no longer of the
+#: force applied to the plant; the two differ only where a disturbance, a saturation or noise
+#: modifies that force.
+REDEFINED_FORCE_METRICS = ("peak_force", "force_integral")
+
+
+def _without_redefined_force_metrics(snapshot_: dict, disturbed: set[str]) -> None:
+    """Drop the redefined force metrics of the ``disturbed`` scenarios (a disturbance, saturation
+    or noise between command and plant), in place; elsewhere both
+    definitions give the same numbers and stay compared."""
+    for label in disturbed:
+        metric_sets = [snapshot_["scenarios"][label]["metrics"]]
+        metric_sets += [entry["metrics"] for entry in snapshot_["results"]["scenarios"] if entry["label"] == label]
+        for metrics in metric_sets:
+            for name in REDEFINED_FORCE_METRICS:
+                metrics.pop(name, None)
 
 
 def _assert_close(now, then, where: str) -> None:
