@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import subprocess
 import sys
 import threading
@@ -49,10 +50,34 @@ def _serve() -> None:
                 session = sessions[tuple(roots)] = rumoca.Session(roots=list(roots))
             status, payload = "ok", session.load(path, model=model).to_json("dae").encode()
         except Exception as error:  # rumoca's CompileError, ParseError …: the model's refusal, in its words
-            status, payload = "error", f"{type(error).__name__}: {error}".encode()
+            message = f"{type(error).__name__}: {error}"
+            if "Failed to load source root" in message:  # a file that does not parse: name it
+                message = _syntax_errors(rumoca, roots) or message
+            status, payload = "error", message.encode()
         sys.stdout.buffer.write(json.dumps({"status": status, "length": len(payload)}).encode() + b"\n")
         sys.stdout.buffer.write(payload)
         sys.stdout.buffer.flush()
+
+
+_DIAGNOSTIC_PLACE = re.compile(r"╭─\[(?P<file>.+?):(?P<line>\d+):(?P<column>\d+)\]")
+_DIAGNOSTIC_TEXT = re.compile(r"×\s*(?P<text>[^\n]+)")
+
+
+def _syntax_errors(rumoca, roots: list[str]) -> str:
+    """The first syntax error of each file under ``roots`` that does not parse, as ``file:line:
+    column: what``; "" when every file parses. rumoca refuses a whole root for one such file
+    ("Failed to load source root"), without naming it."""
+    found = []
+    for root in roots:
+        for path in sorted(Path(root).rglob("*.mo")):
+            for diagnostic in rumoca.validate(str(path)):
+                if diagnostic.level != "error":
+                    continue
+                place, text = _DIAGNOSTIC_PLACE.search(diagnostic.message), _DIAGNOSTIC_TEXT.search(diagnostic.message)
+                where = f"{place['file']}:{place['line']}:{place['column']}" if place else f"{path}:{diagnostic.line}"
+                found.append(f"{where}: syntax error: {text['text'] if text else diagnostic.message.splitlines()[0]}")
+                break
+    return "; ".join(found)
 
 
 class RumocaWorker:

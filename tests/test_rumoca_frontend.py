@@ -100,3 +100,12 @@ def test_asserts_see_constants_and_discrete_bindings_folded(tmp_path):
     assert float(holds) == 1.0
     rate = ca.Function("f", [model.x, model.p], [model.state_derivatives])([2.0], [v.start for v in model.parameters])
     assert float(rate) == -6.0  # der(x) = -n x with the Integer n = 3 bound for all time
+
+
+def test_a_file_that_does_not_parse_is_named_with_line_and_column(tmp_path):
+    folder = tmp_path / "Unparsable"
+    folder.mkdir()
+    (folder / "package.mo").write_text("package Unparsable\n  model M\n    Real x(start = 1, fixed = true)\n"
+                                       "  equation\n    der(x) = -x;\n  end M;\nend Unparsable;\n")
+    with pytest.raises(UnsupportedModelError, match=r"Unparsable[/\\]package\.mo:4:3: syntax error: unexpected `equation`"):
+        RumocaPackage(folder).explicit_model("Unparsable.M")
