@@ -41,7 +41,7 @@ test: $(STAMP) system-deps
 	$(BIN)/python -m pytest -q
 
 # Each stage owns its benchmark module; figures are written as JSON and text under $(OUT)/bench.
-BENCH_MODULES := fmu.bench cosim.bench cosim.native_bench validation.bench reports.bench reports.report_bench validation.equivalence_bench
+BENCH_MODULES := fmu.bench cosim.bench cosim.native_bench validation.bench reports.bench reports.report_bench reports.equivalence_bench
 
 # The front end against two suites nobody here wrote (issue 24): the MSL examples against their
 # reference results (out/bench/msl.txt) and the compliance suite, each test built alone

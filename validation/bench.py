@@ -46,7 +46,6 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
-import statistics
 import sys
 import tempfile
 import time
@@ -54,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.bench import spread, spread_text
 from cosim.controllers import build_controllers, find_plant_fmu
 from cosim.controllers.native import NATIVE_SUBFOLDER, build_native_controllers
 from fmu.files import write_figures
@@ -190,10 +190,6 @@ fmu = "{controller}"
 """
 
 
-def _spread(seconds: list[float]) -> dict:
-    return {"min": min(seconds), "median": statistics.median(seconds), "max": max(seconds), "runs": seconds}
-
-
 def bench_loading(folder: Path, plant: Path, controller: Path) -> tuple[dict, list[str]]:
     """Time :func:`load_campaign` on a sweep of :data:`LOADING_SCENARIOS` closed-loop scenarios
     (100 masses x 100 angles), their ids included, and on a file with :data:`REPORTED_PROBLEMS` problems (each of 50
@@ -248,15 +244,15 @@ stop_tme = 1.0
             count = run()
             seconds.append(time.perf_counter() - started)
             assert count == expected, (name, count)
-        figures[name] = {"count": count, "seconds": _spread(seconds)}
+        figures[name] = {"count": count, "seconds": spread(seconds)}
     figures["targets"] = {"load_and_expand": TARGET_LOAD_SECONDS, "report_problems": TARGET_REPORT_SECONDS}
     figures["targets_met"] = {name: figures[name]["seconds"]["median"] <= target
                               for name, target in figures["targets"].items()}
-    lines = [f"campaign files: loading (min / median / max of {LOADING_REPEATS})"]
+    lines = [f"campaign files: loading (median (min .. max) of {LOADING_REPEATS})"]
     for name, what in (("load_and_expand", f"load and expand {LOADING_SCENARIOS} scenarios (100 x 100 sweep)"),
                        ("report_problems", f"report a file of {REPORTED_PROBLEMS} problems")):
-        spread, target = figures[name]["seconds"], figures["targets"][name]
-        lines.append(f"  {what}: {spread['min']:.3f} / {spread['median']:.3f} / {spread['max']:.3f} s (target "
+        figure, target = figures[name]["seconds"], figures["targets"][name]
+        lines.append(f"  {what}: {spread_text(figure, digits=3)} (target "
                      f"median <= {target:g} s: {'met' if figures['targets_met'][name] else 'NOT met'})")
     return figures, lines
 

@@ -1,4 +1,4 @@
-"""Benchmark of ``dipc equiv``: ``python -m validation.equivalence_bench --out DIR``.
+"""Benchmark of ``dipc equiv``: ``python -m reports.equivalence_bench --out DIR``.
 
 Wall time of the whole command, as a CI job runs it (a fresh process: interpreter start-up and
 imports included, the JUnit file written), for
@@ -20,24 +20,19 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from cosim.bench import spread, spread_text
 from fmu.files import write_figures
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_FMUS = REPO.parent / "shared" / "reference-fmus"
 #: Issue 21: `dipc equiv` of two Reference-FMU VanDerPol FMUs within 2 s of wall time.
 TARGET_VANDERPOL_SECONDS = 2.0
-
-
-def spread(values: list[float]) -> dict:
-    """Minimum, median and maximum of ``values`` [s], and the values themselves."""
-    return {"min": min(values), "median": statistics.median(values), "max": max(values), "runs": values}
 
 
 def command_seconds(first: Path, second: Path, junit: Path) -> float:
@@ -66,7 +61,7 @@ def added_dipc_seconds(first: Path, second: Path) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m validation.equivalence_bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m reports.equivalence_bench", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for equivalence.json and equivalence.txt")
     parser.add_argument("--fmus", type=Path, default=Path("build/fmus"), help="plant FMU folder (dipc build --out)")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per command, interleaved")
@@ -96,16 +91,15 @@ def main(argv: list[str] | None = None) -> int:
                "dipc_added_seconds": added,
                "targets": {"vanderpol_seconds": TARGET_VANDERPOL_SECONDS}}
     vanderpol = figures["command_seconds"]["Reference-FMUs VanDerPol, FMI 2 against FMI 3"]
-    figures["targets_met"] = {"vanderpol_seconds": vanderpol["min"] <= TARGET_VANDERPOL_SECONDS}
+    figures["targets_met"] = {"vanderpol_seconds": vanderpol["median"] <= TARGET_VANDERPOL_SECONDS}
     lines = [f"dipc equiv, whole command in a fresh process; {args.repeats} runs each, interleaved; "
              f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}"]
     for label, values in figures["command_seconds"].items():
-        lines.append(f"  {label}: min {values['min']:.2f} s, median {values['median']:.2f} s, "
-                     f"max {values['max']:.2f} s")
-    lines.append(f"  VanDerPol target <= {TARGET_VANDERPOL_SECONDS:g} s (the minimum): "
+        lines.append(f"  {label}: {spread_text(values)}")
+    lines.append(f"  VanDerPol target <= {TARGET_VANDERPOL_SECONDS:g} s (the median): "
                  f"{'met' if figures['targets_met']['vanderpol_seconds'] else 'NOT met'}")
-    lines.append(f"  DIPC comparison's added part (scenario choice and interface, in-process): min "
-                 f"{added['min'] * 1e3:.1f} ms, median {added['median'] * 1e3:.1f} ms, max {added['max'] * 1e3:.1f} ms")
+    lines.append(f"  DIPC comparison's added part (scenario choice and interface, in-process): "
+                 f"{spread_text(added, 1e3, ' ms', 1)}")
     write_figures(args.out, "equivalence", figures, "\n".join(lines))
     return 0
 
