@@ -337,7 +337,11 @@ def test_a_run_stopped_by_a_failing_assert_is_a_failed_run_in_fmi_2_and_3(tmp_pa
                                       [], {}, 300)
     assert failure is None, failure
     for version, path in sorted(outcome.built["LibrarySuiteTiny.AssertLate"].items()):
-        run = simulate_to_stop_time(path, ["x"])
+        # in a child process, as the runner runs every FMU: fmpy's native logger proxy forwards to
+        # the callback structure it was given last, which another test's FMU may have left behind
+        isolated = run_isolated(simulate_to_stop_time, (path, ["x"]), 300)
+        assert isolated.failure is None, isolated.failure
+        run = isolated.value
         assert (run.stage, run.completed) == ("simulation", False), version
         assert "x passed 0.5" in run.message, version
         assert 0.45 <= run.reached_time <= 0.55, version
