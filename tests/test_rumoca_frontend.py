@@ -13,6 +13,7 @@ import pytest
 
 from fmu.errors import UnsupportedModelError
 from fmu.rumoca_frontend import RumocaPackage
+from model_files import write_model
 from validation import truth
 
 REPO = Path(__file__).resolve().parents[1]
@@ -72,29 +73,25 @@ def test_a_model_with_events_is_refused_naming_file_and_line():
 
 
 def test_a_model_rumoca_rejects_is_refused_in_rumoca_words(tmp_path):
-    package_folder = tmp_path / "Broken"
-    package_folder.mkdir()
-    (package_folder / "package.mo").write_text("package Broken\n  model M\n    Real x;\n  equation\n"
-                                               "    der(x) = undeclared;\n  end M;\nend Broken;\n")
+    folder = write_model(tmp_path, "package Broken\n  model M\n    Real x;\n  equation\n"
+                                   "    der(x) = undeclared;\n  end M;\nend Broken;\n")
     with pytest.raises(UnsupportedModelError, match=r"Broken\.M: rumoca refused the model: .*undeclared"):
-        RumocaPackage(package_folder).explicit_model("Broken.M")
+        RumocaPackage(folder).explicit_model("Broken.M")
 
 
 def test_asserts_see_constants_and_discrete_bindings_folded(tmp_path):
     # ModelicaCompliance's arithmetic tests have this shape: a constant checked by an assert
     # through a function; the assert must see the constant's value, not a free symbol
-    folder = tmp_path / "Folding"
-    folder.mkdir()
-    (folder / "package.mo").write_text(
-        "package Folding\n"
+    folder = write_model(tmp_path,
+        "package Broken\n"
         "  function close\n    input Real a;\n    input Real b;\n    output Boolean result;\n"
         "  algorithm\n    result := abs(a - b) < 1e-9;\n  end close;\n"
         "  model M\n    constant Real r = 4711.2 + 1138.3;\n    Integer n = 3;\n    Real x(start = 1, fixed = true);\n"
         "  equation\n    der(x) = -n*x;\n    assert(close(r, 5849.5), \"r is not 5849.5\");\n  end M;\n"
-        "end Folding;\n")
-    model = RumocaPackage(folder).explicit_model("Folding.M")
+        "end Broken;\n")
+    model = RumocaPackage(folder).explicit_model("Broken.M")
     (condition, message), = model.assertions
-    assert re.search(r"package\.mo:15: assert\(close\(r, 5849\.5\), \"r is not 5849\.5\"\)", message)
+    assert re.search(r"Broken\.mo:15: assert\(close\(r, 5849\.5\), \"r is not 5849\.5\"\)", message)
     # 4711.2 + 1138.3 = 5849.5 exactly enough for |a - b| < 1e-9: the condition is the constant 1
     holds = ca.Function("holds", [model.x, model.p], [condition])([1.0], [v.start for v in model.parameters])
     assert float(holds) == 1.0
@@ -103,9 +100,7 @@ def test_asserts_see_constants_and_discrete_bindings_folded(tmp_path):
 
 
 def test_a_file_that_does_not_parse_is_named_with_line_and_column(tmp_path):
-    folder = tmp_path / "Unparsable"
-    folder.mkdir()
-    (folder / "package.mo").write_text("package Unparsable\n  model M\n    Real x(start = 1, fixed = true)\n"
-                                       "  equation\n    der(x) = -x;\n  end M;\nend Unparsable;\n")
-    with pytest.raises(UnsupportedModelError, match=r"Unparsable[/\\]package\.mo:4:3: syntax error: unexpected `equation`"):
-        RumocaPackage(folder).explicit_model("Unparsable.M")
+    folder = write_model(tmp_path, "package Broken\n  model M\n    Real x(start = 1, fixed = true)\n"
+                                   "  equation\n    der(x) = -x;\n  end M;\nend Broken;\n")
+    with pytest.raises(UnsupportedModelError, match=r"Broken\.mo:4:3: syntax error: unexpected `equation`"):
+        RumocaPackage(folder).explicit_model("Broken.M")
